@@ -23,7 +23,7 @@ from typing import Any, Literal, Union
 
 from vehicle.control import IsmcGains
 from vehicle.guidance import GuidanceGains
-from vehicle.model import DisturbancePhase, VehicleParams
+from vehicle.model import Disturbance, DisturbancePhase, VehicleParams
 from vehicle.observers import OBSERVERS, FosmoGains, Ndo, Smo
 from vehicle.paths import Circle, Helix, SCurve
 
@@ -121,6 +121,10 @@ class Scenario:
             raise ValueError(f"schema: this shoal reads schema {SCHEMA_VERSION}, got {self.schema}")
         if not self.vehicles:
             raise ValueError("vehicles: need at least one [[vehicles]] entry")
+        try:
+            Disturbance(self.disturbance)
+        except ValueError as exc:
+            raise ValueError(f"disturbance: {exc}") from None
         names = [v.name for v in self.vehicles]
         if len(set(names)) != len(names):
             raise ValueError(f"vehicles: names must be unique, got {names}")
