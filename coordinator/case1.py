@@ -23,19 +23,23 @@ from coordinator.engine import RunResult, run_single
 from coordinator.scenario import Scenario
 
 
+NamedProgress = Callable[[str, float, float], None]  # (run name, simulated s done, total)
+
+
 def _worker(sc: Scenario, observer: str, q: Any) -> RunResult:
     return run_single(sc, observer, progress=lambda done, total: q.put((observer, done, total)))
 
 
-def run_observers(
-    sc: Scenario, progress_factory: Callable[[str], Callable[[float, float], None]] | None, jobs: int | None = None
-) -> dict[str, RunResult]:
+def _bound(progress: NamedProgress | None, name: str) -> Callable[[float, float], None] | None:
+    return None if progress is None else lambda done, total: progress(name, done, total)
+
+
+def run_observers(sc: Scenario, progress: NamedProgress | None = None, jobs: int | None = None) -> dict[str, RunResult]:
     """Run every observer of ``sc.run.observers``, in parallel processes when there are several."""
     names = list(sc.run.observers)
     jobs = min(jobs or os.cpu_count() or 1, len(names))
-    bars = {n: progress_factory(n) for n in names} if progress_factory else {}
     if jobs <= 1:
-        return {n: run_single(sc, n, progress=bars.get(n)) for n in names}
+        return {n: run_single(sc, n, progress=_bound(progress, n)) for n in names}
     ctx = mp.get_context("spawn")
     with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         q = manager.Queue()
@@ -43,21 +47,21 @@ def run_observers(
         pending = set(futs)
         while pending:
             done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            _drain(q, bars)
+            _drain(q, progress)
             for f in done:
-                f.result()  # re-raise a worker's error here, naming nothing lost so far
-        _drain(q, bars)
+                f.result()  # re-raise a worker's error as soon as it happens
+        _drain(q, progress)
         return {futs[f]: f.result() for f in futs}
 
 
-def _drain(q: Any, bars: dict[str, Callable[[float, float], None]]) -> None:
+def _drain(q: Any, progress: NamedProgress | None) -> None:
     while True:
         try:
             name, done, total = q.get_nowait()
         except queue.Empty:
             return
-        if name in bars:
-            bars[name](done, total)
+        if progress is not None:
+            progress(name, done, total)
 
 
 def save_trajectories(results: dict[str, RunResult], run_dir: Path) -> None:
@@ -67,11 +71,11 @@ def save_trajectories(results: dict[str, RunResult], run_dir: Path) -> None:
         np.savez(d / f"{name}.npz", **r.traj)
 
 
-def run_case1(sc: Scenario, run_dir: Path, progress_factory: Callable[[str], Any] | None = None) -> dict[str, Any]:
+def run_case1(sc: Scenario, run_dir: Path, progress: NamedProgress | None = None) -> dict[str, Any]:
     """Run, save, analyse and plot; returns a short summary (also in metrics.json)."""
     from coordinator import plots
 
-    results = run_observers(sc, progress_factory)
+    results = run_observers(sc, progress)
     save_trajectories(results, run_dir)
     metrics: dict[str, Any] = {
         "scenario": sc.name,

@@ -15,6 +15,7 @@ import platform
 import sys
 import time
 from collections.abc import Sequence
+from typing import TextIO
 from dataclasses import replace
 from importlib import metadata
 from pathlib import Path
@@ -55,27 +56,36 @@ def with_provenance(sc: Scenario) -> Scenario:
     return replace(sc, provenance=prov)
 
 
-class ProgressBar:
-    """One line on stderr: simulated time, percentage and real-time factor."""
+class Progress:
+    """One status line on stderr for one or more concurrent runs: simulated time and real-time factor.
 
-    def __init__(self, label: str, stream: object = None) -> None:
-        self.label = label
+    Called as ``progress(name, done, total)`` (simulated seconds). On a terminal the line is
+    redrawn in place; in a log one line is written per 10 % of the slowest run.
+    """
+
+    def __init__(self, names: Sequence[str], stream: TextIO | None = None) -> None:
         self.stream = stream if stream is not None else sys.stderr
+        self.done = dict.fromkeys(names, 0.0)
+        self.total = dict.fromkeys(names, 1.0)
         self.t0 = time.perf_counter()
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()  # type: ignore[attr-defined]
-        self._last_pct = -1
+        self.tty = self.stream.isatty()
+        self._last_decile = -1
 
-    def __call__(self, done: float, total: float) -> None:
-        pct = int(100 * done / total) if total else 100
-        if not self.tty and pct // 10 == self._last_pct // 10 and pct != 100:
-            return  # in logs: one line per 10 %
-        self._last_pct = pct
+    def __call__(self, name: str, done: float, total: float) -> None:
+        self.done[name], self.total[name] = done, total
+        frac = min(self.done[n] / self.total[n] for n in self.done)
+        finished = all(self.done[n] >= self.total[n] for n in self.done)
+        decile = int(10 * frac)
+        if not self.tty and decile == self._last_decile and not finished:
+            return
+        self._last_decile = decile
         wall = time.perf_counter() - self.t0
-        rtf = done / wall if wall > 0 else 0.0
-        bar = "#" * (pct // 4) + "." * (25 - pct // 4)
-        line = f"{self.label:<14} [{bar}] {done:6.1f}/{total:.0f} s  {rtf:5.1f}x real time"
-        end = "\r" if self.tty and pct < 100 else "\n"
-        print(line, end=end, file=self.stream, flush=True)  # type: ignore[call-overload]
+        sim = sum(self.done.values())
+        parts = "  ".join(f"{n} {100 * self.done[n] / self.total[n]:3.0f}%" for n in self.done)
+        bar = "#" * int(25 * frac) + "." * (25 - int(25 * frac))
+        line = f"[{bar}] {parts}  {sim / wall if wall > 0 else 0.0:6.1f} sim-s per wall-s  {wall:5.1f} s"
+        end = "\n" if finished or not self.tty else "\r"
+        print(line, end=end, file=self.stream, flush=True)
 
 
 def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
@@ -95,7 +105,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     run_dir = prepare_run_dir(args.output, sc)
     (run_dir / "scenario.toml").write_text(to_toml(sc), encoding="utf-8")
     print(f"shoal: {sc.name}: {len(sc.vehicles)} vehicle(s), {sc.run.duration:g} s at dt = {sc.run.dt:g} s -> {run_dir}", file=sys.stderr)
-    summary = run_case1(sc, run_dir, ProgressBar)
+    summary = run_case1(sc, run_dir, Progress(sc.run.observers))
     print(json.dumps(summary, indent=2))
     return 0
 

@@ -1,0 +1,27 @@
+# The README's two commands. Each creates .venv (if needed), installs shoal into it, and runs.
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+
+.PHONY: run test bench lint
+
+$(BIN)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $@
+
+run: $(BIN)/.installed          ## the paper's Case 1, all three observers, figures in runs/
+	$(BIN)/shoal run case1
+
+test: $(BIN)/.installed         ## the test suite (a few minutes on 2 cores)
+	$(BIN)/pytest -q
+
+bench: $(BIN)/.installed        ## benchmarks (not tests); results go into BENCHMARKS.md
+	$(BIN)/python bench/bench_step.py
+	$(BIN)/python bench/bench_fractional.py
+
+lint: $(BIN)/.installed
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy vehicle channel coordinator
