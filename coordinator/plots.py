@@ -1,0 +1,415 @@
+"""Figures of Case 1 runs, the equivalents of the paper's Figs. 4-8 (PAPER.md §8, §10).
+
+Every function takes trajectories ``{observer name: trajectory}`` (the ``dict[str, np.ndarray]`` of
+``coordinator.engine``, keys and units in ``coordinator.analysis``), writes PNG files into a
+directory and returns the paths written. The paper's figures were not available (PAPER.md §10);
+figure numbers follow the order in which its text describes them, and Fig. 8 (α̂, β̂) is the one
+PAPER.md names explicitly.
+
+matplotlib runs with the non-interactive Agg backend (no display needed); each figure is closed
+after saving. Lines are decimated to at most ``MAX_POINTS`` points.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+
+matplotlib.use("Agg")  # before pyplot: no display, works in workers and CI
+
+import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen before pyplot loads)
+from matplotlib.axes import Axes  # noqa: E402  (same reason)
+from matplotlib.figure import Figure  # noqa: E402  (same reason)
+
+Traj = Mapping[str, np.ndarray]
+
+#: Most points drawn per line (200 s at 100 Hz is 20 000 samples).
+MAX_POINTS = 5000
+#: Fixed colours of the paper's three methods; other names take the default cycle.
+OBSERVER_COLOURS = {"fosmo": "tab:blue", "smo": "tab:orange", "ndo": "tab:green"}
+#: Units of the lumped term G per channel (PAPER.md §1.3).
+G_UNITS = {"u": "m/s²", "v": "m/s²", "w": "m/s²", "q": "rad/s²", "r": "rad/s²"}
+#: Start of the zoomed panels, s (after the initial transient, PAPER.md §13.1).
+ZOOM_T = 20.0
+DPI = 110
+
+
+def _stride(n: int, max_points: int = MAX_POINTS) -> int:
+    """Step of a plain decimation keeping at most ``max_points`` of ``n`` samples."""
+    return max(1, math.ceil(n / max_points))
+
+
+def _dec(x: np.ndarray, stride: int) -> np.ndarray:
+    """Every ``stride``-th sample of x."""
+    return np.asarray(x, dtype=float)[::stride]
+
+
+def _colours(names: Sequence[str]) -> dict[str, str]:
+    """One distinct colour per observer name: fixed for fosmo/smo/ndo, tab10 for the rest."""
+    spare = ["tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
+    out: dict[str, str] = {}
+    i = 0
+    for k in names:
+        if k.lower() in OBSERVER_COLOURS:
+            out[k] = OBSERVER_COLOURS[k.lower()]
+        else:
+            out[k] = spare[i % len(spare)]
+            i += 1
+    return out
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    """Write the figure as PNG and close it."""
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def _zorder(i: int, n: int) -> float:
+    """Draw the first-listed observer (the paper's method) on top of the others."""
+    return 3.0 + (n - i)
+
+
+def _jump_lines(ax: Axes, jumps: Sequence[float], t_max: float) -> None:
+    """Dotted vertical lines at the disturbance jumps (PAPER.md §8) within the run."""
+    for j in jumps:
+        if j <= t_max:
+            ax.axvline(j, color="0.6", lw=0.8, ls=":", zorder=0)
+
+
+def plot_path_3d(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
+    """``path_3d.png``: 3-D path of each run against the reference helix (cf. paper Fig. 4).
+
+    NED axes: x north, y east, z down, m; the z axis is inverted so that down is down. A plan view
+    (x-y) is drawn beside it. The reference is p_f(s) = (xf, yf, zf) of the run whose s covers the
+    most path.
+    """
+    names = list(trajs)
+    col, n = _colours(names), len(names)
+    ref = max(trajs.values(), key=lambda tr: float(np.ptp(tr["s"])) if "s" in tr else 0.0)
+    fig = plt.figure(figsize=(13, 6), layout="constrained")
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax2 = fig.add_subplot(1, 2, 2)
+    k = _stride(len(ref["t"]))
+    xr, yr, zr = _dec(ref["xf"], k), _dec(ref["yf"], k), _dec(ref["zf"], k)
+    ax3.plot(xr, yr, zr, "k--", lw=1.2, label="reference p_f(s)", zorder=10)
+    ax2.plot(xr, yr, "k--", lw=1.2, label="reference p_f(s)", zorder=10)
+    for i, (name, tr) in enumerate(trajs.items()):
+        k = _stride(len(tr["t"]))
+        x, y, z = _dec(tr["x"], k), _dec(tr["y"], k), _dec(tr["z"], k)
+        ax3.plot(x, y, z, color=col[name], lw=1.0, label=name.upper(), zorder=_zorder(i, n))
+        ax2.plot(x, y, color=col[name], lw=1.0, label=name.upper(), zorder=_zorder(i, n))
+        ax3.scatter([x[0]], [y[0]], [z[0]], color=col[name], marker="o", s=18)
+        ax2.plot(x[0], y[0], "o", color=col[name], ms=4)
+    ax3.invert_zaxis()
+    ax3.set_xlabel("x (north) [m]")
+    ax3.set_ylabel("y (east) [m]")
+    ax3.set_zlabel("z (down) [m]")
+    ax3.set_title("3-D path (cf. paper Fig. 4)")
+    ax3.legend(loc="upper left")
+    ax2.set_xlabel("x (north) [m]")
+    ax2.set_ylabel("y (east) [m]")
+    ax2.set_aspect("equal", adjustable="datalim")
+    ax2.set_title("Plan view (o = start)")
+    ax2.grid(True, lw=0.3)
+    ax2.legend(loc="best")
+    return _save(fig, out_dir / "path_3d.png")
+
+
+def plot_position_errors(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float = ZOOM_T) -> Path:
+    """``position_errors.png``: x_e, y_e, z_e vs t, m (cf. paper Fig. 5).
+
+    Left column the whole run, right column t ≥ ``zoom_t`` s so that the small errors are visible.
+    """
+    names = list(trajs)
+    col, n = _colours(names), len(names)
+    fig, axs = plt.subplots(3, 2, figsize=(13, 8.5), sharex="col", layout="constrained")
+    for row, (key, lab) in enumerate((("xe", "x_e"), ("ye", "y_e"), ("ze", "z_e"))):
+        for i, (name, tr) in enumerate(trajs.items()):
+            t = np.asarray(tr["t"], float)
+            x = np.asarray(tr[key], float)
+            k = _stride(len(t))
+            z = _zorder(i, n)
+            axs[row, 0].plot(_dec(t, k), _dec(x, k), color=col[name], lw=1.0, label=name.upper(), zorder=z)
+            m = t >= zoom_t
+            if m.any():
+                kz = _stride(int(m.sum()))
+                axs[row, 1].plot(_dec(t[m], kz), _dec(x[m], kz), color=col[name], lw=1.0, zorder=z)
+        for c in (0, 1):
+            axs[row, c].set_ylabel(f"{lab} [m]")
+            axs[row, c].grid(True, lw=0.3)
+    axs[0, 0].set_title("Position errors in the path frame (cf. paper Fig. 5)")
+    axs[0, 1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
+    axs[2, 0].set_xlabel("t [s]")
+    axs[2, 1].set_xlabel("t [s]")
+    axs[0, 0].legend(loc="upper right")
+    return _save(fig, out_dir / "position_errors.png")
+
+
+def plot_speed(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float = ZOOM_T) -> Path:
+    """``speed.png``: surge u and its reference u_d vs t, m/s (cf. paper Fig. 6); zoom t ≥ zoom_t."""
+    names = list(trajs)
+    col, n = _colours(names), len(names)
+    fig, axs = plt.subplots(2, 1, figsize=(11, 7), layout="constrained")
+    first = next(iter(trajs.values()))
+    for ax, t_min in ((axs[0], -math.inf), (axs[1], zoom_t)):
+        t = np.asarray(first["t"], float)
+        m = t >= t_min
+        if m.any():
+            k = _stride(int(m.sum()))
+            ax.plot(_dec(t[m], k), _dec(first["u_d"][m], k), "k--", lw=1.2, label="u_d", zorder=10)
+        for i, (name, tr) in enumerate(trajs.items()):
+            t = np.asarray(tr["t"], float)
+            m = t >= t_min
+            if m.any():
+                k = _stride(int(m.sum()))
+                ax.plot(
+                    _dec(t[m], k),
+                    _dec(tr["u"][m], k),
+                    color=col[name],
+                    lw=1.0,
+                    label=name.upper(),
+                    zorder=_zorder(i, n),
+                )
+        ax.set_ylabel("u [m/s]")
+        ax.set_xlabel("t [s]")
+        ax.grid(True, lw=0.3)
+        ax.ticklabel_format(axis="y", useOffset=False)
+    axs[0].set_title("Surge speed (cf. paper Fig. 6)")
+    axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
+    axs[0].legend(loc="lower right")
+    return _save(fig, out_dir / "speed.png")
+
+
+def _error_axis(
+    ax: Axes,
+    trajs: Mapping[str, Traj],
+    c: str,
+    col: Mapping[str, str],
+    t_min: float,
+    jumps: Sequence[float],
+    jump_excl: float = 1.0,
+) -> None:
+    """Draw G − Ĝ of channel c for t ≥ t_min, linear scale.
+
+    The y-range is set by the samples outside the jump seconds [j, j + jump_excl), where the error
+    necessarily equals the jump of G (PAPER.md §13.1); taller jump spikes are clipped and their
+    peak is written in the corner.
+    """
+    lim, peak, t_max = 0.0, 0.0, 0.0
+    n = len(trajs)
+    for i, (name, tr) in enumerate(trajs.items()):
+        t = np.asarray(tr["t"], float)
+        m = t >= t_min
+        if not m.any():
+            continue
+        tm = t[m]
+        e = np.asarray(tr[f"G_{c}"], float)[m] - np.asarray(tr[f"Gh_{c}"], float)[m]
+        k = _stride(int(m.sum()))
+        ax.plot(_dec(tm, k), _dec(e, k), color=col[name], lw=0.8, label=name.upper(), zorder=_zorder(i, n))
+        keep = np.isfinite(e)
+        for j in jumps:
+            keep &= ~((tm >= j - 1e-9) & (tm < j + jump_excl - 1e-9))
+        if keep.any():
+            lim = max(lim, float(np.max(np.abs(e[keep]))))
+        if np.isfinite(e).any():
+            peak = max(peak, float(np.max(np.abs(e[np.isfinite(e)]))))
+        t_max = max(t_max, float(tm[-1]))
+    if lim > 0:
+        ax.set_ylim(-1.15 * lim, 1.15 * lim)
+        if peak > 1.15 * lim:
+            ax.text(
+                0.01,
+                0.02,
+                f"jump spikes clipped (peak {peak:.3g})",
+                transform=ax.transAxes,
+                fontsize="small",
+                color="0.3",
+            )
+    _jump_lines(ax, jumps, t_max)
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.grid(True, lw=0.3)
+    ax.set_ylabel(f"G_{c} − Ĝ_{c} [{G_UNITS.get(c, '')}]")
+
+
+def plot_disturbance_estimates(
+    trajs: Mapping[str, Traj],
+    out_dir: Path,
+    channels: Sequence[str] = ("u", "q", "r"),
+    t_err_min: float = 5.0,
+    jumps: Sequence[float] = (50.0, 100.0),
+) -> Path:
+    """``disturbance_estimates.png``: true G vs each observer's Ĝ, and G − Ĝ (cf. paper Fig. 7).
+
+    Top row: G of the first run (black; G depends slightly on each run's state) and every Ĝ over
+    the whole run, y-range from t ≥ ``t_err_min`` s (the start-up transient is clipped). Bottom
+    row: each run's G − Ĝ for t ≥ ``t_err_min`` s, y-range from the samples outside the jump
+    seconds, with the disturbance jumps (PAPER.md §8) dotted.
+    """
+    names = list(trajs)
+    col, n = _colours(names), len(names)
+    first_name = names[0]
+    nc = len(channels)
+    fig, axs = plt.subplots(2, nc, figsize=(5.2 * nc, 7.5), sharex=True, layout="constrained", squeeze=False)
+    for j, c in enumerate(channels):
+        ax = axs[0, j]
+        tr0 = trajs[first_name]
+        k = _stride(len(tr0["t"]))
+        ax.plot(
+            _dec(tr0["t"], k),
+            _dec(tr0[f"G_{c}"], k),
+            color="k",
+            lw=2.4,
+            label=f"G ({first_name.upper()} run)",
+        )
+        lo, hi = math.inf, -math.inf
+        for i, (name, tr) in enumerate(trajs.items()):
+            t = np.asarray(tr["t"], float)
+            gh = np.asarray(tr[f"Gh_{c}"], float)
+            k = _stride(len(t))
+            ax.plot(
+                _dec(t, k),
+                _dec(gh, k),
+                color=col[name],
+                lw=0.8,
+                label=f"Ĝ {name.upper()}",
+                zorder=_zorder(i, n),
+            )
+            late = t >= t_err_min
+            vals = np.concatenate([gh[late], np.asarray(tr[f"G_{c}"], float)[late]])
+            vals = vals[np.isfinite(vals)]
+            if vals.size:
+                lo, hi = min(lo, float(vals.min())), max(hi, float(vals.max()))
+        if math.isfinite(lo) and hi > lo:
+            pad = 0.08 * (hi - lo)
+            ax.set_ylim(lo - pad, hi + pad)
+        ax.set_ylabel(f"G_{c} [{G_UNITS.get(c, '')}]")
+        ax.grid(True, lw=0.3)
+        ax.set_title(f"channel {c}")
+        _error_axis(axs[1, j], trajs, c, col, t_err_min, jumps)
+        axs[1, j].set_xlabel("t [s]")
+    axs[0, 0].legend(loc="upper right", fontsize="small")
+    axs[1, 0].legend(loc="upper right", fontsize="small")
+    fig.suptitle(
+        "Lumped term G and estimates Ĝ (cf. paper Fig. 7); bottom: error G − Ĝ; "
+        f"y-ranges from t ≥ {t_err_min:g} s"
+    )
+    return _save(fig, out_dir / "disturbance_estimates.png")
+
+
+def running_rms(t: np.ndarray, e: np.ndarray, window_s: float) -> np.ndarray:
+    """Centred running RMS of e over ``window_s`` seconds (box window, shortened at the ends)."""
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 1.0
+    ker = np.ones(max(1, int(round(window_s / dt))))
+    num = np.convolve(np.square(e), ker, mode="same")
+    den = np.convolve(np.ones_like(e), ker, mode="same")
+    return np.asarray(np.sqrt(num / den))
+
+
+def plot_observer_errors(
+    trajs: Mapping[str, Traj],
+    out_dir: Path,
+    channels: Sequence[str] = ("u", "q", "r"),
+    t_min: float = 5.0,
+    jumps: Sequence[float] = (50.0, 100.0),
+    window_s: float = 1.0,
+    filename: str = "observer_errors.png",
+) -> Path:
+    """Running RMS of the estimation error G − Ĝ per channel, log scale, all observers overlaid.
+
+    One stacked axis per channel, t ≥ ``t_min`` s, centred box window of ``window_s`` s, the
+    disturbance jumps (PAPER.md §8) dotted; units m/s² (u, v, w), rad/s² (q, r). On a log scale
+    the steady levels (≈ 0.005) and the jump transients (≈ 0.3) are both readable, which is the
+    comparison the paper's discussion of Fig. 7 is about.
+    """
+    col, n = _colours(list(trajs)), len(trajs)
+    fig, axs = plt.subplots(
+        len(channels),
+        1,
+        figsize=(11, 2.6 * len(channels) + 0.8),
+        sharex=True,
+        layout="constrained",
+        squeeze=False,
+    )
+    t_max = 0.0
+    for ax, c in zip(axs[:, 0], channels, strict=True):
+        for i, (name, tr) in enumerate(trajs.items()):
+            t = np.asarray(tr["t"], float)
+            m = t >= t_min
+            if not m.any():
+                continue
+            e = np.asarray(tr[f"G_{c}"], float)[m] - np.asarray(tr[f"Gh_{c}"], float)[m]
+            rr = running_rms(t[m], e, window_s)
+            k = _stride(int(m.sum()))
+            ax.plot(
+                _dec(t[m], k), _dec(rr, k), color=col[name], lw=1.0, label=name.upper(), zorder=_zorder(i, n)
+            )
+            t_max = max(t_max, float(t[-1]))
+        ax.set_yscale("log")
+        _jump_lines(ax, jumps, t_max)
+        ax.grid(True, which="both", lw=0.3)
+        ax.set_ylabel(f"RMS of G_{c} − Ĝ_{c}\n[{G_UNITS.get(c, '')}]")
+    axs[0, 0].legend(loc="upper right")
+    axs[0, 0].set_title(f"Estimation error G − Ĝ: running RMS over {window_s:g} s, t ≥ {t_min:g} s")
+    axs[-1, 0].set_xlabel("t [s]")
+    return _save(fig, out_dir / filename)
+
+
+def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
+    """``adaptive_angles.png``: α̂ and β̂ vs t, rad (cf. paper Fig. 8; PAPER.md §3.3)."""
+    col, n = _colours(list(trajs)), len(trajs)
+    fig, axs = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True, layout="constrained")
+    for i, (name, tr) in enumerate(trajs.items()):
+        k = _stride(len(tr["t"]))
+        for ax, key in zip(axs, ("alpha_hat", "beta_hat"), strict=True):
+            ax.plot(
+                _dec(tr["t"], k),
+                _dec(tr[key], k),
+                color=col[name],
+                lw=1.0,
+                label=name.upper(),
+                zorder=_zorder(i, n),
+            )
+    axs[0].set_ylabel("α̂ [rad]")
+    axs[1].set_ylabel("β̂ [rad]")
+    axs[1].set_xlabel("t [s]")
+    for ax in axs:
+        ax.grid(True, lw=0.3)
+    axs[0].set_title("Adaptive attack angle α̂ and drift angle β̂ (cf. paper Fig. 8)")
+    axs[0].legend(loc="upper right")
+    return _save(fig, out_dir / "adaptive_angles.png")
+
+
+def plot_case1(trajs: dict[str, dict[str, np.ndarray]], out_dir: Path) -> list[Path]:
+    """Write the Case 1 figures (equivalents of the paper's Figs. 4-8), all observers overlaid.
+
+    Parameters
+    ----------
+    trajs : dict
+        ``{observer name: trajectory}`` in the order to draw (e.g. fosmo, smo, ndo); the first is
+        drawn on top.
+    out_dir : Path
+        Directory for the PNGs; created if missing.
+
+    Returns
+    -------
+    list of Path
+        ``path_3d.png``, ``position_errors.png``, ``speed.png``, ``disturbance_estimates.png``,
+        ``adaptive_angles.png``, ``observer_errors.png``.
+    """
+    if not trajs:
+        raise ValueError("plot_case1: no trajectories")
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return [
+        plot_path_3d(trajs, out_dir),
+        plot_position_errors(trajs, out_dir),
+        plot_speed(trajs, out_dir),
+        plot_disturbance_estimates(trajs, out_dir),
+        plot_adaptive_angles(trajs, out_dir),
+        plot_observer_errors(trajs, out_dir),
+    ]
