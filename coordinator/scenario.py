@@ -21,7 +21,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Union
 
+from channel.emulation import ChannelSpec
 from vehicle.control import IsmcGains
+from vehicle.formation import FormationGains
 from vehicle.guidance import GuidanceGains
 from vehicle.model import Disturbance, DisturbancePhase, VehicleParams
 from vehicle.observers import OBSERVERS, FosmoGains, Ndo, Smo
@@ -74,7 +76,8 @@ class VehicleSpec:
     name: str = "auv0"
     initial_pose: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)  # x, y, z (m), θ, ψ (rad)
     initial_velocity: tuple[float, float, float, float, float] = (0.15, 0.0, 0.0, 0.0, 0.0)  # u, v, w, q, r
-    speed: float = 2.5  # m/s, desired surge (Case 1: u_d; Case 2 leader: U_l,d)
+    speed: float = 2.5  # m/s, desired surge (Case 1: u_d; Case 2 leader: U_l,d; unused by followers)
+    iota: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),)  # formation vector per path phase, m
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():
@@ -83,6 +86,20 @@ class VehicleSpec:
             raise ValueError(f"initial_pose: pitch must lie in (-pi/2, pi/2), got {self.initial_pose[3]}")
         if not 0 < self.speed < 20:
             raise ValueError(f"speed: must lie in (0, 20) m/s, got {self.speed}")
+
+
+@dataclass(frozen=True, slots=True)
+class SwitchSpec:
+    """The time switch of path and formation vectors (PAPER.md §9)."""
+
+    time: float = 150.0  # s; phase 2 from the first step with t > time
+    circle_radius: float = 60.0  # m, circle tangent to the phase-1 path at the leader's s
+
+    def __post_init__(self) -> None:
+        if not self.time > 0:
+            raise ValueError(f"time: must be > 0 s, got {self.time}")
+        if not self.circle_radius > 0:
+            raise ValueError(f"circle_radius: must be > 0 m, got {self.circle_radius}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,6 +131,9 @@ class Scenario:
     fosmo: FosmoGains = field(default_factory=FosmoGains)
     smo: Smo = field(default_factory=Smo)
     ndo: Ndo = field(default_factory=Ndo)
+    formation: FormationGains = field(default_factory=FormationGains)
+    channel: ChannelSpec = field(default_factory=ChannelSpec)
+    switch: SwitchSpec | None = None
     provenance: tuple[tuple[str, str], ...] = ()  # written with the resolved scenario, ignored on input
 
     def __post_init__(self) -> None:
@@ -128,6 +148,18 @@ class Scenario:
         names = [v.name for v in self.vehicles]
         if len(set(names)) != len(names):
             raise ValueError(f"vehicles: names must be unique, got {names}")
+        phases = 1 if self.switch is None else 2
+        for i, v in enumerate(self.vehicles):
+            if len(v.iota) != phases:
+                raise ValueError(
+                    f"vehicles: vehicles[{i}].iota needs {phases} formation vector(s) (one per path phase), got {len(v.iota)}"
+                )
+        if self.vehicles[0].iota[0] != (0.0, 0.0, 0.0):
+            raise ValueError("vehicles: vehicles[0] is the leader and follows the nominal path: its iota must be zero")
+        try:
+            self.channel.period_steps(self.run.rate)
+        except ValueError as exc:
+            raise ValueError(f"channel: {exc}") from None
 
 
 # --- generic strict builder ----------------------------------------------------------------
@@ -350,6 +382,8 @@ def to_toml(sc: Scenario) -> str:
     tables: list[tuple[str, dict[str, Any]]] = []
     arrays: list[tuple[str, list[dict[str, Any]]]] = []
     for k, v in d.items():
+        if v is None:  # an optional section left out
+            continue
         if isinstance(v, dict):
             tables.append((k, v))
         elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):

@@ -14,7 +14,7 @@ from vehicle.control import IsmcGains, IsmcState, ismc, ismc_init
 from vehicle.guidance import GuidanceGains, GuidanceOut, ilos
 from vehicle.model import Disturbance, State, Vec3, Vec5, VehicleParams, lumped, rk4_step
 from vehicle.observers import Observer
-from vehicle.paths import Geometry, Path
+from vehicle.paths import Geometry
 
 
 @dataclass(frozen=True)
@@ -67,13 +67,16 @@ def agent_init(cfg: AgentConfig, x0: State, s0: float = 0.0) -> AgentState:
     return AgentState(0, x0, s0, 0.0, 0.0, cfg.observer.init(x0[5:10]), ismc_init())  # type: ignore[arg-type]
 
 
-def agent_step(cfg: AgentConfig, st: AgentState, path: Path, u_d: float) -> tuple[AgentState, StepOut]:
-    """Advance one vehicle by one control step dt with surge reference ``u_d`` (m/s) on ``path``."""
+def agent_step(cfg: AgentConfig, st: AgentState, geom: Geometry, u_d: float) -> tuple[AgentState, StepOut]:
+    """Advance one vehicle by one control step dt with surge reference ``u_d`` (m/s).
+
+    ``geom`` is the geometry of the vehicle's path at its parameter, ``path.geometry(st.s)``
+    (PAPER.md §6.1 step 1; the caller has it already when it needs ρ for the speed law).
+    """
     dt = 1.0 / cfg.rate
     t = st.k / cfg.rate
     x = st.x
     p = cfg.vehicle
-    geom = path.geometry(st.s)
     guid = ilos(x, geom, st.alpha_hat, st.beta_hat, cfg.current, cfg.guidance)
     G_meas = lumped(x, cfg.disturbance(t), p)
     G_hat = cfg.observer.estimate(st.obs)

@@ -1,0 +1,54 @@
+"""Benchmark: per-step cost of one vehicle at h = 1 ms, as whole Case 1 runs (not a test).
+
+    .venv/bin/python bench/bench_step.py [--duration 200] [--observers fosmo,smo,ndo]
+
+Prints a table: wall time, real-time factor, µs per step and resident memory sampled during the run
+(it must stay flat: the fractional memory is a fixed-size SOE state, the recorder preallocated).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+from pathlib import Path
+
+from coordinator.engine import run_single
+from coordinator.scenario import load
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def rss_mib() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--duration", type=float, default=200.0)
+    ap.add_argument("--observers", default="fosmo,smo,ndo")
+    args = ap.parse_args()
+    sc = load(ROOT / "scenarios" / "case1.toml", [f"run.duration={args.duration}"])
+    print(f"# bench_step: Case 1, {args.duration:g} s at dt = {sc.run.dt * 1e3:g} ms, one vehicle, in-process")
+    print(f"# python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cores")
+    print("| observer | wall (s) | real-time factor | µs per step | RSS at 10 % / 50 % / 100 % (MiB) |")
+    print("|---|---|---|---|---|")
+    for name in args.observers.split(","):
+        marks: dict[int, float] = {}
+
+        def progress(done: float, total: float, marks: dict[int, float] = marks) -> None:
+            pct = round(100 * done / total)
+            if pct in (10, 50, 100) and pct not in marks:
+                marks[pct] = rss_mib()
+
+        t0 = time.perf_counter()
+        run_single(sc, name, progress=progress)
+        wall = time.perf_counter() - t0
+        mem = " / ".join(f"{marks.get(p, float('nan')):.1f}" for p in (10, 50, 100))
+        print(f"| {name} | {wall:.2f} | {args.duration / wall:.1f} | {wall / sc.run.steps * 1e6:.1f} | {mem} |")
+
+
+if __name__ == "__main__":
+    main()
