@@ -1,0 +1,757 @@
+"""Online Riemann–Liouville fractional operators for the FOSMO (FRACTIONAL.md §3–§4, PAPER.md §4.2).
+
+For an order m ∈ (−1, 0) the observer needs, at every control step t_n = n·dt (s), two operators
+of a signal x (any unit, one value per channel):
+
+* ``D^m x`` with m < 0: the RL fractional **integral** of order ν = −m > 0, written I^ν x
+  (unit of x times s^ν);
+* ``D^(m+1) x`` = D^a x with a = m + 1 ∈ (0, 1): the RL fractional **derivative** of order a
+  (unit of x times s^−a).
+
+Both share the kernel τ^{ν−1} = τ^{−a}. It is approximated by a sum of exponentials (SOE) to a
+uniform relative error ε on [dt, horizon] (FRACTIONAL.md §3; Jiang, Zhang, Zhang & Zhang 2017,
+Commun. Comput. Phys. 21:650–678; McLean 2018). I^ν is the product-trapezoid rule of Diethelm,
+Ford & Freed (2002, Nonlinear Dyn. 29:3–22) with the history carried by P first-order recursions
+(§4.1); D^a is BDF2 of J = I^ν(x − x_0) plus the exact singular term x_0 t^{−a}/Γ(1−a) (§4.2).
+Both are second order on smooth signals; cost and memory per step do not depend on the run length.
+
+Names keep the sign of the order explicit (FRACTIONAL.md §10 pitfall 10): ``m`` is the paper's
+negative order, ``integral_order`` = ν = −m > 0 and ``derivative_order`` = a = m + 1 > 0.
+
+Public API
+----------
+* Pure functional core (state in, state out): :class:`SOEKernel` (``SOEKernel.build``),
+  :class:`SOEState`, :func:`soe_init`, :func:`soe_step`.
+* Object wrapper: :class:`SOEOperator` with ``step(x) -> (D^m x, D^(m+1) x)``.
+* Checks and references for tests: :func:`kernel_relative_error`, :func:`gl_full_memory`
+  (Grünwald–Letnikov, §5), :func:`trapezoid_full_memory` (full-memory product trapezoid, §4.1).
+
+This module imports only numpy and scipy (no transport, PAPER.md/DESIGN.md §2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import brentq
+from scipy.special import gamma as gamma_fn
+from scipy.special import gammainccinv, gammaln, loggamma
+
+__all__ = [
+    "SOEKernel",
+    "SOEOperator",
+    "SOEState",
+    "gl_full_memory",
+    "kernel_relative_error",
+    "soe_init",
+    "soe_step",
+    "trapezoid_full_memory",
+]
+
+FloatArray = npt.NDArray[np.float64]
+
+# Layout of the packed state array Z, shape (channels, P + _EXTRA): columns 0..P-1 are the history
+# modes H_j, then the columns below (negative indices, counted from the end).
+_XA = -6  # x_{n-2}: the sample before the last one
+_XB = -5  # x_{n-1}: the last sample
+_IA = -4  # I_{n-2}
+_IB = -3  # I_{n-1}
+_D = -2  # BDF2 of I at the last step (an output; not read by the next step)
+_XN = -1  # scratch slot: the new sample x_n is written here before the product with the step matrix
+_EXTRA = 6
+
+# Bracket for the quadrature step h_u in u = ln s (FRACTIONAL.md §3.2).
+_HU_MIN = 0.05
+_HU_MAX = 5.0
+
+
+# --------------------------------------------------------------------------------------------
+# Argument checks
+# --------------------------------------------------------------------------------------------
+
+
+def _check_args(m: float, dt: float, horizon: float, eps: float) -> None:
+    """Raise ValueError naming the first bad argument of :meth:`SOEKernel.build`."""
+    if not (math.isfinite(m) and -1.0 < m < 0.0):
+        raise ValueError(f"m must satisfy -1 < m < 0 (D^m is an integral of order -m), got m={m!r}")
+    if not (math.isfinite(dt) and dt > 0.0):
+        raise ValueError(f"dt must be a finite step > 0 s, got dt={dt!r}")
+    if not (math.isfinite(horizon) and horizon >= dt):
+        raise ValueError(f"horizon must be finite and >= dt={dt!r} s, got horizon={horizon!r}")
+    if not (math.isfinite(eps) and 0.0 < eps < 1.0):
+        raise ValueError(f"eps must satisfy 0 < eps < 1 (relative kernel error), got eps={eps!r}")
+
+
+# --------------------------------------------------------------------------------------------
+# Local integrals f0, f1 (FRACTIONAL.md §4)
+# --------------------------------------------------------------------------------------------
+
+
+def _f0(y: FloatArray) -> FloatArray:
+    """f0(y) = (1 − e^{−y})/y = ∫_0^1 e^{−yφ} dφ, with its series for y < 1e-4 (FRACTIONAL.md §4).
+
+    Parameters
+    ----------
+    y : ndarray
+        s_j·dt ≥ 0 (dimensionless).
+    """
+    out = np.empty_like(y)
+    small = y < 1e-4
+    ys = y[small]
+    out[small] = 1.0 - ys / 2.0 + ys**2 / 6.0 - ys**3 / 24.0
+    yl = y[~small]
+    out[~small] = -np.expm1(-yl) / yl
+    return out
+
+
+def _f1(y: FloatArray) -> FloatArray:
+    """f1(y) = (1 − e^{−y}(1 + y))/y² = ∫_0^1 φ e^{−yφ} dφ, series for y < 1e-3 (FRACTIONAL.md §4).
+
+    Parameters
+    ----------
+    y : ndarray
+        s_j·dt ≥ 0 (dimensionless).
+    """
+    out = np.empty_like(y)
+    small = y < 1e-3
+    ys = y[small]
+    out[small] = 0.5 - ys / 3.0 + ys**2 / 8.0 - ys**3 / 30.0 + ys**4 / 144.0
+    yl = y[~small]
+    out[~small] = (-np.expm1(-yl) - yl * np.exp(-yl)) / yl**2
+    return out
+
+
+def _readonly(a: FloatArray) -> FloatArray:
+    a.setflags(write=False)
+    return a
+
+
+# --------------------------------------------------------------------------------------------
+# The kernel: SOE nodes and weights plus the folded per-step coefficients
+# --------------------------------------------------------------------------------------------
+
+
+def _solve_h_u(gamma: float, eps: float) -> float:
+    """Quadrature step h_u in u from the Poisson bound (FRACTIONAL.md §3.2).
+
+    Solves 2|Γ(γ + 2πi/h_u)|/Γ(γ) = ε/3 for h_u on [0.05, 5] with Brent's method on the
+    logarithm (``scipy.special.loggamma`` of the complex argument). If even h_u = 5 already meets
+    the bound (only for ε close to 1 or γ close to 0), h_u = 5 is returned.
+
+    Parameters
+    ----------
+    gamma : float
+        Exponent γ ∈ (0, 1) of the kernel τ^{−γ}.
+    eps : float
+        Target relative error ε of the whole SOE; a third of it is given to the discretisation.
+
+    Returns
+    -------
+    float
+        h_u (dimensionless step in u = ln s).
+    """
+    target = math.log(eps / 3.0)
+    lg0 = float(gammaln(gamma))
+
+    def g(h: float) -> float:
+        return math.log(2.0) + float(np.real(loggamma(complex(gamma, 2.0 * math.pi / h)))) - lg0 - target
+
+    g_lo, g_hi = g(_HU_MIN), g(_HU_MAX)
+    if g_hi <= 0.0:
+        return _HU_MAX
+    if g_lo > 0.0:
+        raise ValueError(f"eps={eps!r} is too small: h_u would fall below {_HU_MIN}")
+    return float(brentq(g, _HU_MIN, _HU_MAX, xtol=1e-14, rtol=1e-14))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SOEKernel:
+    """SOE approximation of the kernel of D^m, m ∈ (−1, 0), and the per-step coefficients.
+
+    Build it with :meth:`SOEKernel.build`; the arrays are read-only. Implements FRACTIONAL.md §3
+    (SOE, Jiang et al. 2017; McLean 2018) and the coefficients of §4–§4.5.
+
+    With γ = a = m + 1 = 1 − ν:
+
+        τ^{−γ} ≈ Σ_j w_j e^{−s_j τ},   max over τ ∈ [dt, horizon] of |approx·τ^γ − 1| ≤ eps,
+
+    and the integral kernel is τ^{ν−1}/Γ(ν) ≈ Σ_j (w_j/Γ(ν)) e^{−s_j τ}.
+
+    Attributes
+    ----------
+    m : float
+        The paper's order, −1 < m < 0 (D^m is the integral of order −m).
+    dt : float
+        Time step h (s); also the lower end δ of the SOE validity interval.
+    horizon : float
+        Upper end T (s) of the validity interval; the error bound holds for t_n ≤ horizon, so it
+        must be at least the run length (§3.6: past it the error grows like (t/T)^{1+γ}).
+    eps : float
+        Uniform relative error bound of the SOE on [dt, horizon].
+    h_u, u_lo, u_hi : float
+        Quadrature step and truncation points in u = ln s (§3.2, §3.3).
+    s : ndarray, shape (P,)
+        Exponents s_j (1/s), ascending; s[0] = 0 is the lumped lower tail (§3.4).
+    w : ndarray, shape (P,)
+        Weights w̃_j (unit s^{−γ}) of the SOE of τ^{−γ} (not divided by Γ(ν)).
+    E, A0, A1 : ndarray, shape (P,)
+        e^{−s_j h}, h·f0(s_j h) and h·f1(s_j h) (s) of §4.
+    step_matrix : ndarray, shape (P + 6, P + 6)
+        The whole n ≥ 2 step as one matrix acting on the packed state (see :class:`SOEState`):
+        mode decay, the two input terms c2 = E·A1 and c1 = E·(A0 − A1), the weights w/Γ(ν), the
+        local term h^ν/Γ(ν+2)·(ν x_{n−1} + x_n) and the BDF2 combination are all folded into it.
+    """
+
+    m: float
+    dt: float
+    horizon: float
+    eps: float
+    h_u: float
+    u_lo: float
+    u_hi: float
+    s: FloatArray
+    w: FloatArray
+    E: FloatArray
+    A0: FloatArray
+    A1: FloatArray
+    step_matrix: FloatArray
+    local_prev: float  # ν h^ν/Γ(ν+2), weight of x_{n−1} in the last-interval term (s^ν)
+    local_new: float  # h^ν/Γ(ν+2), weight of x_n (s^ν)
+    tau_coef: float  # h^ν/Γ(ν+1): I^ν 1 at t_n is tau_coef·n^ν (s^ν)
+    sigma_coef: float  # h^{−a}/Γ(1−a): RL D^a 1 at t_n is sigma_coef·n^{−a} (s^−a)
+
+    def __post_init__(self) -> None:
+        _check_args(self.m, self.dt, self.horizon, self.eps)
+
+    # -- derived orders (explicit signs, FRACTIONAL.md §10.10) --------------------------------
+
+    @property
+    def P(self) -> int:
+        """Number of SOE terms, including the s = 0 node (FRACTIONAL.md §3.4–§3.5)."""
+        return int(self.s.shape[0])
+
+    @property
+    def integral_order(self) -> float:
+        """ν = −m > 0: D^m is the RL integral I^ν."""
+        return -self.m
+
+    @property
+    def derivative_order(self) -> float:
+        """a = m + 1 ∈ (0, 1): D^(m+1) is the RL derivative of order a."""
+        return 1.0 + self.m
+
+    @property
+    def gamma(self) -> float:
+        """Exponent γ = 1 − ν = a of the approximated kernel τ^{−γ} (FRACTIONAL.md §3)."""
+        return 1.0 + self.m
+
+    # -- construction -------------------------------------------------------------------------
+
+    @classmethod
+    def build(cls, m: float, dt: float, horizon: float, eps: float = 1e-9) -> SOEKernel:
+        """Build the SOE of τ^{m} on [dt, horizon] and the step coefficients (FRACTIONAL.md §3–§4).
+
+        Parameters
+        ----------
+        m : float
+            Order of D^m, −1 < m < 0 (e.g. −0.5: integral of order 0.5, derivative of order 0.5).
+        dt : float
+            Time step h > 0 (s). The SOE holds from δ = dt.
+        horizon : float
+            T ≥ dt (s): the largest time at which the error bound is guaranteed (≥ run length).
+        eps : float, optional
+            Relative error bound of the kernel approximation, 0 < eps < 1 (default 1e-9).
+
+        Returns
+        -------
+        SOEKernel
+
+        Raises
+        ------
+        ValueError
+            If an argument is out of range; the message names it.
+
+        Notes
+        -----
+        §3.2: h_u from 2|Γ(γ + 2πi/h_u)|/Γ(γ) = ε/3. §3.3: u_hi = ln(Q^{−1}(γ, ε/3)/δ),
+        u_lo = [ln((ε/3)Γ(γ)(1+γ)) − (1+γ) ln T]/(1+γ), N = ⌈(u_hi − u_lo)/h_u⌉ midpoints.
+        §3.4: an s = 0 node with the rule-consistent weight h_u e^{γ u_lo}/(2 sinh(γ h_u/2))/Γ(γ).
+        P = N + 1 (e.g. 70 for m = −0.5, eps = 1e-9, dt = 1 ms, horizon = 300 s).
+        """
+        m, dt, horizon, eps = float(m), float(dt), float(horizon), float(eps)
+        _check_args(m, dt, horizon, eps)
+        nu = -m
+        gam = 1.0 + m  # γ = 1 − ν
+        h = dt
+        h_u = _solve_h_u(gam, eps)
+        u_hi = math.log(float(gammainccinv(gam, eps / 3.0)) / dt)
+        lg = float(gammaln(gam))
+        u_lo = (math.log(eps / 3.0) + lg + math.log1p(gam) - (1.0 + gam) * math.log(horizon)) / (1.0 + gam)
+        n_nodes = max(1, math.ceil((u_hi - u_lo) / h_u))
+        u = u_lo + h_u * (np.arange(n_nodes, dtype=np.float64) + 0.5)
+        g_gam = math.exp(lg)
+        w0 = h_u * math.exp(gam * u_lo) / (2.0 * math.sinh(gam * h_u / 2.0)) / g_gam
+        s = np.concatenate(([0.0], np.exp(u)))
+        w = np.concatenate(([w0], h_u * np.exp(gam * u) / g_gam))
+
+        # Per-step coefficients (§4, §4.5).
+        y = s * h
+        E = np.exp(-y)
+        A0 = h * _f0(y)
+        A1 = h * _f1(y)
+        c2 = E * A1  # weight of x_{n-2} in the history update
+        c1 = E * (A0 - A1)  # weight of x_{n-1}
+        wf = w / float(gamma_fn(nu))  # weights of the kernel τ^{ν−1}/Γ(ν)
+        local_new = h**nu / float(gamma_fn(nu + 2.0))
+        local_prev = nu * local_new
+
+        p = s.shape[0]
+        r = p + _EXTRA
+        xa, xb, ia, ib, dd, xn = (r + k for k in (_XA, _XB, _IA, _IB, _D, _XN))
+        M = np.zeros((r, r))
+        # H_j(n) = E_j H_j(n−1) + c2_j x_{n−2} + c1_j x_{n−1}
+        M[np.arange(p), np.arange(p)] = E
+        M[xa, :p] = c2
+        M[xb, :p] = c1
+        # sample and integral shift registers
+        M[xb, xa] = 1.0
+        M[xn, xb] = 1.0
+        M[ib, ia] = 1.0
+        # I_n = Σ wf_j H_j(n) + local_prev x_{n−1} + local_new x_n, expressed in the old state
+        M[:p, ib] = wf * E
+        M[xa, ib] = float(wf @ c2)
+        M[xb, ib] = float(wf @ c1) + local_prev
+        M[xn, ib] = local_new
+        # BDF2 of I: (3 I_n − 4 I_{n−1} + I_{n−2}) / (2h)
+        M[:, dd] = (1.5 / h) * M[:, ib]
+        M[ib, dd] += -2.0 / h
+        M[ia, dd] += 0.5 / h
+
+        return cls(
+            m=m,
+            dt=dt,
+            horizon=horizon,
+            eps=eps,
+            h_u=h_u,
+            u_lo=u_lo,
+            u_hi=u_hi,
+            s=_readonly(s),
+            w=_readonly(w),
+            E=_readonly(E),
+            A0=_readonly(A0),
+            A1=_readonly(A1),
+            step_matrix=_readonly(M),
+            local_prev=local_prev,
+            local_new=local_new,
+            tau_coef=h**nu / float(gamma_fn(nu + 1.0)),
+            sigma_coef=h ** (-(1.0 - nu)) / float(gamma_fn(nu)),
+        )
+
+    # -- scalar start-value corrections (FRACTIONAL.md §4.2) ----------------------------------
+
+    def singular_coef(self, n: int) -> float:
+        """Coefficient κ_n with RL_n = BDF2(I)_n + κ_n x_0, for n ≥ 2 (FRACTIONAL.md §4.2).
+
+        BDF2 is linear, so BDF2 of J = I − x_0 τ plus the singular term x_0 σ_n equals BDF2(I)
+        plus κ_n x_0 with κ_n = σ_n − BDF2(τ)_n, τ_k = t_k^ν/Γ(ν+1), σ_k = t_k^{−a}/Γ(1−a).
+        The differences k^ν − (k−1)^ν are formed with expm1/log1p (no cancellation).
+
+        Parameters
+        ----------
+        n : int
+            Step index, n ≥ 2.
+
+        Returns
+        -------
+        float
+            κ_n (s^−a).
+        """
+        nu = -self.m
+
+        def d(k: int) -> float:  # k^ν − (k−1)^ν
+            return 1.0 if k == 1 else -(k**nu) * math.expm1(nu * math.log1p(-1.0 / k))
+
+        bdf2_tau = self.tau_coef * (3.0 * d(n) - d(n - 1)) / (2.0 * self.dt)
+        return self.sigma_coef * n ** (nu - 1.0) - bdf2_tau
+
+
+# --------------------------------------------------------------------------------------------
+# State and step (the pure functional core)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SOEState:
+    """Memory of the online operators after n samples (FRACTIONAL.md §4.5). Read-only arrays.
+
+    Attributes
+    ----------
+    n : int
+        Number of samples consumed; the next call of :func:`soe_step` is at t_n = n·dt.
+    x0 : ndarray, shape (channels,)
+        The first sample x_0 (zeros before the first step).
+    Z : ndarray, shape (channels, P + 6)
+        Packed memory: the history modes H_j (columns 0..P−1, unit of x times s) followed by
+        x_{n−2}, x_{n−1}, I_{n−2}, I_{n−1}, the last BDF2 value and a scratch column. Use the
+        properties below rather than the column layout.
+    x0_nonzero : bool
+        Whether any channel of x_0 is non-zero (only then the singular RL term is added).
+
+    Notes
+    -----
+    FRACTIONAL.md §4.5 lists J_{n−1}, J_{n−2} with J = I^ν(x − x_0). The state holds I_{n−1},
+    I_{n−2} instead, an equivalent parametrisation: J_k = I_k − x_0 t_k^ν/Γ(ν+1), and BDF2 is
+    linear, so the x_0 part enters the derivative as one scalar (:meth:`SOEKernel.singular_coef`).
+    """
+
+    n: int
+    x0: FloatArray
+    Z: FloatArray
+    x0_nonzero: bool
+
+    @property
+    def channels(self) -> int:
+        """Number of channels."""
+        return int(self.Z.shape[0])
+
+    @property
+    def H(self) -> FloatArray:
+        """History modes H_j, shape (channels, P) (FRACTIONAL.md §4.1), for the next step."""
+        return self.Z[:, :_XA]
+
+    @property
+    def x_prev1(self) -> FloatArray:
+        """x_{n−1}, the last sample consumed (zeros if n = 0)."""
+        return self.Z[:, _XB]
+
+    @property
+    def x_prev2(self) -> FloatArray:
+        """x_{n−2} (zeros if n < 2)."""
+        return self.Z[:, _XA]
+
+    @property
+    def I_prev1(self) -> FloatArray:
+        """I_{n−1} = D^m x at the last step."""
+        return self.Z[:, _IB]
+
+    @property
+    def I_prev2(self) -> FloatArray:
+        """I_{n−2}."""
+        return self.Z[:, _IA]
+
+
+def soe_init(kernel: SOEKernel, channels: int) -> SOEState:
+    """Empty memory for ``channels`` signals; the next :func:`soe_step` is t = 0 (FRACTIONAL.md §4.4).
+
+    Parameters
+    ----------
+    kernel : SOEKernel
+    channels : int
+        Number of independent channels (≥ 1), e.g. 5 for v_r.
+
+    Returns
+    -------
+    SOEState
+    """
+    if isinstance(channels, bool) or not isinstance(channels, (int, np.integer)) or channels < 1:
+        raise ValueError(f"channels must be an integer >= 1, got channels={channels!r}")
+    ch = int(channels)
+    return SOEState(
+        n=0,
+        x0=_readonly(np.zeros(ch)),
+        Z=_readonly(np.zeros((ch, kernel.P + _EXTRA))),
+        x0_nonzero=False,
+    )
+
+
+def soe_step(kernel: SOEKernel, state: SOEState, x: npt.ArrayLike) -> tuple[FloatArray, FloatArray, SOEState]:
+    """One step of the online operators: (D^m x, D^(m+1) x) at t_n, RL sense (FRACTIONAL.md §4).
+
+    Pure: ``state`` is not modified; the returned arrays are fresh. Cost and memory per step are
+    independent of n (one (channels × P+6)·(P+6 × P+6) product plus a few vector operations).
+
+    Parameters
+    ----------
+    kernel : SOEKernel
+        Built for the same m and dt as the previous steps.
+    state : SOEState
+        Memory after n samples (from :func:`soe_init` or a previous call).
+    x : array_like, shape (channels,)
+        The sample x_n = x(t_n), t_n = n·dt (unit of x).
+
+    Returns
+    -------
+    Dm : ndarray, shape (channels,)
+        D^m x(t_n) = I^ν x(t_n), ν = −m, by the product trapezoid (§4.1; Diethelm, Ford & Freed
+        2002). Unit of x times s^ν. 0 at n = 0.
+    Dm1 : ndarray, shape (channels,)
+        RL D^(m+1) x(t_n), order a = m + 1: BDF2 of I^ν(x − x_0) plus x_0 t^{−a}/Γ(1−a) (§4.2);
+        backward Euler at n = 1. Unit of x times s^−a. At n = 0: 0 where x_0 = 0 and NaN where
+        x_0 ≠ 0 (the RL derivative is infinite there; never feed it to an observer).
+    state : SOEState
+        Memory after n + 1 samples.
+
+    Raises
+    ------
+    ValueError
+        If ``x`` does not have shape (channels,).
+    """
+    if np.shape(x) != state.x0.shape:
+        raise ValueError(f"x must have shape {state.x0.shape}, got {np.shape(x)}")
+    n = state.n
+    if n >= 2:
+        z = state.Z.copy()
+        z[:, _XN] = x
+        out = z @ kernel.step_matrix
+        out.setflags(write=False)
+        dm = out[:, _IB].copy()
+        # x_0 = 0 (the observer, PAPER.md §4): RL = Caputo and no scalar work is needed.
+        dm1 = out[:, _D] + kernel.singular_coef(n) * state.x0 if state.x0_nonzero else out[:, _D].copy()
+        return dm, dm1, SOEState(n + 1, state.x0, out, state.x0_nonzero)
+    xv = np.array(x, dtype=np.float64)
+    z = np.zeros_like(state.Z)
+    if n == 0:
+        # §4.4: store x_0; I_0 = 0; C_0 = 0; RL_0 = 0 if x_0 = 0, else undefined (NaN).
+        x0 = _readonly(xv)
+        z[:, _XB] = x0
+        dm = np.zeros_like(x0)
+        dm1 = np.where(x0 != 0.0, np.nan, 0.0)
+        return dm, dm1, SOEState(1, x0, _readonly(z), bool(np.any(x0 != 0.0)))
+    # n == 1: empty history, only the last-interval term; BDF2 falls back to backward Euler on
+    # J = I − x_0 τ (J_0 = 0), then the singular term (§4.2, §4.4).
+    x0 = state.x0
+    i1 = kernel.local_prev * x0 + kernel.local_new * xv
+    c1 = (i1 - kernel.tau_coef * x0) / kernel.dt
+    dm1 = c1 + kernel.sigma_coef * x0
+    z[:, _XA] = x0
+    z[:, _XB] = xv
+    z[:, _IB] = i1
+    z[:, _D] = dm1
+    return i1.copy(), dm1, SOEState(2, x0, _readonly(z), state.x0_nonzero)
+
+
+# --------------------------------------------------------------------------------------------
+# Object API
+# --------------------------------------------------------------------------------------------
+
+
+class SOEOperator:
+    """Streaming RL operators D^m and D^(m+1), −1 < m < 0, for a vector of channels.
+
+    A thin stateful wrapper around :func:`soe_step` (FRACTIONAL.md §4; PAPER.md §4.2): it holds a
+    :class:`SOEKernel` and the current :class:`SOEState`.
+
+    Parameters
+    ----------
+    m : float
+        Order, −1 < m < 0: ``step`` returns the integral of order −m and the derivative of order
+        m + 1.
+    dt : float
+        Fixed time step (s); the first call of ``step`` is t = 0, the k-th is t = (k − 1)·dt.
+    horizon : float
+        Longest time (s) for which the kernel error bound holds (≥ run length).
+    eps : float, optional
+        Relative SOE kernel error (default 1e-9).
+    channels : int, optional
+        Number of channels; if omitted, taken from the first sample.
+
+    Examples
+    --------
+    >>> op = SOEOperator(m=-0.5, dt=0.01, horizon=10.0)
+    >>> for k in range(101):
+    ...     i_half, d_half = op.step(np.array([1.0]))
+    >>> round(float(i_half[0]), 6), round(2 * (1.0 / np.pi) ** 0.5, 6)  # I^0.5 1 = 2 sqrt(t/pi)
+    (1.128379, 1.128379)
+    """
+
+    def __init__(
+        self, m: float, dt: float, horizon: float, eps: float = 1e-9, channels: int | None = None
+    ) -> None:
+        self.kernel = SOEKernel.build(m, dt, horizon, eps)
+        self._channels = channels
+        self.state: SOEState | None = None if channels is None else soe_init(self.kernel, channels)
+
+    @property
+    def integral_order(self) -> float:
+        """ν = −m > 0, the order of the first output."""
+        return self.kernel.integral_order
+
+    @property
+    def derivative_order(self) -> float:
+        """a = m + 1 ∈ (0, 1), the order of the second output."""
+        return self.kernel.derivative_order
+
+    @property
+    def n(self) -> int:
+        """Number of samples consumed so far."""
+        return 0 if self.state is None else self.state.n
+
+    @property
+    def t(self) -> float:
+        """Time (s) of the next sample, n·dt."""
+        return self.n * self.kernel.dt
+
+    def reset(self) -> None:
+        """Forget the history; the next ``step`` is t = 0 again."""
+        self.state = None if self._channels is None else soe_init(self.kernel, self._channels)
+
+    def step(self, x: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Consume x(t_n) and return (D^m x(t_n), RL D^(m+1) x(t_n)); see :func:`soe_step`.
+
+        Parameters
+        ----------
+        x : array_like, shape (channels,)
+            Sample at the next time step.
+
+        Returns
+        -------
+        tuple of ndarray
+            The integral of order −m and the RL derivative of order m + 1, one value per channel.
+        """
+        state = self.state
+        if state is None:
+            shape = np.shape(x)
+            if len(shape) != 1:
+                raise ValueError(f"x must be a 1-D array (one value per channel), got shape {shape}")
+            state = soe_init(self.kernel, shape[0])
+        dm, dm1, self.state = soe_step(self.kernel, state, x)
+        return dm, dm1
+
+
+# --------------------------------------------------------------------------------------------
+# Checks and full-memory references (for tests; O(N²))
+# --------------------------------------------------------------------------------------------
+
+
+def kernel_relative_error(kernel: SOEKernel, tau: npt.ArrayLike) -> FloatArray:
+    """Relative error |Σ_j w_j e^{−s_j τ}·τ^γ − 1| of the SOE at lags τ (FRACTIONAL.md §3, §8).
+
+    Parameters
+    ----------
+    kernel : SOEKernel
+    tau : array_like
+        Lags τ > 0 (s). The bound ``kernel.eps`` holds on [kernel.dt, kernel.horizon].
+
+    Returns
+    -------
+    ndarray
+        Relative error at each τ (same shape as ``tau``).
+    """
+    t = np.asarray(tau, dtype=np.float64)
+    flat = t.reshape(-1)
+    approx = np.exp(-np.multiply.outer(flat, kernel.s)) @ kernel.w
+    err = np.abs(approx * flat**kernel.gamma - 1.0)
+    return err.reshape(t.shape)
+
+
+def _as_2d(x: npt.ArrayLike) -> tuple[FloatArray, bool]:
+    a = np.asarray(x, dtype=np.float64)
+    if a.ndim == 1:
+        return a[:, None], True
+    if a.ndim != 2:
+        raise ValueError(f"x must have shape (N,) or (N, channels), got {a.shape}")
+    return a, False
+
+
+def _causal_convolve(c: FloatArray, x: FloatArray) -> FloatArray:
+    """y_n = Σ_{k=0}^{n} c_k x_{n−k} per column of x (N, ch), exact direct sums (np.convolve)."""
+    n = x.shape[0]
+    return np.stack([np.convolve(c, x[:, j])[:n] for j in range(x.shape[1])], axis=1)
+
+
+def gl_full_memory(x: npt.ArrayLike, order: float, dt: float) -> FloatArray:
+    """Full-memory Grünwald–Letnikov D^order x at every sample (FRACTIONAL.md §5; Podlubny 1999).
+
+    D^α x(t_n) ≈ h^{−α} Σ_{j=0}^{n} g_j x_{n−j}, g_0 = 1, g_j = g_{j−1}(1 − (α+1)/j). First order;
+    RL sense. A negative ``order`` gives the integral of order −order. O(N²): a test reference only.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,) or (N, channels)
+        Samples at t_n = n·dt, n = 0..N−1.
+    order : float
+        α, of either sign (α = −0.5: I^{0.5}; α = 0.5: RL D^{0.5}).
+    dt : float
+        Step h > 0 (s).
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+    """
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got dt={dt!r}")
+    xs, flat = _as_2d(x)
+    n = xs.shape[0]
+    g = np.ones(n)
+    if n > 1:
+        j = np.arange(1, n, dtype=np.float64)
+        g[1:] = np.cumprod(1.0 - (order + 1.0) / j)
+    y = dt ** (-order) * _causal_convolve(g, xs)
+    return y[:, 0] if flat else y
+
+
+def _binom_tail(p: float, u: FloatArray, start: int, step: int, terms: int) -> FloatArray:
+    """Σ_{k} |C(p, k)| u^k for k = start, start+step, …, `terms` terms (all terms positive here)."""
+    out = np.zeros_like(u)
+    coef = 1.0
+    for k in range(1, start + step * (terms - 1) + 1):
+        coef *= (p - k + 1) / k  # C(p, k)
+        if k >= start and (k - start) % step == 0:
+            out += abs(coef) * u**k
+    return out
+
+
+def trapezoid_full_memory(x: npt.ArrayLike, nu: float, dt: float) -> FloatArray:
+    """Full-memory product-trapezoid I^ν x (Diethelm, Ford & Freed 2002; FRACTIONAL.md §4.1).
+
+    I_n = h^ν/Γ(ν+2)·[a_{0,n} x_0 + Σ_{k=0}^{n−1} c_k x_{n−k}], c_0 = 1,
+    c_k = (k+1)^{ν+1} − 2k^{ν+1} + (k−1)^{ν+1}, a_{0,n} = (n−1)^{ν+1} − (n−ν−1) n^ν, I_0 = 0.
+    This is the scheme of :func:`soe_step` with the exact kernel. c_k and a_{0,n} are evaluated
+    by their positive binomial series for k ≥ 8 (the closed forms lose ~k² ulp to cancellation).
+    O(N²); a test reference only.
+
+    Parameters
+    ----------
+    x : array_like, shape (N,) or (N, channels)
+        Samples at t_n = n·dt.
+    nu : float
+        Integral order ν ∈ (0, 1) (= −m).
+    dt : float
+        Step h > 0 (s).
+
+    Returns
+    -------
+    ndarray, same shape as ``x``
+        I^ν x at t_n (unit of x times s^ν).
+    """
+    if not 0.0 < nu < 1.0:
+        raise ValueError(f"nu must satisfy 0 < nu < 1, got nu={nu!r}")
+    if not dt > 0:
+        raise ValueError(f"dt must be > 0, got dt={dt!r}")
+    xs, flat = _as_2d(x)
+    n = xs.shape[0]
+    p = nu + 1.0
+    k = np.arange(n, dtype=np.float64)
+    c = np.ones(n)
+    a0 = np.zeros(n)
+    kmin = 8
+    small = (k >= 1) & (k < kmin)
+    ks = k[small]
+    c[small] = (ks + 1) ** p - 2 * ks**p + (ks - 1) ** p
+    a0[small] = (ks - 1) ** p - (ks - nu - 1) * ks**nu
+    big = k >= kmin
+    if np.any(big):
+        kb = k[big]
+        u = 1.0 / kb
+        # (1+u)^p + (1−u)^p − 2 = 2 Σ_{j≥1} C(p, 2j) u^{2j};  (1−u)^p − 1 + p u = Σ_{j≥2} |C(p, j)| u^j
+        c[big] = kb**p * 2.0 * _binom_tail(p, u, start=2, step=2, terms=14)
+        a0[big] = kb**p * _binom_tail(p, u, start=2, step=1, terms=24)
+    conv = _causal_convolve(c, xs)
+    y = np.zeros_like(xs)
+    if n > 1:
+        y[1:] = a0[1:, None] * xs[0] + conv[1:] - c[1:, None] * xs[0]
+    y *= dt**nu / float(gamma_fn(nu + 2.0))
+    return y[:, 0] if flat else y
