@@ -26,7 +26,7 @@ Public API
 * Checks and references for tests: :func:`kernel_relative_error`, :func:`gl_full_memory`
   (Grünwald–Letnikov, §5), :func:`trapezoid_full_memory` (full-memory product trapezoid, §4.1).
 
-This module imports only numpy and scipy (no transport, PAPER.md/DESIGN.md §2).
+This module imports only numpy and scipy (no zenoh, no msgpack: DESIGN.md §2).
 """
 
 from __future__ import annotations
@@ -226,7 +226,7 @@ class SOEKernel:
     def __post_init__(self) -> None:
         _check_args(self.m, self.dt, self.horizon, self.eps)
 
-    # -- derived orders (explicit signs, FRACTIONAL.md §10.10) --------------------------------
+    # -- derived orders (explicit signs, FRACTIONAL.md §10 pitfall 10) --------------------------------
 
     @property
     def P(self) -> int:
