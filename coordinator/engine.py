@@ -119,7 +119,7 @@ def run_single(sc: Scenario, observer: str, progress: Progress | None = None, ve
     spec = sc.vehicles[vehicle]
     cfg = make_agent_config(sc, observer)
     path = sc.path.build()
-    st = agent_init(cfg, initial_state(spec))
+    st = agent_init(cfg, initial_state(spec), spec.initial_s)
     rec = _Recorder(sc.run.steps, sc.run.rate // sc.run.record_rate, FIELDS)
     t0 = time.perf_counter()
     u_d = spec.speed
@@ -168,7 +168,7 @@ def run_formation(sc: Scenario, observer: str = "fosmo", progress: Progress | No
     matter, and the result is the same as in any engine that respects the delivery steps.
     """
     cfgs = member_configs(sc, observer)
-    states = [member_init(c, initial_state(v)) for c, v in zip(cfgs, sc.vehicles, strict=True)]
+    states = [member_init(c, initial_state(v), v.initial_s) for c, v in zip(cfgs, sc.vehicles, strict=True)]
     bus = MemoryTransport()
     prior = {i: st.agent.s for i, st in enumerate(states)}
     inboxes = [Inbox(i, sc.run.rate, sc.channel, prior) for i in range(len(cfgs))]

@@ -76,6 +76,7 @@ class VehicleSpec:
     name: str = "auv0"
     initial_pose: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)  # x, y, z (m), θ, ψ (rad)
     initial_velocity: tuple[float, float, float, float, float] = (0.15, 0.0, 0.0, 0.0, 0.0)  # u, v, w, q, r
+    initial_s: float = 0.0  # path parameter at t = 0 (PAPER.md §11 row 16)
     speed: float = 2.5  # m/s, desired surge (Case 1: u_d; Case 2 leader: U_l,d; unused by followers)
     iota: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),)  # formation vector per path phase, m
 

@@ -11,7 +11,6 @@ Euler (§6.1 step 7). Optional actuator limits clip τ after the law (off by def
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from vehicle.model import Vec3
@@ -47,10 +46,6 @@ def ismc_init() -> IsmcState:
     return IsmcState((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None)
 
 
-def _sgn(x: float) -> float:
-    return (x > 0.0) - (x < 0.0)
-
-
 def ismc(
     st: IsmcState,
     v: Vec3,
@@ -66,25 +61,25 @@ def ismc(
     ``v`` = (u, q, r) measured, ``v_d`` = (u_d, q_d, r_d), ``G_hat`` = (Ĝ_u, Ĝ_q, Ĝ_r),
     ``mass`` = (m_1, m_4, m_5). Returns (τ, next state, S) with S the sliding variables.
     """
-    vd_dot = (0.0, 0.0, 0.0) if st.v_d_prev is None else tuple((a - b) / dt for a, b in zip(v_d, st.v_d_prev, strict=True))
-    tau = [0.0, 0.0, 0.0]
-    s_out = [0.0, 0.0, 0.0]
-    int_e = [0.0, 0.0, 0.0]
-    phi = [0.0, 0.0, 0.0]
-    h1, h2, b1, b2, gam = k.h1, k.h2, k.b1, k.b2, k.gamma
+    prev = st.v_d_prev
+    h1, h2, b1, b2, gam, kp = k.h1, k.h2, k.b1, k.b2, k.gamma, k.k_phi
+    tau: list[float] = []
+    s_out: list[float] = []
+    int_e: list[float] = []
+    phi: list[float] = []
     for i in range(3):
         e = v[i] - v_d[i]
         s = h1 * e + h2 * st.int_e[i]
-        sg = _sgn(s)
-        t = mass[i] * (
-            -G_hat[i] + vd_dot[i] - st.phi_hat[i] * sg - (h2 * e + b1 * math.pow(abs(s), gam) * sg + b2 * s) / h1
-        )
+        a = abs(s)
+        sg = (s > 0.0) - (s < 0.0)
+        vd_dot = 0.0 if prev is None else (v_d[i] - prev[i]) / dt
+        t = mass[i] * (-G_hat[i] + vd_dot - st.phi_hat[i] * sg - (h2 * e + b1 * a**gam * sg + b2 * s) / h1)
         if tau_max is not None:
             t = min(max(t, -tau_max[i]), tau_max[i])
-        tau[i] = t
-        s_out[i] = s
-        int_e[i] = st.int_e[i] + dt * e
-        phi[i] = st.phi_hat[i] + dt * h1 * k.k_phi * abs(s)
+        tau.append(t)
+        s_out.append(s)
+        int_e.append(st.int_e[i] + dt * e)
+        phi.append(st.phi_hat[i] + dt * h1 * kp * a)
     return (
         (tau[0], tau[1], tau[2]),
         IsmcState((int_e[0], int_e[1], int_e[2]), (phi[0], phi[1], phi[2]), v_d),

@@ -9,7 +9,8 @@ rad/s². Each observer is a frozen parameter object with three pure methods:
   with the values at t_k (§6.1 steps 4 and 7). ``G_meas`` is the measured acceleration minus
   M⁻¹τ (§4.1), ``minv_tau`` = M⁻¹τ_k on the five channels.
 
-States are frozen dataclasses of numpy arrays; ``update`` never modifies its input.
+States are frozen dataclasses of tuples (and the SOE memory); ``update`` never modifies its input.
+The per-channel arithmetic is plain Python: for five channels numpy's per-call cost dominates.
 Observers are chosen by name in a scenario via ``OBSERVERS``.
 """
 
@@ -36,8 +37,7 @@ class Observer(Protocol):
     def update(self, state: Any, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float) -> Any: ...
 
 
-def _as_tuple(a: Array) -> Vec5:
-    return (float(a[0]), float(a[1]), float(a[2]), float(a[3]), float(a[4]))
+_ZERO5 = (0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 # --- FOSMO ---------------------------------------------------------------------------------
@@ -45,10 +45,9 @@ def _as_tuple(a: Array) -> Vec5:
 
 @dataclass(frozen=True, slots=True)
 class FosmoState:
-    v_hat: Array  # (5,) v̂_r
-    G_hat: Array  # (5,) Ĝ
-    omega_hat: Array  # (5,) adaptive switching gains ω̂ (eq. 21)
-    G_hat_t: Vec5  # Ĝ as floats, for the controller
+    v_hat: Vec5  # v̂_r
+    G_hat: Vec5  # Ĝ
+    omega_hat: Vec5  # adaptive switching gains ω̂ (eq. 21)
     frac: SOEState  # SOE memory of D^m ṽ_r: the fractional history is state
 
 
@@ -93,30 +92,28 @@ class Fosmo:
         self.kernel = SOEKernel.build(gains.m, dt, horizon, gains.eps)
 
     def init(self, v_r0: Vec5) -> FosmoState:
-        z = np.zeros(5)
-        return FosmoState(np.array(v_r0, dtype=float), z, z, (0.0,) * 5, soe_init(self.kernel, 5))  # type: ignore[arg-type]
+        return FosmoState(tuple(map(float, v_r0)), _ZERO5, _ZERO5, soe_init(self.kernel, 5))  # type: ignore[arg-type]
 
     def estimate(self, state: FosmoState) -> Vec5:
-        return state.G_hat_t
+        return state.G_hat
 
     def update(self, st: FosmoState, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float) -> FosmoState:
-        vt = np.array(v_r) - st.v_hat
-        vtd = np.array(G_meas) - st.G_hat
         k = self.gains
+        k_s, mu1, mu2, mu3, e1, e2, lam_dt = k.k_s, k.mu1, k.mu2, k.mu3, k.e1, k.e2, k.lam * dt
+        vt = [a - b for a, b in zip(v_r, st.v_hat, strict=True)]
         dm, dm1, frac = soe_step(self.kernel, st.frac, vt)
-        omega = k.k_s * vt + dm + vtd
-        a = np.abs(omega)
-        sg = np.sign(omega)
-        reach = (st.omega_hat + k.mu1 * a**k.e1 + k.mu2 * a**k.e2) * sg + k.mu3 * omega
-        G_dot = dm1 + k.k_s * vtd + reach
-        G_hat = st.G_hat + dt * G_dot
-        return FosmoState(
-            st.v_hat + dt * (st.G_hat + np.array(minv_tau)),
-            G_hat,
-            st.omega_hat + (dt * k.lam) * a,
-            _as_tuple(G_hat),
-            frac,
-        )
+        G_hat, omega_hat, v_hat = [], [], []
+        for i, (dmi, dm1i) in enumerate(zip(dm.tolist(), dm1.tolist(), strict=True)):
+            gh = st.G_hat[i]
+            vtd = G_meas[i] - gh  # ṽ̇ = G_meas − Ĝ (§4.1)
+            om = k_s * vt[i] + dmi + vtd  # Ω, eq. 17
+            a = abs(om)
+            sg = (om > 0.0) - (om < 0.0)
+            reach = (st.omega_hat[i] + mu1 * a**e1 + mu2 * a**e2) * sg + mu3 * om  # eq. 19 terms
+            G_hat.append(gh + dt * (dm1i + k_s * vtd + reach))  # eq. 20
+            omega_hat.append(st.omega_hat[i] + lam_dt * a)  # eq. 21
+            v_hat.append(st.v_hat[i] + dt * (gh + minv_tau[i]))  # after eq. 16
+        return FosmoState(tuple(v_hat), tuple(G_hat), tuple(omega_hat), frac)  # type: ignore[arg-type]
 
 
 # --- Method 1: linear reaching-law SMO -----------------------------------------------------
@@ -124,10 +121,9 @@ class Fosmo:
 
 @dataclass(frozen=True, slots=True)
 class SmoState:
-    v_hat: Array
-    G_hat: Array
-    omega_hat: Array
-    G_hat_t: Vec5
+    v_hat: Vec5
+    G_hat: Vec5
+    omega_hat: Vec5
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,23 +144,23 @@ class Smo:
                 raise ValueError(f"Smo.{n} must be > 0, got {getattr(self, n)}")
 
     def init(self, v_r0: Vec5) -> SmoState:
-        z = np.zeros(5)
-        return SmoState(np.array(v_r0, dtype=float), z, z, (0.0,) * 5)
+        return SmoState(tuple(map(float, v_r0)), _ZERO5, _ZERO5)  # type: ignore[arg-type]
 
     def estimate(self, state: SmoState) -> Vec5:
-        return state.G_hat_t
+        return state.G_hat
 
     def update(self, st: SmoState, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float) -> SmoState:
-        vt = np.array(v_r) - st.v_hat
-        vtd = np.array(G_meas) - st.G_hat
-        omega = self.k_s * vt + vtd
-        G_hat = st.G_hat + dt * (self.k_s * vtd + st.omega_hat * np.sign(omega) + self.mu3 * omega)
-        return SmoState(
-            st.v_hat + dt * (st.G_hat + np.array(minv_tau)),
-            G_hat,
-            st.omega_hat + (dt * self.lam) * np.abs(omega),
-            _as_tuple(G_hat),
-        )
+        k_s, mu3, lam_dt = self.k_s, self.mu3, self.lam * dt
+        G_hat, omega_hat, v_hat = [], [], []
+        for i in range(5):
+            gh = st.G_hat[i]
+            vtd = G_meas[i] - gh
+            om = k_s * (v_r[i] - st.v_hat[i]) + vtd
+            sg = (om > 0.0) - (om < 0.0)
+            G_hat.append(gh + dt * (k_s * vtd + st.omega_hat[i] * sg + mu3 * om))
+            omega_hat.append(st.omega_hat[i] + lam_dt * abs(om))
+            v_hat.append(st.v_hat[i] + dt * (gh + minv_tau[i]))
+        return SmoState(tuple(v_hat), tuple(G_hat), tuple(omega_hat))  # type: ignore[arg-type]
 
 
 # --- Method 2: nonlinear disturbance observer ----------------------------------------------

@@ -18,7 +18,7 @@ DT = 1e-3
 
 def simulate(observer, G, t_end: float):
     v = np.zeros(5)
-    st = observer.init(tuple(v))
+    st = observer.init(tuple(v.tolist()))
     ts, err = [], []
     for k in range(int(round(t_end / DT))):
         t = k * DT
@@ -27,7 +27,7 @@ def simulate(observer, G, t_end: float):
         gh = np.array(observer.estimate(st))
         ts.append(t)
         err.append(g - gh)
-        st = observer.update(st, tuple(v), tuple(g), tuple(minv_tau), DT)
+        st = observer.update(st, tuple(v.tolist()), tuple(g.tolist()), tuple(minv_tau.tolist()), DT)
         v = v + DT * (g + minv_tau)
     return np.array(ts), np.array(err)
 
@@ -80,32 +80,30 @@ def test_fosmo_step_is_eq17_and_eq20_term_by_term() -> None:
     st = obs.init(v0)
     st = obs.update(st, v0, (0.3,) * 5, (0.1,) * 5, DT)  # ṽ(0) = 0: RL = Caputo, no singular term (§4)
     for _ in range(20):  # build some history
-        st = obs.update(st, tuple(rng.normal(size=5) * 0.01 + 1.0), tuple(rng.normal(size=5)), (0.1,) * 5, DT)
+        st = obs.update(st, tuple((rng.normal(size=5) * 0.01 + 1.0).tolist()), tuple(rng.normal(size=5).tolist()), (0.1,) * 5, DT)
     v_r, G_meas, minv_tau = rng.normal(size=5), rng.normal(size=5), rng.normal(size=5)
-    nxt = obs.update(st, tuple(v_r), tuple(G_meas), tuple(minv_tau), DT)
+    nxt = obs.update(st, tuple(v_r.tolist()), tuple(G_meas.tolist()), tuple(minv_tau.tolist()), DT)
     k = obs.gains
-    vt = v_r - st.v_hat
-    vtd = G_meas - st.G_hat
+    vt = v_r - np.array(st.v_hat)
+    vtd = G_meas - np.array(st.G_hat)
     dm, dm1, _ = soe_step(obs.kernel, st.frac, vt)
     omega = k.k_s * vt + dm + vtd  # eq. 17
     sig = lambda x, p: np.abs(x) ** p * np.sign(x)  # noqa: E731
-    G_dot = dm1 + k.k_s * vtd + st.omega_hat * np.sign(omega) + k.mu1 * sig(omega, k.e1) + k.mu2 * sig(omega, k.e2) + k.mu3 * omega
-    np.testing.assert_allclose(nxt.G_hat, st.G_hat + DT * G_dot, rtol=1e-13, atol=1e-15)  # eq. 20
-    np.testing.assert_allclose(nxt.omega_hat, st.omega_hat + DT * k.lam * np.abs(omega), rtol=1e-13)  # eq. 21
-    np.testing.assert_allclose(nxt.v_hat, st.v_hat + DT * (st.G_hat + minv_tau), rtol=1e-13)  # after eq. 16
-    assert nxt.G_hat_t == tuple(nxt.G_hat)
+    G_dot = dm1 + k.k_s * vtd + np.array(st.omega_hat) * np.sign(omega) + k.mu1 * sig(omega, k.e1) + k.mu2 * sig(omega, k.e2) + k.mu3 * omega
+    np.testing.assert_allclose(nxt.G_hat, np.array(st.G_hat) + DT * G_dot, rtol=1e-13, atol=1e-15)  # eq. 20
+    np.testing.assert_allclose(nxt.omega_hat, np.array(st.omega_hat) + DT * k.lam * np.abs(omega), rtol=1e-13)  # eq. 21
+    np.testing.assert_allclose(nxt.v_hat, np.array(st.v_hat) + DT * (np.array(st.G_hat) + minv_tau), rtol=1e-13)
 
 
 def test_update_does_not_modify_its_input_state() -> None:
     obs = Fosmo(FosmoGains(), DT, 2.0)
     st = obs.init((1.0, 0.0, 0.0, 0.0, 0.0))
-    snap = (st.v_hat.copy(), st.G_hat.copy(), st.omega_hat.copy())
+    snap = (st.v_hat, st.G_hat, st.omega_hat, st.frac.Z.copy())
     for _ in range(3):
         nxt = obs.update(st, (1.1, 0.0, 0.0, 0.0, 0.0), (0.5,) * 5, (0.0,) * 5, DT)
-    np.testing.assert_array_equal(st.v_hat, snap[0])
-    np.testing.assert_array_equal(st.G_hat, snap[1])
-    np.testing.assert_array_equal(st.omega_hat, snap[2])
-    assert nxt.frac is not st.frac
+    assert (st.v_hat, st.G_hat, st.omega_hat) == snap[:3]
+    np.testing.assert_array_equal(st.frac.Z, snap[3])
+    assert nxt.frac is not st.frac and nxt.G_hat != st.G_hat
 
 
 def test_adaptive_gain_grows_with_the_sliding_variable() -> None:

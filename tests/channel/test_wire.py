@@ -1,0 +1,64 @@
+"""DESIGN.md §4: the coordination message on the wire — golden bytes and strict decoding."""
+
+from __future__ import annotations
+
+import math
+
+import msgpack
+import pytest
+
+from channel.wire import MAX_MESSAGE_BYTES, PathParam, WireError, decode, encode
+
+# msgpack by hand: fixmap(6); "v": 1; "k": "s"; "src": 3; "seq": 7; "t": float64 0.5; "s": float64 12.25
+GOLDEN = "86" "a17601" "a16ba173" "a373726303" "a373657107" "a174cb3fe0000000000000" "a173cb4028800000000000"
+
+
+def test_golden_bytes() -> None:
+    assert encode(PathParam(src=3, seq=7, t=0.5, s=12.25)).hex() == GOLDEN
+
+
+def test_round_trip_is_exact() -> None:
+    m = PathParam(src=2, seq=123456, t=149.9, s=math.pi * 1e3)
+    data = encode(m)
+    assert decode(data) == m
+    assert len(data) <= MAX_MESSAGE_BYTES
+
+
+def _raw(**changes: object) -> bytes:
+    d: dict[str, object] = {"v": 1, "k": "s", "src": 1, "seq": 2, "t": 0.5, "s": 1.0}
+    d.update(changes)
+    for k in [k for k, v in d.items() if v is ...]:
+        del d[k]
+    return msgpack.packb(d, use_bin_type=True)
+
+
+@pytest.mark.parametrize(
+    ("payload", "message"),
+    [
+        (_raw(v=2), "schema version 2 not supported"),
+        (_raw(v=True), "schema version"),
+        (_raw(k="x"), "unknown message kind"),
+        (_raw(extra=1), "expected keys"),
+        (_raw(s=...), "expected keys"),
+        (_raw(s=float("nan")), "s: must be finite"),
+        (_raw(t=float("inf")), "t: must be finite"),
+        (_raw(t=-1.0), "t: must be >= 0"),
+        (_raw(s=3), "s: must be a float, got int"),
+        (_raw(src=True), "src: must be an integer, got bool"),
+        (_raw(src=5000), "src: must lie in [0, 1023]"),
+        (_raw(seq=-1), "seq: must lie in"),
+        (_raw(src="1"), "src: must be an integer, got str"),
+        (msgpack.packb([1, 2, 3]), "expected a map"),
+        (b"\xc1\xc1", "not msgpack"),
+        (b"\x92", "not msgpack"),
+        (b"x" * (MAX_MESSAGE_BYTES + 1), "payload too large"),
+    ],
+)
+def test_decode_rejects(payload: bytes, message: str) -> None:
+    with pytest.raises(WireError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        decode(payload)
+
+
+def test_the_message_refuses_bad_values_at_construction() -> None:
+    with pytest.raises(WireError, match="s: must be finite"):
+        PathParam(0, 0, 0.0, float("nan"))
