@@ -100,12 +100,27 @@ def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from coordinator.case1 import run_case1
+    from coordinator.case2 import run_case2, scenario_variants
 
     sc = with_provenance(load(resolve_scenario_path(args.scenario), args.set or []))
+    formation = len(sc.vehicles) > 1
+    if formation:
+        names = list(scenario_variants(sc, args.compare or []))  # validates --compare before anything runs
+        if len(sc.run.observers) != 1:
+            raise ScenarioError(f"run.observers: a formation run uses one observer on every vehicle, got {list(sc.run.observers)}")
+    elif args.compare:
+        raise ScenarioError("--compare: speed-law variants need a formation scenario (more than one vehicle)")
+    else:
+        names = list(sc.run.observers)
     run_dir = prepare_run_dir(args.output, sc)
     (run_dir / "scenario.toml").write_text(to_toml(sc), encoding="utf-8")
-    print(f"shoal: {sc.name}: {len(sc.vehicles)} vehicle(s), {sc.run.duration:g} s at dt = {sc.run.dt:g} s -> {run_dir}", file=sys.stderr)
-    summary = run_case1(sc, run_dir, Progress(sc.run.observers))
+    print(
+        f"shoal: {sc.name}: {len(sc.vehicles)} vehicle(s), {sc.run.duration:g} s at dt = {sc.run.dt:g} s, "
+        f"runs {names} -> {run_dir}",
+        file=sys.stderr,
+    )
+    progress = Progress(names)
+    summary = run_case2(sc, run_dir, args.compare or [], progress) if formation else run_case1(sc, run_dir, progress)
     print(json.dumps(summary, indent=2))
     return 0
 
@@ -120,9 +135,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="shoal", description="Formation control of underactuated AUVs (He et al. 2025)")
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")
-    run.add_argument("scenario", help="scenario TOML file or built-in name (case1)")
+    run.add_argument("scenario", help="scenario TOML file or built-in name (case1, case2)")
     run.add_argument("-o", "--output", type=Path, default=None, help="run directory (default runs/<name>-<time>)")
     run.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario value, e.g. run.duration=30")
+    run.add_argument(
+        "--compare", action="append", metavar="LAW-SHAPE",
+        help="formation scenarios: also run a speed-law variant, e.g. A-tanh or B-arctan (repeatable)",
+    )  # fmt: skip
     run.set_defaults(func=cmd_run)
     val = sub.add_parser("validate", help="check a scenario and print it fully resolved")
     val.add_argument("scenario")
