@@ -243,6 +243,8 @@ def formation_metrics(
             observer_error_rms: {V: {"230-300": {c: RMS of G_c − Ĝ_c}}}
             max_observer_error_after_switch: {V: {c: max |G_c − Ĝ_c| in [sw, sw + 1)}}
             aoi:         {F: {"mean", "max"}}                                         s, all samples
+                  (with ``sample_period`` equal to the exchange period the samples all fall at
+                  the same phase of the sawtooth, so mean = max)
             run:         {"t_first", "t_last", "n_samples", "dt", "switch_time", "vehicles",
                           "sample_period"}   (dt is the period of the samples used)
 
