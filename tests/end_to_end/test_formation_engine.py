@@ -106,3 +106,33 @@ def test_law_b_holds_the_triangle_where_law_a_keeps_a_steady_s_tilde(scenarios_d
     else:
         assert np.abs(tr["f1"]["s_tilde"][late]).max() < 0.01
         assert np.abs(tr["f2"]["s_tilde"][late]).max() < 0.01
+
+
+@pytest.mark.timeout(300)
+def test_cli_formation_run_with_a_variant(tmp_path: Path) -> None:
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "--set", "run.duration=3", "--compare", "A-tanh", "-o", str(out)]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert res.returncode == 0, res.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert list(metrics["variants"]) == ["B-tanh", "A-tanh"]
+    assert metrics["variants"]["B-tanh"]["channel"]["f1"]["delivered"] == 2 * 30
+    assert {p.name for p in (out / "trajectories" / "A-tanh").glob("*.npz")} == {"leader.npz", "f1.npz", "f2.npz"}
+    assert (out / "figures" / "formation_3d.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "figures" / "A-tanh" / "s_tilde.png").is_file()
+    assert "B-tanh" in (out / "comparison.md").read_text()
+
+
+def test_cli_rejects_a_bad_variant_before_running(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "--compare", "C-sigmoid", "-o", str(out)]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and "--compare 'C-sigmoid'" in res.stderr
+    assert not out.exists()
