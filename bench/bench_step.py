@@ -32,10 +32,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--duration", type=float, default=200.0)
     ap.add_argument("--observers", default="fosmo,smo,ndo")
-    ap.add_argument("--case2", type=float, default=0.0, metavar="D", help="also run Case 2 for D simulated seconds")
+    ap.add_argument(
+        "--case2", type=float, default=0.0, metavar="D", help="also run Case 2 for D simulated seconds"
+    )
     args = ap.parse_args()
     sc = load(ROOT / "scenarios" / "case1.toml", [f"run.duration={args.duration}"])
-    print(f"# bench_step: Case 1, {args.duration:g} s at dt = {sc.run.dt * 1e3:g} ms, one vehicle, in-process")
+    print(
+        f"# bench_step: Case 1, {args.duration:g} s at dt = {sc.run.dt * 1e3:g} ms, one vehicle, in-process"
+    )
     print(f"# python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cores")
     print("| observer | wall (s) | real-time factor | µs per step | RSS at 10 % / 50 % / 100 % (MiB) |")
     print("|---|---|---|---|---|")

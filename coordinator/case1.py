@@ -19,7 +19,9 @@ from coordinator.parallel import NamedProgress, run_parallel
 from coordinator.scenario import Scenario
 
 
-def run_observers(sc: Scenario, progress: NamedProgress | None = None, jobs: int | None = None) -> dict[str, RunResult]:
+def run_observers(
+    sc: Scenario, progress: NamedProgress | None = None, jobs: int | None = None
+) -> dict[str, RunResult]:
     """Run every observer of ``sc.run.observers``, in parallel processes when there are several."""
     return run_parallel(run_single, {n: (sc, n) for n in sc.run.observers}, progress, jobs)
 
@@ -45,7 +47,9 @@ def run_case1(sc: Scenario, run_dir: Path, progress: NamedProgress | None = None
         "wall_s": {n: round(r.wall_s, 3) for n, r in results.items()},
     }
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    (run_dir / "comparison.md").write_text(analysis.comparison_markdown(metrics["observers"]), encoding="utf-8")
+    (run_dir / "comparison.md").write_text(
+        analysis.comparison_markdown(metrics["observers"]), encoding="utf-8"
+    )
     figures = plots.plot_case1({n: r.traj for n, r in results.items()}, run_dir / "figures")
     print(f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr)
     return {

@@ -34,7 +34,9 @@ def parse_variant(text: str, base: FormationGains) -> FormationGains:
     try:
         return replace(base, law=law, shape=shape or base.shape)  # type: ignore[arg-type]
     except ValueError as exc:
-        raise ScenarioError(f"--compare {text!r}: expected LAW-SHAPE with LAW in A, B and SHAPE in tanh, arctan ({exc})") from None
+        raise ScenarioError(
+            f"--compare {text!r}: expected LAW-SHAPE with LAW in A, B and SHAPE in tanh, arctan ({exc})"
+        ) from None
 
 
 def scenario_variants(sc: Scenario, compare: Sequence[str]) -> dict[str, Scenario]:
@@ -45,18 +47,27 @@ def scenario_variants(sc: Scenario, compare: Sequence[str]) -> dict[str, Scenari
     return out
 
 
-def run_variants(variants: dict[str, Scenario], progress: NamedProgress | None = None) -> dict[str, FormationResult]:
+def run_variants(
+    variants: dict[str, Scenario], progress: NamedProgress | None = None
+) -> dict[str, FormationResult]:
     return run_parallel(run_formation, {n: (sc, sc.run.observers[0]) for n, sc in variants.items()}, progress)
 
 
-def run_case2(sc: Scenario, run_dir: Path, compare: Sequence[str] = (), progress: NamedProgress | None = None) -> dict[str, Any]:
+def run_case2(
+    sc: Scenario, run_dir: Path, compare: Sequence[str] = (), progress: NamedProgress | None = None
+) -> dict[str, Any]:
     from coordinator import formation_analysis, formation_plots
 
     variants = scenario_variants(sc, compare)
     results = run_variants(variants, progress)
     iotas = {v.name: v.iota for v in sc.vehicles}
     switch = None if sc.switch is None else sc.switch.time
-    metrics: dict[str, Any] = {"scenario": sc.name, "duration_s": sc.run.duration, "dt_s": sc.run.dt, "variants": {}}
+    metrics: dict[str, Any] = {
+        "scenario": sc.name,
+        "duration_s": sc.run.duration,
+        "dt_s": sc.run.dt,
+        "variants": {},
+    }
     figures: list[Path] = []
     for i, (name, res) in enumerate(results.items()):
         tdir = run_dir / "trajectories" / name

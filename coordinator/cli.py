@@ -15,10 +15,10 @@ import platform
 import sys
 import time
 from collections.abc import Sequence
-from typing import TextIO
 from dataclasses import replace
 from importlib import metadata
 from pathlib import Path
+from typing import TextIO
 
 import numpy as np
 
@@ -36,7 +36,9 @@ def resolve_scenario_path(arg: str) -> Path:
     if builtin.is_file():
         return builtin
     names = sorted(f.stem for f in BUILTIN_DIR.glob("*.toml")) if BUILTIN_DIR.is_dir() else []
-    raise ScenarioError(f"{arg}: no such scenario file, and no built-in scenario of that name (built-in: {names})")
+    raise ScenarioError(
+        f"{arg}: no such scenario file, and no built-in scenario of that name (built-in: {names})"
+    )
 
 
 def _version(pkg: str) -> str:
@@ -107,7 +109,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     if formation:
         names = list(scenario_variants(sc, args.compare or []))  # validates --compare before anything runs
         if len(sc.run.observers) != 1:
-            raise ScenarioError(f"run.observers: a formation run uses one observer on every vehicle, got {list(sc.run.observers)}")
+            raise ScenarioError(
+                "run.observers: a formation run uses one observer on every vehicle, "
+                f"got {list(sc.run.observers)}"
+            )
     elif args.compare:
         raise ScenarioError("--compare: speed-law variants need a formation scenario (more than one vehicle)")
     else:
@@ -120,7 +125,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     progress = Progress(names)
-    summary = run_case2(sc, run_dir, args.compare or [], progress) if formation else run_case1(sc, run_dir, progress)
+    summary = (
+        run_case2(sc, run_dir, args.compare or [], progress)
+        if formation
+        else run_case1(sc, run_dir, progress)
+    )
     print(json.dumps(summary, indent=2))
     return 0
 
@@ -132,12 +141,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="shoal", description="Formation control of underactuated AUVs (He et al. 2025)")
+    ap = argparse.ArgumentParser(
+        prog="shoal", description="Formation control of underactuated AUVs (He et al. 2025)"
+    )
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")
     run.add_argument("scenario", help="scenario TOML file or built-in name (case1, case2)")
-    run.add_argument("-o", "--output", type=Path, default=None, help="run directory (default runs/<name>-<time>)")
-    run.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario value, e.g. run.duration=30")
+    run.add_argument(
+        "-o", "--output", type=Path, default=None, help="run directory (default runs/<name>-<time>)"
+    )
+    run.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="override a scenario value, e.g. run.duration=30"
+    )
     run.add_argument(
         "--compare", action="append", metavar="LAW-SHAPE",
         help="formation scenarios: also run a speed-law variant, e.g. A-tanh or B-arctan (repeatable)",

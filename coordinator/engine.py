@@ -1,46 +1,30 @@
-"""The in-process engine: vehicles stepped in one process, recorded at a fixed rate.
+"""The in-process engine: every vehicle in one process (DESIGN.md §7), and the scenario → vehicle
+configuration that every engine shares.
 
-DESIGN.md §7. A run of one vehicle with one observer returns a ``Trajectory``: a dict of equal-
-length float64 arrays named by ``FIELDS``, sampled every ``rate // record_rate`` steps with the
-values at t_k (before the step), plus the exact per-step maxima of |τ|.
+A run returns ``Trajectory`` dicts (``vehicle.runtime.FIELDS``, sampled every
+``rate // record_rate`` steps with the values at t_k before the step) plus the exact per-step
+maxima of |τ|.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
-
 from channel import keys, wire
 from channel.emulation import Inbox
 from channel.transport import MemoryTransport
+from coordinator.clock import windows
 from coordinator.scenario import Scenario, VehicleSpec
-from vehicle.agent import AgentConfig, AgentState, StepOut, agent_init, agent_step
+from vehicle.agent import AgentConfig, agent_init, agent_step
 from vehicle.formation import PathPlan
-from vehicle.member import MemberConfig, member_init, member_step
+from vehicle.member import MemberConfig
 from vehicle.model import Disturbance, State
 from vehicle.observers import Fosmo, Observer
+from vehicle.runtime import FIELDS, Recorder, Trajectory, VehicleRuntime
 
-FIELDS = (
-    "t",
-    "x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r",
-    "s", "xe", "ye", "ze", "xf", "yf", "zf",
-    "alpha_hat", "beta_hat", "u_d", "q_d", "r_d",
-    "tau_X", "tau_M", "tau_N",
-    "G_u", "G_v", "G_w", "G_q", "G_r",
-    "Gh_u", "Gh_v", "Gh_w", "Gh_q", "Gh_r",
-)  # fmt: skip
-TAU_NAMES = ("tau_X", "tau_M", "tau_N")
-
-Trajectory = dict[str, np.ndarray]
 Progress = Callable[[float, float], None]  # (simulated seconds done, total)
-
-
-class SimulationDiverged(RuntimeError):
-    """A vehicle's state became NaN or infinite; the message names the vehicle and the time."""
 
 
 @dataclass(frozen=True)
@@ -79,38 +63,6 @@ def initial_state(v: VehicleSpec) -> State:
     return (*v.initial_pose, *v.initial_velocity)  # type: ignore[return-value]
 
 
-class _Recorder:
-    """Preallocated rows of ``fields``, one every ``every`` steps, plus exact per-step maxima of |τ|."""
-
-    def __init__(self, steps: int, every: int, fields: tuple[str, ...]) -> None:
-        self.every = every
-        self.fields = fields
-        self.rows = np.empty((math.ceil(steps / every), len(fields)))
-        self.tmax = [0.0, 0.0, 0.0]
-
-    def add(self, k: int, prev: AgentState, nxt: AgentState, out: StepOut, extra: tuple[float, ...], who: str) -> None:
-        tau, tmax = out.tau, self.tmax
-        for i in range(3):
-            a = abs(tau[i])
-            if a > tmax[i]:
-                tmax[i] = a
-        if k % self.every:
-            return
-        if not all(map(math.isfinite, nxt.x)):
-            raise SimulationDiverged(f"{who}: state not finite after t={out.t:.3f} s: {nxt.x}")
-        g = out.guid
-        self.rows[k // self.every] = (
-            out.t, *prev.x, prev.s, *g.e, *out.geom.p, prev.alpha_hat, prev.beta_hat,
-            out.u_d, g.q_d, g.r_d, *tau, *out.G_meas, *out.G_hat, *extra,
-        )  # fmt: skip
-
-    def trajectory(self) -> Trajectory:
-        return {name: np.ascontiguousarray(self.rows[:, i]) for i, name in enumerate(self.fields)}
-
-    def tau_abs_max(self) -> dict[str, float]:
-        return dict(zip(TAU_NAMES, self.tmax, strict=True))
-
-
 def run_single(sc: Scenario, observer: str, progress: Progress | None = None, vehicle: int = 0) -> RunResult:
     """Simulate one vehicle of ``sc`` alone on the scenario path with the named observer.
 
@@ -120,7 +72,7 @@ def run_single(sc: Scenario, observer: str, progress: Progress | None = None, ve
     cfg = make_agent_config(sc, observer)
     path = sc.path.build()
     st = agent_init(cfg, initial_state(spec), spec.initial_s)
-    rec = _Recorder(sc.run.steps, sc.run.rate // sc.run.record_rate, FIELDS)
+    rec = Recorder(sc.run.steps, sc.run.rate // sc.run.record_rate, FIELDS)
     t0 = time.perf_counter()
     u_d = spec.speed
     who = f"vehicle {spec.name} ({observer})"
@@ -133,9 +85,6 @@ def run_single(sc: Scenario, observer: str, progress: Progress | None = None, ve
     if progress is not None:
         progress(sc.run.duration, sc.run.duration)
     return RunResult(spec.name, observer, rec.trajectory(), rec.tau_abs_max(), time.perf_counter() - t0)
-
-
-FORMATION_FIELDS = (*FIELDS, "s_hat_l", "s_tilde", "aoi")
 
 
 @dataclass(frozen=True)
@@ -154,58 +103,67 @@ def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
     )
     send_every = sc.channel.period_steps(sc.run.rate)
     return [
-        MemberConfig(i, make_agent_config(sc, observer), plan, v.iota, sc.vehicles[0].speed, sc.formation, send_every)
+        MemberConfig(
+            i, make_agent_config(sc, observer), plan, v.iota, sc.vehicles[0].speed, sc.formation, send_every
+        )
         for i, v in enumerate(sc.vehicles)
     ]
 
 
-def run_formation(sc: Scenario, observer: str = "fosmo", progress: Progress | None = None, run_id: str = "inprocess") -> FormationResult:
-    """All vehicles of ``sc`` in one process, in lockstep, exchanging s through the channel layer.
+def make_runtime(sc: Scenario, cfg: MemberConfig, observer: str) -> VehicleRuntime:
+    """Vehicle ``cfg.index`` of ``sc`` with its inbox; every vehicle knows the others' s(0) (§11 row 16)."""
+    prior = {i: v.initial_s for i, v in enumerate(sc.vehicles)}
+    v = sc.vehicles[cfg.index]
+    inbox = Inbox(cfg.index, sc.run.rate, sc.channel, prior)
+    every = sc.run.rate // sc.run.record_rate
+    return VehicleRuntime(
+        cfg, initial_state(v), v.initial_s, inbox, sc.run.steps, every, f"vehicle {v.name} ({observer})"
+    )
 
-    Each step: every inbox delivers what has arrived by t_k, then every vehicle steps (in index
-    order) and publishes its message on the in-memory transport. A message sent at t_k is
-    delivered at step k + 1 at the earliest, so the order of the vehicles within a step does not
-    matter, and the result is the same as in any engine that respects the delivery steps.
+
+def lockstep_windows(sc: Scenario) -> list[tuple[int, int]]:
+    return list(windows(sc.run.steps, sc.channel.period_steps(sc.run.rate), min_delay=1))
+
+
+def _sender(bus: MemoryTransport, key: str) -> Callable[[wire.PathParam], None]:
+    return lambda m: bus.publish(key, wire.encode(m))
+
+
+def run_formation(
+    sc: Scenario, observer: str = "fosmo", progress: Progress | None = None, run_id: str = "inprocess"
+) -> FormationResult:
+    """All vehicles of ``sc`` in one process, exchanging s through the channel layer.
+
+    Window by window (``coordinator.clock``): every vehicle simulates the window, publishing its
+    messages on the in-memory transport as it goes. No message sent inside a window is delivered
+    inside it, so the order in which the vehicles run a window does not matter, and the result is
+    the one every engine that respects the windows produces (the distributed one included).
     """
     cfgs = member_configs(sc, observer)
-    states = [member_init(c, initial_state(v), v.initial_s) for c, v in zip(cfgs, sc.vehicles, strict=True)]
+    rts = [make_runtime(sc, c, observer) for c in cfgs]
     bus = MemoryTransport()
-    prior = {i: st.agent.s for i, st in enumerate(states)}
-    inboxes = [Inbox(i, sc.run.rate, sc.channel, prior) for i in range(len(cfgs))]
-    for box in inboxes:
-        bus.subscribe(keys.all_path_params(run_id), lambda _key, payload, box=box: box.on_payload(payload))
-    every = sc.run.rate // sc.run.record_rate
-    recs = [_Recorder(sc.run.steps, every, FORMATION_FIELDS) for _ in cfgs]
-    whos = [f"vehicle {v.name} ({observer})" for v in sc.vehicles]
-    u_lead, rate = sc.vehicles[0].speed, sc.run.rate
+    for rt in rts:
+        bus.subscribe(
+            keys.all_path_params(run_id), lambda _key, payload, box=rt.inbox: box.on_payload(payload)
+        )
+    senders = [_sender(bus, keys.path_param(run_id, i)) for i in range(len(rts))]
+    rate = sc.run.rate
     t0 = time.perf_counter()
-    for k in range(sc.run.steps):
-        t = k / rate
-        for box in inboxes:
-            box.advance(k)
-        for i, cfg in enumerate(cfgs):
-            box = inboxes[i]
-
-            def leader_estimate(nominal, box=box, t=t):  # type: ignore[no-untyped-def]
-                return box.estimate(0, t, lambda s: u_lead / nominal.geometry(s).rho)
-
-            prev = states[i]
-            st, out, msg = member_step(cfg, prev, leader_estimate)
-            states[i] = st
-            recs[i].add(k, prev.agent, st.agent, out.step, (out.s_leader_hat, out.s_tilde, out.aoi), whos[i])
-            if msg is not None:
-                bus.publish(keys.path_param(run_id, i), wire.encode(msg))
-        if progress is not None and k % rate == 0:
-            progress(t, sc.run.duration)
-    if progress is not None:
-        progress(sc.run.duration, sc.run.duration)
+    next_report = 0
+    for k0, k1 in lockstep_windows(sc):
+        for rt, send in zip(rts, senders, strict=True):
+            rt.run(k0, k1, send)
+        if progress is not None and k1 >= next_report:
+            progress(k1 / rate, sc.run.duration)
+            next_report = k1 + rate
     wall = time.perf_counter() - t0
     vehicles = {
-        v.name: RunResult(v.name, observer, r.trajectory(), r.tau_abs_max(), wall)
-        for v, r in zip(sc.vehicles, recs, strict=True)
+        v.name: RunResult(v.name, observer, rt.rec.trajectory(), rt.rec.tau_abs_max(), wall)
+        for v, rt in zip(sc.vehicles, rts, strict=True)
     }
     stats = {
-        v.name: {"delivered": b.stats.delivered, "superseded": b.stats.superseded, "invalid": b.stats.invalid}
-        for v, b in zip(sc.vehicles, inboxes, strict=True)
-    }
+        v.name: {"delivered": rt.inbox.stats.delivered, "superseded": rt.inbox.stats.superseded,
+                 "invalid": rt.inbox.stats.invalid}
+        for v, rt in zip(sc.vehicles, rts, strict=True)
+    }  # fmt: skip
     return FormationResult(observer, vehicles, stats, wall)

@@ -32,7 +32,10 @@ def _drain(q: Any, progress: NamedProgress | None) -> None:
 
 
 def run_parallel(
-    fn: Callable[..., R], tasks: dict[str, tuple[Any, ...]], progress: NamedProgress | None = None, jobs: int | None = None
+    fn: Callable[..., R],
+    tasks: dict[str, tuple[Any, ...]],
+    progress: NamedProgress | None = None,
+    jobs: int | None = None,
 ) -> dict[str, R]:
     """``{name: fn(*args, progress=…)}`` for every task, on up to ``jobs`` processes (default: cores).
 
@@ -47,7 +50,9 @@ def run_parallel(
     ctx = mp.get_context("spawn")
     with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         q = manager.Queue()
-        futs: dict[Future[R], str] = {pool.submit(_call, fn, args, name, q): name for name, args in tasks.items()}
+        futs: dict[Future[R], str] = {
+            pool.submit(_call, fn, args, name, q): name for name, args in tasks.items()
+        }
         pending = set(futs)
         while pending:
             done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)

@@ -74,7 +74,13 @@ class RunSpec:
 @dataclass(frozen=True, slots=True)
 class VehicleSpec:
     name: str = "auv0"
-    initial_pose: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)  # x, y, z (m), θ, ψ (rad)
+    initial_pose: tuple[float, float, float, float, float] = (
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    )  # x, y, z (m), θ, ψ (rad)
     initial_velocity: tuple[float, float, float, float, float] = (0.15, 0.0, 0.0, 0.0, 0.0)  # u, v, w, q, r
     initial_s: float = 0.0  # path parameter at t = 0 (PAPER.md §11 row 16)
     speed: float = 2.5  # m/s, desired surge (Case 1: u_d; Case 2 leader: U_l,d; unused by followers)
@@ -153,10 +159,13 @@ class Scenario:
         for i, v in enumerate(self.vehicles):
             if len(v.iota) != phases:
                 raise ValueError(
-                    f"vehicles: vehicles[{i}].iota needs {phases} formation vector(s) (one per path phase), got {len(v.iota)}"
+                    f"vehicles: vehicles[{i}].iota needs {phases} formation vector(s) (one per path phase), "
+                    f"got {len(v.iota)}"
                 )
         if self.vehicles[0].iota[0] != (0.0, 0.0, 0.0):
-            raise ValueError("vehicles: vehicles[0] is the leader and follows the nominal path: its iota must be zero")
+            raise ValueError(
+                "vehicles: vehicles[0] is the leader and follows the nominal path: its iota must be zero"
+            )
         try:
             self.channel.period_steps(self.run.rate)
         except ValueError as exc:
@@ -164,6 +173,7 @@ class Scenario:
 
 
 # --- generic strict builder ----------------------------------------------------------------
+
 
 def _type_name(tp: Any) -> str:
     origin = typing.get_origin(tp)
@@ -215,7 +225,9 @@ def _convert(value: Any, tp: Any, where: str) -> Any:
             return tuple(_convert(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             raise ScenarioError(f"{where}: must be an {_type_name(tp)}, got {len(value)} entries")
-        return tuple(_convert(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
+        return tuple(
+            _convert(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True))
+        )
     if dataclasses.is_dataclass(tp):
         return build(tp, value, where)  # type: ignore[arg-type]
     raise ScenarioError(f"{where}: unsupported type {tp}")  # pragma: no cover - a programming error
@@ -232,7 +244,8 @@ def build(cls: type, raw: Any, where: str) -> Any:
         raise ScenarioError(f"{where or 'top level'}: unknown keys {extra}; allowed {sorted(fields)}")
     kwargs = {k: _convert(v, hints[k], prefix + k) for k, v in raw.items()}
     missing = [
-        n for n, f in fields.items()
+        n
+        for n, f in fields.items()
         if n not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
     ]
     if missing:
@@ -349,11 +362,7 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
 
     def plain(obj: Any) -> Any:
         if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-            return {
-                f.name: plain(getattr(obj, f.name))
-                for f in dataclasses.fields(obj)
-                if f.init
-            }
+            return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
         if isinstance(obj, tuple):
             return [plain(v) for v in obj]
         return obj

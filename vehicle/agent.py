@@ -32,7 +32,9 @@ class AgentConfig:
 
     def __post_init__(self) -> None:
         if self.rate <= 0:
-            raise ValueError(f"AgentConfig.rate must be a positive number of steps per second, got {self.rate}")
+            raise ValueError(
+                f"AgentConfig.rate must be a positive number of steps per second, got {self.rate}"
+            )
 
     @property
     def dt(self) -> float:

@@ -39,7 +39,9 @@ class FormationGains:
         if self.shape not in ("tanh", "arctan"):
             raise ValueError(f"FormationGains.shape must be 'tanh' or 'arctan', got {self.shape!r}")
         if not self.k_delta > 0 or not self.delta_s > 0:
-            raise ValueError(f"FormationGains.k_delta and delta_s must be > 0, got {self.k_delta}, {self.delta_s}")
+            raise ValueError(
+                f"FormationGains.k_delta and delta_s must be > 0, got {self.k_delta}, {self.delta_s}"
+            )
 
 
 def coordination_error(s_leader_hat: float, s_follower: float) -> float:

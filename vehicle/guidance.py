@@ -94,6 +94,4 @@ def ilos(
     psi_nav_dot = psi_f_dot - (e_dot[1] / dps + beta_dot) / (1.0 + bb * bb)
     q_d = -k.k_theta * (th - theta_nav) + theta_nav_dot
     r_d = math.cos(th) * (-k.k_psi * wrap(ps - psi_nav) + psi_nav_dot)
-    return GuidanceOut(
-        (xe, ye, ze), e_dot, u_f, s_dot, theta_nav, psi_nav, alpha_dot, beta_dot, q_d, r_d
-    )
+    return GuidanceOut((xe, ye, ze), e_dot, u_f, s_dot, theta_nav, psi_nav, alpha_dot, beta_dot, q_d, r_d)

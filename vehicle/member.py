@@ -1,8 +1,9 @@
 """One formation member's step: coordination (PAPER.md §7, §9) around the vehicle step of agent.py.
 
-Pure: state in, state out. The caller (the in-process engine or the vehicle process) owns the
-inbox and the transport: it hands in the estimate of the leader's parameter, obtained from what the
-channel layer delivered, and publishes the message this step returns, if any. Vehicle 0 is the
+Pure: state in, state out, no transport (it imports neither zenoh nor msgpack). The caller
+(``vehicle.runtime``) owns the inbox and the transport: it hands in the estimate of the leader's
+parameter, obtained from what the channel layer delivered, and sends the message this step
+returns, if any. Vehicle 0 is the
 leader; it uses its own s in place of an estimate.
 """
 
@@ -12,7 +13,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from channel.wire import PathParam
 from vehicle.agent import AgentConfig, AgentState, StepOut, agent_init, agent_step
 from vehicle.formation import FormationGains, PathPlan, coordination_error, follower_speed
 from vehicle.model import State, Vec3
@@ -34,7 +34,9 @@ class MemberConfig:
     def __post_init__(self) -> None:
         phases = 1 if self.plan.switch_time is None else 2
         if len(self.iotas) != phases:
-            raise ValueError(f"vehicle {self.index}: need {phases} formation vector(s) iota, got {len(self.iotas)}")
+            raise ValueError(
+                f"vehicle {self.index}: need {phases} formation vector(s) iota, got {len(self.iotas)}"
+            )
         if self.send_every < 1:
             raise ValueError(f"vehicle {self.index}: send_every must be >= 1 step, got {self.send_every}")
 
@@ -53,6 +55,14 @@ class MemberState:
     seq: int  # next sequence number to send
 
 
+class Outgoing(NamedTuple):
+    """The coordination message this step sends (only s, plus its header)."""
+
+    seq: int
+    t: float  # s, time of sending
+    s: float
+
+
 class MemberOut(NamedTuple):
     step: StepOut
     s_leader_hat: float
@@ -69,7 +79,7 @@ def member_init(cfg: MemberConfig, x0: State, s0: float = 0.0) -> MemberState:
 
 def member_step(
     cfg: MemberConfig, st: MemberState, leader_estimate: LeaderEstimate | None
-) -> tuple[MemberState, MemberOut, PathParam | None]:
+) -> tuple[MemberState, MemberOut, Outgoing | None]:
     """One control step at t_k = k / rate: switch phase if due, speed law, vehicle step, message."""
     k = st.agent.k
     t = k / cfg.agent.rate
@@ -95,6 +105,10 @@ def member_step(
     msg = None
     seq = st.seq
     if k % cfg.send_every == 0:
-        msg = PathParam(cfg.index, seq, t, s)
+        msg = Outgoing(seq, t, s)
         seq += 1
-    return MemberState(agent, st.phase, st.s_mid, st.path, st.nominal, seq), MemberOut(out, s_hat, s_tilde, aoi, u_d), msg
+    return (
+        MemberState(agent, st.phase, st.s_mid, st.path, st.nominal, seq),
+        MemberOut(out, s_hat, s_tilde, aoi, u_d),
+        msg,
+    )

@@ -101,7 +101,10 @@ def check_expression(text: str, where: str) -> ast.Expression:
             allowed = ", ".join(["t", *_CONSTS, *_FUNCS])
             raise ValueError(f"{where}: unknown name {node.id!r} in {text!r} (allowed: {allowed})")
         if isinstance(node, ast.Call) and (
-            not isinstance(node.func, ast.Name) or node.func.id not in _FUNCS or len(node.args) != 1 or node.keywords
+            not isinstance(node.func, ast.Name)
+            or node.func.id not in _FUNCS
+            or len(node.args) != 1
+            or node.keywords
         ):
             raise ValueError(f"{where}: only one-argument calls of {sorted(_FUNCS)} allowed in {text!r}")
     return tree

@@ -10,7 +10,7 @@ import pytest
 from channel.wire import MAX_MESSAGE_BYTES, PathParam, WireError, decode, encode
 
 # msgpack by hand: fixmap(6); "v": 1; "k": "s"; "src": 3; "seq": 7; "t": float64 0.5; "s": float64 12.25
-GOLDEN = "86" "a17601" "a16ba173" "a373726303" "a373657107" "a174cb3fe0000000000000" "a173cb4028800000000000"
+GOLDEN = "86a17601a16ba173a373726303a373657107a174cb3fe0000000000000a173cb4028800000000000"
 
 
 def test_golden_bytes() -> None:

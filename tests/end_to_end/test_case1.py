@@ -11,8 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.engine import FIELDS, run_single
+from coordinator.engine import run_single
 from coordinator.scenario import load
+from vehicle.runtime import FIELDS
 
 pytestmark = pytest.mark.slow
 
@@ -68,7 +69,13 @@ def test_cli_writes_the_run_directory(tmp_path: Path) -> None:
     assert (out / "scenario.toml").read_text().count("duration = 6.0") == 1
     assert (out / "comparison.md").read_text().startswith("#")
     pngs = sorted(p.name for p in (out / "figures").glob("*.png"))
-    assert {"path_3d.png", "position_errors.png", "speed.png", "disturbance_estimates.png", "adaptive_angles.png"} <= set(pngs)
+    assert {
+        "path_3d.png",
+        "position_errors.png",
+        "speed.png",
+        "disturbance_estimates.png",
+        "adaptive_angles.png",
+    } <= set(pngs)
     for p in (out / "figures").glob("*.png"):
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with np.load(out / "trajectories" / "fosmo.npz") as z:

@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.engine import FIELDS, run_formation, run_single
+from coordinator.engine import run_formation, run_single
 from coordinator.scenario import apply_override, from_dict, load, parse_override
 from vehicle.paths import Circle, OffsetPath
+from vehicle.runtime import FIELDS
 
 pytestmark = pytest.mark.slow
 
@@ -65,7 +66,8 @@ def _circle_scenario(scenarios_dir: Path, law: str, k_delta: float, s_f: dict[in
     del raw["switch"]
     circle = Circle(radius=60.0, anchor=(0.0, 0.0, 0.0))
     sets = [
-        "path={type='circle', radius=60.0, anchor=[0.0, 0.0, 0.0]}", "run.duration=40", "run.observers=['ndo']",
+        "path={type='circle', radius=60.0, anchor=[0.0, 0.0, 0.0]}",
+        "run.duration=40", "run.observers=['ndo']",
         "current=[0.0, 0.0, 0.0]", f"formation.law='{law}'", f"formation.k_delta={k_delta}",
         "vehicles.0.initial_pose=[0.0, 0.0, 0.0, 0.0, 0.0]", "vehicles.0.iota=[[0.0, 0.0, 0.0]]",
     ]  # fmt: skip
@@ -115,13 +117,29 @@ def test_cli_formation_run_with_a_variant(tmp_path: Path) -> None:
     import sys
 
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "--set", "run.duration=3", "--compare", "A-tanh", "-o", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "coordinator.cli",
+        "run",
+        "case2",
+        "--set",
+        "run.duration=3",
+        "--compare",
+        "A-tanh",
+        "-o",
+        str(out),
+    ]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert list(metrics["variants"]) == ["B-tanh", "A-tanh"]
     assert metrics["variants"]["B-tanh"]["channel"]["f1"]["delivered"] == 2 * 30
-    assert {p.name for p in (out / "trajectories" / "A-tanh").glob("*.npz")} == {"leader.npz", "f1.npz", "f2.npz"}
+    assert {p.name for p in (out / "trajectories" / "A-tanh").glob("*.npz")} == {
+        "leader.npz",
+        "f1.npz",
+        "f2.npz",
+    }
     assert (out / "figures" / "formation_3d.png").read_bytes()[:4] == b"\x89PNG"
     assert (out / "figures" / "A-tanh" / "s_tilde.png").is_file()
     assert "B-tanh" in (out / "comparison.md").read_text()

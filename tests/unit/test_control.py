@@ -45,7 +45,9 @@ def test_vd_dot_is_a_backward_difference() -> None:
 
 
 def test_actuator_limits_clip() -> None:
-    tau, _, _ = ismc(ismc_init(), (0.0, 0.0, 0.0), (2.5, 1.0, -1.0), (0.0,) * 3, M, K, 0.001, (100.0, 10.0, 10.0))
+    tau, _, _ = ismc(
+        ismc_init(), (0.0, 0.0, 0.0), (2.5, 1.0, -1.0), (0.0,) * 3, M, K, 0.001, (100.0, 10.0, 10.0)
+    )
     assert tau == (100.0, 10.0, -10.0)
 
 

@@ -49,7 +49,9 @@ def test_path_plan_switches_after_the_switch_time() -> None:
     np.testing.assert_allclose(g1.p, g0.p, atol=1e-12)
     assert plan.vehicle_path(0, 0.0, (0.0, 0.0, 0.0)) is plan.base
     off = plan.vehicle_path(1, 45.0, (-5.0, -5.0, 0.0))
-    assert isinstance(off, OffsetPath) and off.geometry(46.0).rho == pytest.approx(math.hypot(65, 5), rel=1e-6)
+    assert isinstance(off, OffsetPath) and off.geometry(46.0).rho == pytest.approx(
+        math.hypot(65, 5), rel=1e-6
+    )
 
 
 def test_gains_validated() -> None:

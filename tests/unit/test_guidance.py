@@ -55,12 +55,14 @@ def test_reference_point_speed_and_s_dot() -> None:
     g = Helix().geometry(2.0)
     out = ilos(state(p=g.p, psi=g.psi, theta=g.theta), g, 0.0, 0.0, STILL, K)
     assert out.s_dot == pytest.approx(out.u_f / math.sqrt(20.5))  # ṡ = u_f/ρ (§2.5)
-    literal = ilos(state(p=(1.0, 0.0, 0.0)), LEVEL_NORTH, 0.0, 0.0, (0.3, 0.0, 0.0), GuidanceGains(u_f_mode="literal"))
+    literal = ilos(
+        state(p=(1.0, 0.0, 0.0)), LEVEL_NORTH, 0.0, 0.0, (0.3, 0.0, 0.0), GuidanceGains(u_f_mode="literal")
+    )
     assert literal.u_f == pytest.approx(2.0 + 5.0)  # U cψ_e cθ_e ignores the current
 
 
 def _advance(x, s, a, b, out, dt, current):
-    """Move position, s, α̂, β̂ along their rates (attitude and velocity held): what e and the nav angles see."""
+    """Move position, s, α̂, β̂ along their rates (attitude, velocity held): what e and nav angles see."""
     pd = ground_velocity(x, current)
     x2 = (x[0] + dt * pd[0], x[1] + dt * pd[1], x[2] + dt * pd[2], *x[3:])
     return x2, s + dt * out.s_dot, a + dt * out.alpha_dot, b + dt * out.beta_dot
@@ -82,7 +84,9 @@ def test_exact_error_dynamics_and_nav_rates_match_finite_differences(path) -> No
     om = ilos(xm, path.geometry(sm), am, bm, current, K)
     np.testing.assert_allclose(out.e_dot, (np.subtract(op.e, om.e)) / (2 * h), rtol=1e-5, atol=1e-6)
     # θ_nav, ψ_nav rates hold to first order (α̂̇, β̂̇ vary along the motion only at second order)
-    assert (op.theta_nav - om.theta_nav) / (2 * h) == pytest.approx(out.q_d + K.k_theta * (x[3] - out.theta_nav), abs=1e-5)
+    assert (op.theta_nav - om.theta_nav) / (2 * h) == pytest.approx(
+        out.q_d + K.k_theta * (x[3] - out.theta_nav), abs=1e-5
+    )
     r_from_fd = (op.psi_nav - om.psi_nav) / (2 * h)
     psi_err = math.remainder(x[4] - out.psi_nav, 2 * math.pi)
     assert r_from_fd == pytest.approx(out.r_d / math.cos(x[3]) + K.k_psi * psi_err, abs=1e-5)
@@ -90,7 +94,14 @@ def test_exact_error_dynamics_and_nav_rates_match_finite_differences(path) -> No
 
 def test_rate_laws_give_exponential_angle_errors() -> None:
     """q_d = −k_θ θ̃ + θ̇_nav, r_d = cθ(−k_ψ ψ̃ + ψ̇_nav): on the path with no motion of the nav angles."""
-    out = ilos(state(theta=0.1, psi=-0.2, vel=(1e-12, 0, 0, 0, 0)), LEVEL_NORTH, 0.0, 0.0, STILL, GuidanceGains(k1=1e-9))
+    out = ilos(
+        state(theta=0.1, psi=-0.2, vel=(1e-12, 0, 0, 0, 0)),
+        LEVEL_NORTH,
+        0.0,
+        0.0,
+        STILL,
+        GuidanceGains(k1=1e-9),
+    )
     assert out.q_d == pytest.approx(-12.0 * 0.1, rel=1e-6)
     assert out.r_d == pytest.approx(math.cos(0.1) * 5.0 * 0.2, rel=1e-6)
 

@@ -9,13 +9,17 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 RANK = {"channel": 0, "vehicle": 1, "coordinator": 2}
-NUMERICS = ["model", "paths", "guidance", "fractional", "observers", "control", "agent"]
+NUMERICS = [
+    "model", "paths", "guidance", "fractional", "observers", "control", "agent", "formation", "member",
+]  # fmt: skip
 
 
 def test_numerics_do_not_import_transport() -> None:
     mods = ", ".join(f"vehicle.{m}" for m in NUMERICS)
     code = f"import sys, {mods}; print(sorted({{'zenoh', 'msgpack'}} & set(sys.modules)))"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT, timeout=60)
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT, timeout=60
+    )
     assert out.stdout.strip() == "[]"
 
 

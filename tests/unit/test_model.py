@@ -126,7 +126,11 @@ def test_rk4_reuses_the_given_first_stage_exactly() -> None:
 
 def test_disturbance_phases_switch_at_start_times() -> None:
     d = Disturbance(
-        [DisturbancePhase(0.0, tau_u="1"), DisturbancePhase(50.0, tau_u="2"), DisturbancePhase(100.0, tau_q="t")]
+        [
+            DisturbancePhase(0.0, tau_u="1"),
+            DisturbancePhase(50.0, tau_u="2"),
+            DisturbancePhase(100.0, tau_q="t"),
+        ]
     )
     assert d(49.999)[0] == 1.0
     assert d(50.0)[0] == 2.0  # "t < 50" belongs to phase 1, t = 50 to phase 2 (PAPER.md §12.5)
@@ -141,7 +145,8 @@ def test_disturbance_expression_is_evaluated_like_python() -> None:
 
 
 @pytest.mark.parametrize(
-    "expr", ["__import__('os')", "t.real", "open", "[1, 2]", "sin(t, 2)", "x*2", "lambda: 1", "'a'", "1 if t else 2"]
+    "expr",
+    ["__import__('os')", "t.real", "open", "[1, 2]", "sin(t, 2)", "x*2", "lambda: 1", "'a'", "1 if t else 2"],
 )
 def test_disturbance_rejects_anything_but_arithmetic(expr: str) -> None:
     with pytest.raises(ValueError, match="tau_u"):

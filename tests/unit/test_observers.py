@@ -80,7 +80,13 @@ def test_fosmo_step_is_eq17_and_eq20_term_by_term() -> None:
     st = obs.init(v0)
     st = obs.update(st, v0, (0.3,) * 5, (0.1,) * 5, DT)  # ṽ(0) = 0: RL = Caputo, no singular term (§4)
     for _ in range(20):  # build some history
-        st = obs.update(st, tuple((rng.normal(size=5) * 0.01 + 1.0).tolist()), tuple(rng.normal(size=5).tolist()), (0.1,) * 5, DT)
+        st = obs.update(
+            st,
+            tuple((rng.normal(size=5) * 0.01 + 1.0).tolist()),
+            tuple(rng.normal(size=5).tolist()),
+            (0.1,) * 5,
+            DT,
+        )
     v_r, G_meas, minv_tau = rng.normal(size=5), rng.normal(size=5), rng.normal(size=5)
     nxt = obs.update(st, tuple(v_r.tolist()), tuple(G_meas.tolist()), tuple(minv_tau.tolist()), DT)
     k = obs.gains
@@ -89,10 +95,21 @@ def test_fosmo_step_is_eq17_and_eq20_term_by_term() -> None:
     dm, dm1, _ = soe_step(obs.kernel, st.frac, vt)
     omega = k.k_s * vt + dm + vtd  # eq. 17
     sig = lambda x, p: np.abs(x) ** p * np.sign(x)  # noqa: E731
-    G_dot = dm1 + k.k_s * vtd + np.array(st.omega_hat) * np.sign(omega) + k.mu1 * sig(omega, k.e1) + k.mu2 * sig(omega, k.e2) + k.mu3 * omega
+    G_dot = (
+        dm1
+        + k.k_s * vtd
+        + np.array(st.omega_hat) * np.sign(omega)
+        + k.mu1 * sig(omega, k.e1)
+        + k.mu2 * sig(omega, k.e2)
+        + k.mu3 * omega
+    )
     np.testing.assert_allclose(nxt.G_hat, np.array(st.G_hat) + DT * G_dot, rtol=1e-13, atol=1e-15)  # eq. 20
-    np.testing.assert_allclose(nxt.omega_hat, np.array(st.omega_hat) + DT * k.lam * np.abs(omega), rtol=1e-13)  # eq. 21
-    np.testing.assert_allclose(nxt.v_hat, np.array(st.v_hat) + DT * (np.array(st.G_hat) + minv_tau), rtol=1e-13)
+    np.testing.assert_allclose(
+        nxt.omega_hat, np.array(st.omega_hat) + DT * k.lam * np.abs(omega), rtol=1e-13
+    )  # eq. 21
+    np.testing.assert_allclose(
+        nxt.v_hat, np.array(st.v_hat) + DT * (np.array(st.G_hat) + minv_tau), rtol=1e-13
+    )
 
 
 def test_update_does_not_modify_its_input_state() -> None:

@@ -7,7 +7,16 @@ import math
 import numpy as np
 import pytest
 
-from vehicle.paths import Circle, Helix, OffsetPath, SCurve, frame, geometry_from_derivatives, tangent_circle, wrap
+from vehicle.paths import (
+    Circle,
+    Helix,
+    OffsetPath,
+    SCurve,
+    frame,
+    geometry_from_derivatives,
+    tangent_circle,
+    wrap,
+)
 
 PATHS = [Helix(), SCurve(), Circle(radius=60.0, anchor=(10.0, -5.0, 75.0), s0=150.0, heading0=0.4)]
 
@@ -26,7 +35,9 @@ def test_scurve_ranges() -> None:
     s = np.linspace(0.0, 100.0, 2001)
     rho = [SCurve().geometry(v).rho for v in s]
     theta = [SCurve().geometry(v).theta for v in s]
-    assert min(rho) == pytest.approx(math.sqrt(9.25), rel=1e-6) and max(rho) == pytest.approx(math.sqrt(18.25))
+    assert min(rho) == pytest.approx(math.sqrt(9.25), rel=1e-6) and max(rho) == pytest.approx(
+        math.sqrt(18.25)
+    )
     assert -0.166 < min(theta) < -0.164 and -0.118 < max(theta) < -0.116  # PAPER.md §9
 
 
@@ -93,7 +104,9 @@ def test_offset_path_point_and_analytic_derivative() -> None:
     expected = np.add(g.p, np.column_stack([t, n, b]) @ np.array(iota))
     p, d1, _ = off.point(s)
     np.testing.assert_allclose(p, expected, atol=1e-12)
-    np.testing.assert_allclose(d1, (np.subtract(off.point(s + h)[0], off.point(s - h)[0])) / (2 * h), atol=1e-6)
+    np.testing.assert_allclose(
+        d1, (np.subtract(off.point(s + h)[0], off.point(s - h)[0])) / (2 * h), atol=1e-6
+    )
 
 
 def test_offset_on_circle_gives_paper_radii() -> None:
@@ -105,6 +118,15 @@ def test_offset_on_circle_gives_paper_radii() -> None:
     assert outer.geometry(1.0).dpsi_ds == pytest.approx(1.0, abs=1e-6)
 
 
-@pytest.mark.parametrize(("a", "w"), [(0.0, 0.0), (math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi / 2, -math.pi / 2), (7.0, 7.0 - 2 * math.pi)])
+@pytest.mark.parametrize(
+    ("a", "w"),
+    [
+        (0.0, 0.0),
+        (math.pi, math.pi),
+        (-math.pi, math.pi),
+        (3 * math.pi / 2, -math.pi / 2),
+        (7.0, 7.0 - 2 * math.pi),
+    ],
+)
 def test_wrap(a: float, w: float) -> None:
     assert wrap(a) == pytest.approx(w)

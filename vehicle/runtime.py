@@ -1,0 +1,119 @@
+"""One vehicle's run loop, shared by every engine: inbox → member step → recording → outgoing message.
+
+Not numerics: this module joins the pure step of ``vehicle.member`` to the channel layer
+(``channel.emulation``) and the wire format. The in-process engine and the vehicle process both
+drive a ``VehicleRuntime`` window by window (``run(k0, k1, send)``), so both produce the same
+trajectories by construction; only the transport that carries ``send``'s bytes differs.
+
+Recording: rows of ``FIELDS`` (or ``FORMATION_FIELDS``) every ``record_every`` steps, with the
+values at t_k before the step, plus the exact per-step maxima of |τ|.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from channel.emulation import Inbox
+from channel.wire import PathParam
+from vehicle.agent import AgentState, StepOut
+from vehicle.member import MemberConfig, MemberState, member_init, member_step
+from vehicle.model import State
+from vehicle.paths import Path
+
+FIELDS = (
+    "t",
+    "x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r",
+    "s", "xe", "ye", "ze", "xf", "yf", "zf",
+    "alpha_hat", "beta_hat", "u_d", "q_d", "r_d",
+    "tau_X", "tau_M", "tau_N",
+    "G_u", "G_v", "G_w", "G_q", "G_r",
+    "Gh_u", "Gh_v", "Gh_w", "Gh_q", "Gh_r",
+)  # fmt: skip
+FORMATION_FIELDS = (*FIELDS, "s_hat_l", "s_tilde", "aoi")
+TAU_NAMES = ("tau_X", "tau_M", "tau_N")
+
+Trajectory = dict[str, np.ndarray]
+
+
+class SimulationDiverged(RuntimeError):
+    """A vehicle's state became NaN or infinite; the message names the vehicle and the time."""
+
+
+class Recorder:
+    """Preallocated rows of ``fields``, one every ``every`` steps, plus exact per-step maxima of |τ|."""
+
+    def __init__(self, steps: int, every: int, fields: tuple[str, ...]) -> None:
+        self.every = every
+        self.fields = fields
+        self.rows = np.empty((math.ceil(steps / every), len(fields)))
+        self.tmax = [0.0, 0.0, 0.0]
+
+    def add(
+        self, k: int, prev: AgentState, nxt: AgentState, out: StepOut, extra: tuple[float, ...], who: str
+    ) -> None:
+        tau, tmax = out.tau, self.tmax
+        for i in range(3):
+            a = abs(tau[i])
+            if a > tmax[i]:
+                tmax[i] = a
+        if k % self.every:
+            return
+        if not all(map(math.isfinite, nxt.x)):
+            raise SimulationDiverged(f"{who}: state not finite after t={out.t:.3f} s: {nxt.x}")
+        g = out.guid
+        self.rows[k // self.every] = (
+            out.t, *prev.x, prev.s, *g.e, *out.geom.p, prev.alpha_hat, prev.beta_hat,
+            out.u_d, g.q_d, g.r_d, *tau, *out.G_meas, *out.G_hat, *extra,
+        )  # fmt: skip
+
+    def row_range(self, k0: int, k1: int) -> tuple[int, int]:
+        """Indices of the rows recorded for steps k0 ≤ k < k1."""
+        return -(-k0 // self.every), -(-k1 // self.every)
+
+    def trajectory(self) -> Trajectory:
+        return {name: np.ascontiguousarray(self.rows[:, i]) for i, name in enumerate(self.fields)}
+
+    def tau_abs_max(self) -> dict[str, float]:
+        return dict(zip(TAU_NAMES, self.tmax, strict=True))
+
+
+class VehicleRuntime:
+    """A formation member with its inbox and recorder (vehicle 0 is the leader)."""
+
+    def __init__(
+        self, cfg: MemberConfig, x0: State, s0: float, inbox: Inbox, steps: int, record_every: int, who: str
+    ) -> None:
+        self.cfg = cfg
+        self.state: MemberState = member_init(cfg, x0, s0)
+        self.inbox = inbox
+        self.rec = Recorder(steps, record_every, FORMATION_FIELDS)
+        self.who = who
+        self.sent = 0  # messages handed to ``send``
+        self._rate = cfg.agent.rate
+        self._u_lead = cfg.leader_speed
+
+    def _leader_estimate(self, nominal: Path) -> tuple[float, float]:
+        t = self.state.agent.k / self._rate
+        u = self._u_lead
+        return self.inbox.estimate(0, t, lambda s: u / nominal.geometry(s).rho)
+
+    def run(self, k0: int, k1: int, send: Callable[[PathParam], None]) -> None:
+        """Simulate steps k0 ≤ k < k1; every message is passed to ``send`` as it is produced."""
+        if self.state.agent.k != k0:
+            raise RuntimeError(
+                f"{self.who}: asked to run from step {k0}, but the vehicle is at step {self.state.agent.k}"
+            )
+        estimate = None if self.cfg.is_leader else self._leader_estimate
+        rec, box, cfg = self.rec, self.inbox, self.cfg
+        for k in range(k0, k1):
+            box.advance(k)
+            prev = self.state
+            st, out, msg = member_step(cfg, prev, estimate)
+            self.state = st
+            rec.add(k, prev.agent, st.agent, out.step, (out.s_leader_hat, out.s_tilde, out.aoi), self.who)
+            if msg is not None:
+                send(PathParam(cfg.index, msg.seq, msg.t, msg.s))
+                self.sent += 1
