@@ -43,7 +43,9 @@ class ChannelSpec:
         """The send period in control steps; it must be a whole number of steps."""
         n = round(self.comm_period * rate)
         if n < 1 or abs(n - self.comm_period * rate) > 1e-9 * rate:
-            raise ValueError(f"comm_period {self.comm_period} s is not a whole number of steps at {rate} steps/s")
+            raise ValueError(
+                f"comm_period {self.comm_period} s is not a whole number of steps at {rate} steps/s"
+            )
         return n
 
 
