@@ -16,3 +16,33 @@ def path_param(run_id: str, vehicle: int) -> str:
 
 def all_path_params(run_id: str) -> str:
     return f"{root(run_id)}/auv/*/s"
+
+
+def clock(run_id: str) -> str:
+    return f"{root(run_id)}/clock"
+
+
+def control(run_id: str) -> str:
+    return f"{root(run_id)}/control"
+
+
+def ack(run_id: str, vehicle: int) -> str:
+    return f"{root(run_id)}/auv/{vehicle}/ack"
+
+
+def telemetry(run_id: str, vehicle: int) -> str:
+    return f"{root(run_id)}/auv/{vehicle}/telemetry"
+
+
+def status(run_id: str, vehicle: int) -> str:
+    """A vehicle's own failure report (e.g. a non-finite state): Control(cmd="abort", why=…)."""
+    return f"{root(run_id)}/auv/{vehicle}/status"
+
+
+def alive(run_id: str, role: str, ident: str | int = "") -> str:
+    """Liveliness token of a process: ``alive/coordinator``, ``alive/recorder``, ``alive/auv/<i>``."""
+    return f"{root(run_id)}/alive/{role}" + (f"/{ident}" if ident != "" else "")
+
+
+def everything(run_id: str) -> str:
+    return f"{root(run_id)}/**"

@@ -87,3 +87,129 @@ def decode(data: bytes) -> PathParam:
         raise WireError(f"unknown message kind {obj['k']!r}")
     _check(obj["src"], obj["seq"], obj["t"], obj["s"])
     return PathParam(obj["src"], obj["seq"], obj["t"], obj["s"])
+
+
+# --- runtime messages of a distributed run (DESIGN.md §4, §5) ------------------------------
+
+MAX_RUNTIME_BYTES = 4 * 2**20
+CONTROL_COMMANDS = ("stop", "abort")
+
+
+@dataclass(frozen=True, slots=True)
+class Grant:
+    """Coordinator → all on ``clock``: simulate steps k0 ≤ k < k1 once you hold ``frontier[i]``
+    messages of every sender i (its count of messages published before k0)."""
+
+    w: int  # window index
+    k0: int
+    k1: int
+    frontier: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Ack:
+    """Vehicle → coordinator on ``auv/<i>/ack`` at the end of a window."""
+
+    src: int
+    w: int
+    sent: int  # coordination messages published so far
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    """Vehicle → recorder on ``auv/<i>/telemetry``: the rows recorded in window w (float64, C order)."""
+
+    src: int
+    w: int
+    k0: int
+    k1: int
+    n_fields: int
+    rows: bytes  # little-endian float64, shape (len(rows) // (8 n_fields), n_fields)
+    tau_abs_max: tuple[float, float, float]  # running maxima of |τ| since the start, N, N·m, N·m
+
+
+@dataclass(frozen=True, slots=True)
+class Control:
+    """Coordinator → all on ``control``; vehicles → coordinator on ``auv/<i>/status`` (cmd ``abort``)."""
+
+    cmd: str
+    why: str = ""
+
+
+RuntimeMessage = Grant | Ack | Telemetry | Control
+
+
+def _int(obj: dict[str, object], key: str, lo: int = 0, hi: int = MAX_SEQ) -> int:
+    v = obj.get(key)
+    if isinstance(v, bool) or not isinstance(v, int) or not lo <= v < hi:
+        raise WireError(f"{key}: must be an integer in [{lo}, {hi}), got {v!r}")
+    return v
+
+
+def encode_runtime(m: RuntimeMessage) -> bytes:
+    """Fixed key order per kind, like ``encode``."""
+    body: dict[str, object]
+    if isinstance(m, Grant):
+        body = {"k": "clock", "w": m.w, "k0": m.k0, "k1": m.k1, "front": list(m.frontier)}
+    elif isinstance(m, Ack):
+        body = {"k": "ack", "src": m.src, "w": m.w, "sent": m.sent}
+    elif isinstance(m, Telemetry):
+        body = {
+            "k": "tel", "src": m.src, "w": m.w, "k0": m.k0, "k1": m.k1, "nf": m.n_fields, "rows": m.rows,
+            "tmax": [float(x) for x in m.tau_abs_max],
+        }  # fmt: skip
+    else:
+        body = {"k": "ctl", "cmd": m.cmd, "why": m.why}
+    out: bytes = msgpack.packb({"v": SCHEMA_VERSION, **body}, use_bin_type=True, use_single_float=False)
+    return out
+
+
+def decode_runtime(data: bytes) -> RuntimeMessage:
+    """Strict inverse of ``encode_runtime``; raises ``WireError`` naming what is wrong."""
+    if len(data) > MAX_RUNTIME_BYTES:
+        raise WireError(f"payload too large: {len(data)} > {MAX_RUNTIME_BYTES} bytes")
+    try:
+        obj = msgpack.unpackb(bytes(data), raw=False, strict_map_key=True, use_list=True)
+    except Exception as exc:
+        raise WireError(f"not msgpack: {exc}") from None
+    if not isinstance(obj, dict) or obj.get("v") != SCHEMA_VERSION or isinstance(obj.get("v"), bool):
+        raise WireError(f"expected a schema-{SCHEMA_VERSION} map, got {str(obj)[:60]}")
+    kind = obj.get("k")
+    expected = {
+        "clock": {"v", "k", "w", "k0", "k1", "front"},
+        "ack": {"v", "k", "src", "w", "sent"},
+        "tel": {"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax"},
+        "ctl": {"v", "k", "cmd", "why"},
+    }
+    if kind not in expected:
+        raise WireError(f"unknown message kind {kind!r}")
+    if set(obj) != expected[kind]:  # type: ignore[index]
+        raise WireError(f"{kind}: expected keys {sorted(expected[kind])}, got {sorted(map(str, obj))}")  # type: ignore[index]
+    if kind == "clock":
+        front = obj["front"]
+        if not isinstance(front, list) or not all(
+            isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in front
+        ):
+            raise WireError("front: must be a list of non-negative integers")
+        k0, k1 = _int(obj, "k0"), _int(obj, "k1")
+        if k1 <= k0:
+            raise WireError(f"k1 must exceed k0, got [{k0}, {k1})")
+        return Grant(_int(obj, "w"), k0, k1, tuple(front))
+    if kind == "ack":
+        return Ack(_int(obj, "src", 0, MAX_SENDER + 1), _int(obj, "w"), _int(obj, "sent"))
+    if kind == "tel":
+        rows, nf, tmax = obj["rows"], _int(obj, "nf", 1, 4096), obj["tmax"]
+        if not isinstance(rows, bytes) or len(rows) % (8 * nf):
+            raise WireError(f"rows: must be bytes holding whole rows of {nf} float64")
+        if not isinstance(tmax, list) or len(tmax) != 3 or not all(isinstance(x, float) for x in tmax):
+            raise WireError("tmax: must be a list of 3 floats")
+        return Telemetry(
+            _int(obj, "src", 0, MAX_SENDER + 1), _int(obj, "w"), _int(obj, "k0"), _int(obj, "k1"), nf, rows,
+            (tmax[0], tmax[1], tmax[2]),
+        )  # fmt: skip
+    cmd, why = obj["cmd"], obj["why"]
+    if cmd not in CONTROL_COMMANDS or not isinstance(why, str):
+        raise WireError(
+            f"ctl: cmd must be one of {list(CONTROL_COMMANDS)} and why a string, got {cmd!r}, {why!r}"
+        )
+    return Control(cmd, why)

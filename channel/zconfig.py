@@ -1,0 +1,73 @@
+"""Zenoh session configurations for shoal (ZENOH.md §1–§3, §6, §13).
+
+Loopback only, multicast and gossip scouting off, no scouting delay; the coordinator's session is
+the router (on ``tcp/127.0.0.1:0``, port read back from the admin space) and every other process
+is a client of it. Clients get a 1 s lease so that a dead or hung process is noticed within about a
+second. Everything that matters is published reliably with blocking congestion control (ZENOH.md
+rule 2): only the channel model may lose messages.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import zenoh
+
+LEASE_MS = 1000
+
+
+def local_config(
+    mode: str = "client",
+    listen: list[str] | tuple[str, ...] = (),
+    connect: list[str] | tuple[str, ...] = (),
+    adminspace: bool = False,
+    lease_ms: int | None = LEASE_MS,
+    user: str | None = None,
+    password: str | None = None,
+    dictionary_file: str | None = None,
+) -> zenoh.Config:
+    """A session config; ``user``/``password`` (router: plus ``dictionary_file``) enable usrpwd auth."""
+    if mode not in ("router", "client", "peer"):
+        raise ValueError(f"mode must be router, client or peer, got {mode!r}")
+    for ep in listen:
+        if not (ep.startswith("tcp/127.") or ep.startswith("unixsock-stream/")):
+            raise ValueError(
+                f"listen endpoint {ep!r}: shoal listens on loopback (tcp/127.x) or a unix socket only"
+            )
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps(mode))
+    c.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    c.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("scouting/gossip/enabled", "false")
+    c.insert_json5("scouting/delay", "0")
+    if adminspace:
+        c.insert_json5("adminspace/enabled", "true")
+    if lease_ms is not None:
+        c.insert_json5("transport/link/tx/lease", str(lease_ms))
+    if user is not None:
+        auth: dict[str, Any] = {"user": user, "password": password or ""}
+        if dictionary_file is not None:
+            auth["dictionary_file"] = dictionary_file
+        c.insert_json5("transport/auth/usrpwd", json.dumps(auth))
+    return c
+
+
+def listen_locators(session: zenoh.Session) -> list[str]:
+    """The locators this session listens on (needs ``adminspace`` enabled), e.g. ['tcp/127.0.0.1:39855']."""
+    zid = str(session.zid())
+    for reply in session.get(f"@/{zid}/*", timeout=2):
+        if reply.ok is None:
+            continue
+        try:
+            data = json.loads(reply.ok.payload.to_string())
+        except (ValueError, UnicodeDecodeError):
+            continue
+        if isinstance(data, dict) and "locators" in data:
+            return [str(x) for x in data["locators"]]
+    return []
+
+
+QOS = {"congestion_control": zenoh.CongestionControl.BLOCK, "priority": zenoh.Priority.REAL_TIME}
+QOS_BULK = {"congestion_control": zenoh.CongestionControl.BLOCK, "priority": zenoh.Priority.DATA}
