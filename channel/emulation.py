@@ -52,6 +52,7 @@ class ChannelSpec:
 @dataclass
 class ChannelStats:
     received: int = 0
+    received_from: dict[int, int] = field(default_factory=dict)  # per sender, valid messages received
     delivered: int = 0
     superseded: int = 0  # arrived after a newer message of the same sender
     invalid: int = 0
@@ -95,6 +96,7 @@ class Inbox:
         if m.src == self.dst:
             return
         self.stats.received += 1
+        self.stats.received_from[m.src] = self.stats.received_from.get(m.src, 0) + 1
         sent_step = round(m.t * self.rate)
         heapq.heappush(self._pending, _Pending(sent_step + 1, m.src, m.seq, m))  # ideal: one step
 

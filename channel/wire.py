@@ -108,11 +108,14 @@ class Grant:
 
 @dataclass(frozen=True, slots=True)
 class Ack:
-    """Vehicle → coordinator on ``auv/<i>/ack`` at the end of a window."""
+    """Vehicle → coordinator on ``auv/<i>/ack`` at the end of a window, with its channel counts."""
 
     src: int
     w: int
     sent: int  # coordination messages published so far
+    delivered: int = 0  # messages its channel layer delivered to its inbox so far
+    superseded: int = 0
+    invalid: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,7 +155,10 @@ def encode_runtime(m: RuntimeMessage) -> bytes:
     if isinstance(m, Grant):
         body = {"k": "clock", "w": m.w, "k0": m.k0, "k1": m.k1, "front": list(m.frontier)}
     elif isinstance(m, Ack):
-        body = {"k": "ack", "src": m.src, "w": m.w, "sent": m.sent}
+        body = {
+            "k": "ack", "src": m.src, "w": m.w, "sent": m.sent,
+            "dl": m.delivered, "sup": m.superseded, "inv": m.invalid,
+        }  # fmt: skip
     elif isinstance(m, Telemetry):
         body = {
             "k": "tel", "src": m.src, "w": m.w, "k0": m.k0, "k1": m.k1, "nf": m.n_fields, "rows": m.rows,
@@ -177,7 +183,7 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
     kind = obj.get("k")
     expected = {
         "clock": {"v", "k", "w", "k0", "k1", "front"},
-        "ack": {"v", "k", "src", "w", "sent"},
+        "ack": {"v", "k", "src", "w", "sent", "dl", "sup", "inv"},
         "tel": {"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax"},
         "ctl": {"v", "k", "cmd", "why"},
     }
@@ -196,7 +202,10 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
             raise WireError(f"k1 must exceed k0, got [{k0}, {k1})")
         return Grant(_int(obj, "w"), k0, k1, tuple(front))
     if kind == "ack":
-        return Ack(_int(obj, "src", 0, MAX_SENDER + 1), _int(obj, "w"), _int(obj, "sent"))
+        return Ack(
+            _int(obj, "src", 0, MAX_SENDER + 1), _int(obj, "w"), _int(obj, "sent"),
+            _int(obj, "dl"), _int(obj, "sup"), _int(obj, "inv"),
+        )  # fmt: skip
     if kind == "tel":
         rows, nf, tmax = obj["rows"], _int(obj, "nf", 1, 4096), obj["tmax"]
         if not isinstance(rows, bytes) or len(rows) % (8 * nf):

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -15,15 +16,29 @@ import numpy as np
 
 from coordinator import analysis
 from coordinator.engine import RunResult, run_single
-from coordinator.parallel import NamedProgress, run_parallel
+from coordinator.launcher import EngineOptions, RunFailed, run_distributed
+from coordinator.parallel import NamedProgress, bind, run_parallel
+from vehicle.runtime import FIELDS
 from coordinator.scenario import Scenario
 
 
 def run_observers(
-    sc: Scenario, progress: NamedProgress | None = None, jobs: int | None = None
+    sc: Scenario, run_dir: Path, opts: EngineOptions, progress: NamedProgress | None = None
 ) -> dict[str, RunResult]:
-    """Run every observer of ``sc.run.observers``, in parallel processes when there are several."""
-    return run_parallel(run_single, {n: (sc, n) for n in sc.run.observers}, progress, jobs)
+    """Every observer of ``sc.run.observers``: in-process in parallel processes, or one distributed run each."""
+    if opts.engine == "inprocess":
+        return run_parallel(run_single, {n: (sc, n) for n in sc.run.observers}, progress)
+    out: dict[str, RunResult] = {}
+    for n in sc.run.observers:
+        one = replace(sc, run=replace(sc.run, observers=(n,)))
+        res = run_distributed(
+            one, n, run_dir, f"run-{n}", bind(progress, n), opts.connect, opts.clock, opts.speed
+        )
+        if res.errors:
+            raise RunFailed("; ".join(res.errors))
+        (r,) = res.vehicles.values()
+        out[n] = replace(r, traj={k: r.traj[k] for k in FIELDS}, wall_s=res.wall_s)
+    return out
 
 
 def save_trajectories(results: dict[str, RunResult], run_dir: Path) -> None:
@@ -33,11 +48,14 @@ def save_trajectories(results: dict[str, RunResult], run_dir: Path) -> None:
         np.savez(d / f"{name}.npz", **r.traj)
 
 
-def run_case1(sc: Scenario, run_dir: Path, progress: NamedProgress | None = None) -> dict[str, Any]:
+def run_case1(
+    sc: Scenario, run_dir: Path, progress: NamedProgress | None = None, opts: EngineOptions | None = None
+) -> dict[str, Any]:
     """Run, save, analyse and plot; returns a short summary (also in metrics.json)."""
     from coordinator import plots
 
-    results = run_observers(sc, progress)
+    opts = opts or EngineOptions(engine=sc.run.engine)
+    results = run_observers(sc, run_dir, opts, progress)
     save_trajectories(results, run_dir)
     metrics: dict[str, Any] = {
         "scenario": sc.name,
@@ -45,6 +63,7 @@ def run_case1(sc: Scenario, run_dir: Path, progress: NamedProgress | None = None
         "dt_s": sc.run.dt,
         "observers": {n: analysis.case1_metrics(r.traj, r.tau_abs_max) for n, r in results.items()},
         "wall_s": {n: round(r.wall_s, 3) for n, r in results.items()},
+        "engine": opts.engine,
     }
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     (run_dir / "comparison.md").write_text(

@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 from coordinator.engine import FormationResult, run_formation
-from coordinator.parallel import NamedProgress, run_parallel
+from coordinator.launcher import EngineOptions, run_distributed
+from coordinator.parallel import NamedProgress, bind, run_parallel
 from coordinator.scenario import Scenario, ScenarioError
 from vehicle.formation import FormationGains
 
@@ -48,18 +49,40 @@ def scenario_variants(sc: Scenario, compare: Sequence[str]) -> dict[str, Scenari
 
 
 def run_variants(
-    variants: dict[str, Scenario], progress: NamedProgress | None = None
+    variants: dict[str, Scenario], run_dir: Path, opts: EngineOptions, progress: NamedProgress | None = None
 ) -> dict[str, FormationResult]:
-    return run_parallel(run_formation, {n: (sc, sc.run.observers[0]) for n, sc in variants.items()}, progress)
+    """In-process: the variants in parallel processes; distributed: one distributed run after another."""
+    if opts.engine == "inprocess":
+        return run_parallel(
+            run_formation, {n: (sc, sc.run.observers[0]) for n, sc in variants.items()}, progress
+        )
+    return {
+        n: run_distributed(
+            sc,
+            sc.run.observers[0],
+            run_dir,
+            "run" if len(variants) == 1 else f"run-{n}",
+            bind(progress, n),
+            opts.connect,
+            opts.clock,
+            opts.speed,
+        )  # fmt: skip
+        for n, sc in variants.items()
+    }
 
 
 def run_case2(
-    sc: Scenario, run_dir: Path, compare: Sequence[str] = (), progress: NamedProgress | None = None
+    sc: Scenario,
+    run_dir: Path,
+    compare: Sequence[str] = (),
+    progress: NamedProgress | None = None,
+    opts: EngineOptions | None = None,
 ) -> dict[str, Any]:
     from coordinator import formation_analysis, formation_plots
 
+    opts = opts or EngineOptions(engine=sc.run.engine)
     variants = scenario_variants(sc, compare)
-    results = run_variants(variants, progress)
+    results = run_variants(variants, run_dir, opts, progress)
     iotas = {v.name: v.iota for v in sc.vehicles}
     switch = None if sc.switch is None else sc.switch.time
     metrics: dict[str, Any] = {
@@ -78,6 +101,8 @@ def run_case2(
         m = formation_analysis.formation_metrics(trajs, iotas, switch)
         m["tau_max"] = {vname: r.tau_abs_max for vname, r in res.vehicles.items()}
         m["channel"] = res.channel
+        m["engine"] = opts.engine
+        m["errors"] = list(res.errors)
         m["wall_s"] = round(res.wall_s, 3)
         metrics["variants"][name] = m
         fig_dir = run_dir / "figures" if i == 0 else run_dir / "figures" / name

@@ -12,6 +12,7 @@ import argparse
 import json
 import os
 import platform
+import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -22,6 +23,7 @@ from typing import TextIO
 
 import numpy as np
 
+from coordinator.launcher import EngineOptions, RunFailed
 from coordinator.scenario import Scenario, ScenarioError, load, to_toml
 
 BUILTIN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -104,7 +106,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     from coordinator.case1 import run_case1
     from coordinator.case2 import run_case2, scenario_variants
 
-    sc = with_provenance(load(resolve_scenario_path(args.scenario), args.set or []))
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops children and keeps the log
+    overrides = list(args.set or [])
+    if args.engine:
+        overrides.append(f"run.engine='{args.engine}'")
+    sc = with_provenance(load(resolve_scenario_path(args.scenario), overrides))
+    try:
+        opts = EngineOptions(sc.run.engine, args.connect, args.clock, args.speed)
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     formation = len(sc.vehicles) > 1
     if formation:
         names = list(scenario_variants(sc, args.compare or []))  # validates --compare before anything runs
@@ -121,17 +131,36 @@ def cmd_run(args: argparse.Namespace) -> int:
     (run_dir / "scenario.toml").write_text(to_toml(sc), encoding="utf-8")
     print(
         f"shoal: {sc.name}: {len(sc.vehicles)} vehicle(s), {sc.run.duration:g} s at dt = {sc.run.dt:g} s, "
-        f"runs {names} -> {run_dir}",
+        f"{opts.engine} engine, runs {names} -> {run_dir}",
         file=sys.stderr,
     )
     progress = Progress(names)
-    summary = (
-        run_case2(sc, run_dir, args.compare or [], progress)
-        if formation
-        else run_case1(sc, run_dir, progress)
-    )
+    try:
+        if formation:
+            summary = run_case2(sc, run_dir, args.compare or [], progress, opts)
+        else:
+            summary = run_case1(sc, run_dir, progress, opts)
+    except RunFailed as exc:
+        print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
+        return 1
     print(json.dumps(summary, indent=2))
+    if summary.get("errors"):
+        print(f"shoal: the run finished with errors: {summary['errors']}", file=sys.stderr)
+        return 1
     return 0
+
+
+def cmd_vehicle(args: argparse.Namespace) -> int:
+    """One AUV as an OS process (started by ``shoal run``, or by hand to span hosts)."""
+    from coordinator.engine import make_runtime, member_configs
+    from vehicle.process import serve
+
+    sc = load(args.scenario)
+    if not 0 <= args.index < len(sc.vehicles):
+        raise ScenarioError(f"--index {args.index}: the scenario has vehicles 0..{len(sc.vehicles) - 1}")
+    rt = make_runtime(sc, member_configs(sc, args.observer)[args.index], args.observer)
+    user, password = os.environ.get("SHOAL_ZENOH_USER"), os.environ.get("SHOAL_ZENOH_PASSWORD")
+    return serve(rt, args.index, args.run_id, [args.connect], user, password)
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -157,7 +186,28 @@ def build_parser() -> argparse.ArgumentParser:
         "--compare", action="append", metavar="LAW-SHAPE",
         help="formation scenarios: also run a speed-law variant, e.g. A-tanh or B-arctan (repeatable)",
     )  # fmt: skip
+    run.add_argument(
+        "--engine", choices=["distributed", "inprocess"], help="override run.engine (default distributed)"
+    )
+    run.add_argument(
+        "--connect", metavar="ENDPOINT", help="join an external Zenoh router, e.g. tcp/127.0.0.1:7447"
+    )
+    run.add_argument(
+        "--clock", choices=["lockstep", "realtime"], default="lockstep", help="distributed clock"
+    )
+    run.add_argument(
+        "--speed", type=float, default=1.0, help="real-time clock: simulated seconds per wall second"
+    )
     run.set_defaults(func=cmd_run)
+    veh = sub.add_parser(
+        "vehicle", help="run one vehicle process of a distributed run (started by shoal run)"
+    )
+    veh.add_argument("--connect", required=True, metavar="ENDPOINT")
+    veh.add_argument("--run-id", required=True)
+    veh.add_argument("--index", type=int, required=True)
+    veh.add_argument("--scenario", type=Path, required=True, help="the run's resolved scenario.toml")
+    veh.add_argument("--observer", default="fosmo", choices=["fosmo", "smo", "ndo"])
+    veh.set_defaults(func=cmd_vehicle)
     val = sub.add_parser("validate", help="check a scenario and print it fully resolved")
     val.add_argument("scenario")
     val.add_argument("--set", action="append", metavar="KEY=VALUE")

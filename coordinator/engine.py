@@ -93,6 +93,7 @@ class FormationResult:
     vehicles: dict[str, RunResult]
     channel: dict[str, dict[str, int]]  # per receiver: delivered, superseded, invalid counts
     wall_s: float
+    errors: tuple[str, ...] = ()  # problems found after the run (e.g. messages missing from the log)
 
 
 def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:

@@ -17,6 +17,11 @@ R = TypeVar("R")
 NamedProgress = Callable[[str, float, float], None]  # (run name, simulated s done, total)
 
 
+def bind(progress: NamedProgress | None, name: str) -> Callable[[float, float], None] | None:
+    """``progress`` with the run name filled in (None stays None)."""
+    return None if progress is None else (lambda done, total: progress(name, done, total))
+
+
 def _call(fn: Callable[..., R], args: tuple[Any, ...], name: str, q: Any) -> R:
     return fn(*args, progress=lambda done, total: q.put((name, done, total)))
 
@@ -43,10 +48,7 @@ def run_parallel(
     """
     jobs = min(jobs or os.cpu_count() or 1, len(tasks))
     if jobs <= 1:
-        return {
-            name: fn(*args, progress=None if progress is None else (lambda d, t, n=name: progress(n, d, t)))
-            for name, args in tasks.items()
-        }
+        return {name: fn(*args, progress=bind(progress, name)) for name, args in tasks.items()}
     ctx = mp.get_context("spawn")
     with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
         q = manager.Queue()

@@ -44,6 +44,7 @@ class RunSpec:
     record_rate: int = 100  # Hz, telemetry samples kept for figures and metrics
     seed: int = 0
     observers: tuple[str, ...] = ("fosmo",)  # one run per observer, compared in one invocation
+    engine: Literal["distributed", "inprocess"] = "distributed"  # DESIGN.md §7
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and math.isfinite(self.duration)):
@@ -59,6 +60,8 @@ class RunSpec:
         for o in self.observers:
             if o not in OBSERVERS:
                 raise ValueError(f"observers: unknown observer {o!r}, allowed {list(OBSERVERS)}")
+        if self.engine not in ("distributed", "inprocess"):
+            raise ValueError(f"engine: must be 'distributed' or 'inprocess', got {self.engine!r}")
         if len(set(self.observers)) != len(self.observers):
             raise ValueError(f"observers: listed twice in {list(self.observers)}")
 

@@ -117,19 +117,8 @@ def test_cli_formation_run_with_a_variant(tmp_path: Path) -> None:
     import sys
 
     out = tmp_path / "run"
-    cmd = [
-        sys.executable,
-        "-m",
-        "coordinator.cli",
-        "run",
-        "case2",
-        "--set",
-        "run.duration=3",
-        "--compare",
-        "A-tanh",
-        "-o",
-        str(out),
-    ]
+    cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "--engine", "inprocess"]
+    cmd += ["--set", "run.duration=3", "--compare", "A-tanh", "-o", str(out)]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stderr
     metrics = json.loads((out / "metrics.json").read_text())

@@ -1,0 +1,124 @@
+"""The distributed engine over real localhost Zenoh (DESIGN.md §3, §5, §7).
+
+* a lockstep distributed run and an in-process run of the same scenario give bit-identical
+  trajectories;
+* run.json names every process; none is left behind;
+* SIGTERM of ``shoal run`` stops every child within 5 s and leaves a readable partial log;
+* kill -9 of the coordinator: every vehicle and the recorder exit within 2 s.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from coordinator.engine import run_formation
+from coordinator.launcher import run_distributed
+from coordinator.scenario import load
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(180)]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is gone for our purposes
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(") ")[-1][0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _wait_gone(pids: list[int], timeout: float) -> list[int]:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        left = [p for p in pids if _alive(p)]
+        if not left:
+            return []
+        time.sleep(0.02)
+    return [p for p in pids if _alive(p)]
+
+
+def test_distributed_lockstep_equals_inprocess_bit_for_bit(scenarios_dir: Path, tmp_path: Path) -> None:
+    sc = load(scenarios_dir / "case2.toml", ["run.duration=3", "run.observers=['fosmo']"])
+    ref = run_formation(sc, "fosmo")
+    dist = run_distributed(sc, "fosmo", tmp_path)
+    assert dist.errors == ()
+    for name, r in ref.vehicles.items():
+        d = dist.vehicles[name]
+        assert set(d.traj) == set(r.traj)
+        for key, arr in r.traj.items():
+            assert d.traj[key].tobytes() == arr.tobytes(), (name, key)
+        assert d.tau_abs_max == r.tau_abs_max
+    assert dist.channel == ref.channel
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["status"] == "ok" and len(run["processes"]) == 4
+    assert {p["role"] for p in run["processes"]} == {"recorder", "auv"}
+    assert all(p["returncode"] == 0 for p in run["processes"]), run["processes"]
+    assert _wait_gone([p["pid"] for p in run["processes"]], 1.0) == []
+
+
+def _start_run(tmp_path: Path, duration: float) -> tuple[subprocess.Popen[bytes], Path]:
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "--set", f"run.duration={duration}", "-o", str(out)]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=(tmp_path / "shoal.err").open("wb"))
+    return p, out
+
+
+def _wait_running(p: subprocess.Popen[bytes], out: Path, timeout: float = 60.0) -> dict:
+    """run.json is written as soon as the processes are up; then wait until the log has grown."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert p.poll() is None, (out.parent / "shoal.err").read_text()
+        f = out / "run.json"
+        log = out / "run.mcap"
+        if f.is_file() and log.is_file() and log.stat().st_size > 20_000:
+            return json.loads(f.read_text())
+        time.sleep(0.02)
+    raise TimeoutError("the distributed run did not get going")
+
+
+def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path) -> None:
+    from coordinator.recorder import read_log
+
+    p, out = _start_run(tmp_path, 300)
+    try:
+        run = _wait_running(p, out)
+        pids = [c["pid"] for c in run["processes"]]
+        p.send_signal(signal.SIGTERM)
+        p.wait(timeout=10)
+        assert _wait_gone(pids, 5.0) == []
+        assert p.returncode != 0
+        log = read_log(out / "run.mcap")
+        tel = log.telemetry(0)
+        assert len(tel["t"]) > 10 and tel["t"][0] == 0.0
+        final = json.loads((out / "run.json").read_text())
+        assert final["status"] in ("interrupted", "failed")
+    finally:
+        if p.poll() is None:
+            p.kill()
+
+
+def test_vehicles_and_recorder_exit_when_the_coordinator_is_killed(tmp_path: Path) -> None:
+    p, out = _start_run(tmp_path, 300)
+    try:
+        run = _wait_running(p, out)
+        pids = [c["pid"] for c in run["processes"]]
+        p.kill()
+        p.wait(timeout=5)
+        left = _wait_gone(pids, 2.5)
+        for pid in left:
+            os.kill(pid, signal.SIGKILL)
+        assert left == [], "children outlived the coordinator by more than 2 s"
+    finally:
+        if p.poll() is None:
+            p.kill()
