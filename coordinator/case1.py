@@ -18,14 +18,14 @@ from coordinator import analysis
 from coordinator.engine import RunResult, run_single
 from coordinator.launcher import EngineOptions, RunFailed, run_distributed
 from coordinator.parallel import NamedProgress, bind, run_parallel
-from vehicle.runtime import FIELDS
 from coordinator.scenario import Scenario
+from vehicle.runtime import FIELDS
 
 
 def run_observers(
     sc: Scenario, run_dir: Path, opts: EngineOptions, progress: NamedProgress | None = None
 ) -> dict[str, RunResult]:
-    """Every observer of ``sc.run.observers``: in-process in parallel processes, or one distributed run each."""
+    """Every observer of ``sc.run.observers``: in-process in parallel, or one distributed run each."""
     if opts.engine == "inprocess":
         return run_parallel(run_single, {n: (sc, n) for n in sc.run.observers}, progress)
     out: dict[str, RunResult] = {}

@@ -12,6 +12,7 @@ every message of the window's frontier.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import queue
@@ -117,7 +118,7 @@ def run_distributed(
     clock: str = "lockstep",
     speed: float = 1.0,
 ) -> FormationResult:
-    """Run ``sc`` with one process per vehicle; returns what the recorder logged, as the in-process engine does."""
+    """Run ``sc`` with one process per vehicle; returns what the recorder logged, like ``run_formation``."""
     if clock not in ("lockstep", "realtime"):
         raise ValueError(f"clock must be 'lockstep' or 'realtime', got {clock!r}")
     if not speed > 0:
@@ -146,7 +147,8 @@ def run_distributed(
     try:
         with zenoh.open(cfg) as session:
             locator = connect or listen_locators(session)[0]
-            result = _drive(sc, observer, session, locator, run_id, run_dir, scenario_path, header_path, log_path,
+            result = _drive(sc, observer, session, locator, run_id, run_dir, scenario_path, header_path,
+                            log_path,
                             record, children, progress, clock, speed)  # fmt: skip
             status = "ok"
     except KeyboardInterrupt:
@@ -181,13 +183,22 @@ def _drive(
     n = len(sc.vehicles)
     events: queue.SimpleQueue[tuple[str, str, Any]] = queue.SimpleQueue()
     prefix = keys.alive(run_id, "")
+
+    def on_ack(smp: zenoh.Sample) -> None:
+        events.put(("ack", "", smp.payload.to_bytes()))
+
+    def on_status(smp: zenoh.Sample) -> None:
+        events.put(("status", str(smp.key_expr), smp.payload.to_bytes()))
+
+    def on_alive(smp: zenoh.Sample) -> None:
+        events.put(("alive", str(smp.key_expr), smp.kind == zenoh.SampleKind.PUT))
+
+    root = keys.root(run_id)
     subs = [
-        session.declare_subscriber(f"{keys.root(run_id)}/auv/*/ack", lambda s: events.put(("ack", "", s.payload.to_bytes()))),
-        session.declare_subscriber(f"{keys.root(run_id)}/auv/*/status", lambda s: events.put(("status", str(s.key_expr), s.payload.to_bytes()))),
-        session.liveliness().declare_subscriber(
-            f"{prefix}**", lambda s: events.put(("alive", str(s.key_expr), s.kind == zenoh.SampleKind.PUT)), history=True
-        ),
-    ]  # fmt: skip
+        session.declare_subscriber(f"{root}/auv/*/ack", on_ack),
+        session.declare_subscriber(f"{root}/auv/*/status", on_status),
+        session.liveliness().declare_subscriber(f"{prefix}**", on_alive, history=True),
+    ]
     clock_pub = session.declare_publisher(keys.clock(run_id), **QOS)
     control_pub = session.declare_publisher(keys.control(run_id), **QOS)
     token = session.liveliness().declare_token(keys.alive(run_id, "coordinator"))
@@ -243,7 +254,8 @@ def _await_tokens(
         for c in children:
             if c.popen.poll() is not None:
                 raise RunFailed(
-                    f"{c.name} exited with status {c.popen.returncode} before it was ready:\n{_tail(c.log_path)}"
+                    f"{c.name} exited with status {c.popen.returncode} before it was ready:\n"
+                    + _tail(c.log_path)
                 )
         if time.monotonic() > deadline:
             raise RunFailed(f"not ready after {READY_TIMEOUT_S:.0f} s: missing {sorted(want - alive)}")
@@ -317,10 +329,8 @@ def _lockstep(
 def _await_exit(children: list[Child]) -> None:
     deadline = time.monotonic() + STOP_TIMEOUT_S * 2
     for c in children:
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             c.popen.wait(timeout=max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            pass
 
 
 def _stop_children(children: list[Child]) -> None:

@@ -49,7 +49,7 @@ def serve(
 ) -> int:
     """Run vehicle ``index`` of run ``run_id`` until stopped; returns the process exit status."""
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM → KeyboardInterrupt → close
-    events: queue.SimpleQueue[tuple[str, Any]] = queue.SimpleQueue()
+    events: Events = queue.SimpleQueue()
     try:
         with zenoh.open(local_config("client", connect=connect, user=user, password=password)) as session:
             return _serve(session, rt, index, run_id, events)
@@ -57,9 +57,10 @@ def serve(
         return EXIT_ABORTED
 
 
-def _serve(
-    session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, events: queue.SimpleQueue[tuple[str, Any]]
-) -> int:
+Events = queue.SimpleQueue[tuple[str, Any]]
+
+
+def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, events: Events) -> int:
     s_pub = session.declare_publisher(keys.path_param(run_id, index), **QOS)
     ack_pub = session.declare_publisher(keys.ack(run_id, index), **QOS)
     tel_pub = session.declare_publisher(keys.telemetry(run_id, index), **QOS_BULK)
