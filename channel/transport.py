@@ -1,15 +1,18 @@
-"""The Transport interface and its in-memory implementation (DESIGN.md §2, STYLE.md §8).
+"""The Transport interface with its in-memory and Zenoh implementations (DESIGN.md §2, STYLE.md §8).
 
 A transport moves opaque payloads (bytes) between publishers and subscribers by key; it knows
 nothing of simulated time, delays or loss, which the receive-side channel layer
 (``channel.emulation``) applies. The in-memory transport delivers synchronously, in publication
 order, to subscribers in subscription order, which makes the in-process engine deterministic.
+The Zenoh transport publishes reliably with blocking congestion control (ZENOH.md rule 2) and
+calls subscribers on Zenoh's threads: a callback must only enqueue (ZENOH.md §9).
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
-from typing import Protocol
+from typing import Any, Protocol
 
 Callback = Callable[[str, bytes], None]
 
@@ -18,6 +21,10 @@ class Transport(Protocol):
     def publish(self, key: str, payload: bytes) -> None: ...
 
     def subscribe(self, key_expr: str, callback: Callback) -> None: ...
+
+    def wait_subscribed(self, key: str, timeout: float) -> bool:
+        """True once at least one subscriber would receive ``key`` (no startup loss, ZENOH.md §8)."""
+        ...
 
     def close(self) -> None: ...
 
@@ -52,6 +59,60 @@ class MemoryTransport:
     def subscribe(self, key_expr: str, callback: Callback) -> None:
         self._subs.append((key_expr, callback))
 
+    def wait_subscribed(self, key: str, timeout: float) -> bool:
+        return any(key_matches(expr, key) for expr, _ in self._subs)
+
     def close(self) -> None:
         self._closed = True
         self._subs.clear()
+
+
+class ZenohTransport:
+    """Over an open Zenoh session (which the caller owns and closes); one publisher per key."""
+
+    def __init__(self, session: Any) -> None:
+        import zenoh
+
+        self._zenoh = zenoh
+        self._session = session
+        self._pubs: dict[str, Any] = {}
+        self._subs: list[Any] = []
+        self.published = 0
+
+    def _publisher(self, key: str) -> Any:
+        pub = self._pubs.get(key)
+        if pub is None:
+            z = self._zenoh
+            pub = self._session.declare_publisher(
+                key, congestion_control=z.CongestionControl.BLOCK, priority=z.Priority.REAL_TIME
+            )
+            self._pubs[key] = pub
+        return pub
+
+    def publish(self, key: str, payload: bytes) -> None:
+        self._publisher(key).put(payload)
+        self.published += 1
+
+    def subscribe(self, key_expr: str, callback: Callback) -> None:
+        self._subs.append(
+            self._session.declare_subscriber(
+                key_expr, lambda smp: callback(str(smp.key_expr), smp.payload.to_bytes())
+            )
+        )
+
+    def wait_subscribed(self, key: str, timeout: float) -> bool:
+        pub = self._publisher(key)
+        deadline = time.monotonic() + timeout
+        while not pub.matching_status.matching:  # .matching, not bool(): ZENOH.md §7
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.001)
+        return True
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+        for pub in self._pubs.values():
+            pub.undeclare()
+        self._subs.clear()
+        self._pubs.clear()

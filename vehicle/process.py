@@ -24,6 +24,7 @@ import numpy as np
 import zenoh
 
 from channel import keys, wire
+from channel.transport import ZenohTransport
 from channel.zconfig import QOS, QOS_BULK, local_config
 from vehicle.runtime import SimulationDiverged, VehicleRuntime
 
@@ -61,14 +62,12 @@ Events = queue.SimpleQueue[tuple[str, Any]]
 
 
 def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, events: Events) -> int:
-    s_pub = session.declare_publisher(keys.path_param(run_id, index), **QOS)
+    tr = ZenohTransport(session)  # coordination messages go through the Transport interface
+    s_key = keys.path_param(run_id, index)
     ack_pub = session.declare_publisher(keys.ack(run_id, index), **QOS)
     tel_pub = session.declare_publisher(keys.telemetry(run_id, index), **QOS_BULK)
     status_pub = session.declare_publisher(keys.status(run_id, index), **QOS)
     coord_key = keys.alive(run_id, "coordinator")
-
-    def on_s(smp: zenoh.Sample) -> None:
-        events.put(("s", smp.payload.to_bytes()))
 
     def on_runtime(smp: zenoh.Sample) -> None:
         events.put(("rt", smp.payload.to_bytes()))
@@ -78,13 +77,13 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
             events.put(("coord", smp.kind == zenoh.SampleKind.PUT))
 
     subs = [
-        session.declare_subscriber(keys.all_path_params(run_id), on_s),
         session.declare_subscriber(keys.clock(run_id), on_runtime),
         session.declare_subscriber(keys.control(run_id), on_runtime),
         session.liveliness().declare_subscriber(coord_key, on_alive, history=True),
     ]
+    tr.subscribe(keys.all_path_params(run_id), lambda _key, payload: events.put(("s", payload)))
     token = session.liveliness().declare_token(keys.alive(run_id, "auv", index))  # last: "ready"
-    send = lambda m: s_pub.put(wire.encode(m))  # noqa: E731
+    send = lambda m: tr.publish(s_key, wire.encode(m))  # noqa: E731
     n_fields = len(rt.rec.fields)
     acked: dict[int, wire.Ack] = {}  # window → the ack sent at its end
     pending: dict[int, wire.Grant] = {}
@@ -147,6 +146,7 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
         token.undeclare()
         for sub in subs:
             sub.undeclare()
+        tr.close()
 
 
 def _holds_frontier(rt: VehicleRuntime, index: int, frontier: tuple[int, ...]) -> bool:
