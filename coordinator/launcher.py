@@ -32,7 +32,7 @@ from channel import keys, wire
 from channel.zconfig import QOS, listen_locators, local_config
 from coordinator.engine import FormationResult, RunResult, lockstep_windows
 from coordinator.scenario import Scenario, to_toml
-from vehicle.runtime import FORMATION_FIELDS
+from vehicle.runtime import FORMATION_FIELDS, TAU_NAMES
 
 READY_TIMEOUT_S = 60.0
 RESEND_AFTER_S = 2.0
@@ -349,7 +349,7 @@ def _stop_children(children: list[Child]) -> None:
 
 
 def _read_back(sc: Scenario, observer: str, log_path: Path, result: dict[str, Any]) -> FormationResult:
-    from coordinator.recorder import read_log
+    from coordinator.runlog import read_log
 
     log = read_log(log_path)
     acks: dict[int, wire.Ack] = result["acks"]

@@ -69,7 +69,17 @@ def test_distributed_lockstep_equals_inprocess_bit_for_bit(scenarios_dir: Path, 
 
 def _start_run(tmp_path: Path, duration: float) -> tuple[subprocess.Popen[bytes], Path]:
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "--set", f"run.duration={duration}", "-o", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "coordinator.cli",
+        "run",
+        "case2",
+        "--set",
+        f"run.duration={duration}",
+        "-o",
+        str(out),
+    ]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=(tmp_path / "shoal.err").open("wb"))
     return p, out
 
@@ -88,7 +98,7 @@ def _wait_running(p: subprocess.Popen[bytes], out: Path, timeout: float = 60.0) 
 
 
 def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path) -> None:
-    from coordinator.recorder import read_log
+    from coordinator.runlog import read_log
 
     p, out = _start_run(tmp_path, 300)
     try:
