@@ -11,8 +11,8 @@ $(BIN)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $@
 
-run: $(BIN)/.installed          ## the paper's Case 1, all three observers, figures in runs/
-	$(BIN)/shoal run case1
+run: $(BIN)/.installed          ## the paper's Case 2, one OS process per AUV over Zenoh, figures in runs/
+	$(BIN)/shoal run case2
 
 test: $(BIN)/.installed         ## the test suite (a few minutes on 2 cores)
 	$(BIN)/pytest -q
@@ -20,6 +20,7 @@ test: $(BIN)/.installed         ## the test suite (a few minutes on 2 cores)
 bench: $(BIN)/.installed        ## benchmarks (not tests); results go into BENCHMARKS.md
 	$(BIN)/python bench/bench_step.py
 	$(BIN)/python bench/bench_fractional.py
+	$(BIN)/python bench/bench_distributed.py
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check .

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import queue
 import secrets
@@ -32,7 +33,7 @@ from channel import keys, wire
 from channel.zconfig import QOS, listen_locators, local_config
 from coordinator.engine import FormationResult, RunResult, lockstep_windows
 from coordinator.scenario import Scenario, to_toml
-from vehicle.runtime import FORMATION_FIELDS, TAU_NAMES
+from vehicle.runtime import FORMATION_FIELDS
 
 READY_TIMEOUT_S = 60.0
 RESEND_AFTER_S = 2.0
@@ -206,6 +207,7 @@ def _drive(
     env.setdefault("MPLBACKEND", "Agg")
     log_dir = run_dir / "logs"
     alive: set[str] = set()
+    t_launch = time.perf_counter()
     ok = False
     try:
         children.append(_spawn(
@@ -232,12 +234,13 @@ def _drive(
                 raise RunFailed("no vehicle subscribed to the clock")
             time.sleep(0.001)
         t0 = time.perf_counter()
-        acks = _lockstep(sc, events, alive, run_id, clock_pub, children, progress, clock, speed)
+        acks, t_first = _lockstep(sc, events, alive, run_id, clock_pub, children, progress, clock, speed)
         wall = time.perf_counter() - t0
+        record.data["startup_to_first_window_s"] = round(t_first - t_launch, 3)
         control_pub.put(wire.encode_runtime(wire.Control("stop", "run complete")))
         ok = True
         _await_exit(children)
-        return {"acks": acks, "run_id": run_id, "wall_s": wall}
+        return {"acks": acks, "run_id": run_id, "wall_s": wall, "startup_s": t_first - t_launch}
     finally:
         if not ok:
             control_pub.put(wire.encode_runtime(wire.Control("abort", "coordinator stopping")))
@@ -277,12 +280,14 @@ def _lockstep(
     progress: Progress | None,
     clock: str,
     speed: float,
-) -> dict[int, wire.Ack]:
+) -> tuple[dict[int, wire.Ack], float]:
+    """Grant every window and collect its acks; returns the last acks and when window 0 completed."""
     n = len(sc.vehicles)
     names = {keys.alive(run_id, "auv", i): sc.vehicles[i].name for i in range(n)}
     recorder_key = keys.alive(run_id, "recorder")
     frontier = [0] * n
     last: dict[int, wire.Ack] = {}
+    t_first = math.nan
     rate = sc.run.rate
     wall0 = time.monotonic()
     next_report = 0
@@ -320,10 +325,12 @@ def _lockstep(
         for i, a in got.items():
             frontier[i] = a.sent
         last = got
+        if w == 0:
+            t_first = time.perf_counter()
         if progress is not None and k1 >= next_report:
             progress(k1 / rate, sc.run.duration)
             next_report = k1 + rate
-    return last
+    return last, t_first
 
 
 def _await_exit(children: list[Child]) -> None:

@@ -1,0 +1,102 @@
+"""Benchmark: the distributed engine against the in-process one, measured side by side (not a test).
+
+    .venv/bin/python bench/bench_distributed.py [--duration 300] [--scale 3,10,30] [--scale-duration 60]
+
+1. Case 2 (3 AUVs, FOSMO) in-process and distributed (lockstep): wall times, their ratio, start-up
+   to the first window, and whether the recorded trajectories are bit-identical.
+2. Scaling: N AUVs in line abreast (NDO, the cheapest observer) for D simulated seconds, in-process
+   and distributed: windows per second and the barrier cost per window, estimated as
+   (distributed lockstep wall − in-process wall / min(N, cores)) / windows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+
+from coordinator.engine import lockstep_windows, run_formation
+from coordinator.launcher import run_distributed
+from coordinator.scenario import Scenario, VehicleSpec, load
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def line_abreast(sc: Scenario, n: int) -> Scenario:
+    """Leader + n − 1 followers 5 m apart to either side, same vectors in both path phases."""
+    vs = [sc.vehicles[0]]
+    for i in range(1, n):
+        side = 5.0 * ((i + 1) // 2) * (1 if i % 2 else -1)
+        iota = ((0.0, side, 0.0), (0.0, side, 0.0))
+        vs.append(
+            VehicleSpec(f"f{i}", (0.0, 2.0 + side, 0.0, 0.0, 0.0), sc.vehicles[0].initial_velocity, iota=iota)
+        )
+    return replace(sc, vehicles=tuple(vs))
+
+
+def one(sc: Scenario, observer: str, tmp: Path) -> dict[str, float | bool]:
+    t0 = time.perf_counter()
+    ref = run_formation(sc, observer)
+    inproc = time.perf_counter() - t0
+    d = tmp / f"n{len(sc.vehicles)}-{int(time.time() * 1e3)}"
+    t0 = time.perf_counter()
+    dist = run_distributed(sc, observer, d)
+    total = time.perf_counter() - t0
+    same = all(
+        dist.vehicles[n].traj[k].tobytes() == a.tobytes()
+        for n, r in ref.vehicles.items()
+        for k, a in r.traj.items()
+    )
+    run = json.loads((d / "run.json").read_text())
+    startup = run["startup_to_first_window_s"]
+    return {"inproc": inproc, "lockstep": dist.wall_s, "total": total, "startup": startup, "same": same}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--duration", type=float, default=300.0)
+    ap.add_argument("--scale", default="3,10,30")
+    ap.add_argument("--scale-duration", type=float, default=60.0)
+    args = ap.parse_args()
+    cores = os.cpu_count() or 1
+    with tempfile.TemporaryDirectory() as tmp:
+        sc = load(ROOT / "scenarios" / "case2.toml", [f"run.duration={args.duration}"])
+        r = one(sc, "fosmo", Path(tmp))
+        print(f"# Case 2, 3 AUVs, FOSMO, {args.duration:g} s; {cores} cores")
+        print("| engine | wall (s) | ratio to in-process | start-up to first window (s) | bit-identical |")
+        print("|---|---|---|---|---|")
+        print(f"| in-process | {r['inproc']:.2f} | 1.00 | – | – |")
+        loop = r["lockstep"] / r["inproc"]
+        print(f"| distributed, lockstep loop | {r['lockstep']:.2f} | {loop:.2f} | – | – |")
+        same = "yes" if r["same"] else "NO"
+        ratio = r["total"] / r["inproc"]
+        print(f"| distributed, whole run | {r['total']:.2f} | {ratio:.2f} | {r['startup']:.2f} | {same} |")
+        print()
+        print(f"# Scaling: N AUVs line abreast, NDO, {args.scale_duration:g} s")
+        print(
+            "| N | windows | in-process wall (s) | distributed lockstep wall (s) | windows/s "
+            "| barrier per window (ms) | start-up (s) | bit-identical |"
+        )
+        print("|---|---|---|---|---|---|---|---|")
+        base = load(
+            ROOT / "scenarios" / "case2.toml",
+            [f"run.duration={args.scale_duration}", "run.observers=['ndo']"],
+        )
+        for n in (int(x) for x in args.scale.split(",")):
+            sn = line_abreast(base, n)
+            nw = len(lockstep_windows(sn))
+            r = one(sn, "ndo", Path(tmp))
+            barrier = (r["lockstep"] - r["inproc"] / min(n, cores)) / nw * 1e3
+            same = "yes" if r["same"] else "NO"
+            print(
+                f"| {n} | {nw} | {r['inproc']:.2f} | {r['lockstep']:.2f} | {nw / r['lockstep']:.1f} "
+                f"| {barrier:.2f} | {r['startup']:.2f} | {same} |"
+            )
+
+
+if __name__ == "__main__":
+    main()
