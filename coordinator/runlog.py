@@ -39,6 +39,7 @@ index, but they keep unflushed messages in memory and need a chunk cut at every 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -67,7 +68,7 @@ END_METADATA = "shoal.end"
 PAYLOAD_ENCODING = "msgpack"
 ATTACHMENT_ENCODING = "shoal-attachment"
 LIVELINESS_ENCODING = "shoal-liveliness"
-PUBLISH_TIME_DOC = "simulated ns where the payload carries a sim time (s: t; clock, telemetry: k0/rate), else wall ns"
+PUBLISH_TIME_DOC = "sim ns if the payload carries a sim time (s: t; clock, telemetry: k0/rate), else wall ns"
 
 _MAGIC = b"\x89MCAP0\r\n"
 _OP_HEADER, _OP_FOOTER, _OP_CHANNEL, _OP_MESSAGE, _OP_CHUNK = 0x01, 0x02, 0x04, 0x05, 0x06
@@ -98,7 +99,7 @@ class LogWriter:
         self.run_id = str(run_id if run_id is not None else header["run_id"])
         self._root = keys.root(self.run_id) + "/"
         rate = header.get("rate")
-        ok_rate = isinstance(rate, int | float) and not isinstance(rate, bool) and math.isfinite(rate) and rate > 0
+        ok_rate = isinstance(rate, int | float) and not isinstance(rate, bool) and 0 < rate < math.inf
         self._rate: float | int | None = rate if ok_rate else None
         self._w = Writer(
             stream,
@@ -173,10 +174,8 @@ class LogWriter:
         """Hand everything written so far to the OS (enough for kill -9); ``sync`` also fsyncs."""
         self._stream.flush()
         if sync:
-            try:
+            with contextlib.suppress(AttributeError, OSError, ValueError):  # BytesIO, pipe: nothing to sync
                 os.fsync(self._stream.fileno())
-            except (AttributeError, OSError, ValueError):
-                pass  # not a real file (BytesIO, pipe): nothing to sync
         self.dirty = False
 
     def finish(self, reason: str, why: str = "") -> None:
@@ -262,7 +261,7 @@ class RunLog:
     def run_id(self) -> str:
         return str(self.header.get("run_id", ""))
 
-    def keys(self) -> list[str]:
+    def key_exprs(self) -> list[str]:
         """Every key that published at least one message, in order of first receipt."""
         return list(self._entries)
 
@@ -282,7 +281,8 @@ class RunLog:
     def _vehicle(self, vehicle: int) -> None:
         names = self.header.get("vehicles")
         n = len(names) if isinstance(names, list) else None
-        if isinstance(vehicle, bool) or not isinstance(vehicle, int) or vehicle < 0 or (n is not None and vehicle >= n):
+        ok = isinstance(vehicle, int) and not isinstance(vehicle, bool) and vehicle >= 0
+        if not ok or (n is not None and vehicle >= n):
             raise ValueError(f"vehicle must be an index in [0, {n}), got {vehicle!r}")
 
     def _blocks(self, vehicle: int) -> list[wire.Telemetry]:
@@ -419,7 +419,7 @@ def read_log(path: str | os.PathLike[str]) -> RunLog:
         if footer:
             break
     complete = footer and data_end is not None and data[pos : pos + 8] == _MAGIC
-    if complete and data_end is not None and data_end[1] != 0 and zlib.crc32(mv[: data_end[0]]) != data_end[1]:
+    if complete and data_end is not None and data_end[1] not in (0, zlib.crc32(mv[: data_end[0]])):
         raise ValueError(f"{p}: the run log is corrupt (data section CRC mismatch)")
     header = _header(p, metadata, attachments)
     end = metadata.get(END_METADATA)

@@ -1,0 +1,312 @@
+"""The recorder: one OS process per run that writes everything said on ``shoal/<run>/**`` to the run log.
+
+    python -m coordinator.recorder --connect LOCATOR --run-id RUN_ID --out PATH.mcap --header PATH.json
+
+``--header`` names the JSON file the coordinator wrote before it started the recorder. It must
+hold a JSON object, at least run_id, scenario_toml, fields, vehicles, rate and versions. The
+recorder stores it and checks only that its run_id matches. Credentials come from the environment
+(``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``), never from the command line (ZENOH.md §13).
+``--out`` must not exist yet: a run log is never overwritten.
+
+The recorder only listens (STYLE.md §12). It opens a client session, subscribes to
+``shoal/<run>/**`` and to the run's liveliness tokens (with history). It declares its own token
+``alive/recorder`` last, once the log's header is on disk, so the token means "ready". Zenoh
+callbacks only put (wall time, key, payload, attachment) on a ``queue.SimpleQueue``. The main
+thread writes, so a slow disk never stalls the Zenoh receive path. The layout of the log is in
+``coordinator/runlog.py``, which also holds the reader (``read_log``, re-exported here).
+
+Flush policy: the file is flushed to the OS after every ``clock`` grant (one per lockstep
+window) and at least every 0.5 s of wall time while anything is unflushed. It is fsynced about
+every 0.5 s while data comes in, and at the end. A kill -9 loses at most the window in progress.
+
+It ends:
+
+* on a ``Control`` (``stop`` or ``abort``) on ``shoal/<run>/control``: it keeps writing until
+  nothing has arrived for 0.2 s (at most 2 s). Telemetry is published at DATA priority and
+  control at REAL_TIME, so the last telemetry blocks may arrive after the stop. Then it closes
+  the session, writes what is still queued, finishes the file and exits 0;
+* when the coordinator's token ``alive/coordinator`` disappears: it keeps writing until nothing
+  has arrived for 0.2 s (at most 1 s), finishes the file and exits 3, within 2 s in all. It does
+  the same, without the wait, when the router has been unreachable for 1 s or when no
+  coordinator token has appeared 30 s after startup;
+* on SIGTERM or SIGINT: within 50 ms it closes the session, finishes the file and exits 0. The
+  signal handler only sets a flag (``_Signals``), unlike ZENOH.md §10: an interrupt raised inside
+  the MCAP writer would corrupt the file.
+
+Any other failure prints its traceback, finishes the file if it can, and exits 1. The file is
+created only once the session is open, so a recorder that cannot connect leaves no file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import queue
+import signal
+import sys
+import time
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import IO, Any
+
+import zenoh
+
+from channel import keys, wire
+from channel.zconfig import local_config
+from coordinator.runlog import LogWriter, RunLog, read_log
+
+__all__ = ["LogWriter", "RecorderConfig", "Recorder", "RunLog", "main", "read_log"]
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_LOST_COORDINATOR = 0, 1, 2, 3
+POLL_S = 0.05  # the main loop wakes at least this often to check its timers
+FLUSH_EVERY_S = 0.5  # flush (and fsync) at least this often while anything is unflushed
+STOP_QUIET_S = 0.2  # after a stop or the coordinator's loss: end once nothing arrived for this long …
+STOP_MAX_S = 2.0  # … or this long after a stop at the latest
+LOST_MAX_S = 1.0  # … or this long after the coordinator's token went (exit within 2 s)
+ROUTER_GONE_S = 1.0  # no router for this long: the coordinator (its embedded router) is gone
+ROUTER_CHECK_S = 0.25
+COORDINATOR_WAIT_S = 30.0  # no coordinator token this long after startup: nobody is running us
+
+# ("d", wall ns, key, payload, attachment | None) or ("l", wall ns, token key, appeared?, None)
+Item = tuple[str, int, str, Any, Any]
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    connect: tuple[str, ...]
+    run_id: str
+    out: Path
+    header: Path
+    user: str | None = None
+    password: str | None = None
+
+
+class _Signals:
+    """The SIGTERM/SIGINT received, if any. The handler only notes it and the main loop ends at
+    its next wake-up (within ``POLL_S``): a KeyboardInterrupt raised at an arbitrary bytecode
+    could land inside the MCAP writer between a record's start and its length, and the file
+    would be corrupt from there on."""
+
+    received: int | None = None
+
+
+class Recorder:
+    """The recorder's bookkeeping apart from Zenoh: feed it queue items, it writes the log and
+    notes a stop command and the coordinator's liveliness."""
+
+    def __init__(self, log: LogWriter, run_id: str) -> None:
+        self.log = log
+        self.clock_key = keys.clock(run_id)
+        self.control_key = keys.control(run_id)
+        self.coordinator_key = keys.alive(run_id, "coordinator")
+        self.stop: tuple[str, str] | None = None  # (cmd, why) of the first stop/abort
+        self.coordinator_seen = False
+        self.coordinator_lost = False
+        self.flushes = 0
+        self._last_flush = self._last_sync = time.monotonic()
+        self._unsynced = False
+
+    def handle(self, item: Item) -> None:
+        kind, t_ns, key, a, b = item
+        if kind == "l":
+            self.log.liveliness(key, bool(a), t_ns)
+            if key == self.coordinator_key:
+                self.coordinator_seen |= bool(a)
+                self.coordinator_lost |= not a
+            return
+        self.log.message(key, a, t_ns, b)
+        if key == self.clock_key:
+            self.flush()
+        elif key == self.control_key and self.stop is None:
+            try:
+                m = wire.decode_runtime(a)
+            except wire.WireError:
+                return  # recorded as received; it just isn't a command
+            if isinstance(m, wire.Control):
+                self.stop = (m.cmd, m.why)
+
+    def flush(self, sync: bool = False) -> None:
+        self.log.flush(sync=sync)
+        now = time.monotonic()
+        self._last_flush = now
+        self.flushes += 1
+        if sync:
+            self._last_sync, self._unsynced = now, False
+        else:
+            self._unsynced = True
+
+    def tick(self, now: float) -> None:
+        """Flush if anything has waited ``FLUSH_EVERY_S``; fsync at most that often."""
+        if self.log.dirty and now - self._last_flush >= FLUSH_EVERY_S:
+            self.flush(sync=now - self._last_sync >= FLUSH_EVERY_S)
+        elif self._unsynced and now - self._last_sync >= FLUSH_EVERY_S:
+            self.flush(sync=True)
+
+    def drain(self, q: queue.SimpleQueue[Item]) -> None:
+        while True:
+            try:
+                item = q.get_nowait()
+            except queue.Empty:
+                return
+            self.handle(item)
+
+
+def _record(session: zenoh.Session, rec: Recorder, q: queue.SimpleQueue[Item]) -> tuple[str, str, int]:
+    """The main loop; returns (reason, why, exit status) once the run is over for the recorder.
+
+    After a stop, or once the coordinator is gone, it keeps recording until nothing has arrived
+    for ``STOP_QUIET_S``: messages already in flight (other senders, other priorities) still land.
+    """
+    t0 = time.monotonic()
+    ending: tuple[str, str, int] | None = None  # what ends the recording, once known
+    end_by = math.inf  # … and the latest time to end
+    last_item = t0
+    router_gone: float | None = None
+    next_router_check = t0
+    while True:
+        try:
+            item: Item | None = q.get(timeout=POLL_S)
+        except queue.Empty:
+            item = None
+        now = time.monotonic()
+        if item is not None:
+            rec.handle(item)
+            last_item = now
+        rec.tick(now)
+        if _Signals.received is not None:
+            return "signal", signal.Signals(_Signals.received).name, EXIT_OK
+        if ending is None and rec.stop is not None:
+            ending, end_by = (rec.stop[0], rec.stop[1], EXIT_OK), now + STOP_MAX_S
+        if rec.coordinator_lost:
+            end_by = min(end_by, now + LOST_MAX_S)
+            if ending is None:
+                why = "the coordinator's liveliness token disappeared"
+                ending = ("coordinator-lost", why, EXIT_LOST_COORDINATOR)
+        if ending is not None:
+            if now - last_item >= STOP_QUIET_S or now >= end_by:
+                return ending
+            continue
+        if now >= next_router_check:
+            next_router_check = now + ROUTER_CHECK_S
+            if list(session.info.routers_zid()):
+                router_gone = None
+            elif router_gone is None:
+                router_gone = now
+            elif now - router_gone >= ROUTER_GONE_S:  # nothing can arrive any more: no lingering
+                return "coordinator-lost", f"no router for {ROUTER_GONE_S:.1f} s", EXIT_LOST_COORDINATOR
+        if not rec.coordinator_seen and now - t0 >= COORDINATOR_WAIT_S:
+            why = f"no coordinator token after {COORDINATOR_WAIT_S:.0f} s"
+            return "coordinator-lost", why, EXIT_LOST_COORDINATOR
+
+
+class _Log:
+    """The run log file, its writer and the recorder, once the file exists."""
+
+    def __init__(self) -> None:
+        self.file: IO[bytes] | None = None
+        self.rec: Recorder | None = None
+
+    def create(self, cfg: RecorderConfig, header: dict[str, Any], raw: bytes) -> Recorder:
+        self.file = open(cfg.out, "xb")  # noqa: SIM115 — closed by close(), after the session
+        self.rec = Recorder(LogWriter(self.file, header, raw, run_id=cfg.run_id), cfg.run_id)
+        return self.rec
+
+    def close(self, q: queue.SimpleQueue[Item], reason: str, why: str) -> int:
+        """Write what is still queued, finish the file and close it; returns the message count."""
+        if self.file is None:
+            return 0
+        try:
+            if self.rec is not None:
+                self.rec.drain(q)  # the session is closed: nothing more will arrive
+                self.rec.log.finish(reason, why)
+                return self.rec.log.messages
+            return 0
+        finally:
+            self.file.close()
+
+
+def _session(
+    cfg: RecorderConfig, header: dict[str, Any], raw: bytes, log: _Log, q: queue.SimpleQueue[Item]
+) -> tuple[str, str, int]:
+    conf = local_config("client", connect=list(cfg.connect), user=cfg.user, password=cfg.password)
+    with zenoh.open(conf) as session:
+        rec = log.create(cfg, header, raw)  # the header is on disk before anyone can see us ready
+
+        def on_sample(smp: zenoh.Sample) -> None:  # never blocks: SimpleQueue.put
+            att = smp.attachment
+            q.put(("d", time.time_ns(), str(smp.key_expr), smp.payload.to_bytes(),
+                   att.to_bytes() if att is not None else None))  # fmt: skip
+
+        def on_token(smp: zenoh.Sample) -> None:
+            q.put(("l", time.time_ns(), str(smp.key_expr), smp.kind == zenoh.SampleKind.PUT, None))
+
+        sub = session.declare_subscriber(keys.everything(cfg.run_id), on_sample)
+        live = session.liveliness().declare_subscriber(keys.alive(cfg.run_id, "**"), on_token, history=True)
+        token = session.liveliness().declare_token(keys.alive(cfg.run_id, "recorder"))  # last: "ready"
+        print(f"recorder: ready, run {cfg.run_id}, writing {cfg.out}", flush=True)
+        try:
+            return _record(session, rec, q)
+        finally:
+            del token, live, sub  # the session's close undeclares them
+
+
+def main(cfg: RecorderConfig) -> int:
+    """Record run ``cfg.run_id`` into ``cfg.out``; returns the exit status (module docstring)."""
+    _Signals.received = None
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        _Signals.received = signum
+
+    signal.signal(signal.SIGTERM, on_signal)  # the loop returns, the with block closes the session
+    signal.signal(signal.SIGINT, on_signal)
+    try:
+        keys.root(cfg.run_id)
+        raw = cfg.header.read_bytes()
+        header = json.loads(raw)
+        if not isinstance(header, dict):
+            raise ValueError(f"{cfg.header}: the header must be a JSON object")
+        if header.get("run_id", cfg.run_id) != cfg.run_id:
+            raise ValueError(f"{cfg.header}: run_id {header['run_id']!r} is not --run-id {cfg.run_id!r}")
+    except (OSError, ValueError) as exc:
+        print(f"recorder: {exc}", file=sys.stderr, flush=True)
+        return EXIT_FAILED
+    q: queue.SimpleQueue[Item] = queue.SimpleQueue()
+    log = _Log()
+    reason, why, code = "error", "", EXIT_FAILED
+    try:
+        reason, why, code = _session(cfg, header, raw, log, q)
+    except Exception as exc:  # reported; a log that exists is still finished
+        why = f"{type(exc).__name__}: {exc}"
+        if log.file is None and isinstance(exc, OSError | zenoh.ZError):
+            print(f"recorder: {why}", file=sys.stderr, flush=True)  # no session or no file: no log
+        else:
+            traceback.print_exc()
+    finally:
+        n = log.close(q, reason, why)
+    print(f"recorder: {reason} ({why}), {n} messages, exit {code}", flush=True)
+    return code
+
+
+def parse_args(argv: list[str] | None = None) -> RecorderConfig:
+    p = argparse.ArgumentParser(
+        prog="python -m coordinator.recorder", description="Record one shoal run into an MCAP run log."
+    )
+    p.add_argument("--connect", required=True, action="append", metavar="LOCATOR",
+                   help="router locator, e.g. tcp/127.0.0.1:7447 (repeat for several)")  # fmt: skip
+    p.add_argument("--run-id", required=True, help="the run's id: keys live under shoal/<run-id>/")
+    p.add_argument("--out", required=True, type=Path, help="the run log to create (must not exist)")
+    p.add_argument("--header", required=True, type=Path, help="the run header JSON (from the coordinator)")
+    a = p.parse_args(argv)
+    return RecorderConfig(
+        tuple(a.connect), a.run_id, a.out, a.header,
+        os.environ.get("SHOAL_ZENOH_USER") or None, os.environ.get("SHOAL_ZENOH_PASSWORD"),
+    )  # fmt: skip
+
+
+if __name__ == "__main__":
+    zenoh.init_log_from_env_or("error")
+    sys.exit(main(parse_args()))
