@@ -163,6 +163,23 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
     return serve(rt, args.index, args.run_id, [args.connect], user, password)
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    """One CSV per vehicle from each run log of RUN_DIR (``run.mcap``, or ``run-<name>.mcap`` per run)."""
+    from coordinator.export import export_csv
+
+    logs = sorted(p.name for p in args.run_dir.glob("*.mcap"))
+    if not logs:
+        raise ScenarioError(f"{args.run_dir}: no run log (*.mcap) here; export needs a distributed run")
+    for name in logs:
+        try:
+            paths = export_csv(args.run_dir, name, None if len(logs) == 1 else Path(name).stem)
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
+        for p in paths:
+            print(p)
+    return 0
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     sc = load(resolve_scenario_path(args.scenario), args.set or [])
     print(to_toml(sc), end="")
@@ -208,6 +225,10 @@ def build_parser() -> argparse.ArgumentParser:
     veh.add_argument("--scenario", type=Path, required=True, help="the run's resolved scenario.toml")
     veh.add_argument("--observer", default="fosmo", choices=["fosmo", "smo", "ndo"])
     veh.set_defaults(func=cmd_vehicle)
+    exp = sub.add_parser("export", help="write the recorded telemetry of a distributed run for other tools")
+    exp.add_argument("run_dir", type=Path)
+    exp.add_argument("--format", choices=["csv"], default="csv")
+    exp.set_defaults(func=cmd_export)
     val = sub.add_parser("validate", help="check a scenario and print it fully resolved")
     val.add_argument("scenario")
     val.add_argument("--set", action="append", metavar="KEY=VALUE")

@@ -15,8 +15,8 @@ from pathlib import Path
 from coordinator.runlog import read_log
 
 
-def export_csv(run_dir: Path, log_name: str = "run.mcap") -> list[Path]:
-    """Write ``RUN_DIR/export/<vehicle>.csv`` for every vehicle of the log; returns the paths.
+def export_csv(run_dir: Path, log_name: str = "run.mcap", subdir: str | None = None) -> list[Path]:
+    """Write ``RUN_DIR/export/[<subdir>/]<vehicle>.csv`` for every vehicle of the log; returns the paths.
 
     Raises ``ValueError`` naming the problem when the log is missing or corrupt, when its
     header lacks the vehicle names or the telemetry fields, or when a vehicle name cannot be a
@@ -35,7 +35,7 @@ def export_csv(run_dir: Path, log_name: str = "run.mcap") -> list[Path]:
             raise ValueError(f"{log.path}: vehicle name {name!r} cannot be used as a file name")
     if len(set(names)) != len(names):
         raise ValueError(f"{log.path}: vehicle names are not unique: {names}")
-    out_dir = run_dir / "export"
+    out_dir = run_dir / "export" if subdir is None else run_dir / "export" / subdir
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     for i, name in enumerate(names):
