@@ -71,9 +71,9 @@ class ZenohTransport:
     """Over an open Zenoh session (which the caller owns and closes); one publisher per key."""
 
     def __init__(self, session: Any) -> None:
-        import zenoh
+        from channel import zconfig  # imports zenoh; the in-memory transport must not need it
 
-        self._zenoh = zenoh
+        self._zc = zconfig
         self._session = session
         self._pubs: dict[str, Any] = {}
         self._subs: list[Any] = []
@@ -82,10 +82,7 @@ class ZenohTransport:
     def _publisher(self, key: str) -> Any:
         pub = self._pubs.get(key)
         if pub is None:
-            z = self._zenoh
-            pub = self._session.declare_publisher(
-                key, congestion_control=z.CongestionControl.BLOCK, priority=z.Priority.REAL_TIME
-            )
+            pub = self._zc.reliable_publisher(self._session, key)
             self._pubs[key] = pub
         return pub
 
@@ -103,7 +100,7 @@ class ZenohTransport:
     def wait_subscribed(self, key: str, timeout: float) -> bool:
         pub = self._publisher(key)
         deadline = time.monotonic() + timeout
-        while not pub.matching_status.matching:  # .matching, not bool(): ZENOH.md §7
+        while not self._zc.is_matched(pub):
             if time.monotonic() > deadline:
                 return False
             time.sleep(0.001)

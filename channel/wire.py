@@ -189,8 +189,8 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
     }
     if kind not in expected:
         raise WireError(f"unknown message kind {kind!r}")
-    if set(obj) != expected[kind]:  # type: ignore[index]
-        raise WireError(f"{kind}: expected keys {sorted(expected[kind])}, got {sorted(map(str, obj))}")  # type: ignore[index]
+    if set(obj) != expected[kind]:
+        raise WireError(f"{kind}: expected keys {sorted(expected[kind])}, got {sorted(map(str, obj))}")
     if kind == "clock":
         front = obj["front"]
         if not isinstance(front, list) or not all(

@@ -69,5 +69,17 @@ def listen_locators(session: zenoh.Session) -> list[str]:
     return []
 
 
-QOS = {"congestion_control": zenoh.CongestionControl.BLOCK, "priority": zenoh.Priority.REAL_TIME}
-QOS_BULK = {"congestion_control": zenoh.CongestionControl.BLOCK, "priority": zenoh.Priority.DATA}
+def reliable_publisher(session: zenoh.Session, key: str, bulk: bool = False) -> zenoh.Publisher:
+    """A publisher that blocks rather than drops (ZENOH.md §4): REAL_TIME priority for clock,
+    control, acks and coordination; DATA for bulk telemetry."""
+    return session.declare_publisher(
+        key,
+        congestion_control=zenoh.CongestionControl.BLOCK,
+        priority=zenoh.Priority.DATA if bulk else zenoh.Priority.REAL_TIME,
+    )
+
+
+def is_matched(pub: zenoh.Publisher) -> bool:
+    """Whether at least one subscriber matches: ``matching_status.matching``, never ``bool(...)``
+    (ZENOH.md §7; the type stub wrongly says ``bool``)."""
+    return bool(pub.matching_status.matching)  # type: ignore[attr-defined]

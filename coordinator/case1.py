@@ -45,7 +45,7 @@ def save_trajectories(results: dict[str, RunResult], run_dir: Path) -> None:
     d = run_dir / "trajectories"
     d.mkdir(exist_ok=True)
     for name, r in results.items():
-        np.savez(d / f"{name}.npz", **r.traj)
+        np.savez(d / f"{name}.npz", **r.traj)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
 
 
 def run_case1(

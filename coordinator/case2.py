@@ -96,7 +96,7 @@ def run_case2(
         tdir = run_dir / "trajectories" / name
         tdir.mkdir(parents=True, exist_ok=True)
         for vname, r in res.vehicles.items():
-            np.savez(tdir / f"{vname}.npz", **r.traj)
+            np.savez(tdir / f"{vname}.npz", **r.traj)  # type: ignore[arg-type]  # numpy's stub: **kwds as bool
         trajs = {vname: r.traj for vname, r in res.vehicles.items()}
         m = formation_analysis.formation_metrics(trajs, iotas, switch)
         m["tau_max"] = {vname: r.tau_abs_max for vname, r in res.vehicles.items()}

@@ -60,7 +60,7 @@ def make_agent_config(sc: Scenario, observer: str) -> AgentConfig:
 
 
 def initial_state(v: VehicleSpec) -> State:
-    return (*v.initial_pose, *v.initial_velocity)  # type: ignore[return-value]
+    return (*v.initial_pose, *v.initial_velocity)
 
 
 def run_single(sc: Scenario, observer: str, progress: Progress | None = None, vehicle: int = 0) -> RunResult:
@@ -126,6 +126,10 @@ def lockstep_windows(sc: Scenario) -> list[tuple[int, int]]:
     return list(windows(sc.run.steps, sc.channel.period_steps(sc.run.rate), min_delay=1))
 
 
+def _receiver(inbox: Inbox) -> Callable[[str, bytes], None]:
+    return lambda _key, payload: inbox.on_payload(payload)
+
+
 def _sender(bus: MemoryTransport, key: str) -> Callable[[wire.PathParam], None]:
     return lambda m: bus.publish(key, wire.encode(m))
 
@@ -144,9 +148,7 @@ def run_formation(
     rts = [make_runtime(sc, c, observer) for c in cfgs]
     bus = MemoryTransport()
     for rt in rts:
-        bus.subscribe(
-            keys.all_path_params(run_id), lambda _key, payload, box=rt.inbox: box.on_payload(payload)
-        )
+        bus.subscribe(keys.all_path_params(run_id), _receiver(rt.inbox))
     senders = [_sender(bus, keys.path_param(run_id, i)) for i in range(len(rts))]
     rate = sc.run.rate
     t0 = time.perf_counter()

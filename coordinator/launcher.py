@@ -30,10 +30,10 @@ from typing import IO, Any
 import zenoh
 
 from channel import keys, wire
-from channel.zconfig import QOS, listen_locators, local_config
+from channel.zconfig import is_matched, listen_locators, local_config, reliable_publisher
 from coordinator.engine import FormationResult, RunResult, lockstep_windows
 from coordinator.scenario import Scenario, to_toml
-from vehicle.runtime import FORMATION_FIELDS
+from vehicle.runtime import FORMATION_FIELDS, TAU_NAMES
 
 READY_TIMEOUT_S = 60.0
 RESEND_AFTER_S = 2.0
@@ -200,8 +200,8 @@ def _drive(
         session.declare_subscriber(f"{root}/auv/*/status", on_status),
         session.liveliness().declare_subscriber(f"{prefix}**", on_alive, history=True),
     ]
-    clock_pub = session.declare_publisher(keys.clock(run_id), **QOS)
-    control_pub = session.declare_publisher(keys.control(run_id), **QOS)
+    clock_pub = reliable_publisher(session, keys.clock(run_id))
+    control_pub = reliable_publisher(session, keys.control(run_id))
     token = session.liveliness().declare_token(keys.alive(run_id, "coordinator"))
     env = dict(os.environ)
     env.setdefault("MPLBACKEND", "Agg")
@@ -229,7 +229,7 @@ def _drive(
         })  # fmt: skip
         record.write()
         deadline = time.monotonic() + READY_TIMEOUT_S
-        while not clock_pub.matching_status.matching:
+        while not is_matched(clock_pub):
             if time.monotonic() > deadline:
                 raise RunFailed("no vehicle subscribed to the clock")
             time.sleep(0.001)
@@ -365,10 +365,8 @@ def _read_back(sc: Scenario, observer: str, log_path: Path, result: dict[str, An
     for i, v in enumerate(sc.vehicles):
         tel = log.telemetry(i)
         traj = {k: tel[k] for k in FORMATION_FIELDS}
-        tmax = tel.get("tau_abs_max")
-        vehicles[v.name] = RunResult(
-            v.name, observer, traj, dict(zip(("tau_X", "tau_M", "tau_N"), tmax, strict=True)), 0.0
-        )
+        tmax = {name: float(x) for name, x in zip(TAU_NAMES, tel["tau_abs_max"], strict=True)}
+        vehicles[v.name] = RunResult(v.name, observer, traj, tmax, result["wall_s"])
         recorded = log.counts.get(keys.path_param(result["run_id"], i), 0)
         if recorded != acks[i].sent:
             problems.append(

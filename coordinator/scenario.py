@@ -195,8 +195,8 @@ def _type_name(tp: Any) -> str:
 def _convert(value: Any, tp: Any, where: str) -> Any:
     origin = typing.get_origin(tp)
     if origin in (Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        return _convert(value, args[0], where)
+        members = [a for a in typing.get_args(tp) if a is not type(None)]
+        return _convert(value, members[0], where)
     if origin is Literal:
         allowed = typing.get_args(tp)
         if value not in allowed:

@@ -66,7 +66,7 @@ class StepOut(NamedTuple):
 
 def agent_init(cfg: AgentConfig, x0: State, s0: float = 0.0) -> AgentState:
     """Initial state: estimators at zero, v̂_r(0) = v_r(0) (PAPER.md §11 rows 15–16)."""
-    return AgentState(0, x0, s0, 0.0, 0.0, cfg.observer.init(x0[5:10]), ismc_init())  # type: ignore[arg-type]
+    return AgentState(0, x0, s0, 0.0, 0.0, cfg.observer.init(x0[5:10]), ismc_init())
 
 
 def agent_step(cfg: AgentConfig, st: AgentState, geom: Geometry, u_d: float) -> tuple[AgentState, StepOut]:
@@ -95,7 +95,7 @@ def agent_step(cfg: AgentConfig, st: AgentState, geom: Geometry, u_d: float) -> 
     )
     x_next = rk4_step(t, x, tau, dt, p, cfg.current, cfg.disturbance, G_meas)
     minv_tau = (tau[0] / m[0], 0.0, 0.0, tau[1] / m[3], tau[2] / m[4])
-    obs = cfg.observer.update(st.obs, x[5:10], G_meas, minv_tau, dt)  # type: ignore[arg-type]
+    obs = cfg.observer.update(st.obs, x[5:10], G_meas, minv_tau, dt)
     nxt = AgentState(
         st.k + 1,
         x_next,

@@ -28,7 +28,8 @@ Array = np.ndarray
 
 
 class Observer(Protocol):
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def init(self, v_r0: Vec5) -> Any: ...
 
@@ -186,7 +187,7 @@ class Ndo:
             raise ValueError(f"Ndo.gain must be > 0, got {self.gain}")
 
     def init(self, v_r0: Vec5) -> NdoState:
-        return NdoState((0.0,) * 5)  # type: ignore[arg-type]
+        return NdoState((0.0,) * 5)
 
     def estimate(self, state: NdoState) -> Vec5:
         return state.G_hat

@@ -25,7 +25,7 @@ import zenoh
 
 from channel import keys, wire
 from channel.transport import ZenohTransport
-from channel.zconfig import QOS, QOS_BULK, local_config
+from channel.zconfig import local_config, reliable_publisher
 from vehicle.runtime import SimulationDiverged, VehicleRuntime
 
 EXIT_OK, EXIT_ABORTED, EXIT_LOST_COORDINATOR, EXIT_FAILED = 0, 4, 3, 5
@@ -64,9 +64,9 @@ Events = queue.SimpleQueue[tuple[str, Any]]
 def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, events: Events) -> int:
     tr = ZenohTransport(session)  # coordination messages go through the Transport interface
     s_key = keys.path_param(run_id, index)
-    ack_pub = session.declare_publisher(keys.ack(run_id, index), **QOS)
-    tel_pub = session.declare_publisher(keys.telemetry(run_id, index), **QOS_BULK)
-    status_pub = session.declare_publisher(keys.status(run_id, index), **QOS)
+    ack_pub = reliable_publisher(session, keys.ack(run_id, index))
+    tel_pub = reliable_publisher(session, keys.telemetry(run_id, index), bulk=True)
+    status_pub = reliable_publisher(session, keys.status(run_id, index))
     coord_key = keys.alive(run_id, "coordinator")
 
     def on_runtime(smp: zenoh.Sample) -> None:

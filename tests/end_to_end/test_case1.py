@@ -59,7 +59,17 @@ def test_same_scenario_gives_identical_trajectories(scenarios_dir: Path, short_r
 @pytest.mark.timeout(300)
 def test_cli_writes_the_run_directory(tmp_path: Path) -> None:
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "coordinator.cli", "run", "case1", "--engine", "inprocess", "--set", "run.duration=6"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "coordinator.cli",
+        "run",
+        "case1",
+        "--engine",
+        "inprocess",
+        "--set",
+        "run.duration=6",
+    ]
     cmd += ["-o", str(out)]
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
     assert res.returncode == 0, res.stderr

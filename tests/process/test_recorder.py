@@ -37,7 +37,7 @@ import pytest
 import zenoh
 
 from channel import keys, wire
-from channel.zconfig import QOS, QOS_BULK, listen_locators, local_config
+from channel.zconfig import is_matched, listen_locators, local_config, reliable_publisher
 from coordinator.export import export_csv
 from coordinator.recorder import Recorder
 from coordinator.runlog import LogWriter, read_log
@@ -256,10 +256,9 @@ class Publishers:
     def put(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         pub = self.pubs.get(key)
         if pub is None:
-            qos = QOS_BULK if key.endswith("/telemetry") else QOS
-            pub = self.pubs[key] = self.session.declare_publisher(key, **qos)
+            pub = self.pubs[key] = reliable_publisher(self.session, key, bulk=key.endswith("/telemetry"))
             deadline = time.monotonic() + DEADLINE_S
-            while not pub.matching_status.matching:  # the recorder's subscriber reached the router
+            while not is_matched(pub):  # the recorder's subscriber reached the router
                 assert time.monotonic() < deadline, f"no subscriber for {key}"
                 time.sleep(0.001)
         if attachment is None:

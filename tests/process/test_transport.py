@@ -33,7 +33,9 @@ def pair(request: pytest.FixtureRequest) -> Iterator[Pair]:
         t = MemoryTransport()
         p = Pair(t, t, [t])
     else:
-        router = zenoh.open(local_config("router", listen=["tcp/127.0.0.1:0"], adminspace=True, lease_ms=None))
+        router = zenoh.open(
+            local_config("router", listen=["tcp/127.0.0.1:0"], adminspace=True, lease_ms=None)
+        )
         loc = listen_locators(router)
         a = zenoh.open(local_config("client", connect=loc))
         b = zenoh.open(local_config("client", connect=loc))
