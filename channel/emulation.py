@@ -59,6 +59,19 @@ class ChannelStats:
     last_error: str = ""
 
 
+DELIVERED, SUPERSEDED = 0, 1  # outcome codes of a channel event
+
+
+class ChannelEvent(NamedTuple):
+    """One decision of the channel layer about one message (DESIGN.md §6: logged for the recorder)."""
+
+    src: int
+    seq: int
+    t_sent: float  # s
+    step: int  # control step at which it was decided (delivered or dropped)
+    outcome: int  # DELIVERED or SUPERSEDED
+
+
 class _Known(NamedTuple):
     seq: int  # −1 for the prior
     t: float  # time of sending, s
@@ -84,6 +97,7 @@ class Inbox:
         self.latest: dict[int, _Known] = {src: _Known(-1, 0.0, s0) for src, s0 in (prior or {}).items()}
         self.stats = ChannelStats()
         self._pending: list[_Pending] = []
+        self._events: list[ChannelEvent] = []
 
     def on_payload(self, payload: bytes) -> None:
         """A payload arrived from the transport: decode, apply the channel model, queue it."""
@@ -108,9 +122,16 @@ class Inbox:
             old = self.latest.get(p.src)
             if old is not None and old.seq >= p.seq:
                 self.stats.superseded += 1
+                self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, SUPERSEDED))
                 continue
             self.latest[p.src] = _Known(p.seq, p.msg.t, p.msg.s)
             self.stats.delivered += 1
+            self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, DELIVERED))
+
+    def drain_events(self) -> list[ChannelEvent]:
+        """The channel decisions taken since the last call, in the order they were taken."""
+        out, self._events = self._events, []
+        return out
 
     def estimate(self, src: int, t: float, nominal_rate: Callable[[float], float]) -> tuple[float, float]:
         """(ŝ_src at t, age of information t − t_sent in s) from the last delivered message."""

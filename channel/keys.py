@@ -34,6 +34,11 @@ def telemetry(run_id: str, vehicle: int) -> str:
     return f"{root(run_id)}/auv/{vehicle}/telemetry"
 
 
+def events(run_id: str, vehicle: int) -> str:
+    """A vehicle's channel-layer decisions (delivered, superseded) per window."""
+    return f"{root(run_id)}/auv/{vehicle}/events"
+
+
 def status(run_id: str, vehicle: int) -> str:
     """A vehicle's own failure report (e.g. a non-finite state): Control(cmd="abort", why=…)."""
     return f"{root(run_id)}/auv/{vehicle}/status"

@@ -139,7 +139,17 @@ class Control:
     why: str = ""
 
 
-RuntimeMessage = Grant | Ack | Telemetry | Control
+@dataclass(frozen=True, slots=True)
+class Events:
+    """Vehicle → recorder on ``auv/<i>/events``: its channel layer's decisions in window w,
+    rows of (src, seq, t_sent s, step, outcome code)."""
+
+    dst: int
+    w: int
+    rows: tuple[tuple[int, int, float, int, int], ...]
+
+
+RuntimeMessage = Grant | Ack | Telemetry | Control | Events
 
 
 def _int(obj: dict[str, object], key: str, lo: int = 0, hi: int = MAX_SEQ) -> int:
@@ -164,6 +174,8 @@ def encode_runtime(m: RuntimeMessage) -> bytes:
             "k": "tel", "src": m.src, "w": m.w, "k0": m.k0, "k1": m.k1, "nf": m.n_fields, "rows": m.rows,
             "tmax": [float(x) for x in m.tau_abs_max],
         }  # fmt: skip
+    elif isinstance(m, Events):
+        body = {"k": "ev", "dst": m.dst, "w": m.w, "rows": [list(r) for r in m.rows]}
     else:
         body = {"k": "ctl", "cmd": m.cmd, "why": m.why}
     out: bytes = msgpack.packb({"v": SCHEMA_VERSION, **body}, use_bin_type=True, use_single_float=False)
@@ -186,6 +198,7 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
         "ack": {"v", "k", "src", "w", "sent", "dl", "sup", "inv"},
         "tel": {"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax"},
         "ctl": {"v", "k", "cmd", "why"},
+        "ev": {"v", "k", "dst", "w", "rows"},
     }
     if kind not in expected:
         raise WireError(f"unknown message kind {kind!r}")
@@ -216,6 +229,16 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
             _int(obj, "src", 0, MAX_SENDER + 1), _int(obj, "w"), _int(obj, "k0"), _int(obj, "k1"), nf, rows,
             (tmax[0], tmax[1], tmax[2]),
         )  # fmt: skip
+    if kind == "ev":
+        rows = obj["rows"]
+        ok = isinstance(rows, list) and all(
+            isinstance(r, list) and len(r) == 5 and isinstance(r[2], float)
+            and all(isinstance(r[i], int) and not isinstance(r[i], bool) for i in (0, 1, 3, 4))
+            for r in rows
+        )  # fmt: skip
+        if not ok:
+            raise WireError("ev: rows must be [src, seq, t_sent, step, outcome] with ints and a float t_sent")
+        return Events(_int(obj, "dst", 0, MAX_SENDER + 1), _int(obj, "w"), tuple(tuple(r) for r in rows))
     cmd, why = obj["cmd"], obj["why"]
     if cmd not in CONTROL_COMMANDS or not isinstance(why, str):
         raise WireError(

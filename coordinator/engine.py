@@ -9,11 +9,13 @@ maxima of |τ|.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from channel import keys, wire
-from channel.emulation import Inbox
+from channel.emulation import ChannelEvent, Inbox
 from channel.transport import MemoryTransport
 from coordinator.clock import windows
 from coordinator.scenario import Scenario, VehicleSpec
@@ -93,6 +95,7 @@ class FormationResult:
     vehicles: dict[str, RunResult]
     channel: dict[str, dict[str, int]]  # per receiver: delivered, superseded, invalid counts
     wall_s: float
+    events: dict[str, np.ndarray]  # per receiver: rows (src, seq, t_sent, step, outcome), channel decisions
     errors: tuple[str, ...] = ()  # problems found after the run (e.g. messages missing from the log)
 
 
@@ -150,12 +153,13 @@ def run_formation(
     for rt in rts:
         bus.subscribe(keys.all_path_params(run_id), _receiver(rt.inbox))
     senders = [_sender(bus, keys.path_param(run_id, i)) for i in range(len(rts))]
+    events: list[list[ChannelEvent]] = [[] for _ in rts]
     rate = sc.run.rate
     t0 = time.perf_counter()
     next_report = 0
     for k0, k1 in lockstep_windows(sc):
-        for rt, send in zip(rts, senders, strict=True):
-            rt.run(k0, k1, send)
+        for rt, send, ev in zip(rts, senders, events, strict=True):
+            ev += rt.run(k0, k1, send)
         if progress is not None and k1 >= next_report:
             progress(k1 / rate, sc.run.duration)
             next_report = k1 + rate
@@ -169,4 +173,10 @@ def run_formation(
                  "invalid": rt.inbox.stats.invalid}
         for v, rt in zip(sc.vehicles, rts, strict=True)
     }  # fmt: skip
-    return FormationResult(observer, vehicles, stats, wall)
+    evs = {v.name: events_array(ev) for v, ev in zip(sc.vehicles, events, strict=True)}
+    return FormationResult(observer, vehicles, stats, wall, evs)
+
+
+def events_array(rows: Sequence[Sequence[float]]) -> np.ndarray:
+    """Channel events as an (n, 5) float64 array: src, seq, t_sent (s), step, outcome."""
+    return np.array(rows, dtype=np.float64).reshape(-1, 5)

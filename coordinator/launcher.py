@@ -31,7 +31,7 @@ import zenoh
 
 from channel import keys, wire
 from channel.zconfig import is_matched, listen_locators, local_config, reliable_publisher
-from coordinator.engine import FormationResult, RunResult, lockstep_windows
+from coordinator.engine import FormationResult, RunResult, events_array, lockstep_windows
 from coordinator.scenario import Scenario, to_toml
 from vehicle.runtime import FORMATION_FIELDS, TAU_NAMES
 
@@ -376,4 +376,5 @@ def _read_back(sc: Scenario, observer: str, log_path: Path, result: dict[str, An
         v.name: {"delivered": acks[i].delivered, "superseded": acks[i].superseded, "invalid": acks[i].invalid}
         for i, v in enumerate(sc.vehicles)
     }
-    return FormationResult(observer, vehicles, channel, result["wall_s"], tuple(problems))
+    events = {v.name: events_array(log.events(i)) for i, v in enumerate(sc.vehicles)}
+    return FormationResult(observer, vehicles, channel, result["wall_s"], events, tuple(problems))

@@ -325,6 +325,20 @@ class RunLog:
         out["tau_abs_max"] = np.array(blocks[-1].tau_abs_max if blocks else (0.0, 0.0, 0.0), dtype=np.float64)
         return out
 
+    def events(self, vehicle: int) -> list[tuple[int, int, float, int, int]]:
+        """Vehicle ``vehicle``'s channel events (src, seq, t_sent, step, outcome), in window order;
+        the first copy of a repeated window wins."""
+        self._vehicle(vehicle)
+        seen: dict[int, wire.Events] = {}
+        for e in self._entries.get(keys.events(self.run_id, vehicle), ()):
+            try:
+                m = wire.decode_runtime(e.data)
+            except wire.WireError:
+                continue
+            if isinstance(m, wire.Events) and m.dst == vehicle and m.w not in seen:
+                seen[m.w] = m
+        return [row for w in sorted(seen) for row in seen[w].rows]
+
     def path_params(self, vehicle: int) -> dict[str, np.ndarray]:
         """The coordination messages of vehicle ``vehicle`` that decode, in receipt order:
         ``seq`` (int64), ``t`` and ``s`` (float64), and ``log_time`` (wall ns at receipt, int64)."""

@@ -66,6 +66,7 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
     s_key = keys.path_param(run_id, index)
     ack_pub = reliable_publisher(session, keys.ack(run_id, index))
     tel_pub = reliable_publisher(session, keys.telemetry(run_id, index), bulk=True)
+    ev_pub = reliable_publisher(session, keys.events(run_id, index), bulk=True)
     status_pub = reliable_publisher(session, keys.status(run_id, index))
     coord_key = keys.alive(run_id, "coordinator")
 
@@ -122,7 +123,7 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
             while next_w in pending and _holds_frontier(rt, index, pending[next_w].frontier):
                 g = pending.pop(next_w)
                 try:
-                    rt.run(g.k0, g.k1, send)
+                    decided = rt.run(g.k0, g.k1, send)
                 except SimulationDiverged as exc:
                     status_pub.put(wire.encode_runtime(wire.Control("abort", str(exc))))
                     return EXIT_FAILED
@@ -132,6 +133,13 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
                 tel_pub.put(
                     wire.encode_runtime(
                         wire.Telemetry(index, g.w, g.k0, g.k1, n_fields, rows, (tmax[0], tmax[1], tmax[2]))
+                    )
+                )
+                ev_pub.put(
+                    wire.encode_runtime(
+                        wire.Events(
+                            index, g.w, tuple((e.src, e.seq, e.t_sent, e.step, e.outcome) for e in decided)
+                        )
                     )
                 )
                 st = rt.inbox.stats

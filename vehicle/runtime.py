@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from channel.emulation import Inbox
+from channel.emulation import ChannelEvent, Inbox
 from channel.wire import PathParam
 from vehicle.agent import AgentState, StepOut
 from vehicle.member import MemberConfig, MemberState, member_init, member_step
@@ -100,8 +100,11 @@ class VehicleRuntime:
         u = self._u_lead
         return self.inbox.estimate(0, t, lambda s: u / nominal.geometry(s).rho)
 
-    def run(self, k0: int, k1: int, send: Callable[[PathParam], None]) -> None:
-        """Simulate steps k0 ≤ k < k1; every message is passed to ``send`` as it is produced."""
+    def run(self, k0: int, k1: int, send: Callable[[PathParam], None]) -> list[ChannelEvent]:
+        """Simulate steps k0 ≤ k < k1; every message is passed to ``send`` as it is produced.
+
+        Returns the channel layer's decisions of the window (delivered, superseded), in order.
+        """
         if self.state.agent.k != k0:
             raise RuntimeError(
                 f"{self.who}: asked to run from step {k0}, but the vehicle is at step {self.state.agent.k}"
@@ -117,3 +120,4 @@ class VehicleRuntime:
             if msg is not None:
                 send(PathParam(cfg.index, msg.seq, msg.t, msg.s))
                 self.sent += 1
+        return box.drain_events()

@@ -93,3 +93,20 @@ def test_key_matching(expr: str, key: str, ok: bool) -> None:
 def test_run_id_must_be_one_chunk() -> None:
     with pytest.raises(ValueError, match="run_id"):
         keys.path_param("a/b", 0)
+
+
+def test_every_decision_is_an_event_in_order() -> None:
+    from channel.emulation import DELIVERED, SUPERSEDED
+
+    box = Inbox(1, RATE, ChannelSpec(), prior={0: 0.0})
+    box.on_payload(encode(PathParam(0, 0, 0.0, 1.0)))
+    box.on_payload(encode(PathParam(0, 1, 0.1, 2.0)))
+    box.on_payload(encode(PathParam(0, 0, 0.0, 1.0)))  # duplicate of seq 0
+    box.advance(200)
+    events = box.drain_events()
+    assert [(e.seq, e.step, e.outcome) for e in events] == [
+        (0, 200, DELIVERED),
+        (0, 200, SUPERSEDED),
+        (1, 200, DELIVERED),
+    ]
+    assert box.drain_events() == []

@@ -62,3 +62,26 @@ def test_decode_rejects(payload: bytes, message: str) -> None:
 def test_the_message_refuses_bad_values_at_construction() -> None:
     with pytest.raises(WireError, match="s: must be finite"):
         PathParam(0, 0, 0.0, float("nan"))
+
+
+def test_runtime_messages_round_trip_and_reject_garbage() -> None:
+    from channel.wire import Ack, Control, Events, Grant, Telemetry, decode_runtime, encode_runtime
+
+    for m in (
+        Grant(3, 101, 201, (2, 5, 0)),
+        Ack(1, 3, 9, 18, 1, 0),
+        Telemetry(2, 3, 101, 201, 2, b"\x00" * 32, (1.0, 2.0, 3.0)),
+        Control("stop", "done"),
+        Events(1, 4, ((0, 7, 0.7, 701, 0), (2, 7, 0.7, 701, 1))),
+    ):
+        assert decode_runtime(encode_runtime(m)) == m
+    bad = [
+        msgpack.packb({"v": 1, "k": "clock", "w": 0, "k0": 5, "k1": 5, "front": []}),  # empty window
+        msgpack.packb({"v": 1, "k": "tel", "src": 0, "w": 0, "k0": 0, "k1": 1, "nf": 3, "rows": b"\x00" * 16,
+                       "tmax": [0.0, 0.0, 0.0]}),  # not whole rows
+        msgpack.packb({"v": 1, "k": "ctl", "cmd": "reboot", "why": ""}),
+        msgpack.packb({"v": 1, "k": "ev", "dst": 0, "w": 0, "rows": [[0, 1, 2, 3, 4]]}),  # t_sent not a float
+    ]  # fmt: skip
+    for payload in bad:
+        with pytest.raises(WireError):
+            decode_runtime(payload)

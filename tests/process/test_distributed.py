@@ -60,6 +60,8 @@ def test_distributed_lockstep_equals_inprocess_bit_for_bit(scenarios_dir: Path, 
             assert d.traj[key].tobytes() == arr.tobytes(), (name, key)
         assert d.tau_abs_max == r.tau_abs_max
     assert dist.channel == ref.channel
+    for name, ev in ref.events.items():  # every channel decision, identical and complete
+        assert len(ev) == 2 * 30 and dist.events[name].tobytes() == ev.tobytes(), name
     run = json.loads((tmp_path / "run.json").read_text())
     assert run["status"] == "ok" and len(run["processes"]) == 4
     assert {p["role"] for p in run["processes"]} == {"recorder", "auv"}
