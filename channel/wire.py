@@ -129,6 +129,7 @@ class Telemetry:
     n_fields: int
     rows: bytes  # little-endian float64, shape (len(rows) // (8 n_fields), n_fields)
     tau_abs_max: tuple[float, float, float]  # running maxima of |τ| since the start, N, N·m, N·m
+    state: tuple[float, ...] = ()  # the vehicle's full state at the end of the window (header "state_fields")
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,7 +173,7 @@ def encode_runtime(m: RuntimeMessage) -> bytes:
     elif isinstance(m, Telemetry):
         body = {
             "k": "tel", "src": m.src, "w": m.w, "k0": m.k0, "k1": m.k1, "nf": m.n_fields, "rows": m.rows,
-            "tmax": [float(x) for x in m.tau_abs_max],
+            "tmax": [float(x) for x in m.tau_abs_max], "st": [float(x) for x in m.state],
         }  # fmt: skip
     elif isinstance(m, Events):
         body = {"k": "ev", "dst": m.dst, "w": m.w, "rows": [list(r) for r in m.rows]}
@@ -196,7 +197,7 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
     expected = {
         "clock": {"v", "k", "w", "k0", "k1", "front"},
         "ack": {"v", "k", "src", "w", "sent", "dl", "sup", "inv"},
-        "tel": {"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax"},
+        "tel": {"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax", "st"},
         "ctl": {"v", "k", "cmd", "why"},
         "ev": {"v", "k", "dst", "w", "rows"},
     }
@@ -225,9 +226,12 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
             raise WireError(f"rows: must be bytes holding whole rows of {nf} float64")
         if not isinstance(tmax, list) or len(tmax) != 3 or not all(isinstance(x, float) for x in tmax):
             raise WireError("tmax: must be a list of 3 floats")
+        st = obj["st"]
+        if not isinstance(st, list) or len(st) > 4096 or not all(isinstance(x, float) for x in st):
+            raise WireError("st: must be a list of floats")
         return Telemetry(
             _int(obj, "src", 0, MAX_SENDER + 1), _int(obj, "w"), _int(obj, "k0"), _int(obj, "k1"), nf, rows,
-            (tmax[0], tmax[1], tmax[2]),
+            (tmax[0], tmax[1], tmax[2]), tuple(st),
         )  # fmt: skip
     if kind == "ev":
         rows = obj["rows"]

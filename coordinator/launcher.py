@@ -33,7 +33,7 @@ from channel import keys, wire
 from channel.zconfig import is_matched, listen_locators, local_config, reliable_publisher
 from coordinator.engine import FormationResult, RunResult, events_array, lockstep_windows
 from coordinator.scenario import Scenario, to_toml
-from vehicle.runtime import FORMATION_FIELDS, TAU_NAMES
+from vehicle.runtime import FORMATION_FIELDS, STATE_FIELDS, TAU_NAMES
 
 READY_TIMEOUT_S = 60.0
 RESEND_AFTER_S = 2.0
@@ -132,6 +132,7 @@ def run_distributed(
     log_path = run_dir / f"{log_name}.mcap"
     header = {
         "run_id": run_id, "scenario_toml": to_toml(sc), "fields": list(FORMATION_FIELDS),
+        "state_fields": list(STATE_FIELDS),
         "vehicles": [v.name for v in sc.vehicles], "rate": sc.run.rate, "observer": observer,
         "versions": dict(sc.provenance),
     }  # fmt: skip

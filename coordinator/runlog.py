@@ -325,6 +325,15 @@ class RunLog:
         out["tau_abs_max"] = np.array(blocks[-1].tau_abs_max if blocks else (0.0, 0.0, 0.0), dtype=np.float64)
         return out
 
+    def states(self, vehicle: int) -> dict[str, np.ndarray]:
+        """The vehicle's full state at the end of every window, one array per ``header["state_fields"]``."""
+        names = self.header.get("state_fields")
+        if not isinstance(names, list):
+            raise ValueError(f"{self.path}: the header has no list of state field names")
+        rows = [b.state for b in self._blocks(vehicle) if len(b.state) == len(names)]
+        arr = np.array(rows, dtype=np.float64).reshape(-1, len(names))
+        return {name: arr[:, j].copy() for j, name in enumerate(names)}
+
     def events(self, vehicle: int) -> list[tuple[int, int, float, int, int]]:
         """Vehicle ``vehicle``'s channel events (src, seq, t_sent, step, outcome), in window order;
         the first copy of a repeated window wins."""

@@ -132,7 +132,16 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
                 tmax = rt.rec.tmax
                 tel_pub.put(
                     wire.encode_runtime(
-                        wire.Telemetry(index, g.w, g.k0, g.k1, n_fields, rows, (tmax[0], tmax[1], tmax[2]))
+                        wire.Telemetry(
+                            index,
+                            g.w,
+                            g.k0,
+                            g.k1,
+                            n_fields,
+                            rows,
+                            (tmax[0], tmax[1], tmax[2]),
+                            rt.state_vector(),
+                        )
                     )
                 )
                 ev_pub.put(

@@ -34,6 +34,12 @@ FIELDS = (
 )  # fmt: skip
 FORMATION_FIELDS = (*FIELDS, "s_hat_l", "s_tilde", "aoi")
 TAU_NAMES = ("tau_X", "tau_M", "tau_N")
+STATE_FIELDS = (
+    "k", "x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r", "s", "alpha_hat", "beta_hat",
+    "Gh_u", "Gh_v", "Gh_w", "Gh_q", "Gh_r",
+    "int_e_u", "int_e_q", "int_e_r", "phi_hat_u", "phi_hat_q", "phi_hat_r",
+    "phase", "s_mid", "next_seq",
+)  # fmt: skip  # the vehicle's state after a window (the SOE memory of the FOSMO is not included)
 
 Trajectory = dict[str, np.ndarray]
 
@@ -94,6 +100,16 @@ class VehicleRuntime:
         self.sent = 0  # messages handed to ``send``
         self._rate = cfg.agent.rate
         self._u_lead = cfg.leader_speed
+
+    def state_vector(self) -> tuple[float, ...]:
+        """The current state as floats named by ``STATE_FIELDS`` (sent at every window boundary)."""
+        st = self.state
+        a = st.agent
+        gh = self.cfg.agent.observer.estimate(a.obs)
+        return (
+            float(a.k), *a.x, a.s, a.alpha_hat, a.beta_hat, *gh, *a.ctrl.int_e, *a.ctrl.phi_hat,
+            float(st.phase), st.s_mid, float(st.seq),
+        )  # fmt: skip
 
     def _leader_estimate(self, nominal: Path) -> tuple[float, float]:
         t = self.state.agent.k / self._rate

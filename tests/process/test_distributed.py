@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from coordinator.engine import run_formation
+from coordinator.engine import lockstep_windows, make_runtime, member_configs, run_formation
 from coordinator.launcher import run_distributed
 from coordinator.scenario import load
 
@@ -60,6 +60,14 @@ def test_distributed_lockstep_equals_inprocess_bit_for_bit(scenarios_dir: Path, 
             assert d.traj[key].tobytes() == arr.tobytes(), (name, key)
         assert d.tau_abs_max == r.tau_abs_max
     assert dist.channel == ref.channel
+    from coordinator.runlog import read_log
+
+    states = read_log(tmp_path / "run.mcap").states(2)  # the full state at every window boundary
+    windows = [k1 for _, k1 in lockstep_windows(sc)]
+    assert states["k"].tolist() == windows
+    rt = make_runtime(sc, member_configs(sc, "fosmo")[2], "fosmo")  # the same vehicle, alone, first window
+    rt.run(0, 1, lambda m: None)
+    assert tuple(v[0] for v in states.values()) == rt.state_vector()
     for name, ev in ref.events.items():  # every channel decision, identical and complete
         assert len(ev) == 2 * 30 and dist.events[name].tobytes() == ev.tobytes(), name
     run = json.loads((tmp_path / "run.json").read_text())
