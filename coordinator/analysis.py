@@ -130,19 +130,22 @@ def _segments(
     return list(zip(labels, starts, ends, strict=True))
 
 
-def _check_traj(traj: Mapping[str, np.ndarray], keys: Sequence[str]) -> np.ndarray:
-    """Validate the trajectory (present keys, 1-D, one length, increasing t); return t."""
+def check_traj(traj: Mapping[str, np.ndarray], keys: Sequence[str], who: str = "case1_metrics") -> np.ndarray:
+    """Validate a trajectory (present keys, 1-D, one length, increasing t); return t.
+
+    ``who`` starts every error message (e.g. ``"formation_metrics: f1"``).
+    """
     missing = [k for k in keys if k not in traj]
     if missing:
-        raise KeyError(f"case1_metrics: trajectory lacks keys {missing}")
+        raise KeyError(f"{who}: trajectory lacks keys {missing}")
     t = np.asarray(traj["t"], dtype=float)
     if t.ndim != 1 or t.size == 0:
-        raise ValueError(f"case1_metrics: t must be a non-empty 1-D array, got shape {t.shape}")
+        raise ValueError(f"{who}: t must be a non-empty 1-D array, got shape {t.shape}")
     bad = [k for k in keys if np.shape(traj[k]) != t.shape]
     if bad:
-        raise ValueError(f"case1_metrics: arrays {bad} do not have the shape {t.shape} of t")
+        raise ValueError(f"{who}: arrays {bad} do not have the shape {t.shape} of t")
     if t.size > 1 and not np.all(np.diff(t) > 0):
-        raise ValueError("case1_metrics: t must be strictly increasing")
+        raise ValueError(f"{who}: t must be strictly increasing")
     return t
 
 
@@ -227,7 +230,7 @@ def case1_metrics(
     """
     keys = ["t", *PATH_ERROR_KEYS.values(), "u", "u_d", "alpha_hat", "beta_hat"]
     keys += [f"G_{c}" for c in channels] + [f"Gh_{c}" for c in channels]
-    t = _check_traj(traj, keys)
+    t = check_traj(traj, keys)
     if not jump_excl > 0:
         raise ValueError(f"case1_metrics: jump_excl must be > 0 s, got {jump_excl}")
     missing_tau = {"tau_X", "tau_M", "tau_N"} - set(tau_abs_max)

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.analysis import OBSERVER_CHANNELS, PATH_ERROR_KEYS, T_EPS, window_label
+from coordinator.analysis import OBSERVER_CHANNELS, PATH_ERROR_KEYS, T_EPS, check_traj, window_label
 
 #: Windows of the s̃ statistics, s (PAPER.md §13.2).
 S_TILDE_WINDOWS: tuple[tuple[float, float], ...] = ((20.0, 75.0), (75.0, 150.0), (230.0, 300.0))
@@ -165,19 +165,7 @@ def _check(trajs: Mapping[str, Traj], keys: Sequence[str]) -> np.ndarray:
         raise ValueError("formation_metrics: no trajectories")
     t0: np.ndarray | None = None
     for name, tr in trajs.items():
-        missing = [k for k in keys if k not in tr]
-        if missing:
-            raise KeyError(f"formation_metrics: trajectory of {name} lacks keys {missing}")
-        t = np.asarray(tr["t"], dtype=float)
-        if t.ndim != 1 or t.size == 0:
-            raise ValueError(f"formation_metrics: t of {name} must be a non-empty 1-D array, got {t.shape}")
-        bad = [k for k in keys if np.shape(tr[k]) != t.shape]
-        if bad:
-            raise ValueError(
-                f"formation_metrics: arrays {bad} of {name} do not have the shape {t.shape} of t"
-            )
-        if t.size > 1 and not np.all(np.diff(t) > 0):
-            raise ValueError(f"formation_metrics: t of {name} must be strictly increasing")
+        t = check_traj(tr, keys, f"formation_metrics: {name}")
         if t0 is None:
             t0 = t
         elif t.shape != t0.shape or not np.allclose(t, t0, rtol=0.0, atol=T_EPS):

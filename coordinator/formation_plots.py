@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen befor
 from matplotlib.axes import Axes  # noqa: E402  (same reason)
 
 from coordinator.formation_analysis import pair_label, phase_at, target_distances  # noqa: E402
-from coordinator.plots import G_UNITS, MAX_POINTS, _dec, _save, _stride, running_rms  # noqa: E402
+from coordinator.plots import G_UNITS, MAX_POINTS, _dec, _save, _stride, colour_map, running_rms  # noqa: E402
 
 Traj = Mapping[str, np.ndarray]
 Vec3 = Sequence[float]
@@ -68,17 +68,8 @@ def _env(t: np.ndarray, x: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np
 
 
 def _colours(names: Sequence[str]) -> dict[str, str]:
-    """One distinct colour per vehicle: fixed for leader/f1/f2, a spare cycle for the rest."""
-    spare = ["tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
-    out: dict[str, str] = {}
-    i = 0
-    for k in names:
-        if k.lower() in VEHICLE_COLOURS:
-            out[k] = VEHICLE_COLOURS[k.lower()]
-        else:
-            out[k] = spare[i % len(spare)]
-            i += 1
-    return out
+    """Vehicle colours: fixed for leader/f1/f2."""
+    return colour_map(names, VEHICLE_COLOURS)
 
 
 def _label(name: str) -> str:

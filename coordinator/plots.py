@@ -48,18 +48,36 @@ def _dec(x: np.ndarray, stride: int) -> np.ndarray:
     return np.asarray(x, dtype=float)[::stride]
 
 
-def _colours(names: Sequence[str]) -> dict[str, str]:
-    """One distinct colour per observer name: fixed for fosmo/smo/ndo, tab10 for the rest."""
-    spare = ["tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray"]
+SPARE_COLOURS = (
+    "tab:orange",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:olive",
+    "tab:cyan",
+    "tab:gray",
+)
+
+
+def colour_map(names: Sequence[str], fixed: Mapping[str, str]) -> dict[str, str]:
+    """One distinct colour per name: ``fixed`` ones (matched case-insensitively), spares for the rest."""
+    taken = {fixed[k.lower()] for k in names if k.lower() in fixed}
+    spare = [c for c in SPARE_COLOURS if c not in taken] or list(SPARE_COLOURS)
     out: dict[str, str] = {}
     i = 0
     for k in names:
-        if k.lower() in OBSERVER_COLOURS:
-            out[k] = OBSERVER_COLOURS[k.lower()]
+        if k.lower() in fixed:
+            out[k] = fixed[k.lower()]
         else:
             out[k] = spare[i % len(spare)]
             i += 1
     return out
+
+
+def _colours(names: Sequence[str]) -> dict[str, str]:
+    """Observer colours: fixed for fosmo/smo/ndo."""
+    return colour_map(names, OBSERVER_COLOURS)
 
 
 def _save(fig: Figure, path: Path) -> Path:
