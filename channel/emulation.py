@@ -14,30 +14,62 @@ floating-point rounding and are identical in every engine. This issue ships the 
 from __future__ import annotations
 
 import heapq
+import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal, NamedTuple
 
-from channel.wire import PathParam, WireError, decode
+from channel import links
+from channel.wire import PathParam, WireError, decode, decode_position, encode
+
+MIN_PAYLOAD_BYTES = len(encode(PathParam(0, 0, 0.0, 0.0)))  # the smallest coordination message
 
 Estimate = Literal["extrapolate", "hold"]
 
 
 @dataclass(frozen=True, slots=True)
 class ChannelSpec:
-    """Channel parameters (DESIGN.md §6: the ``ideal`` channel is a 10 Hz exchange, one-step delay)."""
+    """Channel parameters (DESIGN.md §6, CHANNELS.md §10).
 
-    model: Literal["ideal"] = "ideal"
+    ``ideal``: every message delivered one step after sending (the paper's exchange, at 10 Hz).
+    ``acoustic``: the link model ``preset`` of ``channel.links.PRESETS`` with the overrides given
+    (``None`` keeps the preset's value): delay from latency, serialization and the send-time
+    distance over the sound speed, loss, range, outages of every link, and the directed
+    ``topology`` (an empty one means every vehicle hears every other).
+    """
+
+    model: Literal["ideal", "acoustic"] = "ideal"
     comm_period: float = 0.1  # s, every vehicle's send period
     estimate: Estimate = "extrapolate"  # ŝ_j = s_j + ṡ_j,nom (t − t_sent), or hold the last value
+    preset: str = "short_range_fast_v1"  # acoustic only
+    latency_s: float | None = None
+    sound_speed_mps: float | None = None
+    bitrate_bps: float | None = None
+    range_m: float | None = None
+    drop_prob: float | None = None  # replaces the preset's loss model by Bernoulli(drop_prob)
+    outages: tuple[tuple[float, float], ...] = ()  # [t1, t2) in s: every link down for messages sent then
+    topology: tuple[tuple[int, int], ...] = ()  # directed (src, dst) links that exist; empty: all
 
     def __post_init__(self) -> None:
-        if self.model != "ideal":
-            raise ValueError(f"ChannelSpec.model: only 'ideal' is implemented, got {self.model!r}")
+        if self.model not in ("ideal", "acoustic"):
+            raise ValueError(f"ChannelSpec.model must be 'ideal' or 'acoustic', got {self.model!r}")
         if not self.comm_period > 0:
             raise ValueError(f"ChannelSpec.comm_period must be > 0 s, got {self.comm_period}")
         if self.estimate not in ("extrapolate", "hold"):
             raise ValueError(f"ChannelSpec.estimate must be 'extrapolate' or 'hold', got {self.estimate!r}")
+        if self.preset not in links.PRESETS:
+            raise ValueError(
+                f"ChannelSpec.preset must be one of {sorted(links.PRESETS)}, got {self.preset!r}"
+            )
+        for t1, t2 in self.outages:
+            links.Outage(t1, t2)  # validates
+        for src, dst in self.topology:
+            if src < 0 or dst < 0 or src == dst:
+                raise ValueError(
+                    f"ChannelSpec.topology: links are (src, dst) of two vehicles, got {(src, dst)}"
+                )
+        if self.model == "acoustic":
+            self.link_model()  # validates the overrides
 
     def period_steps(self, rate: int) -> int:
         """The send period in control steps; it must be a whole number of steps."""
@@ -48,6 +80,28 @@ class ChannelSpec:
             )
         return n
 
+    def link_model(self) -> links.LinkModel:
+        """The preset with the overrides applied (ValueError naming the field if one is invalid)."""
+        base = links.PRESETS[self.preset]
+        changes: dict[str, object] = {
+            name: getattr(self, name)
+            for name in ("latency_s", "sound_speed_mps", "bitrate_bps", "range_m")
+            if getattr(self, name) is not None
+        }
+        if self.drop_prob is not None:
+            changes["loss"] = links.Bernoulli(self.drop_prob)
+        return replace(base, **changes)  # type: ignore[arg-type]
+
+    def min_delay_steps(self, rate: int) -> int:
+        """A lower bound of every message's delay in steps, at least 1 (the lockstep lookahead, §5)."""
+        if self.model == "ideal":
+            return 1
+        d = links.min_delay_s(self.link_model(), MIN_PAYLOAD_BYTES)
+        return max(1, math.floor(d * rate + 1e-9))
+
+    def hears(self, src: int, dst: int) -> bool:
+        return not self.topology or (src, dst) in self.topology
+
 
 @dataclass
 class ChannelStats:
@@ -55,11 +109,13 @@ class ChannelStats:
     received_from: dict[int, int] = field(default_factory=dict)  # per sender, valid messages received
     delivered: int = 0
     superseded: int = 0  # arrived after a newer message of the same sender
+    dropped: int = 0  # by the channel model (range, loss, outage, topology)
     invalid: int = 0
     last_error: str = ""
 
 
-DELIVERED, SUPERSEDED = 0, 1  # outcome codes of a channel event
+DELIVERED, SUPERSEDED, DROP_RANGE, DROP_LOSS, DROP_OUTAGE, DROP_TOPOLOGY = range(6)  # event outcome codes
+DROP_CODES = {"range": DROP_RANGE, "loss": DROP_LOSS, "outage": DROP_OUTAGE}
 
 
 class ChannelEvent(NamedTuple):
@@ -68,8 +124,9 @@ class ChannelEvent(NamedTuple):
     src: int
     seq: int
     t_sent: float  # s
-    step: int  # control step at which it was decided (delivered or dropped)
-    outcome: int  # DELIVERED or SUPERSEDED
+    step: int  # control step at which it was decided (delivered, superseded, or dropped)
+    outcome: int  # DELIVERED, SUPERSEDED or one of the DROP_ codes
+    delay: float  # s, the channel delay the model gave it (also for a dropped message)
 
 
 class _Known(NamedTuple):
@@ -84,25 +141,59 @@ class _Pending:
     src: int
     seq: int
     msg: PathParam = field(compare=False)
+    delay: float = field(compare=False, default=0.0)
+
+
+_GOOD = links.LinkState()
+
+
+class _Raw(NamedTuple):
+    sent_step: int
+    src: int
+    seq: int
+    msg: PathParam
+    size: int  # payload bytes
+    position: tuple[float, float, float] | None  # the sender's true position at sending, m (attachment)
 
 
 class Inbox:
-    """One receiver's channel layer and inbox (owned by its vehicle)."""
+    """One receiver's channel layer and inbox (owned by its vehicle).
 
-    def __init__(self, dst: int, rate: int, spec: ChannelSpec, prior: dict[int, float] | None = None) -> None:
+    A received message is first held raw; ``decide(k0, position)`` takes the channel decision for
+    every held message sent before step k0, in (send step, src, seq) order, with one random stream
+    per directed link (``links.link_rng(seed, src, dst)``, a fixed number of draws per message).
+    Engines call it at the start of every lockstep window, so a decision never depends on when
+    the transport delivered the bytes. The distance is the sender's position at sending against
+    this vehicle's position at k0: the window is shorter than the smallest delay, so this is the
+    receiver's position within one window of the sending (≤ 0.3 m at 2.5 m/s and 0.1 s windows).
+    """
+
+    def __init__(
+        self, dst: int, rate: int, spec: ChannelSpec, prior: dict[int, float] | None = None, seed: int = 0
+    ) -> None:
         """``prior`` = {src: s_src(0)}: what every vehicle knows before any message (the initial s)."""
         self.dst = dst
         self.rate = rate
         self.spec = spec
+        self.seed = seed
         self.latest: dict[int, _Known] = {src: _Known(-1, 0.0, s0) for src, s0 in (prior or {}).items()}
         self.stats = ChannelStats()
+        self._raw: list[_Raw] = []
         self._pending: list[_Pending] = []
         self._events: list[ChannelEvent] = []
+        self._model = spec.link_model() if spec.model == "acoustic" else None
+        self._outages = tuple(links.Outage(a, b) for a, b in spec.outages)
+        self._rngs: dict[int, object] = {}
+        self._states: dict[int, links.LinkState] = {}
 
-    def on_payload(self, payload: bytes) -> None:
-        """A payload arrived from the transport: decode, apply the channel model, queue it."""
+    def on_payload(self, payload: bytes, attachment: bytes | None = None) -> None:
+        """A payload arrived from the transport: decode it (an invalid one is counted and dropped)
+        and hold it for the next decision."""
         try:
             m = decode(payload)
+            pos = decode_position(attachment) if attachment is not None else None
+            if pos is None and self._model is not None:
+                raise WireError("no sender position attached; the acoustic model needs it")
         except WireError as exc:
             self.stats.invalid += 1
             self.stats.last_error = str(exc)
@@ -111,8 +202,37 @@ class Inbox:
             return
         self.stats.received += 1
         self.stats.received_from[m.src] = self.stats.received_from.get(m.src, 0) + 1
-        sent_step = round(m.t * self.rate)
-        heapq.heappush(self._pending, _Pending(sent_step + 1, m.src, m.seq, m))  # ideal: one step
+        self._raw.append(_Raw(round(m.t * self.rate), m.src, m.seq, m, len(payload), pos))
+
+    def decide(self, k0: int, position: tuple[float, float, float]) -> None:
+        """Take the channel decision for every held message sent before step k0 (see the class doc)."""
+        ready = sorted((r for r in self._raw if r.sent_step < k0), key=lambda r: (r.sent_step, r.src, r.seq))
+        if not ready:
+            return
+        self._raw = [r for r in self._raw if r.sent_step >= k0]
+        model, step = self._model, 1.0 / self.rate
+        for r in ready:
+            if model is None:  # ideal: one step, no draws
+                heapq.heappush(self._pending, _Pending(r.sent_step + 1, r.src, r.seq, r.msg, step))
+                continue
+            rng = self._rngs.get(r.src)
+            if rng is None:
+                rng = self._rngs[r.src] = links.link_rng(self.seed, r.src, self.dst)
+            u = links.draws(rng)  # type: ignore[arg-type]
+            assert r.position is not None  # on_payload refuses acoustic messages without one
+            dist = math.dist(r.position, position)
+            d, st = links.decide(
+                model, self._states.get(r.src, _GOOD), u, r.msg.t, dist, r.size, self._outages
+            )
+            self._states[r.src] = st
+            heard = self.spec.hears(r.src, self.dst)  # checked after the draws: streams stay aligned
+            if not heard or not d.delivered:
+                self.stats.dropped += 1
+                code = DROP_CODES[d.reason] if heard else DROP_TOPOLOGY
+                self._events.append(ChannelEvent(r.src, r.seq, r.msg.t, k0, code, d.delay_s))
+            else:
+                arrive = max(r.sent_step + 1, math.ceil(d.t_arrive_s * self.rate - 1e-9))
+                heapq.heappush(self._pending, _Pending(arrive, r.src, r.seq, r.msg, d.delay_s))
 
     def advance(self, k: int) -> None:
         """Deliver every message whose delivery step is ≤ k (in (step, src, seq) order)."""
@@ -122,11 +242,11 @@ class Inbox:
             old = self.latest.get(p.src)
             if old is not None and old.seq >= p.seq:
                 self.stats.superseded += 1
-                self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, SUPERSEDED))
+                self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, SUPERSEDED, p.delay))
                 continue
             self.latest[p.src] = _Known(p.seq, p.msg.t, p.msg.s)
             self.stats.delivered += 1
-            self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, DELIVERED))
+            self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, DELIVERED, p.delay))
 
     def drain_events(self) -> list[ChannelEvent]:
         """The channel decisions taken since the last call, in the order they were taken."""

@@ -14,11 +14,11 @@ import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
-Callback = Callable[[str, bytes], None]
+Callback = Callable[[str, bytes, bytes | None], None]  # (key, payload, attachment)
 
 
 class Transport(Protocol):
-    def publish(self, key: str, payload: bytes) -> None: ...
+    def publish(self, key: str, payload: bytes, attachment: bytes | None = None) -> None: ...
 
     def subscribe(self, key_expr: str, callback: Callback) -> None: ...
 
@@ -48,13 +48,13 @@ class MemoryTransport:
         self._closed = False
         self.published = 0
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def publish(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         if self._closed:
             raise RuntimeError("publish on a closed MemoryTransport")
         self.published += 1
         for expr, cb in self._subs:
             if key_matches(expr, key):
-                cb(key, payload)
+                cb(key, payload, attachment)
 
     def subscribe(self, key_expr: str, callback: Callback) -> None:
         self._subs.append((key_expr, callback))
@@ -86,16 +86,15 @@ class ZenohTransport:
             self._pubs[key] = pub
         return pub
 
-    def publish(self, key: str, payload: bytes) -> None:
-        self._publisher(key).put(payload)
+    def publish(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
+        if attachment is None:
+            self._publisher(key).put(payload)
+        else:
+            self._publisher(key).put(payload, attachment=attachment)
         self.published += 1
 
     def subscribe(self, key_expr: str, callback: Callback) -> None:
-        self._subs.append(
-            self._session.declare_subscriber(
-                key_expr, lambda smp: callback(str(smp.key_expr), smp.payload.to_bytes())
-            )
-        )
+        self._subs.append(self._session.declare_subscriber(key_expr, lambda smp: callback(*_sample(smp))))
 
     def wait_subscribed(self, key: str, timeout: float) -> bool:
         pub = self._publisher(key)
@@ -113,3 +112,8 @@ class ZenohTransport:
             pub.undeclare()
         self._subs.clear()
         self._pubs.clear()
+
+
+def _sample(smp: Any) -> tuple[str, bytes, bytes | None]:
+    att = smp.attachment
+    return str(smp.key_expr), smp.payload.to_bytes(), None if att is None else att.to_bytes()

@@ -89,6 +89,27 @@ def decode(data: bytes) -> PathParam:
     return PathParam(obj["src"], obj["seq"], obj["t"], obj["s"])
 
 
+def encode_position(p: tuple[float, float, float]) -> bytes:
+    """The sender's true position at sending (m, NED), for the receiver's channel layer only: it
+    travels in the Zenoh attachment, never in the payload the controller reads (DESIGN.md §4)."""
+    out: bytes = msgpack.packb([float(p[0]), float(p[1]), float(p[2])], use_single_float=False)
+    return out
+
+
+def decode_position(data: bytes) -> tuple[float, float, float]:
+    try:
+        obj = msgpack.unpackb(bytes(data), raw=False)
+    except Exception as exc:
+        raise WireError(f"position attachment: not msgpack: {exc}") from None
+    if not (
+        isinstance(obj, list)
+        and len(obj) == 3
+        and all(isinstance(x, float) and math.isfinite(x) for x in obj)
+    ):
+        raise WireError(f"position attachment: expected 3 finite floats, got {obj!r}")
+    return (obj[0], obj[1], obj[2])
+
+
 # --- runtime messages of a distributed run (DESIGN.md §4, §5) ------------------------------
 
 MAX_RUNTIME_BYTES = 4 * 2**20
@@ -143,11 +164,11 @@ class Control:
 @dataclass(frozen=True, slots=True)
 class Events:
     """Vehicle → recorder on ``auv/<i>/events``: its channel layer's decisions in window w,
-    rows of (src, seq, t_sent s, step, outcome code)."""
+    rows of (src, seq, t_sent s, step, outcome code, delay s)."""
 
     dst: int
     w: int
-    rows: tuple[tuple[int, int, float, int, int], ...]
+    rows: tuple[tuple[int, int, float, int, int, float], ...]
 
 
 RuntimeMessage = Grant | Ack | Telemetry | Control | Events
@@ -236,12 +257,14 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
     if kind == "ev":
         rows = obj["rows"]
         ok = isinstance(rows, list) and all(
-            isinstance(r, list) and len(r) == 5 and isinstance(r[2], float)
+            isinstance(r, list) and len(r) == 6 and isinstance(r[2], float) and isinstance(r[5], float)
             and all(isinstance(r[i], int) and not isinstance(r[i], bool) for i in (0, 1, 3, 4))
             for r in rows
         )  # fmt: skip
         if not ok:
-            raise WireError("ev: rows must be [src, seq, t_sent, step, outcome] with ints and a float t_sent")
+            raise WireError(
+                "ev: rows must be [src, seq, t_sent, step, outcome, delay] (floats t_sent, delay)"
+            )
         return Events(_int(obj, "dst", 0, MAX_SENDER + 1), _int(obj, "w"), tuple(tuple(r) for r in rows))
     cmd, why = obj["cmd"], obj["why"]
     if cmd not in CONTROL_COMMANDS or not isinstance(why, str):

@@ -24,7 +24,7 @@ from vehicle.formation import PathPlan
 from vehicle.member import MemberConfig
 from vehicle.model import Disturbance, State
 from vehicle.observers import Fosmo, Observer
-from vehicle.runtime import FIELDS, Recorder, Trajectory, VehicleRuntime
+from vehicle.runtime import FIELDS, Recorder, Sender, Trajectory, VehicleRuntime
 
 Progress = Callable[[float, float], None]  # (simulated seconds done, total)
 
@@ -118,7 +118,7 @@ def make_runtime(sc: Scenario, cfg: MemberConfig, observer: str) -> VehicleRunti
     """Vehicle ``cfg.index`` of ``sc`` with its inbox; every vehicle knows the others' s(0) (§11 row 16)."""
     prior = {i: v.initial_s for i, v in enumerate(sc.vehicles)}
     v = sc.vehicles[cfg.index]
-    inbox = Inbox(cfg.index, sc.run.rate, sc.channel, prior)
+    inbox = Inbox(cfg.index, sc.run.rate, sc.channel, prior, seed=sc.run.seed)
     every = sc.run.rate // sc.run.record_rate
     return VehicleRuntime(
         cfg, initial_state(v), v.initial_s, inbox, sc.run.steps, every, f"vehicle {v.name} ({observer})"
@@ -126,15 +126,16 @@ def make_runtime(sc: Scenario, cfg: MemberConfig, observer: str) -> VehicleRunti
 
 
 def lockstep_windows(sc: Scenario) -> list[tuple[int, int]]:
-    return list(windows(sc.run.steps, sc.channel.period_steps(sc.run.rate), min_delay=1))
+    rate = sc.run.rate
+    return list(windows(sc.run.steps, sc.channel.period_steps(rate), sc.channel.min_delay_steps(rate)))
 
 
-def _receiver(inbox: Inbox) -> Callable[[str, bytes], None]:
-    return lambda _key, payload: inbox.on_payload(payload)
+def _receiver(inbox: Inbox) -> Callable[[str, bytes, bytes | None], None]:
+    return lambda _key, payload, attachment: inbox.on_payload(payload, attachment)
 
 
-def _sender(bus: MemoryTransport, key: str) -> Callable[[wire.PathParam], None]:
-    return lambda m: bus.publish(key, wire.encode(m))
+def _sender(bus: MemoryTransport, key: str) -> Sender:
+    return lambda m, pos: bus.publish(key, wire.encode(m), wire.encode_position(pos))
 
 
 def run_formation(
@@ -178,5 +179,5 @@ def run_formation(
 
 
 def events_array(rows: Sequence[Sequence[float]]) -> np.ndarray:
-    """Channel events as an (n, 5) float64 array: src, seq, t_sent (s), step, outcome."""
-    return np.array(rows, dtype=np.float64).reshape(-1, 5)
+    """Channel events as an (n, 6) float64 array: src, seq, t_sent (s), step, outcome, delay (s)."""
+    return np.array(rows, dtype=np.float64).reshape(-1, 6)

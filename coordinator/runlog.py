@@ -334,8 +334,8 @@ class RunLog:
         arr = np.array(rows, dtype=np.float64).reshape(-1, len(names))
         return {name: arr[:, j].copy() for j, name in enumerate(names)}
 
-    def events(self, vehicle: int) -> list[tuple[int, int, float, int, int]]:
-        """Vehicle ``vehicle``'s channel events (src, seq, t_sent, step, outcome), in window order;
+    def events(self, vehicle: int) -> list[tuple[int, int, float, int, int, float]]:
+        """Vehicle ``vehicle``'s channel events (src, seq, t_sent, step, outcome, delay), in window order;
         the first copy of a repeated window wins."""
         self._vehicle(vehicle)
         seen: dict[int, wire.Events] = {}

@@ -404,8 +404,10 @@ def to_toml(sc: Scenario) -> str:
         else:
             lines.append(f"{k} = {_toml_value(v)}")
     for k, t in tables:
-        lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in t.items()]
+        lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in t.items() if vv is not None]
     for k, arr in arrays:
         for item in arr:
-            lines += ["", f"[[{k}]]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in item.items()]
+            lines += ["", f"[[{k}]]"] + [
+                f"{kk} = {_toml_value(vv)}" for kk, vv in item.items() if vv is not None
+            ]
     return "\n".join(lines) + "\n"

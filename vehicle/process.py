@@ -82,9 +82,9 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
         session.declare_subscriber(keys.control(run_id), on_runtime),
         session.liveliness().declare_subscriber(coord_key, on_alive, history=True),
     ]
-    tr.subscribe(keys.all_path_params(run_id), lambda _key, payload: events.put(("s", payload)))
+    tr.subscribe(keys.all_path_params(run_id), lambda _key, payload, att: events.put(("s", (payload, att))))
     token = session.liveliness().declare_token(keys.alive(run_id, "auv", index))  # last: "ready"
-    send = lambda m: tr.publish(s_key, wire.encode(m))  # noqa: E731
+    send = lambda m, pos: tr.publish(s_key, wire.encode(m), wire.encode_position(pos))  # noqa: E731
     n_fields = len(rt.rec.fields)
     acked: dict[int, wire.Ack] = {}  # window → the ack sent at its end
     pending: dict[int, wire.Grant] = {}
@@ -99,7 +99,7 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
                     raise LostCoordinator("router gone") from None
                 continue
             if kind == "s":
-                rt.inbox.on_payload(data)
+                rt.inbox.on_payload(*data)
             elif kind == "coord":
                 if data:
                     coordinator_seen = True
@@ -147,7 +147,9 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
                 ev_pub.put(
                     wire.encode_runtime(
                         wire.Events(
-                            index, g.w, tuple((e.src, e.seq, e.t_sent, e.step, e.outcome) for e in decided)
+                            index,
+                            g.w,
+                            tuple((e.src, e.seq, e.t_sent, e.step, e.outcome, e.delay) for e in decided),
                         )
                     )
                 )

@@ -42,6 +42,7 @@ STATE_FIELDS = (
 )  # fmt: skip  # the vehicle's state after a window (the SOE memory of the FOSMO is not included)
 
 Trajectory = dict[str, np.ndarray]
+Sender = Callable[[PathParam, tuple[float, float, float]], None]  # (message, sender position at sending, m)
 
 
 class SimulationDiverged(RuntimeError):
@@ -116,8 +117,9 @@ class VehicleRuntime:
         u = self._u_lead
         return self.inbox.estimate(0, t, lambda s: u / nominal.geometry(s).rho)
 
-    def run(self, k0: int, k1: int, send: Callable[[PathParam], None]) -> list[ChannelEvent]:
-        """Simulate steps k0 ≤ k < k1; every message is passed to ``send`` as it is produced.
+    def run(self, k0: int, k1: int, send: Sender) -> list[ChannelEvent]:
+        """Simulate steps k0 ≤ k < k1; every message is passed to ``send`` as it is produced,
+        with this vehicle's true position at sending (for the receivers' channel layers).
 
         Returns the channel layer's decisions of the window (delivered, superseded), in order.
         """
@@ -127,6 +129,8 @@ class VehicleRuntime:
             )
         estimate = None if self.cfg.is_leader else self._leader_estimate
         rec, box, cfg = self.rec, self.inbox, self.cfg
+        x = self.state.agent.x
+        box.decide(k0, (x[0], x[1], x[2]))  # every message sent before the window (DESIGN.md §5)
         for k in range(k0, k1):
             box.advance(k)
             prev = self.state
@@ -134,6 +138,7 @@ class VehicleRuntime:
             self.state = st
             rec.add(k, prev.agent, st.agent, out.step, (out.s_leader_hat, out.s_tilde, out.aoi), self.who)
             if msg is not None:
-                send(PathParam(cfg.index, msg.seq, msg.t, msg.s))
+                x = prev.agent.x
+                send(PathParam(cfg.index, msg.seq, msg.t, msg.s), (x[0], x[1], x[2]))
                 self.sent += 1
         return box.drain_events()

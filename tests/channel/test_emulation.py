@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 
 from channel import keys
@@ -10,14 +12,21 @@ from channel.transport import MemoryTransport, key_matches
 from channel.wire import PathParam, encode
 
 RATE = 1000
+ORIGIN = (0.0, 0.0, 0.0)
+
+
+def step(box: Inbox, k: int, position: tuple[float, float, float] = ORIGIN) -> None:
+    """What an engine does at a window start k: decide what was sent before k, then deliver."""
+    box.decide(k, position)
+    box.advance(k)
 
 
 def test_ideal_channel_delivers_one_step_after_sending() -> None:
     box = Inbox(1, RATE, ChannelSpec(), prior={0: 0.0})
     box.on_payload(encode(PathParam(0, 0, 0.1, 5.0)))  # sent at step 100
-    box.advance(100)
+    step(box, 100)
     assert box.latest[0].seq == -1  # still the prior
-    box.advance(101)
+    step(box, 101)
     assert box.latest[0] == (0, 0.1, 5.0)
     assert box.stats.delivered == 1
 
@@ -27,7 +36,7 @@ def test_newest_sequence_number_wins_over_late_arrivals() -> None:
     box.on_payload(encode(PathParam(0, 5, 0.5, 2.0)))
     box.on_payload(encode(PathParam(0, 4, 0.4, 1.0)))  # older, received later
     box.on_payload(encode(PathParam(0, 5, 0.5, 2.0)))  # a duplicate
-    box.advance(1000)
+    step(box, 1000)
     assert box.latest[0].seq == 5 and box.latest[0].s == 2.0
     assert box.stats.delivered == 2 and box.stats.superseded == 1
 
@@ -35,14 +44,14 @@ def test_newest_sequence_number_wins_over_late_arrivals() -> None:
 def test_invalid_payloads_are_counted_and_dropped() -> None:
     box = Inbox(1, RATE, ChannelSpec(), prior={0: 0.0})
     box.on_payload(b"\x00garbage")
-    box.advance(10)
+    step(box, 10)
     assert box.stats.invalid == 1 and box.latest[0].seq == -1 and box.stats.last_error
 
 
 def test_own_messages_are_ignored() -> None:
     box = Inbox(1, RATE, ChannelSpec(), prior={})
     box.on_payload(encode(PathParam(1, 0, 0.0, 1.0)))
-    box.advance(5)
+    step(box, 5)
     assert 1 not in box.latest and box.stats.received == 0
 
 
@@ -50,7 +59,7 @@ def test_own_messages_are_ignored() -> None:
 def test_estimate_extrapolates_with_the_nominal_rate_or_holds(mode: str, expected: float) -> None:
     box = Inbox(1, RATE, ChannelSpec(estimate=mode), prior={0: 0.0})  # type: ignore[arg-type]
     box.on_payload(encode(PathParam(0, 0, 1.0, 5.0)))
-    box.advance(1001)
+    step(box, 1001)
     s_hat, age = box.estimate(0, 1.3, lambda s: 0.2)
     assert s_hat == pytest.approx(expected) and age == pytest.approx(0.3)
 
@@ -59,16 +68,20 @@ def test_period_must_be_whole_steps() -> None:
     assert ChannelSpec(comm_period=0.1).period_steps(1000) == 100
     with pytest.raises(ValueError, match="whole number of steps"):
         ChannelSpec(comm_period=0.00015).period_steps(1000)
-    with pytest.raises(ValueError, match="only 'ideal'"):
-        ChannelSpec(model="acoustic")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="'ideal' or 'acoustic'"):
+        ChannelSpec(model="optical")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="preset must be one of"):
+        ChannelSpec(model="acoustic", preset="deep_v9")
+    with pytest.raises(ValueError, match="drop_prob"):
+        ChannelSpec(model="acoustic", drop_prob=1.5)
 
 
 def test_memory_transport_delivers_to_matching_subscribers_in_order() -> None:
     bus = MemoryTransport()
     got: list[tuple[str, str, bytes]] = []
-    bus.subscribe(keys.all_path_params("r1"), lambda k, p: got.append(("a", k, p)))
-    bus.subscribe("shoal/r1/**", lambda k, p: got.append(("b", k, p)))
-    bus.subscribe(keys.all_path_params("r2"), lambda k, p: got.append(("c", k, p)))
+    bus.subscribe(keys.all_path_params("r1"), lambda k, p, a: got.append(("a", k, p)))
+    bus.subscribe("shoal/r1/**", lambda k, p, a: got.append(("b", k, p)))
+    bus.subscribe(keys.all_path_params("r2"), lambda k, p, a: got.append(("c", k, p)))
     bus.publish(keys.path_param("r1", 2), b"x")
     assert got == [("a", "shoal/r1/auv/2/s", b"x"), ("b", "shoal/r1/auv/2/s", b"x")]
     bus.close()
@@ -102,7 +115,7 @@ def test_every_decision_is_an_event_in_order() -> None:
     box.on_payload(encode(PathParam(0, 0, 0.0, 1.0)))
     box.on_payload(encode(PathParam(0, 1, 0.1, 2.0)))
     box.on_payload(encode(PathParam(0, 0, 0.0, 1.0)))  # duplicate of seq 0
-    box.advance(200)
+    step(box, 200)
     events = box.drain_events()
     assert [(e.seq, e.step, e.outcome) for e in events] == [
         (0, 200, DELIVERED),
@@ -110,3 +123,88 @@ def test_every_decision_is_an_event_in_order() -> None:
         (1, 200, DELIVERED),
     ]
     assert box.drain_events() == []
+
+
+ACOUSTIC = ChannelSpec(model="acoustic", preset="short_range_fast_v1", drop_prob=0.0)
+
+
+def _send(box: Inbox, seq: int, t: float, pos: tuple[float, float, float], src: int = 0) -> None:
+    from channel.wire import encode_position
+
+    box.on_payload(encode(PathParam(src, seq, t, 1.0 + seq)), encode_position(pos))
+
+
+def test_acoustic_delay_from_distance_and_serialization() -> None:
+    from channel import links
+
+    box = Inbox(1, RATE, ACOUSTIC, prior={0: 0.0})
+    _send(box, 0, 1.0, (500.0, 0.0, 0.0))  # 500 m away from the receiver at the origin
+    size = len(encode(PathParam(0, 0, 1.0, 1.0)))
+    delay = 0.005 + (8 + size) * 8 / 4800 + 500 / 1500  # preamble + serialization + flight (CHANNELS.md §1)
+    assert links.delay_s(ACOUSTIC.link_model(), 500.0, size, 0.0) == pytest.approx(delay)
+    arrive = 1000 + int(-(-delay * RATE // 1))  # first step at or after the arrival
+    box.decide(1001, ORIGIN)
+    box.advance(arrive - 1)
+    assert box.latest[0].seq == -1
+    box.advance(arrive)
+    assert box.latest[0].seq == 0
+    (ev,) = box.drain_events()
+    assert ev.step == arrive and ev.delay == pytest.approx(delay)
+
+
+def test_acoustic_range_cutoff_outage_and_topology_drop_with_reasons() -> None:
+    from channel.emulation import DROP_OUTAGE, DROP_RANGE, DROP_TOPOLOGY
+
+    spec = ChannelSpec(
+        model="acoustic",
+        preset="short_range_fast_v1",
+        drop_prob=0.0,
+        outages=((2.0, 3.0),),
+        topology=((2, 1),),
+    )
+    box = Inbox(1, RATE, spec, prior={0: 0.0, 2: 0.0})
+    _send(box, 0, 1.0, (1500.0, 0.0, 0.0))  # beyond the 1000 m cut-off
+    _send(box, 1, 2.5, (10.0, 0.0, 0.0))  # inside the outage
+    _send(box, 0, 2.6, (10.0, 0.0, 0.0), src=2)  # vehicle 2 is heard, but in the outage too
+    _send(box, 2, 4.0, (10.0, 0.0, 0.0))  # 0 -> 1 is not in the topology
+    step(box, 5000)
+    codes = [(e.src, e.seq, e.outcome) for e in box.drain_events()]
+    assert codes == [(0, 0, DROP_TOPOLOGY), (0, 1, DROP_TOPOLOGY), (2, 0, DROP_OUTAGE), (0, 2, DROP_TOPOLOGY)]
+    box2 = Inbox(1, RATE, replace(spec, topology=()), prior={0: 0.0})
+    _send(box2, 0, 1.0, (1500.0, 0.0, 0.0))
+    _send(box2, 1, 2.5, (10.0, 0.0, 0.0))
+    step(box2, 5000)
+    assert [e.outcome for e in box2.drain_events()] == [DROP_RANGE, DROP_OUTAGE]
+    assert box2.stats.dropped == 2
+
+
+def test_per_link_streams_make_decisions_reproducible_and_independent() -> None:
+    spec = ChannelSpec(model="acoustic", preset="short_range_fast_v1", drop_prob=0.3)
+
+    def outcomes(dst: int, seed: int) -> list[int]:
+        box = Inbox(dst, RATE, spec, prior={0: 0.0}, seed=seed)
+        for i in range(200):
+            _send(box, i, 0.1 * i, (100.0, 0.0, 0.0))
+        step(box, 10**6)
+        return [e.outcome for e in box.drain_events()]
+
+    a = outcomes(1, 7)
+    assert a == outcomes(1, 7)  # same seed, same link: the same realisation
+    assert a != outcomes(2, 7) and a != outcomes(1, 8)  # another link or seed: another stream
+    assert 0.2 < sum(o != 0 for o in a) / len(a) < 0.4  # about drop_prob of them lost
+
+
+def test_decisions_wait_for_the_window_after_sending() -> None:
+    box = Inbox(1, RATE, ChannelSpec(), prior={0: 0.0})
+    box.on_payload(encode(PathParam(0, 0, 0.2, 3.0)))  # sent at step 200
+    box.decide(200, ORIGIN)  # a window starting at 200 does not decide a message sent at 200
+    box.advance(10**6)
+    assert box.latest[0].seq == -1
+    step(box, 201)
+    assert box.latest[0].seq == 0
+
+
+def test_acoustic_message_without_position_is_invalid() -> None:
+    box = Inbox(1, RATE, ACOUSTIC, prior={0: 0.0})
+    box.on_payload(encode(PathParam(0, 0, 0.0, 1.0)))
+    assert box.stats.invalid == 1 and "position" in box.stats.last_error

@@ -72,7 +72,7 @@ def test_runtime_messages_round_trip_and_reject_garbage() -> None:
         Ack(1, 3, 9, 18, 1, 0),
         Telemetry(2, 3, 101, 201, 2, b"\x00" * 32, (1.0, 2.0, 3.0)),
         Control("stop", "done"),
-        Events(1, 4, ((0, 7, 0.7, 701, 0), (2, 7, 0.7, 701, 1))),
+        Events(1, 4, ((0, 7, 0.7, 701, 0, 0.001), (2, 7, 0.7, 701, 1, 0.34))),
     ):
         assert decode_runtime(encode_runtime(m)) == m
     bad = [
@@ -80,7 +80,7 @@ def test_runtime_messages_round_trip_and_reject_garbage() -> None:
         msgpack.packb({"v": 1, "k": "tel", "src": 0, "w": 0, "k0": 0, "k1": 1, "nf": 3, "rows": b"\x00" * 16,
                        "tmax": [0.0, 0.0, 0.0]}),  # not whole rows
         msgpack.packb({"v": 1, "k": "ctl", "cmd": "reboot", "why": ""}),
-        msgpack.packb({"v": 1, "k": "ev", "dst": 0, "w": 0, "rows": [[0, 1, 2, 3, 4]]}),  # t_sent not a float
+        msgpack.packb({"v": 1, "k": "ev", "dst": 0, "w": 0, "rows": [[0, 1, 2, 3, 4, 0.5]]}),  # int t_sent
     ]  # fmt: skip
     for payload in bad:
         with pytest.raises(WireError):

@@ -66,7 +66,7 @@ def test_distributed_lockstep_equals_inprocess_bit_for_bit(scenarios_dir: Path, 
     windows = [k1 for _, k1 in lockstep_windows(sc)]
     assert states["k"].tolist() == windows
     rt = make_runtime(sc, member_configs(sc, "fosmo")[2], "fosmo")  # the same vehicle, alone, first window
-    rt.run(0, 1, lambda m: None)
+    rt.run(0, 1, lambda m, pos: None)
     assert tuple(v[0] for v in states.values()) == rt.state_vector()
     for name, ev in ref.events.items():  # every channel decision, identical and complete
         assert len(ev) == 2 * 30 and dist.events[name].tobytes() == ev.tobytes(), name
@@ -142,3 +142,24 @@ def test_vehicles_and_recorder_exit_when_the_coordinator_is_killed(tmp_path: Pat
     finally:
         if p.poll() is None:
             p.kill()
+
+
+def test_acoustic_channel_with_loss_is_identical_in_both_engines(scenarios_dir: Path, tmp_path: Path) -> None:
+    """Delay from distance and serialization, Bernoulli loss on per-link streams: the same
+    realisation of the channel and the same trajectories, whichever engine runs it."""
+    sets = [
+        "run.duration=4",
+        "channel.model='acoustic'",
+        "channel.preset='short_range_fast_v1'",
+        "channel.drop_prob=0.3",
+    ]
+    sc = load(scenarios_dir / "case2.toml", sets)
+    assert sc.channel.min_delay_steps(sc.run.rate) > 50  # 5 ms preamble + 48 B at 4800 bps: longer windows
+    ref = run_formation(sc, "fosmo")
+    dist = run_distributed(sc, "fosmo", tmp_path)
+    dropped = sum(int((ev[:, 4] >= 2).sum()) for ev in ref.events.values())
+    assert 40 < dropped < 110  # of 3 × 2 × 40 = 240 messages, about 30 % lost
+    for name, ev in ref.events.items():
+        assert dist.events[name].tobytes() == ev.tobytes(), name
+        for key, arr in ref.vehicles[name].traj.items():
+            assert dist.vehicles[name].traj[key].tobytes() == arr.tobytes(), (name, key)

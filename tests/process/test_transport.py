@@ -50,11 +50,13 @@ def pair(request: pytest.FixtureRequest) -> Iterator[Pair]:
 class Inbox:
     def __init__(self) -> None:
         self.items: list[tuple[str, bytes]] = []
+        self.attachments: list[bytes | None] = []
         self.cond = threading.Condition()
 
-    def __call__(self, key: str, payload: bytes) -> None:
+    def __call__(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
         with self.cond:
             self.items.append((key, payload))
+            self.attachments.append(attachment)
             self.cond.notify_all()
 
     def wait(self, n: int, timeout: float = 10.0) -> list[tuple[str, bytes]]:
@@ -93,3 +95,13 @@ def test_only_matching_keys_are_delivered(pair: Pair) -> None:
 
 def test_no_subscriber_means_not_subscribed(pair: Pair) -> None:
     assert not pair.pub.wait_subscribed("shoal/nobody/auv/0/s", 0.2)
+
+
+def test_attachments_travel_beside_the_payload(pair: Pair) -> None:
+    got = Inbox()
+    pair.sub.subscribe("shoal/r/auv/*/s", got)
+    assert pair.pub.wait_subscribed("shoal/r/auv/3/s", 10.0)
+    pair.pub.publish("shoal/r/auv/3/s", b"p1", b"pos")
+    pair.pub.publish("shoal/r/auv/3/s", b"p2")
+    got.wait(2)
+    assert got.attachments == [b"pos", None]
