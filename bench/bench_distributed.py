@@ -61,7 +61,12 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=300.0)
     ap.add_argument("--scale", default="3,10,30")
     ap.add_argument("--scale-duration", type=float, default=60.0)
+    ap.add_argument("--latency-duration", type=float, default=60.0)
+    ap.add_argument("--only-latency", action="store_true", help="run only the latency table")
     args = ap.parse_args()
+    if args.only_latency:
+        latency_table(args.latency_duration)
+        return
     cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
         sc = load(ROOT / "scenarios" / "case2.toml", [f"run.duration={args.duration}"])
@@ -96,6 +101,30 @@ def main() -> None:
                 f"| {n} | {nw} | {r['inproc']:.2f} | {r['lockstep']:.2f} | {nw / r['lockstep']:.1f} "
                 f"| {barrier:.2f} | {r['startup']:.2f} | {same} |"
             )
+
+
+def latency_table(duration: float) -> None:
+    """Distributed Case 2 (FOSMO) with the ideal channel against a channel with 1 s of fixed latency:
+    the lookahead lets windows grow from 0.1 s to 1 s, so the coordinator grants 10× fewer."""
+    print(
+        f"# Distributed Case 2, 3 AUVs, FOSMO, {duration:g} s: window length from the channel's minimum delay"
+    )
+    print("| channel | windows | lockstep wall (s) | windows/s | ratio to ideal |")
+    print("|---|---|---|---|---|")
+    base = None
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, sets in (
+            ("ideal (10 Hz, one-step delay)", []),
+            (
+                "acoustic, 1 s latency, no loss",
+                ["channel.model='acoustic'", "channel.preset='ideal_v1'", "channel.latency_s=1.0"],
+            ),
+        ):
+            sc = load(ROOT / "scenarios" / "case2.toml", [f"run.duration={duration}", *sets])
+            nw = len(lockstep_windows(sc))
+            res = run_distributed(sc, "fosmo", Path(tmp) / str(nw))
+            base = base or res.wall_s
+            print(f"| {name} | {nw} | {res.wall_s:.2f} | {nw / res.wall_s:.1f} | {res.wall_s / base:.2f} |")
 
 
 if __name__ == "__main__":
