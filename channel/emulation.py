@@ -47,6 +47,8 @@ class ChannelSpec:
     bitrate_bps: float | None = None
     range_m: float | None = None
     drop_prob: float | None = None  # replaces the preset's loss model by Bernoulli(drop_prob)
+    p_good_to_bad: float | None = None  # with p_bad_to_good: a Gilbert–Elliott loss instead (lossless
+    p_bad_to_good: float | None = None  # good state, every packet lost in bad: mean burst 1/p_bad_to_good)
     outages: tuple[tuple[float, float], ...] = ()  # [t1, t2) in s: every link down for messages sent then
     topology: tuple[tuple[int, int], ...] = ()  # directed (src, dst) links that exist; empty: all
 
@@ -88,8 +90,15 @@ class ChannelSpec:
             for name in ("latency_s", "sound_speed_mps", "bitrate_bps", "range_m")
             if getattr(self, name) is not None
         }
+        ge = (self.p_good_to_bad, self.p_bad_to_good)
+        if (ge[0] is None) != (ge[1] is None):
+            raise ValueError("ChannelSpec.p_good_to_bad and p_bad_to_good: give both or neither")
+        if ge[0] is not None and self.drop_prob is not None:
+            raise ValueError("ChannelSpec.drop_prob and p_good_to_bad/p_bad_to_good: choose one loss model")
         if self.drop_prob is not None:
             changes["loss"] = links.Bernoulli(self.drop_prob)
+        elif ge[0] is not None and ge[1] is not None:
+            changes["loss"] = links.GilbertElliott(ge[0], ge[1], loss_in_good=0.0, loss_in_bad=1.0)
         return replace(base, **changes)  # type: ignore[arg-type]
 
     def min_delay_steps(self, rate: int) -> int:

@@ -105,10 +105,15 @@ def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
         None if sc.switch is None else sc.switch.time,
         60.0 if sc.switch is None else sc.switch.circle_radius,
     )
-    send_every = sc.channel.period_steps(sc.run.rate)
     return [
         MemberConfig(
-            i, make_agent_config(sc, observer), plan, v.iota, sc.vehicles[0].speed, sc.formation, send_every
+            i,
+            make_agent_config(sc, observer),
+            plan,
+            v.iota,
+            sc.vehicles[0].speed,
+            sc.formation,
+            sc.send_every(i),
         )
         for i, v in enumerate(sc.vehicles)
     ]
@@ -127,7 +132,8 @@ def make_runtime(sc: Scenario, cfg: MemberConfig, observer: str) -> VehicleRunti
 
 def lockstep_windows(sc: Scenario) -> list[tuple[int, int]]:
     rate = sc.run.rate
-    return list(windows(sc.run.steps, sc.channel.period_steps(rate), sc.channel.min_delay_steps(rate)))
+    periods = [sc.send_every(i) for i in range(len(sc.vehicles))]
+    return list(windows(sc.run.steps, periods, sc.channel.min_delay_steps(rate)))
 
 
 def _receiver(inbox: Inbox) -> Callable[[str, bytes, bytes | None], None]:

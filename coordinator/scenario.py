@@ -17,7 +17,7 @@ import re
 import tomllib
 import types
 import typing
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, Union
 
@@ -88,6 +88,7 @@ class VehicleSpec:
     initial_s: float = 0.0  # path parameter at t = 0 (PAPER.md §11 row 16)
     speed: float = 2.5  # m/s, desired surge (Case 1: u_d; Case 2 leader: U_l,d; unused by followers)
     iota: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),)  # formation vector per path phase, m
+    comm_period: float | None = None  # s, this vehicle's send period; None: the channel's comm_period
 
     def __post_init__(self) -> None:
         if not self.name.isidentifier():
@@ -173,6 +174,20 @@ class Scenario:
             self.channel.period_steps(self.run.rate)
         except ValueError as exc:
             raise ValueError(f"channel: {exc}") from None
+        for i in range(len(self.vehicles)):
+            try:
+                self.send_every(i)
+            except ValueError as exc:
+                raise ValueError(f"vehicles: vehicles[{i}].comm_period: {exc}") from None
+        for src, dst in self.channel.topology:
+            if max(src, dst) >= len(self.vehicles):
+                raise ValueError(f"channel: topology link {(src, dst)} names a vehicle the scenario lacks")
+
+    def send_every(self, i: int) -> int:
+        """Vehicle i's send period in control steps (its own comm_period or the channel's)."""
+        period = self.vehicles[i].comm_period
+        spec = self.channel if period is None else replace(self.channel, comm_period=period)
+        return spec.period_steps(self.run.rate)
 
 
 # --- generic strict builder ----------------------------------------------------------------

@@ -208,3 +208,16 @@ def test_acoustic_message_without_position_is_invalid() -> None:
     box = Inbox(1, RATE, ACOUSTIC, prior={0: 0.0})
     box.on_payload(encode(PathParam(0, 0, 0.0, 1.0)))
     assert box.stats.invalid == 1 and "position" in box.stats.last_error
+
+
+def test_gilbert_elliott_overrides_give_bursts() -> None:
+    from channel import links
+
+    spec = ChannelSpec(model="acoustic", preset="short_range_fast_v1", p_good_to_bad=0.1, p_bad_to_good=0.25)
+    loss = spec.link_model().loss
+    assert isinstance(loss, links.GilbertElliott)
+    assert links.mean_burst_length(spec.link_model()) == pytest.approx(4.0)  # 1 / p_bad_to_good
+    with pytest.raises(ValueError, match="both or neither"):
+        ChannelSpec(model="acoustic", p_good_to_bad=0.1)
+    with pytest.raises(ValueError, match="choose one loss model"):
+        ChannelSpec(model="acoustic", drop_prob=0.1, p_good_to_bad=0.1, p_bad_to_good=0.2)

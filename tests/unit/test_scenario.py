@@ -111,3 +111,30 @@ def test_required_sections(tmp_path: Path) -> None:
     f.write_text('name = "x"\n[run]\nduration = 1.0\n[[vehicles]]\nname = "a"\n[[vehicles]]\nname = "a"\n')
     with pytest.raises(ScenarioError, match="names must be unique"):
         load(f)
+
+
+def test_per_vehicle_comm_periods_shape_the_windows(scenarios_dir: Path) -> None:
+    from coordinator.engine import lockstep_windows
+
+    sc = load(scenarios_dir / "case2.toml", ["run.duration=1", "vehicles.1.comm_period=0.25"])
+    assert [sc.send_every(i) for i in range(3)] == [100, 250, 100]
+    ends = [k1 for _, k1 in lockstep_windows(sc)]
+    assert ends == [
+        1,
+        101,
+        201,
+        251,
+        301,
+        401,
+        501,
+        601,
+        701,
+        751,
+        801,
+        901,
+        1000,
+    ]  # sends at 100 k and 250 k
+    with pytest.raises(ScenarioError, match=r"vehicles\[2\].comm_period"):
+        load(scenarios_dir / "case2.toml", ["vehicles.2.comm_period=0.0001"])
+    with pytest.raises(ScenarioError, match="topology link"):
+        load(scenarios_dir / "case2.toml", ["channel.topology=[[0, 7]]"])
