@@ -86,7 +86,7 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
     token = session.liveliness().declare_token(keys.alive(run_id, "auv", index))  # last: "ready"
     send = lambda m, pos: tr.publish(s_key, wire.encode(m), wire.encode_position(pos))  # noqa: E731
     n_fields = len(rt.rec.fields)
-    acked: dict[int, wire.Ack] = {}  # window → the ack sent at its end
+    last_ack: wire.Ack | None = None  # a repeated grant can only be for the last window acked
     pending: dict[int, wire.Grant] = {}
     next_w = 0
     coordinator_seen = False
@@ -115,8 +115,10 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
                         return EXIT_OK
                     raise Aborted(msg.why)
                 if isinstance(msg, wire.Grant):
-                    if msg.w in acked:  # a resend: answer again, do not re-simulate
-                        ack_pub.put(wire.encode_runtime(acked[msg.w]))
+                    if (
+                        last_ack is not None and msg.w == last_ack.w
+                    ):  # a resend: answer again, do not re-simulate
+                        ack_pub.put(wire.encode_runtime(last_ack))
                     elif msg.w >= next_w:
                         pending[msg.w] = msg
             # simulate every window whose inputs are complete, in order
@@ -154,8 +156,8 @@ def _serve(session: zenoh.Session, rt: VehicleRuntime, index: int, run_id: str, 
                     )
                 )
                 st = rt.inbox.stats
-                acked[g.w] = wire.Ack(index, g.w, rt.sent, st.delivered, st.superseded, st.invalid)
-                ack_pub.put(wire.encode_runtime(acked[g.w]))
+                last_ack = wire.Ack(index, g.w, rt.sent, st.delivered, st.superseded, st.invalid)
+                ack_pub.put(wire.encode_runtime(last_ack))
                 next_w += 1
     except LostCoordinator:
         return EXIT_LOST_COORDINATOR
