@@ -23,6 +23,7 @@ from channel import links
 from channel.wire import PathParam, WireError, decode, decode_position, encode
 
 MIN_PAYLOAD_BYTES = len(encode(PathParam(0, 0, 0.0, 0.0)))  # the smallest coordination message
+MAX_PAYLOAD_BYTES = len(encode(PathParam(1023, 2**53 - 1, 0.0, 0.0)))  # the largest
 
 Estimate = Literal["extrapolate", "hold"]
 
@@ -71,7 +72,12 @@ class ChannelSpec:
                     f"ChannelSpec.topology: links are (src, dst) of two vehicles, got {(src, dst)}"
                 )
         if self.model == "acoustic":
-            self.link_model()  # validates the overrides
+            m = self.link_model()  # validates the overrides
+            if m.header_bytes + MAX_PAYLOAD_BYTES > m.max_frame_bytes:
+                raise ValueError(
+                    f"ChannelSpec.preset {self.preset!r} carries frames of at most {m.max_frame_bytes:g} B "
+                    f"({m.header_bytes} B header); a coordination message needs up to {MAX_PAYLOAD_BYTES} B"
+                )
 
     def period_steps(self, rate: int) -> int:
         """The send period in control steps; it must be a whole number of steps."""

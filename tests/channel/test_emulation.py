@@ -221,3 +221,8 @@ def test_gilbert_elliott_overrides_give_bursts() -> None:
         ChannelSpec(model="acoustic", p_good_to_bad=0.1)
     with pytest.raises(ValueError, match="choose one loss model"):
         ChannelSpec(model="acoustic", drop_prob=0.1, p_good_to_bad=0.1, p_bad_to_good=0.2)
+
+
+def test_a_preset_whose_frames_cannot_carry_the_message_is_refused() -> None:
+    with pytest.raises(ValueError, match="carries frames of at most 32 B"):
+        ChannelSpec(model="acoustic", preset="micromodem_fsk_v1")
