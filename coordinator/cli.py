@@ -1,6 +1,7 @@
 """``shoal`` command line: run and validate scenarios.
 
     shoal run SCENARIO [-o RUN_DIR] [--set section.key=value ...]
+    shoal sweep SWEEP.toml [-o OUT] [-j JOBS] [--engine inprocess|distributed]
     shoal validate SCENARIO [--set ...]
 
 SCENARIO is a path to a TOML file or the name of a built-in one (``case1``).
@@ -180,6 +181,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """A grid of runs over scenario keys: results.csv and figures (``coordinator.sweep``)."""
+    from coordinator.sweep import sweep_command
+
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the runs like Ctrl-C
+    return sweep_command(args.sweep, args.output, args.jobs, args.engine)
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     sc = load(resolve_scenario_path(args.scenario), args.set or [])
     print(to_toml(sc), end="")
@@ -229,6 +238,19 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("run_dir", type=Path)
     exp.add_argument("--format", choices=["csv"], default="csv")
     exp.set_defaults(func=cmd_export)
+    swp = sub.add_parser("sweep", help="run a grid over scenario keys; write results.csv and figures")
+    swp.add_argument("sweep", help="sweep TOML file (base, [set], [grid], [analysis]) or built-in name")
+    swp.add_argument(
+        "-o", "--output", type=Path, default=None, help="output directory (default runs/sweep-<name>-<time>)"
+    )
+    swp.add_argument(
+        "-j", "--jobs", type=int, default=None,
+        help="parallel runs (default: every core in-process, one at a time distributed)",
+    )  # fmt: skip
+    swp.add_argument(
+        "--engine", choices=["inprocess", "distributed"], help="override analysis.engine (default inprocess)"
+    )
+    swp.set_defaults(func=cmd_sweep)
     val = sub.add_parser("validate", help="check a scenario and print it fully resolved")
     val.add_argument("scenario")
     val.add_argument("--set", action="append", metavar="KEY=VALUE")

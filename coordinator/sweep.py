@@ -1,0 +1,587 @@
+"""Parameter sweeps: ``shoal sweep SWEEP.toml`` (DESIGN.md §7, issue 5 item 5).
+
+A sweep is a grid over any scenario keys (loss probability × delay × burst length × comm period ×
+seeds, …). Every grid point is one formation run of the base scenario with the ``[set]`` overrides
+and that point's values; the runs go to a pool of spawned processes (``coordinator.parallel``),
+each returning one small row of metrics computed after ``settle_s`` (no trajectories).
+
+SWEEP.toml::
+
+    base = "case2"                  # scenario file (relative to this file, or to the working
+                                    # directory) or built-in name, as ``shoal run`` takes it
+    description = "..."             # optional
+    [set]                           # fixed overrides, applied to every run (TOML values)
+    "run.duration" = 60
+    "channel.model" = "acoustic"
+    [grid]                          # swept keys, each a non-empty array of values; the runs are
+    "channel.drop_prob" = [0.0, 0.2, 0.4]   # the Cartesian product, first key slowest
+    "run.seed" = [0, 1]             # the seed key: figures show means and bands over it
+    [analysis]
+    settle_s = 40.0                 # statistics over t >= settle_s (default 40 s)
+    engine = "inprocess"            # or "distributed": one `shoal run`-like run per point
+
+Keys are dotted scenario key paths exactly as ``--set`` takes them (``vehicles.1.comm_period``);
+TOML sub-tables (``[grid.channel] drop_prob = [...]``) are the same keys. Everything is checked
+before anything runs: unknown sweep keys, empty grids, a key both set and swept, and every grid
+point's scenario is built, so a value that makes an invalid scenario fails the sweep up front,
+naming the key, and nothing is written.
+
+OUT (``-o``, refused if not empty): ``results.csv`` (one row per run: ``run``, the swept values,
+then the metrics of ``METRIC_DOC``), ``sweep.toml`` (the resolved sweep: ``base = "base.toml"``,
+every default filled in; ``shoal sweep OUT/sweep.toml`` repeats the sweep), ``base.toml`` (the
+base scenario file as read), ``aoi_samples.npz`` (per run, the followers' age of information after
+``settle_s``, at most ``AOI_SAMPLES_MAX`` samples), ``figures/`` (``coordinator.sweep_plots``) and,
+for the distributed engine, ``runs/<run>/`` with each run's log.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import itertools
+import json
+import math
+import os
+import sys
+import time
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from channel.emulation import DELIVERED, DROP_RANGE, SUPERSEDED
+from coordinator.analysis import T_EPS
+from coordinator.engine import FormationResult, run_formation
+from coordinator.formation_analysis import pair_label, path_error, phase_at, target_distances
+from coordinator.parallel import run_parallel
+from coordinator.scenario import Scenario, ScenarioError, _toml_value, apply_override, from_dict
+
+SEED_KEY = "run.seed"
+ENGINES = ("inprocess", "distributed")
+DEFAULT_SETTLE_S = 40.0
+#: Most age-of-information samples kept per run for the histograms.
+AOI_SAMPLES_MAX = 4000
+TOP_KEYS = ("base", "description", "set", "grid", "analysis", "provenance")
+ANALYSIS_KEYS = ("settle_s", "engine")
+
+#: The metric columns of results.csv (``<f>`` a follower, ``<v>`` any vehicle, ``<a-b>`` a pair).
+#: Everything is over t >= settle_s (messages: sent at t >= settle_s) unless said otherwise.
+METRIC_DOC: Mapping[str, str] = {
+    "s_tilde_rms": "RMS of the coordination error s̃ over every follower's samples, rad",
+    "s_tilde_max": "max |s̃| over the followers, rad",
+    "dist_err_rms": "RMS over every vehicle pair of |p_a − p_b| − |ι_a − ι_b| (phase target), m",
+    "dist_err_max": "max |distance error| over the pairs, m",
+    "path_err_rms": "RMS over the vehicles of max(|x_e|, |y_e|, |z_e|), m",
+    "delivery": "delivered / (delivered + dropped) over every receiver",
+    "delivery_whole_run": "the same over every message of the run",
+    "delivered": "messages delivered, all receivers",
+    "dropped": "messages dropped by the channel (range, loss, outage, topology) that would have "
+    "arrived before the end of the run (a message still under way at the end is neither), all receivers",
+    "superseded": "messages that arrived after a newer one of the same sender, all receivers",
+    "delay_mean_s": "mean channel delay of the delivered messages, s",
+    "aoi_mean_s": "mean age of information of the followers (pooled), s",
+    "aoi_p95_s": "95th percentile of the followers' age of information, s",
+    "aoi_max_s": "largest age of information of a follower, s",
+    "s_tilde_rms_<f>": "RMS s̃ of follower f, rad",
+    "s_tilde_max_<f>": "max |s̃| of follower f, rad",
+    "dist_err_rms_<a-b>": "RMS distance error of the pair a-b, m",
+    "delivery_<v>": "delivery ratio at receiver v",
+    "wall_s": "wall-clock time of the run (for the distributed engine including start-up), s",
+    "error": "empty, or why the run failed (its metrics are then empty)",
+}
+
+
+class SweepError(ScenarioError):
+    """A sweep file is invalid; the message names the key."""
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated SWEEP.toml (keys and values as given; the scenarios are built by ``points``)."""
+
+    source: str  # the sweep file's name, for messages
+    base: Path  # the base scenario file
+    base_text: str
+    fixed: tuple[tuple[str, Any], ...]  # [set], in file order
+    grid: tuple[tuple[str, tuple[Any, ...]], ...]  # [grid], in file order
+    settle_s: float = DEFAULT_SETTLE_S
+    engine: str = "inprocess"
+    description: str = ""
+
+    @property
+    def keys(self) -> list[str]:
+        return [k for k, _ in self.grid]
+
+    @property
+    def size(self) -> int:
+        return math.prod(len(v) for _, v in self.grid)
+
+
+@dataclass(frozen=True)
+class Point:
+    label: str  # r000, r001, … in grid order
+    values: tuple[tuple[str, Any], ...]  # (key, value) per swept key
+    scenario: Scenario
+
+
+@dataclass(frozen=True)
+class PointResult:
+    row: dict[str, Any]  # metrics (see METRIC_DOC), wall_s, error
+    aoi: np.ndarray  # followers' age of information after settle_s, s (float32, downsampled)
+
+
+# --- the sweep file ------------------------------------------------------------------------------
+
+
+def _flatten(table: Mapping[str, Any], where: str, prefix: str = "") -> list[tuple[str, Any]]:
+    """``{"channel": {"drop_prob": x}, "run.seed": y}`` → ``[("channel.drop_prob", x), ("run.seed", y)]``."""
+    out: list[tuple[str, Any]] = []
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out += _flatten(v, where, key + ".")
+        else:
+            parts = key.split(".")
+            if not all(p.strip() == p and p for p in parts):
+                raise SweepError(f"{where}.{key}: not a dotted key path like channel.drop_prob")
+            out.append((key, v))
+    seen: set[str] = set()
+    for k, _ in out:
+        if k in seen:
+            raise SweepError(f"{where}.{k}: given twice")
+        seen.add(k)
+    return out
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal values (0 and 0.0 are the same value; true and 1 are not)."""
+    return bool(a == b) and isinstance(a, bool) == isinstance(b, bool)
+
+
+def _resolve_base(text: str, sweep_dir: Path) -> Path:
+    from coordinator.cli import resolve_scenario_path  # the cli imports this module lazily too
+
+    local = sweep_dir / text
+    if local.is_file():
+        return local
+    return resolve_scenario_path(text)
+
+
+def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path = Path(".")) -> SweepSpec:
+    """Validate a parsed SWEEP.toml table (the scenarios are built and checked by ``points``)."""
+    if extra := sorted(set(raw) - set(TOP_KEYS)):
+        raise SweepError(f"{source}: top level: unknown keys {extra}; allowed {list(TOP_KEYS)}")
+    base_arg = raw.get("base")
+    if not isinstance(base_arg, str) or not base_arg:
+        raise SweepError(f"{source}: base: a scenario file or built-in name is required, got {base_arg!r}")
+    try:
+        base = _resolve_base(base_arg, sweep_dir)
+    except ScenarioError as exc:
+        raise SweepError(f"{source}: base: {exc}") from None
+    description = raw.get("description", "")
+    if not isinstance(description, str):
+        raise SweepError(f"{source}: description: must be a string, got {description!r}")
+    for section in ("set", "grid", "analysis"):
+        if section in raw and not isinstance(raw[section], dict):
+            raise SweepError(f"{source}: {section}: must be a table, got {raw[section]!r}")
+    fixed = _flatten(raw.get("set", {}), "set")
+    grid_items = _flatten(raw.get("grid", {}), "grid")
+    if not grid_items:
+        raise SweepError(f'{source}: grid: no swept keys; give at least one, e.g. "run.seed" = [0, 1]')
+    grid: list[tuple[str, tuple[Any, ...]]] = []
+    for key, values in grid_items:
+        if not isinstance(values, list):
+            raise SweepError(
+                f"{source}: grid.{key}: must be an array of values, got {values!r} "
+                "(a fixed value goes in [set])"
+            )
+        if not values:
+            raise SweepError(f"{source}: grid.{key}: empty array; give at least one value")
+        for i, v in enumerate(values):
+            if any(_same(v, w) for w in values[:i]):
+                raise SweepError(f"{source}: grid.{key}: value {v!r} listed twice")
+        if any(key == k for k, _ in fixed):
+            raise SweepError(f"{source}: grid.{key}: also in [set]; a key is either fixed or swept")
+        grid.append((key, tuple(values)))
+    analysis = raw.get("analysis", {})
+    if extra := sorted(set(analysis) - set(ANALYSIS_KEYS)):
+        raise SweepError(f"{source}: analysis: unknown keys {extra}; allowed {list(ANALYSIS_KEYS)}")
+    settle = analysis.get("settle_s", DEFAULT_SETTLE_S)
+    if isinstance(settle, bool) or not isinstance(settle, int | float) or not (0 <= settle < math.inf):
+        raise SweepError(
+            f"{source}: analysis.settle_s: must be a finite number of seconds >= 0, got {settle!r}"
+        )
+    engine = analysis.get("engine", "inprocess")
+    if engine not in ENGINES:
+        raise SweepError(f"{source}: analysis.engine: must be one of {list(ENGINES)}, got {engine!r}")
+    try:
+        base_text = base.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SweepError(f"{source}: base: cannot read {base}: {exc}") from None
+    return SweepSpec(source, base, base_text, tuple(fixed), tuple(grid), float(settle), engine, description)
+
+
+def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep file (``path``, or the name of one in ``scenarios/``)."""
+    p = Path(path)
+    if not p.is_file():
+        from coordinator.cli import BUILTIN_DIR
+
+        builtin = BUILTIN_DIR / f"{str(path).removesuffix('.toml')}.toml"
+        if not builtin.is_file():
+            raise SweepError(f"{path}: no such sweep file")
+        p = builtin
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{p.name}: not valid TOML: {exc}") from None
+    return parse_sweep(raw, p.name, p.parent)
+
+
+def _apply(raw: dict[str, Any], key: str, value: Any, where: str) -> None:
+    try:
+        apply_override(raw, key.split("."), copy.deepcopy(value))
+    except ScenarioError as exc:
+        msg = str(exc).removeprefix("--set ")
+        raise SweepError(f"{where}.{key}: {msg.removeprefix(key + ': ')}") from None
+
+
+def _describe(values: Sequence[tuple[str, Any]]) -> str:
+    return ", ".join(f"{k} = {_toml_value(v)}" for k, v in values)
+
+
+def points(spec: SweepSpec) -> list[Point]:
+    """Every grid point's scenario, built and validated; the first invalid one is a ``SweepError``."""
+    src = spec.source
+    try:
+        base_raw = tomllib.loads(spec.base_text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{src}: base: {spec.base.name}: not valid TOML: {exc}") from None
+    for key, value in spec.fixed:
+        _apply(base_raw, key, value, f"{src}: set")
+    width = max(3, len(str(spec.size - 1)))
+    out: list[Point] = []
+    failures: list[str] = []
+    for i, combo in enumerate(itertools.product(*(vals for _, vals in spec.grid))):
+        values = tuple(zip(spec.keys, combo, strict=True))
+        where = f"{src}: grid point {i + 1} of {spec.size} ({_describe(values)})"
+        raw = copy.deepcopy(base_raw)
+        try:
+            for key, value in values:
+                _apply(raw, key, value, where + ": grid")
+            sc = from_dict(raw, spec.base.name)
+            _check_point(sc, spec)
+        except ScenarioError as exc:
+            msg = str(exc)
+            failures.append(msg if msg.startswith(where) else f"{where}: {msg}")
+            continue
+        out.append(Point(f"r{i:0{width}d}", values, sc))
+    if failures:
+        more = f"\n(and {len(failures) - 1} more grid point(s) fail)" if len(failures) > 1 else ""
+        raise SweepError(failures[0] + more + "\nnothing was run")
+    return out
+
+
+def _check_point(sc: Scenario, spec: SweepSpec) -> None:
+    if len(sc.vehicles) < 2:
+        raise ScenarioError("vehicles: a sweep needs a formation scenario (a leader and followers)")
+    if len(sc.run.observers) != 1:
+        raise ScenarioError(
+            f"run.observers: a formation run uses one observer on every vehicle, got {list(sc.run.observers)}"
+        )
+    if spec.settle_s >= sc.run.duration:
+        raise ScenarioError(
+            f"analysis.settle_s: {spec.settle_s:g} s leaves no samples in a run of run.duration = "
+            f"{sc.run.duration:g} s"
+        )
+
+
+def sweep_toml(spec: SweepSpec, provenance: Mapping[str, str] = {}) -> str:  # noqa: B006 (read only)
+    """The resolved sweep (base = "base.toml" next to it, defaults filled in) as TOML."""
+
+    def q(key: str) -> str:
+        return _toml_value(key)
+
+    lines = ["# shoal sweep, resolved: `shoal sweep sweep.toml` in this directory repeats it", ""]
+    lines.append('base = "base.toml"')
+    if spec.description:
+        lines.append(f"description = {_toml_value(spec.description)}")
+    lines += ["", "[set]"] + [f"{q(k)} = {_toml_value(v)}" for k, v in spec.fixed]
+    lines += ["", "[grid]"] + [f"{q(k)} = {_toml_value(list(v))}" for k, v in spec.grid]
+    lines += ["", "[analysis]", f"settle_s = {spec.settle_s!r}", f"engine = {_toml_value(spec.engine)}"]
+    if provenance:
+        lines += ["", "[provenance]"] + [f"{k} = {_toml_value(v)}" for k, v in provenance.items()]
+    return "\n".join(lines) + "\n"
+
+
+# --- one run -------------------------------------------------------------------------------------
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
+
+
+def _max_abs(x: np.ndarray) -> float:
+    return float(np.max(np.abs(x))) if x.size else math.nan
+
+
+def _ratio(a: int, b: int) -> float:
+    return a / (a + b) if a + b else math.nan
+
+
+def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointResult:
+    """The metrics of one run over t >= ``settle_s`` (``METRIC_DOC``), and the AoI samples kept."""
+    names = [v.name for v in sc.vehicles]
+    followers = names[1:]
+    trajs = {n: res.vehicles[n].traj for n in names}
+    t = np.asarray(trajs[names[0]]["t"], dtype=float)
+    keep = t >= settle_s - T_EPS
+
+    def arr(n: str, key: str) -> np.ndarray:
+        return np.asarray(trajs[n][key], dtype=float)[keep]
+
+    per: dict[str, float] = {}
+    st = {f: arr(f, "s_tilde") for f in followers}
+    for f in followers:
+        per[f"s_tilde_rms_{f}"] = _rms(st[f])
+        per[f"s_tilde_max_{f}"] = _max_abs(st[f])
+    st_all = np.concatenate(list(st.values()))
+
+    switch = None if sc.switch is None else sc.switch.time
+    iotas = {v.name: v.iota for v in sc.vehicles}
+    targets = [target_distances(iotas, p) for p in range(1 if switch is None else 2)]
+    phase = phase_at(t[keep], switch)
+    pos = {n: np.stack([arr(n, k) for k in ("x", "y", "z")]) for n in names}
+    errs = []
+    for a, b in itertools.combinations(names, 2):
+        p = pair_label(a, b)
+        tgt = np.array([tg[p] for tg in targets])[phase]
+        e = np.linalg.norm(pos[a] - pos[b], axis=0) - tgt
+        per[f"dist_err_rms_{p}"] = _rms(e)
+        errs.append(e)
+    dist_all = np.concatenate(errs)
+    path_all = np.concatenate([path_error(trajs[n])[keep] for n in names])
+
+    delivered = dropped = superseded = all_delivered = all_dropped = 0
+    delays: list[np.ndarray] = []
+    for n in names:
+        ev = res.events[n]
+        outcome = ev[:, 4]
+        after = ev[:, 2] >= settle_s - T_EPS
+        # a drop is decided soon after sending, a delivery only on arrival: count a dropped message
+        # only if it would have arrived within the run, so a long delay does not bias the ratio
+        arrive = np.ceil((ev[:, 2] + ev[:, 5]) * sc.run.rate - 1e-9)
+        dropped_in_run = (outcome >= DROP_RANGE) & (arrive <= sc.run.steps - 1)
+        d = int(np.count_nonzero(after & (outcome == DELIVERED)))
+        x = int(np.count_nonzero(after & dropped_in_run))
+        per[f"delivery_{n}"] = _ratio(d, x)
+        delivered, dropped = delivered + d, dropped + x
+        superseded += int(np.count_nonzero(after & (outcome == SUPERSEDED)))
+        all_delivered += int(np.count_nonzero(outcome == DELIVERED))
+        all_dropped += int(np.count_nonzero(dropped_in_run))
+        delays.append(ev[after & (outcome == DELIVERED), 5])
+    delay = np.concatenate(delays)
+
+    aoi = np.concatenate([arr(f, "aoi") for f in followers])
+    row: dict[str, Any] = {
+        "s_tilde_rms": _rms(st_all),
+        "s_tilde_max": _max_abs(st_all),
+        "dist_err_rms": _rms(dist_all),
+        "dist_err_max": _max_abs(dist_all),
+        "path_err_rms": _rms(path_all),
+        "delivery": _ratio(delivered, dropped),
+        "delivery_whole_run": _ratio(all_delivered, all_dropped),
+        "delivered": delivered,
+        "dropped": dropped,
+        "superseded": superseded,
+        "delay_mean_s": float(np.mean(delay)) if delay.size else math.nan,
+        "aoi_mean_s": float(np.mean(aoi)) if aoi.size else math.nan,
+        "aoi_p95_s": float(np.percentile(aoi, 95)) if aoi.size else math.nan,
+        "aoi_max_s": _max_abs(aoi),
+        **per,
+    }
+    stride = max(1, math.ceil(aoi.size / AOI_SAMPLES_MAX))
+    return PointResult(row, aoi[::stride].astype(np.float32))
+
+
+def run_point(
+    sc: Scenario,
+    settle_s: float,
+    engine: str = "inprocess",
+    run_dir: str | None = None,
+    *,
+    progress: Any = None,
+) -> PointResult:
+    """One grid point: run ``sc`` and reduce it to a row (a worker returns this, not trajectories).
+
+    A run that raises gives a row with only ``wall_s`` and ``error``, so one failed point does not
+    lose the others.
+    """
+    t0 = time.perf_counter()
+    observer = sc.run.observers[0]
+    try:
+        if engine == "distributed":
+            from coordinator.launcher import run_distributed
+
+            assert run_dir is not None
+            res = run_distributed(sc, observer, Path(run_dir), "run", progress)
+        else:
+            res = run_formation(sc, observer, progress)
+        out = point_metrics(sc, res, settle_s)
+        error = "; ".join(res.errors)
+    except Exception as exc:  # a failed point is reported in its row, the sweep goes on
+        out, error = PointResult({}, np.zeros(0, np.float32)), f"{type(exc).__name__}: {exc}"
+    if progress is not None:  # the engines' last report may fall short of the end
+        progress(sc.run.duration, sc.run.duration)
+    out.row["wall_s"] = round(time.perf_counter() - t0, 3)
+    out.row["error"] = error
+    return out
+
+
+# --- the whole sweep -----------------------------------------------------------------------------
+
+
+class SweepProgress:
+    """One status line for the whole sweep: runs finished of N, simulated seconds per wall second, ETA.
+
+    Called as ``progress(run, done, total)``. On a terminal the line is redrawn in place; in a log a
+    line is written when a run finishes (at most about 20 lines per sweep).
+    """
+
+    def __init__(self, labels: Sequence[str], stream: TextIO | None = None) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.frac = dict.fromkeys(labels, 0.0)
+        self.sim = dict.fromkeys(labels, 0.0)
+        self.t0 = time.perf_counter()
+        self.tty = self.stream.isatty()
+        self._printed = -1
+
+    def __call__(self, name: str, done: float, total: float) -> None:
+        self.frac[name] = min(1.0, done / total) if total > 0 else 1.0
+        self.sim[name] = done
+        n = len(self.frac)
+        finished = sum(f >= 1.0 for f in self.frac.values())
+        step = max(1, n // 20)
+        if not self.tty and (finished == self._printed or (finished % step and finished != n)):
+            return
+        self._printed = finished
+        wall = time.perf_counter() - self.t0
+        frac = sum(self.frac.values()) / n
+        eta = f"ETA {wall * (1 - frac) / frac:5.0f} s" if 0.05 <= frac < 1 else " " * 9
+        bar = "#" * int(25 * frac) + "." * (25 - int(25 * frac))
+        rate = sum(self.sim.values()) / wall if wall > 0 else 0.0
+        line = f"[{bar}] {finished}/{n} runs  {rate:6.1f} sim-s per wall-s  {wall:6.1f} s  {eta}"
+        end = "\n" if finished == n or not self.tty else "\r"
+        print(line, end=end, file=self.stream, flush=True)
+
+
+def run_sweep(
+    spec: SweepSpec, pts: Sequence[Point], out: Path, jobs: int | None = None, progress: Any = None
+) -> dict[str, PointResult]:
+    """Run every point (in-process engine: ``jobs`` processes, default every core; distributed:
+    one run at a time unless ``jobs`` says otherwise, each in ``out/runs/<run>``)."""
+    tasks: dict[str, tuple[Any, ...]]
+    if spec.engine == "distributed":
+        jobs = jobs or 1
+        tasks = {p.label: (p.scenario, spec.settle_s, spec.engine, str(out / "runs" / p.label)) for p in pts}
+    else:
+        tasks = {p.label: (p.scenario, spec.settle_s, spec.engine, None) for p in pts}
+    return run_parallel(run_point, tasks, progress, jobs)
+
+
+def _csv_value(v: Any) -> str:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, float):
+        return repr(v)
+    return _toml_value(v)
+
+
+def rows_of(pts: Sequence[Point], results: Mapping[str, PointResult]) -> list[dict[str, Any]]:
+    """One dict per run: ``run``, the swept values (by key), then the metrics in column order."""
+    return [{"run": p.label, **dict(p.values), **results[p.label].row} for p in pts]
+
+
+def columns_of(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    cols: list[str] = []
+    for r in rows:
+        cols += [c for c in r if c not in cols and c not in ("wall_s", "error")]
+    return [*cols, "wall_s", "error"]
+
+
+def write_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> list[str]:
+    cols = columns_of(rows)
+    with path.open("w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(cols)
+        for r in rows:
+            w.writerow(["" if r.get(c) is None else _csv_value(r[c]) for c in cols])
+    return cols
+
+
+def prepare_out_dir(out: Path | None, spec: SweepSpec) -> Path:
+    """Create OUT; refuse a non-empty one, so no earlier result is overwritten."""
+    if out is None:
+        out = Path("runs") / f"sweep-{Path(spec.source).stem}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise SweepError(f"{out}: output directory exists and is not empty; choose another -o")
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def sweep_command(
+    path: str | Path,
+    out: Path | None = None,
+    jobs: int | None = None,
+    engine: str | None = None,
+    stream: TextIO | None = None,
+) -> int:
+    """``shoal sweep``: validate everything, run, write OUT; 0 if every run succeeded, else 1."""
+    from dataclasses import replace
+
+    from coordinator import sweep_plots
+    from coordinator.cli import with_provenance
+
+    err = stream if stream is not None else sys.stderr
+    spec = load_sweep(path)
+    if engine is not None:
+        if engine not in ENGINES:
+            raise SweepError(f"--engine: must be one of {list(ENGINES)}, got {engine!r}")
+        spec = replace(spec, engine=engine)
+    if jobs is not None and jobs < 1:
+        raise SweepError(f"--jobs: must be >= 1, got {jobs}")
+    pts = points(spec)  # every scenario checked before anything is written or run
+    out = prepare_out_dir(out, spec)
+    provenance = dict(with_provenance(pts[0].scenario).provenance)
+    (out / "base.toml").write_text(spec.base_text, encoding="utf-8")
+    (out / "sweep.toml").write_text(sweep_toml(spec, provenance), encoding="utf-8")
+    n_jobs = min(jobs or (1 if spec.engine == "distributed" else os.cpu_count() or 1), len(pts))
+    print(
+        f"shoal: sweep {spec.source}: {len(pts)} runs of {spec.base.name} over {spec.keys}, "
+        f"{spec.engine} engine, {n_jobs} job(s), statistics after {spec.settle_s:g} s -> {out}",
+        file=err,
+    )
+    t0 = time.perf_counter()
+    results = run_sweep(spec, pts, out, n_jobs, SweepProgress([p.label for p in pts], err))
+    wall = time.perf_counter() - t0
+    rows = rows_of(pts, results)
+    cols = write_csv(rows, out / "results.csv")
+    np.savez(out / "aoi_samples.npz", **{p.label: results[p.label].aoi for p in pts})  # type: ignore[arg-type]
+    figures = sweep_plots.plot_sweep(rows, spec.grid, {p.label: results[p.label].aoi for p in pts},
+                                     out / "figures", SEED_KEY)  # fmt: skip
+    failed = {r["run"]: r["error"] for r in rows if r["error"]}
+    for label, msg in failed.items():
+        print(f"shoal: run {label} failed: {msg}", file=err)
+    print(
+        f"shoal: wrote {out}/results.csv ({len(rows)} rows) and {len(figures)} figures in {wall:.1f} s",
+        file=err,
+    )
+    summary = {
+        "out": str(out), "runs": len(rows), "columns": cols, "wall_s": round(wall, 1),
+        "results": str(out / "results.csv"), "figures": [str(f) for f in figures], "failed": failed,
+    }  # fmt: skip
+    print(json.dumps(summary, indent=2))
+    return 1 if failed else 0
