@@ -28,6 +28,46 @@ MAX_PAYLOAD_BYTES = len(encode(PathParam(1023, 2**53 - 1, 0.0, 0.0)))  # the lar
 Estimate = Literal["extrapolate", "hold"]
 
 
+_OVERRIDES = ("latency_s", "sound_speed_mps", "bitrate_bps", "range_m")
+
+
+def _overridden(base: links.LinkModel, o: ChannelSpec | LinkOverride, owner: str) -> links.LinkModel:
+    """``base`` with the non-None override fields of ``o`` (timing, range, and the loss shorthands)."""
+    changes: dict[str, object] = {n: getattr(o, n) for n in _OVERRIDES if getattr(o, n) is not None}
+    ge = (o.p_good_to_bad, o.p_bad_to_good)
+    if (ge[0] is None) != (ge[1] is None):
+        raise ValueError(f"{owner}.p_good_to_bad and p_bad_to_good: give both or neither")
+    if ge[0] is not None and o.drop_prob is not None:
+        raise ValueError(f"{owner}.drop_prob and p_good_to_bad/p_bad_to_good: choose one loss model")
+    if o.drop_prob is not None:
+        changes["loss"] = links.Bernoulli(o.drop_prob)
+    elif ge[0] is not None and ge[1] is not None:
+        changes["loss"] = links.GilbertElliott(ge[0], ge[1], loss_in_good=0.0, loss_in_bad=1.0)
+    return replace(base, **changes)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True, slots=True)
+class LinkOverride:
+    """Values for one directed link src → dst on top of the channel-wide ones (``[[channel.per_link]]``)."""
+
+    src: int
+    dst: int
+    latency_s: float | None = None
+    sound_speed_mps: float | None = None
+    bitrate_bps: float | None = None
+    range_m: float | None = None
+    drop_prob: float | None = None
+    p_good_to_bad: float | None = None
+    p_bad_to_good: float | None = None
+    outages: tuple[tuple[float, float], ...] = ()  # [t1, t2) in s, in addition to the channel-wide ones
+
+    def __post_init__(self) -> None:
+        if self.src < 0 or self.dst < 0 or self.src == self.dst:
+            raise ValueError(f"src: a link joins two different vehicles, got {self.src} -> {self.dst}")
+        for t1, t2 in self.outages:
+            links.Outage(t1, t2)
+
+
 @dataclass(frozen=True, slots=True)
 class ChannelSpec:
     """Channel parameters (DESIGN.md §6, CHANNELS.md §10).
@@ -52,6 +92,7 @@ class ChannelSpec:
     p_bad_to_good: float | None = None  # good state, every packet lost in bad: mean burst 1/p_bad_to_good)
     outages: tuple[tuple[float, float], ...] = ()  # [t1, t2) in s: every link down for messages sent then
     topology: tuple[tuple[int, int], ...] = ()  # directed (src, dst) links that exist; empty: all
+    per_link: tuple[LinkOverride, ...] = ()  # per-link overrides of any of the values above
 
     def __post_init__(self) -> None:
         if self.model not in ("ideal", "acoustic"):
@@ -71,13 +112,19 @@ class ChannelSpec:
                 raise ValueError(
                     f"ChannelSpec.topology: links are (src, dst) of two vehicles, got {(src, dst)}"
                 )
+        pairs = [(o.src, o.dst) for o in self.per_link]
+        if len(set(pairs)) != len(pairs):
+            raise ValueError(f"ChannelSpec.per_link: one entry per directed link, got {pairs}")
         if self.model == "acoustic":
-            m = self.link_model()  # validates the overrides
-            if m.header_bytes + MAX_PAYLOAD_BYTES > m.max_frame_bytes:
-                raise ValueError(
-                    f"ChannelSpec.preset {self.preset!r} carries frames of at most {m.max_frame_bytes:g} B "
-                    f"({m.header_bytes} B header); a coordination message needs up to {MAX_PAYLOAD_BYTES} B"
-                )
+            candidates: list[tuple[int | None, int | None]] = [(None, None), *pairs]
+            for a, b in candidates:
+                m = self.link_model(a, b)  # validates the overrides
+                if m.header_bytes + MAX_PAYLOAD_BYTES > m.max_frame_bytes:
+                    raise ValueError(
+                        f"ChannelSpec.preset {self.preset!r} carries frames of at most "
+                        f"{m.max_frame_bytes:g} B ({m.header_bytes} B header); "
+                        f"a coordination message needs up to {MAX_PAYLOAD_BYTES} B"
+                    )
 
     def period_steps(self, rate: int) -> int:
         """The send period in control steps; it must be a whole number of steps."""
@@ -88,30 +135,24 @@ class ChannelSpec:
             )
         return n
 
-    def link_model(self) -> links.LinkModel:
-        """The preset with the overrides applied (ValueError naming the field if one is invalid)."""
-        base = links.PRESETS[self.preset]
-        changes: dict[str, object] = {
-            name: getattr(self, name)
-            for name in ("latency_s", "sound_speed_mps", "bitrate_bps", "range_m")
-            if getattr(self, name) is not None
-        }
-        ge = (self.p_good_to_bad, self.p_bad_to_good)
-        if (ge[0] is None) != (ge[1] is None):
-            raise ValueError("ChannelSpec.p_good_to_bad and p_bad_to_good: give both or neither")
-        if ge[0] is not None and self.drop_prob is not None:
-            raise ValueError("ChannelSpec.drop_prob and p_good_to_bad/p_bad_to_good: choose one loss model")
-        if self.drop_prob is not None:
-            changes["loss"] = links.Bernoulli(self.drop_prob)
-        elif ge[0] is not None and ge[1] is not None:
-            changes["loss"] = links.GilbertElliott(ge[0], ge[1], loss_in_good=0.0, loss_in_bad=1.0)
-        return replace(base, **changes)  # type: ignore[arg-type]
+    def link_model(self, src: int | None = None, dst: int | None = None) -> links.LinkModel:
+        """The preset with the channel-wide overrides and, for a given link, its own on top."""
+        m = _overridden(links.PRESETS[self.preset], self, "ChannelSpec")
+        for o in self.per_link:
+            if (o.src, o.dst) == (src, dst):
+                m = _overridden(m, o, f"ChannelSpec.per_link[{o.src}->{o.dst}]")
+        return m
+
+    def outages_for(self, src: int, dst: int) -> tuple[links.Outage, ...]:
+        extra = [p for o in self.per_link if (o.src, o.dst) == (src, dst) for p in o.outages]
+        return tuple(links.Outage(a, b) for a, b in (*self.outages, *extra))
 
     def min_delay_steps(self, rate: int) -> int:
         """A lower bound of every message's delay in steps, at least 1 (the lockstep lookahead, §5)."""
         if self.model == "ideal":
             return 1
-        d = links.min_delay_s(self.link_model(), MIN_PAYLOAD_BYTES)
+        models = [self.link_model(), *(self.link_model(o.src, o.dst) for o in self.per_link)]
+        d = min(links.min_delay_s(m, MIN_PAYLOAD_BYTES) for m in models)
         return max(1, math.floor(d * rate + 1e-9))
 
     def hears(self, src: int, dst: int) -> bool:
@@ -196,8 +237,8 @@ class Inbox:
         self._raw: list[_Raw] = []
         self._pending: list[_Pending] = []
         self._events: list[ChannelEvent] = []
-        self._model = spec.link_model() if spec.model == "acoustic" else None
-        self._outages = tuple(links.Outage(a, b) for a, b in spec.outages)
+        self._acoustic = spec.model == "acoustic"
+        self._models: dict[int, tuple[links.LinkModel, tuple[links.Outage, ...]]] = {}
         self._rngs: dict[int, object] = {}
         self._states: dict[int, links.LinkState] = {}
 
@@ -207,7 +248,7 @@ class Inbox:
         try:
             m = decode(payload)
             pos = decode_position(attachment) if attachment is not None else None
-            if pos is None and self._model is not None:
+            if pos is None and self._acoustic:
                 raise WireError("no sender position attached; the acoustic model needs it")
         except WireError as exc:
             self.stats.invalid += 1
@@ -225,9 +266,9 @@ class Inbox:
         if not ready:
             return
         self._raw = [r for r in self._raw if r.sent_step >= k0]
-        model, step = self._model, 1.0 / self.rate
+        step = 1.0 / self.rate
         for r in ready:
-            if model is None:  # ideal: one step, no draws
+            if not self._acoustic:  # ideal: one step, no draws
                 heapq.heappush(self._pending, _Pending(r.sent_step + 1, r.src, r.seq, r.msg, step))
                 continue
             rng = self._rngs.get(r.src)
@@ -236,9 +277,8 @@ class Inbox:
             u = links.draws(rng)  # type: ignore[arg-type]
             assert r.position is not None  # on_payload refuses acoustic messages without one
             dist = math.dist(r.position, position)
-            d, st = links.decide(
-                model, self._states.get(r.src, _GOOD), u, r.msg.t, dist, r.size, self._outages
-            )
+            model, outages = self._link(r.src)
+            d, st = links.decide(model, self._states.get(r.src, _GOOD), u, r.msg.t, dist, r.size, outages)
             self._states[r.src] = st
             heard = self.spec.hears(r.src, self.dst)  # checked after the draws: streams stay aligned
             if not heard or not d.delivered:
@@ -248,6 +288,15 @@ class Inbox:
             else:
                 arrive = max(r.sent_step + 1, math.ceil(d.t_arrive_s * self.rate - 1e-9))
                 heapq.heappush(self._pending, _Pending(arrive, r.src, r.seq, r.msg, d.delay_s))
+
+    def _link(self, src: int) -> tuple[links.LinkModel, tuple[links.Outage, ...]]:
+        got = self._models.get(src)
+        if got is None:
+            got = self._models[src] = (
+                self.spec.link_model(src, self.dst),
+                self.spec.outages_for(src, self.dst),
+            )
+        return got
 
     def advance(self, k: int) -> None:
         """Deliver every message whose delivery step is ≤ k (in (step, src, seq) order)."""

@@ -179,9 +179,10 @@ class Scenario:
                 self.send_every(i)
             except ValueError as exc:
                 raise ValueError(f"vehicles: vehicles[{i}].comm_period: {exc}") from None
-        for src, dst in self.channel.topology:
+        named = [*self.channel.topology, *((o.src, o.dst) for o in self.channel.per_link)]
+        for src, dst in named:
             if max(src, dst) >= len(self.vehicles):
-                raise ValueError(f"channel: topology link {(src, dst)} names a vehicle the scenario lacks")
+                raise ValueError(f"channel: link {(src, dst)} names a vehicle the scenario lacks")
 
     def send_every(self, i: int) -> int:
         """Vehicle i's send period in control steps (its own comm_period or the channel's)."""
@@ -400,6 +401,8 @@ def _toml_value(v: Any) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):  # an inline table (e.g. one [[channel.links]] entry)
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items() if x is not None) + "}"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 

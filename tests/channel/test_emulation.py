@@ -226,3 +226,29 @@ def test_gilbert_elliott_overrides_give_bursts() -> None:
 def test_a_preset_whose_frames_cannot_carry_the_message_is_refused() -> None:
     with pytest.raises(ValueError, match="carries frames of at most 32 B"):
         ChannelSpec(model="acoustic", preset="micromodem_fsk_v1")
+
+
+def test_per_link_overrides_apply_to_their_link_only() -> None:
+    from channel.emulation import DROP_OUTAGE, LinkOverride
+
+    spec = ChannelSpec(
+        model="acoustic", preset="short_range_fast_v1", drop_prob=0.0,
+        per_link=(LinkOverride(src=0, dst=1, latency_s=2.0, outages=((5.0, 6.0),)),),
+    )  # fmt: skip
+    assert spec.link_model(0, 1).latency_s == 2.0 and spec.link_model(1, 0).latency_s == 0.0
+    assert spec.min_delay_steps(RATE) == spec.min_delay_steps(RATE)  # the smallest over every link
+    slow, fast = Inbox(1, RATE, spec, prior={0: 0.0}), Inbox(0, RATE, spec, prior={1: 0.0})
+    _send(slow, 0, 1.0, (10.0, 0.0, 0.0))
+    _send(slow, 1, 5.5, (10.0, 0.0, 0.0))
+    _send(fast, 0, 1.0, (10.0, 0.0, 0.0), src=1)
+    _send(fast, 1, 5.5, (10.0, 0.0, 0.0), src=1)
+    step(slow, 10_000)
+    step(fast, 10_000)
+    ev_slow = sorted(slow.drain_events(), key=lambda e: e.seq)
+    ev_fast = sorted(fast.drain_events(), key=lambda e: e.seq)
+    assert ev_slow[0].delay > 2.0 and ev_fast[0].delay < 0.2
+    assert ev_slow[1].outcome == DROP_OUTAGE and ev_fast[1].outcome == 0
+    with pytest.raises(ValueError, match="one entry per directed link"):
+        ChannelSpec(per_link=(LinkOverride(0, 1), LinkOverride(0, 1)))
+    with pytest.raises(ValueError, match="two different vehicles"):
+        LinkOverride(2, 2)

@@ -136,5 +136,5 @@ def test_per_vehicle_comm_periods_shape_the_windows(scenarios_dir: Path) -> None
     ]  # sends at 100 k and 250 k
     with pytest.raises(ScenarioError, match=r"vehicles\[2\].comm_period"):
         load(scenarios_dir / "case2.toml", ["vehicles.2.comm_period=0.0001"])
-    with pytest.raises(ScenarioError, match="topology link"):
+    with pytest.raises(ScenarioError, match=r"link \(0, 7\) names a vehicle"):
         load(scenarios_dir / "case2.toml", ["channel.topology=[[0, 7]]"])
