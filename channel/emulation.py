@@ -37,9 +37,14 @@ def _overridden(base: links.LinkModel, o: ChannelSpec | LinkOverride, owner: str
     ge = (o.p_good_to_bad, o.p_bad_to_good)
     if (ge[0] is None) != (ge[1] is None):
         raise ValueError(f"{owner}.p_good_to_bad and p_bad_to_good: give both or neither")
-    if ge[0] is not None and o.drop_prob is not None:
-        raise ValueError(f"{owner}.drop_prob and p_good_to_bad/p_bad_to_good: choose one loss model")
-    if o.drop_prob is not None:
+    given = [o.drop_prob is not None, ge[0] is not None, o.three_state is not None]
+    if sum(given) > 1:
+        raise ValueError(
+            f"{owner}: drop_prob, p_good_to_bad/p_bad_to_good and three_state: choose one loss model"
+        )
+    if o.three_state is not None:
+        changes["loss"] = o.three_state
+    elif o.drop_prob is not None:
         changes["loss"] = links.Bernoulli(o.drop_prob)
     elif ge[0] is not None and ge[1] is not None:
         changes["loss"] = links.GilbertElliott(ge[0], ge[1], loss_in_good=0.0, loss_in_bad=1.0)
@@ -59,6 +64,7 @@ class LinkOverride:
     drop_prob: float | None = None
     p_good_to_bad: float | None = None
     p_bad_to_good: float | None = None
+    three_state: links.ThreeState | None = None
     outages: tuple[tuple[float, float], ...] = ()  # [t1, t2) in s, in addition to the channel-wide ones
 
     def __post_init__(self) -> None:
@@ -90,6 +96,7 @@ class ChannelSpec:
     drop_prob: float | None = None  # replaces the preset's loss model by Bernoulli(drop_prob)
     p_good_to_bad: float | None = None  # with p_bad_to_good: a Gilbert–Elliott loss instead (lossless
     p_bad_to_good: float | None = None  # good state, every packet lost in bad: mean burst 1/p_bad_to_good)
+    three_state: links.ThreeState | None = None  # a good/medium/bad chain instead (CHANNELS.md §7.3)
     outages: tuple[tuple[float, float], ...] = ()  # [t1, t2) in s: every link down for messages sent then
     topology: tuple[tuple[int, int], ...] = ()  # directed (src, dst) links that exist; empty: all
     per_link: tuple[LinkOverride, ...] = ()  # per-link overrides of any of the values above

@@ -252,3 +252,27 @@ def test_per_link_overrides_apply_to_their_link_only() -> None:
         ChannelSpec(per_link=(LinkOverride(0, 1), LinkOverride(0, 1)))
     with pytest.raises(ValueError, match="two different vehicles"):
         LinkOverride(2, 2)
+
+
+def test_three_state_loss_from_the_scenario(scenarios_dir) -> None:
+    from channel import links
+    from coordinator.scenario import ScenarioError, load
+
+    sets = [
+        "channel.model='acoustic'",
+        "channel.three_state={p_good_to_medium=0.05, p_good_to_bad=0.02, p_medium_to_good=0.2, "
+        "p_medium_to_bad=0.1, p_bad_to_good=0.3, p_bad_to_medium=0.1, loss_in_medium=0.5}",
+    ]
+    sc = load(scenarios_dir / "case2.toml", sets)
+    loss = sc.channel.link_model().loss
+    assert isinstance(loss, links.ThreeState) and loss.loss_in_medium == 0.5
+    with pytest.raises(ScenarioError, match="choose one loss model"):
+        load(scenarios_dir / "case2.toml", [*sets, "channel.drop_prob=0.1"])
+    with pytest.raises(ScenarioError, match=r"channel.three_state.p_good_to_medium: .* must be <= 1"):
+        load(
+            scenarios_dir / "case2.toml",
+            [
+                "channel.three_state={p_good_to_medium=0.9, p_good_to_bad=0.5, "
+                "p_medium_to_good=0.2, p_medium_to_bad=0.1, p_bad_to_good=0.3, p_bad_to_medium=0.1}"
+            ],
+        )
