@@ -71,6 +71,37 @@ def run_variants(
     }
 
 
+OUTCOMES = {0: "delivered", 1: "superseded", 2: "range", 3: "loss", 4: "outage", 5: "topology"}
+
+
+def link_metrics(res: FormationResult, names: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """Per directed link "src->dst", from the receiver's channel events: messages decided,
+    delivered, superseded, dropped by reason, delay mean and p95 of the delivered ones (s), and —
+    for links from the leader, whose parameter the followers use — the age of information mean and
+    p95 (s) of the follower's estimate."""
+    out: dict[str, dict[str, Any]] = {}
+    for dst, dname in enumerate(names):
+        ev = res.events[dname]
+        for src, sname in enumerate(names):
+            rows = ev[ev[:, 0] == src] if len(ev) else ev
+            if src == dst or not len(rows):
+                continue
+            codes = rows[:, 4].astype(int)
+            delivered = rows[codes == 0]
+            m: dict[str, Any] = {
+                "sent": int(len(rows)),
+                "delivered": int((codes == 0).sum()),
+                "dropped": {OUTCOMES[c]: int((codes == c).sum()) for c in (1, 2, 3, 4, 5)},
+                "delay_mean_s": float(delivered[:, 5].mean()) if len(delivered) else None,
+                "delay_p95_s": float(np.percentile(delivered[:, 5], 95)) if len(delivered) else None,
+            }
+            if src == 0:
+                aoi = res.vehicles[dname].traj["aoi"]
+                m["aoi_mean_s"], m["aoi_p95_s"] = float(aoi.mean()), float(np.percentile(aoi, 95))
+            out[f"{sname}->{dname}"] = m
+    return out
+
+
 def run_case2(
     sc: Scenario,
     run_dir: Path,
@@ -101,6 +132,7 @@ def run_case2(
         m = formation_analysis.formation_metrics(trajs, iotas, switch)
         m["tau_max"] = {vname: r.tau_abs_max for vname, r in res.vehicles.items()}
         m["channel"] = res.channel
+        m["links"] = link_metrics(res, [v.name for v in sc.vehicles])
         m["engine"] = opts.engine
         m["errors"] = list(res.errors)
         m["wall_s"] = round(res.wall_s, 3)

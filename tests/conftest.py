@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -16,18 +17,29 @@ def scenarios_dir() -> Path:
     return ROOT / "scenarios"
 
 
+SESSION_MARK = f"SHOAL_TEST_SESSION={uuid.uuid4().hex}"
+os.environ["SHOAL_TEST_SESSION"] = SESSION_MARK.split("=", 1)[1]  # inherited by every child process
+
+
 def _shoal_children() -> set[int]:
-    """PIDs of live shoal vehicle and recorder processes (what a distributed run starts)."""
+    """PIDs of live shoal vehicle and recorder processes started by this test session (they carry
+    its marker in their environment, even once orphaned), so concurrent runs are not counted."""
     found = set()
+    mark = SESSION_MARK.encode()
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
             continue
         try:
             cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ")
             state = (d / "stat").read_text().rsplit(") ", 1)[-1][:1]
+            env = (d / "environ").read_bytes().split(b"\0")
         except OSError:
             continue
-        if state != "Z" and (b"coordinator.cli vehicle" in cmd or b"coordinator.recorder" in cmd):
+        if (
+            state != "Z"
+            and mark in env
+            and (b"coordinator.cli vehicle" in cmd or b"coordinator.recorder" in cmd)
+        ):
             found.add(int(d.name))
     return found
 
@@ -35,9 +47,8 @@ def _shoal_children() -> set[int]:
 @pytest.fixture(autouse=True, scope="session")
 def no_process_left_behind() -> Iterator[None]:
     """Fail the session if a test left a vehicle or recorder process running (DESIGN.md §10)."""
-    before = _shoal_children()
     yield
-    left = _shoal_children() - before
+    left = _shoal_children()
     for pid in left:
         os.kill(pid, 9)
     assert not left, f"processes left behind by the tests: {sorted(left)}"

@@ -1,0 +1,80 @@
+"""Issue 5 on the in-process engine: the ideal_v1 preset reproduces the ideal channel, the channel's
+realisation is the same for every controller variant, per-link metrics add up, bad specs are refused."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coordinator.case2 import link_metrics
+from coordinator.engine import run_formation
+from coordinator.scenario import ScenarioError, load
+
+pytestmark = pytest.mark.slow
+SHORT = ["run.duration=3", "run.observers=['ndo']"]
+
+
+def test_zero_loss_zero_delay_preset_reproduces_the_ideal_channel(scenarios_dir: Path) -> None:
+    ideal = run_formation(load(scenarios_dir / "case2.toml", SHORT), "ndo")
+    preset = run_formation(load(scenarios_dir / "case2_ideal_v1.toml", SHORT), "ndo")
+    for name, r in ideal.vehicles.items():
+        for key, arr in r.traj.items():
+            assert preset.vehicles[name].traj[key].tobytes() == arr.tobytes(), (name, key)
+
+
+def test_the_channel_realisation_is_the_same_for_every_controller_variant(scenarios_dir: Path) -> None:
+    sc = load(scenarios_dir / "case2_short_range.toml", [*SHORT, "channel.drop_prob=0.3"])
+    runs = [run_formation(replace(sc, formation=replace(sc.formation, law=law)), "ndo") for law in ("A", "B")]
+    lost = [
+        {(dst, int(e[0]), int(e[1])) for dst, ev in r.events.items() for e in ev if e[4] >= 2} for r in runs
+    ]
+    assert len(lost[0]) > 20 and lost[0] == lost[1]  # the same messages lost under law A and law B
+    a, b = (r.vehicles["f1"].traj["u_d"] for r in runs)
+    assert not np.array_equal(a, b)  # while the controllers really differ
+
+
+def test_per_link_metrics_add_up(scenarios_dir: Path) -> None:
+    sc = load(scenarios_dir / "case2_short_range.toml", [*SHORT, "channel.drop_prob=0.3"])
+    res = run_formation(sc, "ndo")
+    links = link_metrics(res, [v.name for v in sc.vehicles])
+    assert set(links) == {
+        f"{a}->{b}" for a in ("leader", "f1", "f2") for b in ("leader", "f1", "f2") if a != b
+    }
+    for name, m in links.items():
+        assert m["delivered"] + sum(m["dropped"].values()) == m["sent"] > 0, name
+        assert 0.085 < m["delay_mean_s"] < 0.1  # 5 ms preamble + serialization at 4800 bps + a few metres
+    assert "aoi_mean_s" in links["leader->f1"] and "aoi_mean_s" not in links["f1->f2"]
+
+
+def test_outage_and_sparse_topology_examples(scenarios_dir: Path) -> None:
+    out = run_formation(
+        load(scenarios_dir / "case2_outage.toml", ["run.duration=75", "run.observers=['ndo']"]), "ndo"
+    )
+    aoi = out.vehicles["f1"].traj["aoi"]
+    assert aoi.max() > 9.9  # nothing from the leader between 60 s and 70 s
+    sparse = run_formation(load(scenarios_dir / "case2_sparse.toml", SHORT), "ndo")
+    assert sparse.vehicles["f2"].traj["aoi"][-1] == pytest.approx(2.99)  # F2 never hears the leader
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("channel.latency_s=-1.0", "channel.latency_s"),
+        ("channel.drop_prob=1.5", "drop_prob"),
+        ("channel.preset='deep_v9'", "channel.preset"),
+        ("channel.topology=[[0, 5]]", "link (0, 5) names a vehicle the scenario lacks"),
+        (
+            "channel.per_link=[{src=0, dst=9, latency_s=1.0}]",
+            "link (0, 9) names a vehicle the scenario lacks",
+        ),
+        ("channel.outages=[[5.0, 1.0]]", "t_end_s must be > t_start_s"),
+        ("channel.sound_speed_mps=343.0", "sound_speed_mps"),
+    ],
+)
+def test_bad_channel_specifications_are_refused(scenarios_dir: Path, override: str, message: str) -> None:
+    with pytest.raises(ScenarioError) as info:
+        load(scenarios_dir / "case2_short_range.toml", [override])
+    assert message in str(info.value) and "channel" in str(info.value)
