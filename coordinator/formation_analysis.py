@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from coordinator.analysis import OBSERVER_CHANNELS, PATH_ERROR_KEYS, T_EPS, check_traj, window_label
+from coordinator.analysis import _fmt as case1_fmt
 
 #: Windows of the s̃ statistics, s (PAPER.md §13.2).
 S_TILDE_WINDOWS: tuple[tuple[float, float], ...] = ((20.0, 75.0), (75.0, 150.0), (230.0, 300.0))
@@ -397,16 +398,10 @@ def formation_metrics(
 
 
 def _fmt(x: float | None) -> str:
-    """Number for a Markdown cell: 3 significant digits (4 for values in [1, 10))."""
-    if x is None:
-        return "—"
-    if not math.isfinite(x):
-        return str(x)
-    if abs(x) >= 100:
-        return f"{x:.0f}"
-    if 1 <= abs(x) < 10:
+    """Number for a Markdown cell: as in Case 1, but speeds and distances in [1, 10) keep a digit more."""
+    if x is not None and math.isfinite(x) and 1 <= abs(x) < 10:
         return f"{x:.3f}" if abs(x) < 3 else f"{x:.2f}"
-    return f"{x:.3g}"
+    return case1_fmt(x)
 
 
 def _short(name: str) -> str:
