@@ -173,7 +173,8 @@ class ChannelStats:
     delivered: int = 0
     superseded: int = 0  # arrived after a newer message of the same sender
     dropped: int = 0  # by the channel model (range, loss, outage, topology)
-    invalid: int = 0
+    invalid: int = 0  # did not decode
+    wrong_sender: int = 0  # decoded, but names another sender than the key it came on
     last_error: str = ""
 
 
@@ -249,9 +250,10 @@ class Inbox:
         self._rngs: dict[int, object] = {}
         self._states: dict[int, links.LinkState] = {}
 
-    def on_payload(self, payload: bytes, attachment: bytes | None = None) -> None:
+    def on_payload(self, payload: bytes, attachment: bytes | None = None, src: int | None = None) -> None:
         """A payload arrived from the transport: decode it (an invalid one is counted and dropped)
-        and hold it for the next decision."""
+        and hold it for the next decision. ``attachment``: the sender's position (wire format);
+        ``src``: the sender its key names, if known; a message claiming another is dropped."""
         try:
             m = decode(payload)
             pos = decode_position(attachment) if attachment is not None else None
@@ -261,18 +263,35 @@ class Inbox:
             self.stats.invalid += 1
             self.stats.last_error = str(exc)
             return
+        if src is not None and m.src != src:
+            self.stats.wrong_sender += 1
+            self.stats.last_error = f"message from {m.src} on the key of vehicle {src}"
+            return
         if m.src == self.dst:
             return
         self.stats.received += 1
         self.stats.received_from[m.src] = self.stats.received_from.get(m.src, 0) + 1
         self._raw.append(_Raw(round(m.t * self.rate), m.src, m.seq, m, len(payload), pos))
 
-    def decide(self, k0: int, position: tuple[float, float, float]) -> None:
-        """Take the channel decision for every held message sent before step k0 (see the class doc)."""
-        ready = sorted((r for r in self._raw if r.sent_step < k0), key=lambda r: (r.sent_step, r.src, r.seq))
+    def decide(
+        self, k0: int, position: tuple[float, float, float], frontier: tuple[int, ...] | None = None
+    ) -> None:
+        """Take the channel decision for every held message sent before step k0 (see the class doc).
+
+        ``frontier`` (distributed engine: the grant's) limits it to the first ``frontier[j]``
+        messages of each sender j: the same set for a live sender, and for a sender lost mid-window
+        the messages it acked, so what it published after its last ack is never decided.
+        """
+
+        def due(r: _Raw) -> bool:
+            return r.sent_step < k0 and (
+                frontier is None or (r.src < len(frontier) and r.seq < frontier[r.src])
+            )
+
+        ready = sorted((r for r in self._raw if due(r)), key=lambda r: (r.sent_step, r.src, r.seq))
         if not ready:
             return
-        self._raw = [r for r in self._raw if r.sent_step >= k0]
+        self._raw = [r for r in self._raw if not due(r)]
         step = 1.0 / self.rate
         for r in ready:
             if not self._acoustic:  # ideal: one step, no draws

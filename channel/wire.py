@@ -151,6 +151,7 @@ class Telemetry:
     rows: bytes  # little-endian float64, shape (len(rows) // (8 n_fields), n_fields)
     tau_abs_max: tuple[float, float, float]  # running maxima of |τ| since the start, N, N·m, N·m
     state: tuple[float, ...] = ()  # the vehicle's full state at the end of the window (header "state_fields")
+    rejected: tuple[tuple[str, int], ...] = ()  # what the vehicle dropped so far, by reason (channel.auth)
 
 
 @dataclass(frozen=True, slots=True)
@@ -195,6 +196,7 @@ def encode_runtime(m: RuntimeMessage) -> bytes:
         body = {
             "k": "tel", "src": m.src, "w": m.w, "k0": m.k0, "k1": m.k1, "nf": m.n_fields, "rows": m.rows,
             "tmax": [float(x) for x in m.tau_abs_max], "st": [float(x) for x in m.state],
+            "rej": dict(m.rejected),
         }  # fmt: skip
     elif isinstance(m, Events):
         body = {"k": "ev", "dst": m.dst, "w": m.w, "rows": [list(r) for r in m.rows]}
@@ -218,7 +220,7 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
     expected = {
         "clock": {"v", "k", "w", "k0", "k1", "front"},
         "ack": {"v", "k", "src", "w", "sent", "dl", "sup", "inv"},
-        "tel": {"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax", "st"},
+        "tel": {"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax", "st", "rej"},
         "ctl": {"v", "k", "cmd", "why"},
         "ev": {"v", "k", "dst", "w", "rows"},
     }
@@ -250,9 +252,19 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
         st = obj["st"]
         if not isinstance(st, list) or len(st) > 4096 or not all(isinstance(x, float) for x in st):
             raise WireError("st: must be a list of floats")
+        rej = obj["rej"]
+        if (
+            not isinstance(rej, dict)
+            or len(rej) > 16
+            or not all(
+                isinstance(r, str) and isinstance(c, int) and not isinstance(c, bool) and c >= 0
+                for r, c in rej.items()
+            )
+        ):
+            raise WireError("rej: must map at most 16 reasons to non-negative counts")
         return Telemetry(
             _int(obj, "src", 0, MAX_SENDER + 1), _int(obj, "w"), _int(obj, "k0"), _int(obj, "k1"), nf, rows,
-            (tmax[0], tmax[1], tmax[2]), tuple(st),
+            (tmax[0], tmax[1], tmax[2]), tuple(st), tuple(rej.items()),
         )  # fmt: skip
     if kind == "ev":
         rows = obj["rows"]
@@ -272,3 +284,24 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
             f"ctl: cmd must be one of {list(CONTROL_COMMANDS)} and why a string, got {cmd!r}, {why!r}"
         )
     return Control(cmd, why)
+
+
+# --- a message the recorder refused, as it keeps it for the post-mortem (coordinator/runlog.py) ----
+
+
+def encode_rejected(reason: str, payload: bytes, attachment: bytes | None) -> bytes:
+    out: bytes = msgpack.packb([reason, payload, attachment], use_bin_type=True)
+    return out
+
+
+def decode_rejected(data: bytes) -> tuple[str, bytes, bytes | None]:
+    try:
+        obj = msgpack.unpackb(bytes(data), raw=False, use_list=True)
+    except Exception as exc:
+        raise WireError(f"rejected record: not msgpack: {exc}") from None
+    if not (
+        isinstance(obj, list) and len(obj) == 3 and isinstance(obj[0], str) and isinstance(obj[1], bytes)
+        and (obj[2] is None or isinstance(obj[2], bytes))
+    ):  # fmt: skip
+        raise WireError("rejected record: expected [reason, payload, attachment]")
+    return obj[0], obj[1], obj[2]

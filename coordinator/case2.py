@@ -5,6 +5,10 @@ scenario's own law is always run first. Variants run in parallel processes. RUN_
 ``trajectories/<variant>/<vehicle>.npz``, ``metrics.json`` (``variants.<name>``: formation
 metrics, ``channel``: delivery counts), ``comparison.md`` and ``figures/`` (the first variant at the
 top level, the others in ``figures/<variant>/``).
+
+A run that lost vehicles (``run.on_vehicle_loss = "continue"``) keeps every trajectory as far as
+it goes; ``vehicle_loss`` in the metrics says who was lost when and why, and which part of the run
+the formation metrics and figures cover (``analysed_span``).
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.engine import FormationResult, run_formation
+from coordinator.engine import FormationResult, Loss, run_formation
 from coordinator.launcher import EngineOptions, run_distributed
 from coordinator.parallel import NamedProgress, bind, run_parallel
 from coordinator.scenario import Scenario, ScenarioError
@@ -95,11 +99,40 @@ def link_metrics(res: FormationResult, names: Sequence[str]) -> dict[str, dict[s
                 "delay_mean_s": float(delivered[:, 5].mean()) if len(delivered) else None,
                 "delay_p95_s": float(np.percentile(delivered[:, 5], 95)) if len(delivered) else None,
             }
-            if src == 0:
-                aoi = res.vehicles[dname].traj["aoi"]
+            aoi = res.vehicles[dname].traj["aoi"]
+            if src == 0 and len(aoi):
                 m["aoi_mean_s"], m["aoi_p95_s"] = float(aoi.mean()), float(np.percentile(aoi, 95))
             out[f"{sname}->{dname}"] = m
     return out
+
+
+def analysed_span(
+    trajs: dict[str, dict[str, np.ndarray]], lost: Sequence[Loss]
+) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, Any]]:
+    """The trajectories the formation metrics and figures use after vehicles were lost, and the
+    ``vehicle_loss`` metrics: ``lost`` (who, when, why), ``analysed_span`` and, for the followers,
+    the age of information of their estimate of the leader's s at the end (it grows once the
+    leader is gone: they extrapolate its last message).
+
+    With the leader alive: the vehicles that completed the run, over the whole run. With the
+    leader lost: every vehicle, up to the earliest loss (the formation has no reference after it).
+    """
+    names = list(trajs)
+    gone = {x.vehicle for x in lost}
+    if names[0] not in gone:
+        use = {n: t for n, t in trajs.items() if n not in gone}
+    else:
+        rows = min(len(t["t"]) for t in trajs.values())
+        use = {n: {k: col[:rows] for k, col in t.items()} for n, t in trajs.items()}
+    ends = [float(t["t"][-1]) for t in use.values() if len(t["t"])]
+    aoi = {n: t["aoi"] for n, t in trajs.items() if n != names[0] and n not in gone and len(t["aoi"])}
+    info = {
+        "lost": [x.as_dict() for x in lost],
+        "analysed_span": {"vehicles": list(use), "until_s": min(ends) if ends else 0.0},
+        "leader_aoi_at_end_s": {n: float(a[-1]) for n, a in aoi.items()},
+        "leader_aoi_max_s": {n: float(a.max()) for n, a in aoi.items()},
+    }
+    return use, info
 
 
 def run_case2(
@@ -114,7 +147,7 @@ def run_case2(
     opts = opts or EngineOptions(engine=sc.run.engine)
     variants = scenario_variants(sc, compare)
     results = run_variants(variants, run_dir, opts, progress)
-    iotas = {v.name: v.iota for v in sc.vehicles}
+    names = [v.name for v in sc.vehicles]
     switch = None if sc.switch is None else sc.switch.time
     metrics: dict[str, Any] = {
         "scenario": sc.name,
@@ -123,18 +156,29 @@ def run_case2(
         "variants": {},
     }
     figures: list[Path] = []
+    errors: list[str] = []
     for i, (name, res) in enumerate(results.items()):
         tdir = run_dir / "trajectories" / name
         tdir.mkdir(parents=True, exist_ok=True)
         for vname, r in res.vehicles.items():
             np.savez(tdir / f"{vname}.npz", **r.traj)  # type: ignore[arg-type]  # numpy's stub: **kwds as bool
         trajs = {vname: r.traj for vname, r in res.vehicles.items()}
+        loss: dict[str, Any] | None = None
+        if res.lost:
+            trajs, loss = analysed_span(trajs, res.lost)
+        iotas = {vname: v.iota for vname, v in zip(names, sc.vehicles, strict=True) if vname in trajs}
         m = formation_analysis.formation_metrics(trajs, iotas, switch)
         m["tau_max"] = {vname: r.tau_abs_max for vname, r in res.vehicles.items()}
         m["channel"] = res.channel
-        m["links"] = link_metrics(res, [v.name for v in sc.vehicles])
+        m["links"] = link_metrics(res, names)
         m["engine"] = opts.engine
-        m["errors"] = list(res.errors)
+        m["rejected"] = res.rejected
+        if loss is not None:
+            m["vehicle_loss"] = loss
+        m["errors"] = list(res.errors) + [
+            f"vehicle {x.vehicle} lost at t = {x.t_s:.3f} s: {x.reason}" for x in res.lost
+        ]
+        errors += [f"{name}: {e}" for e in m["errors"]]
         m["wall_s"] = round(res.wall_s, 3)
         metrics["variants"][name] = m
         fig_dir = run_dir / "figures" if i == 0 else run_dir / "figures" / name
@@ -144,4 +188,5 @@ def run_case2(
         formation_analysis.formation_comparison_markdown(metrics["variants"]), encoding="utf-8"
     )
     print(f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr)
-    return {"run_dir": str(run_dir), "variants": list(results), "figures": [str(f) for f in figures]}
+    return {"run_dir": str(run_dir), "variants": list(results), "figures": [str(f) for f in figures],
+            "errors": errors}  # fmt: skip

@@ -159,7 +159,7 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     if not 0 <= args.index < len(sc.vehicles):
         raise ScenarioError(f"--index {args.index}: the scenario has vehicles 0..{len(sc.vehicles) - 1}")
-    rt = make_runtime(sc, member_configs(sc, args.observer)[args.index], args.observer)
+    rt = make_runtime(sc, member_configs(sc, args.observer)[args.index], args.observer, keep="window")
     user, password = os.environ.get("SHOAL_ZENOH_USER"), os.environ.get("SHOAL_ZENOH_PASSWORD")
     return serve(rt, args.index, args.run_id, [args.connect], user, password)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,9 +24,32 @@ from vehicle.formation import PathPlan
 from vehicle.member import MemberConfig
 from vehicle.model import Disturbance, State
 from vehicle.observers import Fosmo, Observer
-from vehicle.runtime import FIELDS, Recorder, Sender, Trajectory, VehicleRuntime
+from vehicle.runtime import FIELDS, Recorder, Sender, SimulationDiverged, Trajectory, VehicleRuntime
 
 Progress = Callable[[float, float], None]  # (simulated seconds done, total)
+
+
+class RunFailed(RuntimeError):
+    """The run could not complete; the message says which process or vehicle and why."""
+
+
+@dataclass(frozen=True)
+class Loss:
+    """A vehicle that stopped before the end of a run (``run.on_vehicle_loss = "continue"``).
+
+    Its trajectory ends at ``t_s``: the start of the window ``window`` it did not complete.
+    """
+
+    vehicle: str
+    index: int
+    window: int
+    t_s: float  # s, simulated
+    reason: str
+    detected_after_s: float | None = None  # wall s from the process's exit to the coordinator noticing
+
+    def as_dict(self) -> dict[str, object]:
+        return {"vehicle": self.vehicle, "index": self.index, "window": self.window, "t_s": self.t_s,
+                "reason": self.reason, "detected_after_s": self.detected_after_s}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -97,6 +120,8 @@ class FormationResult:
     wall_s: float
     events: dict[str, np.ndarray]  # per receiver: rows (src, seq, t_sent, step, outcome), channel decisions
     errors: tuple[str, ...] = ()  # problems found after the run (e.g. messages missing from the log)
+    lost: tuple[Loss, ...] = ()  # vehicles that stopped early, in the order they stopped
+    rejected: dict[str, dict[str, int]] = field(default_factory=dict)  # per process: dropped, by reason
 
 
 def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
@@ -119,14 +144,15 @@ def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
     ]
 
 
-def make_runtime(sc: Scenario, cfg: MemberConfig, observer: str) -> VehicleRuntime:
-    """Vehicle ``cfg.index`` of ``sc`` with its inbox; every vehicle knows the others' s(0) (§11 row 16)."""
+def make_runtime(sc: Scenario, cfg: MemberConfig, observer: str, keep: str = "all") -> VehicleRuntime:
+    """Vehicle ``cfg.index`` of ``sc`` with its inbox; every vehicle knows the others' s(0) (§11 row 16).
+    ``keep``: the recorder's rows, ``"all"`` or only the current ``"window"`` (``Recorder``)."""
     prior = {i: v.initial_s for i, v in enumerate(sc.vehicles)}
     v = sc.vehicles[cfg.index]
     inbox = Inbox(cfg.index, sc.run.rate, sc.channel, prior, seed=sc.run.seed)
     every = sc.run.rate // sc.run.record_rate
     return VehicleRuntime(
-        cfg, initial_state(v), v.initial_s, inbox, sc.run.steps, every, f"vehicle {v.name} ({observer})"
+        cfg, initial_state(v), v.initial_s, inbox, sc.run.steps, every, f"vehicle {v.name} ({observer})", keep
     )
 
 
@@ -162,26 +188,43 @@ def run_formation(
     senders = [_sender(bus, keys.path_param(run_id, i)) for i in range(len(rts))]
     events: list[list[ChannelEvent]] = [[] for _ in rts]
     rate = sc.run.rate
+    lost: dict[int, Loss] = {}
     t0 = time.perf_counter()
     next_report = 0
-    for k0, k1 in lockstep_windows(sc):
-        for rt, send, ev in zip(rts, senders, events, strict=True):
-            ev += rt.run(k0, k1, send)
+    frontier = [0] * len(rts)  # messages of each sender that the channel may decide (Inbox.decide)
+    for w, (k0, k1) in enumerate(lockstep_windows(sc)):
+        front = tuple(frontier)
+        for i, (rt, send, ev) in enumerate(zip(rts, senders, events, strict=True)):
+            if i in lost:
+                continue
+            tmax = list(rt.rec.tmax)
+            try:
+                ev += rt.run(k0, k1, send, front)
+            except SimulationDiverged as exc:  # the vehicle stops, as its process would (vehicle.process)
+                if sc.run.on_vehicle_loss == "abort":
+                    raise RunFailed(f"{exc}; run.on_vehicle_loss = 'abort' stops the run") from None
+                lost[i] = Loss(sc.vehicles[i].name, i, w, k0 / rate, str(exc))
+                rt.rec.tmax = tmax  # its process publishes the maxima of the windows it completed
+                continue
+            frontier[i] = rt.sent
         if progress is not None and k1 >= next_report:
             progress(k1 / rate, sc.run.duration)
             next_report = k1 + rate
     wall = time.perf_counter() - t0
-    vehicles = {
-        v.name: RunResult(v.name, observer, rt.rec.trajectory(), rt.rec.tau_abs_max(), wall)
-        for v, rt in zip(sc.vehicles, rts, strict=True)
-    }
+    vehicles = {}
+    for i, (v, rt) in enumerate(zip(sc.vehicles, rts, strict=True)):
+        traj = rt.rec.trajectory()
+        if i in lost:  # what its process would have published: the windows it completed
+            end = rt.rec.row_range(round(lost[i].t_s * rate), round(lost[i].t_s * rate))[0]
+            traj = {name: col[:end].copy() for name, col in traj.items()}
+        vehicles[v.name] = RunResult(v.name, observer, traj, rt.rec.tau_abs_max(), wall)
     stats = {
         v.name: {"delivered": rt.inbox.stats.delivered, "superseded": rt.inbox.stats.superseded,
                  "invalid": rt.inbox.stats.invalid}
         for v, rt in zip(sc.vehicles, rts, strict=True)
     }  # fmt: skip
     evs = {v.name: events_array(ev) for v, ev in zip(sc.vehicles, events, strict=True)}
-    return FormationResult(observer, vehicles, stats, wall, evs)
+    return FormationResult(observer, vehicles, stats, wall, evs, lost=tuple(lost.values()))
 
 
 def events_array(rows: Sequence[Sequence[float]]) -> np.ndarray:

@@ -8,6 +8,21 @@ trajectories back from the run log. Children's output goes to ``RUN_DIR/logs/<ro
 A lockstep run gives the same trajectories as the in-process engine bit for bit: both run the
 same ``VehicleRuntime`` over the same windows, and a vehicle simulates a window only once it holds
 every message of the window's frontier.
+
+Security (DESIGN.md §10, ZENOH.md §13): the embedded router listens on 127.0.0.1 only and admits
+only clients with the run's credentials, a random user and password made at launch; every message
+carries an HMAC under a random per-run key (``channel.auth``). Both reach the children in their
+environment (``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``, ``SHOAL_RUN_KEY``), never on a command
+line; the router's credential file lives in a private temporary directory (0700, file 0600)
+removed at the end of the run. With ``connect`` the external router's credentials come from the
+coordinator's own environment.
+
+Supervision: a vehicle whose process exits, whose liveliness token goes, or that reports a
+failure (a non-finite state) is lost. ``run.on_vehicle_loss = "continue"`` takes it out of the
+barrier and the others go on: its frontier stays at its last ack, so what it published after
+that is never decided by any channel layer, and its trajectory ends with the last window it
+completed. ``"abort"`` ends the run. Losing the recorder always ends the run, with what it wrote
+so far readable.
 """
 
 from __future__ import annotations
@@ -18,9 +33,11 @@ import math
 import os
 import queue
 import secrets
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,15 +46,16 @@ from typing import IO, Any
 
 import zenoh
 
-from channel import keys, wire
-from channel.zconfig import is_matched, listen_locators, local_config, reliable_publisher
-from coordinator.engine import FormationResult, RunResult, events_array, lockstep_windows
+from channel import auth, keys, wire
+from channel.zconfig import SealedPublisher, is_matched, listen_locators, local_config
+from coordinator.engine import FormationResult, Loss, RunFailed, RunResult, events_array, lockstep_windows
 from coordinator.scenario import Scenario, to_toml
 from vehicle.runtime import FORMATION_FIELDS, STATE_FIELDS, TAU_NAMES
 
 READY_TIMEOUT_S = 60.0
 RESEND_AFTER_S = 2.0
 STOP_TIMEOUT_S = 5.0
+MAX_REPORT_BYTES = 2**16  # an ack or a status report
 Progress = Callable[[float, float], None]
 
 
@@ -62,8 +80,38 @@ class EngineOptions:
             raise ValueError("--connect and --clock realtime need the distributed engine")
 
 
-class RunFailed(RuntimeError):
-    """The distributed run could not complete; the message says which process and why."""
+__all__ = ["Credentials", "EngineOptions", "RunFailed", "run_distributed"]
+
+
+@dataclass(frozen=True, repr=False)
+class Credentials:
+    """What a process needs to join a run: the Zenoh user and password, and the message key."""
+
+    user: str | None
+    password: str | None
+    key: bytes
+
+    @classmethod
+    def generate(cls) -> Credentials:
+        return cls("shoal-" + secrets.token_hex(4), secrets.token_urlsafe(24), auth.new_key())
+
+    def env(self) -> dict[str, str]:
+        out = {auth.KEY_ENV: self.key.hex()}
+        if self.user is not None:
+            out.update({"SHOAL_ZENOH_USER": self.user, "SHOAL_ZENOH_PASSWORD": self.password or ""})
+        return out
+
+
+def _router_config(creds: Credentials, secret_dir: Path) -> zenoh.Config:
+    """The embedded router: loopback, and only ``creds.user`` may connect (usrpwd, ZENOH.md §13)."""
+    dictionary = secret_dir / "credentials"
+    fd = os.open(dictionary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(f"{creds.user}:{creds.password}\n")
+    return local_config(
+        "router", listen=["tcp/127.0.0.1:0"], adminspace=True, lease_ms=None,
+        user="router", password=secrets.token_urlsafe(24), dictionary_file=str(dictionary),
+    )  # fmt: skip
 
 
 @dataclass
@@ -138,11 +186,14 @@ def run_distributed(
     }  # fmt: skip
     header_path.write_text(json.dumps(header, indent=2), encoding="utf-8")
     record = RunRecord(run_dir / ("run.json" if log_name == "run" else f"{log_name}.run.json"))
-    cfg = (
-        local_config("client", connect=[connect], lease_ms=None)
-        if connect
-        else local_config("router", listen=["tcp/127.0.0.1:0"], adminspace=True, lease_ms=None)
-    )
+    secret_dir = Path(tempfile.mkdtemp(prefix="shoal-"))  # 0700: the router's credential file
+    if connect:
+        user = os.environ.get("SHOAL_ZENOH_USER") or None
+        creds = Credentials(user, os.environ.get("SHOAL_ZENOH_PASSWORD"), auth.new_key())
+        cfg = local_config("client", connect=[connect], lease_ms=None, user=user, password=creds.password)
+    else:
+        creds = Credentials.generate()
+        cfg = _router_config(creds, secret_dir)
     children: list[Child] = []
     t_start = time.time()
     status = "failed"
@@ -150,14 +201,14 @@ def run_distributed(
         with zenoh.open(cfg) as session:
             locator = connect or listen_locators(session)[0]
             result = _drive(sc, observer, session, locator, run_id, run_dir, scenario_path, header_path,
-                            log_path,
-                            record, children, progress, clock, speed)  # fmt: skip
+                            log_path, record, children, progress, clock, speed, creds)  # fmt: skip
             status = "ok"
     except KeyboardInterrupt:
         status = "interrupted"
         raise
     finally:
         _stop_children(children)
+        shutil.rmtree(secret_dir, ignore_errors=True)
         record.data.update(
             {"end": time.time(), "status": status, "processes": [c.describe() for c in children]}
         )
@@ -181,30 +232,32 @@ def _drive(
     progress: Progress | None,
     clock: str,
     speed: float,
+    creds: Credentials,
 ) -> dict[str, Any]:
     n = len(sc.vehicles)
     events: queue.SimpleQueue[tuple[str, str, Any]] = queue.SimpleQueue()
     prefix = keys.alive(run_id, "")
 
-    def on_ack(smp: zenoh.Sample) -> None:
-        events.put(("ack", "", smp.payload.to_bytes()))
-
-    def on_status(smp: zenoh.Sample) -> None:
-        events.put(("status", str(smp.key_expr), smp.payload.to_bytes()))
+    def on_message(smp: zenoh.Sample) -> None:
+        att = smp.attachment
+        events.put(
+            ("msg", str(smp.key_expr), (smp.payload.to_bytes(), None if att is None else att.to_bytes()))
+        )
 
     def on_alive(smp: zenoh.Sample) -> None:
         events.put(("alive", str(smp.key_expr), smp.kind == zenoh.SampleKind.PUT))
 
     root = keys.root(run_id)
     subs = [
-        session.declare_subscriber(f"{root}/auv/*/ack", on_ack),
-        session.declare_subscriber(f"{root}/auv/*/status", on_status),
+        session.declare_subscriber(f"{root}/auv/*/ack", on_message),
+        session.declare_subscriber(f"{root}/auv/*/status", on_message),
         session.liveliness().declare_subscriber(f"{prefix}**", on_alive, history=True),
     ]
-    clock_pub = reliable_publisher(session, keys.clock(run_id))
-    control_pub = reliable_publisher(session, keys.control(run_id))
+    signer = auth.Signer(creds.key)
+    bus = _Bus(auth.Verifier(creds.key), SealedPublisher(session, keys.clock(run_id), signer))
+    control_pub = SealedPublisher(session, keys.control(run_id), signer)
     token = session.liveliness().declare_token(keys.alive(run_id, "coordinator"))
-    env = dict(os.environ)
+    env = {**os.environ, **creds.env()}
     env.setdefault("MPLBACKEND", "Agg")
     log_dir = run_dir / "logs"
     alive: set[str] = set()
@@ -230,24 +283,46 @@ def _drive(
         })  # fmt: skip
         record.write()
         deadline = time.monotonic() + READY_TIMEOUT_S
-        while not is_matched(clock_pub):
+        while not is_matched(bus.clock.pub):
             if time.monotonic() > deadline:
                 raise RunFailed("no vehicle subscribed to the clock")
             time.sleep(0.001)
         t0 = time.perf_counter()
-        acks, t_first = _lockstep(sc, events, alive, run_id, clock_pub, children, progress, clock, speed)
+        acks, lost, t_first = _lockstep(sc, events, alive, run_id, bus, children, progress, clock, speed,
+                                        log_path)  # fmt: skip
         wall = time.perf_counter() - t0
         record.data["startup_to_first_window_s"] = round(t_first - t_launch, 3)
+        record.data["lost"] = [x.as_dict() for x in lost]
         control_pub.put(wire.encode_runtime(wire.Control("stop", "run complete")))
         ok = True
         _await_exit(children)
-        return {"acks": acks, "run_id": run_id, "wall_s": wall, "startup_s": t_first - t_launch}
+        return {"acks": acks, "lost": lost, "run_id": run_id, "wall_s": wall, "startup_s": t_first - t_launch,
+                "rejected": bus.verifier.counts()}  # fmt: skip
     finally:
         if not ok:
             control_pub.put(wire.encode_runtime(wire.Control("abort", "coordinator stopping")))
         token.undeclare()
         for sub in subs:
             sub.undeclare()
+
+
+@dataclass
+class _Bus:
+    """The coordinator's end of the run's messages: it checks what it reads and seals the clock."""
+
+    verifier: auth.Verifier
+    clock: SealedPublisher
+
+    def read(self, key: str, data: tuple[bytes, bytes | None]) -> wire.RuntimeMessage | None:
+        """The message on ``key`` if it is authentic and decodes, else None (counted by reason)."""
+        try:
+            self.verifier.open(key, data[0], data[1], MAX_REPORT_BYTES)
+            return wire.decode_runtime(data[0])
+        except auth.Rejected:
+            return None
+        except wire.WireError:
+            self.verifier.count(auth.MALFORMED)
+            return None
 
 
 def _await_tokens(
@@ -276,18 +351,25 @@ def _lockstep(
     events: queue.SimpleQueue[tuple[str, str, Any]],
     alive: set[str],
     run_id: str,
-    clock_pub: zenoh.Publisher,
+    bus: _Bus,
     children: list[Child],
     progress: Progress | None,
     clock: str,
     speed: float,
-) -> tuple[dict[int, wire.Ack], float]:
-    """Grant every window and collect its acks; returns the last acks and when window 0 completed."""
+    log_path: Path,
+) -> tuple[dict[int, wire.Ack], list[Loss], float]:
+    """Grant every window and collect its acks; returns every vehicle's last ack, the vehicles
+    lost on the way, and when window 0 completed."""
     n = len(sc.vehicles)
-    names = {keys.alive(run_id, "auv", i): sc.vehicles[i].name for i in range(n)}
+    index_of = {keys.alive(run_id, "auv", i): i for i in range(n)}
+    index_of.update({keys.ack(run_id, i): i for i in range(n)})
+    index_of.update({keys.status(run_id, i): i for i in range(n)})
     recorder_key = keys.alive(run_id, "recorder")
+    procs = {c.index: c for c in children if c.role == "auv"}
+    recorder = next(c for c in children if c.role == "recorder")
     frontier = [0] * n
     last: dict[int, wire.Ack] = {}
+    lost: dict[int, Loss] = {}
     t_first = math.nan
     rate = sc.run.rate
     wall0 = time.monotonic()
@@ -298,40 +380,70 @@ def _lockstep(
             if delay > 0:
                 time.sleep(delay)  # pacing to the wall clock is the point of this mode
         grant = wire.encode_runtime(wire.Grant(w, k0, k1, tuple(frontier)))
-        clock_pub.put(grant)
+        bus.clock.put(grant)
         got: dict[int, wire.Ack] = {}
+
+        def lose(
+            i: int, why: str, w: int = w, k0: int = k0, k1: int = k1, got: dict[int, wire.Ack] = got
+        ) -> None:
+            if i in lost:
+                return
+            name = sc.vehicles[i].name
+            done = i in got  # it acked this window: it is lost from the next one
+            t = (k1 if done else k0) / rate
+            if sc.run.on_vehicle_loss == "abort":
+                raise RunFailed(f"vehicle {name} lost at t = {t:.3f} s ({why}); "
+                                "run.on_vehicle_loss = 'abort' stops the run")  # fmt: skip
+            lost[i] = Loss(name, i, w + done, t, why, time.time())
+            print(f"shoal: vehicle {name} lost at t = {t:.3f} s ({why}); the others go on "
+                  "(run.on_vehicle_loss = 'continue')", file=sys.stderr, flush=True)  # fmt: skip
+            if len(lost) == n:
+                raise RunFailed(f"every vehicle was lost, the last one at t = {t:.3f} s")
+
         sent_at = time.monotonic()
-        while len(got) < n:
+        while any(i not in got for i in range(n) if i not in lost):
             try:
                 kind, key, data = events.get(timeout=0.05)
             except queue.Empty:
                 kind = ""
-            if kind == "ack":
-                a = wire.decode_runtime(data)
-                if isinstance(a, wire.Ack) and a.w == w:
-                    got[a.src] = a
-            elif kind == "status":
-                msg = wire.decode_runtime(data)
-                why = msg.why if isinstance(msg, wire.Control) else repr(msg)
-                raise RunFailed(f"{key.split('/')[-2]} failed at window {w} (t = {k0 / rate:.3f} s): {why}")
+            if kind == "msg":
+                i = index_of.get(key)
+                msg = bus.read(key, data)
+                if i is None or msg is None:
+                    pass
+                elif isinstance(msg, wire.Ack) and msg.src == i:
+                    if msg.w == w:
+                        got[i] = msg
+                elif isinstance(msg, wire.Control) and key == keys.status(run_id, i):
+                    lose(i, msg.why)
+                else:
+                    bus.verifier.count(auth.WRONG_SENDER)
             elif kind == "alive":
                 (alive.add if data else alive.discard)(key)
-                if not data and key in names:
-                    raise RunFailed(f"vehicle {names[key]} died at window {w} (t = {k0 / rate:.3f} s)")
-                if not data and key == recorder_key:
-                    raise RunFailed(f"the recorder died at window {w} (t = {k0 / rate:.3f} s)")
+                if not data and key in index_of:
+                    lose(index_of[key], "its liveliness token went")
+                elif not data and key == recorder_key:
+                    raise RunFailed(f"the recorder died at t = {k0 / rate:.3f} s; the vehicles were stopped, "
+                                    f"and the run log up to then is {log_path}")  # fmt: skip
+            for i, c in procs.items():
+                if i not in lost and c.popen.poll() is not None:
+                    lose(i, f"its process exited with status {c.popen.returncode}")
+            if recorder.popen.poll() is not None:
+                raise RunFailed(f"the recorder exited with status {recorder.popen.returncode} at t = "
+                                f"{k0 / rate:.3f} s; the vehicles were stopped, and the run log up to then "
+                                f"is {log_path}")  # fmt: skip
             if time.monotonic() - sent_at > RESEND_AFTER_S:
-                clock_pub.put(grant)  # idempotent: vehicles answer a repeated grant with the same ack
+                bus.clock.put(grant)  # idempotent: vehicles answer a repeated grant with the same ack
                 sent_at = time.monotonic()
         for i, a in got.items():
             frontier[i] = a.sent
-        last = got
+            last[i] = a
         if w == 0:
             t_first = time.perf_counter()
         if progress is not None and k1 >= next_report:
             progress(k1 / rate, sc.run.duration)
             next_report = k1 + rate
-    return last, t_first
+    return last, list(lost.values()), t_first
 
 
 def _await_exit(children: list[Child]) -> None:
@@ -361,21 +473,36 @@ def _read_back(sc: Scenario, observer: str, log_path: Path, result: dict[str, An
 
     log = read_log(log_path)
     acks: dict[int, wire.Ack] = result["acks"]
+    lost: dict[int, Loss] = {x.index: x for x in result["lost"]}
     vehicles: dict[str, RunResult] = {}
     problems: list[str] = []
+    rate, every = sc.run.rate, sc.run.rate // sc.run.record_rate
     for i, v in enumerate(sc.vehicles):
-        tel = log.telemetry(i)
+        until = lost[i].window if i in lost else None  # a lost vehicle: the windows it completed
+        tel = log.telemetry(i, until)
         traj = {k: tel[k] for k in FORMATION_FIELDS}
+        if i in lost:
+            rows = -(-round(lost[i].t_s * rate) // every)
+            traj = {k: col[:rows] for k, col in traj.items()}
         tmax = {name: float(x) for name, x in zip(TAU_NAMES, tel["tau_abs_max"], strict=True)}
         vehicles[v.name] = RunResult(v.name, observer, traj, tmax, result["wall_s"])
         recorded = log.counts.get(keys.path_param(result["run_id"], i), 0)
-        if recorded != acks[i].sent:
+        sent = acks[i].sent if i in acks else 0
+        if recorded != sent and not (i in lost and recorded > sent):  # a lost one may have sent more
             problems.append(
-                f"vehicle {v.name}: published {acks[i].sent} coordination messages, the log holds {recorded}"
+                f"vehicle {v.name}: published {sent} coordination messages, the log holds {recorded}"
             )
+    none = wire.Ack(0, 0, 0)
     channel = {
-        v.name: {"delivered": acks[i].delivered, "superseded": acks[i].superseded, "invalid": acks[i].invalid}
+        v.name: {"delivered": a.delivered, "superseded": a.superseded, "invalid": a.invalid}
+        for i, v in enumerate(sc.vehicles)
+        for a in [acks.get(i, none)]
+    }
+    events = {
+        v.name: events_array(log.events(i, lost[i].window if i in lost else None))
         for i, v in enumerate(sc.vehicles)
     }
-    events = {v.name: events_array(log.events(i)) for i, v in enumerate(sc.vehicles)}
-    return FormationResult(observer, vehicles, channel, result["wall_s"], events, tuple(problems))
+    rejected = {"coordinator": result["rejected"], "recorder": log.rejected_counts()}
+    rejected.update({v.name: log.rejections(i) for i, v in enumerate(sc.vehicles)})
+    return FormationResult(observer, vehicles, channel, result["wall_s"], events, tuple(problems),
+                           tuple(result["lost"]), rejected)  # fmt: skip

@@ -5,7 +5,9 @@
 ``--header`` names the JSON file the coordinator wrote before it started the recorder. It must
 hold a JSON object, at least run_id, scenario_toml, fields, vehicles, rate and versions. The
 recorder stores it and checks only that its run_id matches. Credentials come from the environment
-(``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``), never from the command line (ZENOH.md §13).
+(``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``, and the run's message key ``SHOAL_RUN_KEY``),
+never from the command line (ZENOH.md §13). A sample without a valid authentication tag
+(``channel.auth``) is kept apart in the log, with the reason (``runlog``), and never read as data.
 ``--out`` must not exist yet: a run log is never overwritten.
 
 The recorder only listens (STYLE.md §12). It opens a client session, subscribes to
@@ -55,7 +57,7 @@ from typing import IO, Any
 
 import zenoh
 
-from channel import keys, wire
+from channel import auth, keys, wire
 from channel.zconfig import local_config
 from coordinator.runlog import LogWriter, RunLog, read_log
 
@@ -81,6 +83,7 @@ class RecorderConfig:
     run_id: str
     out: Path
     header: Path
+    key: bytes = b""  # the run's message key (channel.auth)
     user: str | None = None
     password: str | None = None
 
@@ -98,8 +101,10 @@ class Recorder:
     """The recorder's bookkeeping apart from Zenoh: feed it queue items, it writes the log and
     notes a stop command and the coordinator's liveliness."""
 
-    def __init__(self, log: LogWriter, run_id: str) -> None:
+    def __init__(self, log: LogWriter, run_id: str, key: bytes) -> None:
         self.log = log
+        self.verifier = auth.Verifier(key)
+        self.s_prefix = keys.root(run_id) + "/auv/"
         self.clock_key = keys.clock(run_id)
         self.control_key = keys.control(run_id)
         self.coordinator_key = keys.alive(run_id, "coordinator")
@@ -117,6 +122,13 @@ class Recorder:
             if key == self.coordinator_key:
                 self.coordinator_seen |= bool(a)
                 self.coordinator_lost |= not a
+            return
+        is_s = key.endswith("/s") and key.startswith(self.s_prefix)
+        limit = wire.MAX_MESSAGE_BYTES if is_s else wire.MAX_RUNTIME_BYTES
+        try:
+            self.verifier.open(key, a, b, limit)
+        except auth.Rejected as exc:
+            self.log.rejected(key, exc.reason, a, t_ns, b)
             return
         self.log.message(key, a, t_ns, b)
         if key == self.clock_key:
@@ -212,7 +224,7 @@ class _Log:
 
     def create(self, cfg: RecorderConfig, header: dict[str, Any], raw: bytes) -> Recorder:
         self.file = open(cfg.out, "xb")  # noqa: SIM115 — closed by close(), after the session
-        self.rec = Recorder(LogWriter(self.file, header, raw, run_id=cfg.run_id), cfg.run_id)
+        self.rec = Recorder(LogWriter(self.file, header, raw, run_id=cfg.run_id), cfg.run_id, cfg.key)
         return self.rec
 
     def close(self, q: queue.SimpleQueue[Item], reason: str, why: str) -> int:
@@ -265,6 +277,7 @@ def main(cfg: RecorderConfig) -> int:
     signal.signal(signal.SIGINT, on_signal)
     try:
         keys.root(cfg.run_id)
+        auth.Verifier(cfg.key)  # a missing key is refused before anything is created
         raw = cfg.header.read_bytes()
         header = json.loads(raw)
         if not isinstance(header, dict):
@@ -301,8 +314,12 @@ def parse_args(argv: list[str] | None = None) -> RecorderConfig:
     p.add_argument("--out", required=True, type=Path, help="the run log to create (must not exist)")
     p.add_argument("--header", required=True, type=Path, help="the run header JSON (from the coordinator)")
     a = p.parse_args(argv)
+    try:
+        key = auth.key_from_env()
+    except ValueError as exc:
+        p.error(str(exc))
     return RecorderConfig(
-        tuple(a.connect), a.run_id, a.out, a.header,
+        tuple(a.connect), a.run_id, a.out, a.header, key,
         os.environ.get("SHOAL_ZENOH_USER") or None, os.environ.get("SHOAL_ZENOH_PASSWORD"),
     )  # fmt: skip
 

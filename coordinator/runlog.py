@@ -23,6 +23,10 @@ Layout (MCAP, https://mcap.dev/spec; one file per run, ``RUN_DIR/run.mcap``):
 * **Zenoh attachments** (the sender's true position on ``auv/<i>/s``) go on a second channel with
   the same topic, encoding ``shoal-attachment`` and channel metadata ``{"part": "attachment"}``.
   Each carries the sequence number of the payload message it came with.
+* **Rejected samples**: what failed the run's authentication (``channel.auth``: no or a bad tag,
+  a replay, too large) goes on a channel with the same topic and encoding ``shoal-rejected``,
+  each message ``wire.encode_rejected(reason, payload, attachment)``, so nothing that reached the
+  recorder is lost and nothing unauthenticated is read as the run's data.
 * **Liveliness**: one channel per token key (``shoal/<run>/alive/...``), encoding
   ``shoal-liveliness``, data ``b"put"`` (token appeared) or ``b"delete"`` (process gone).
 * **Metadata "shoal.end"** just before the summary: ``reason`` (stop, abort, coordinator-lost,
@@ -68,6 +72,7 @@ END_METADATA = "shoal.end"
 PAYLOAD_ENCODING = "msgpack"
 ATTACHMENT_ENCODING = "shoal-attachment"
 LIVELINESS_ENCODING = "shoal-liveliness"
+REJECTED_ENCODING = "shoal-rejected"
 PUBLISH_TIME_DOC = "sim ns if the payload carries a sim time (s: t; clock, telemetry: k0/rate), else wall ns"
 
 _MAGIC = b"\x89MCAP0\r\n"
@@ -164,6 +169,15 @@ class LogWriter:
         self.dirty = True
         return seq
 
+    def rejected(
+        self, key: str, reason: str, payload: bytes, log_time: int, attachment: bytes | None
+    ) -> None:
+        """Record a sample that failed authentication, with the reason (kept for the post-mortem)."""
+        cid = self._channel(key, REJECTED_ENCODING, "rejected")
+        data = wire.encode_rejected(reason, payload, attachment)
+        self._w.add_message(cid, log_time, data, log_time, self._next_seq(cid))
+        self.dirty = True
+
     def liveliness(self, key: str, alive: bool, log_time: int) -> None:
         """Record a liveliness token appearing (``alive``) or disappearing."""
         cid = self._channel(key, LIVELINESS_ENCODING)
@@ -256,6 +270,7 @@ class RunLog:
     attachments_raw: dict[str, bytes] = field(default_factory=dict, repr=False)
     _entries: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
     _zattach: dict[str, dict[int, bytes]] = field(default_factory=dict, repr=False)
+    _rejected: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
 
     @property
     def run_id(self) -> str:
@@ -285,7 +300,7 @@ class RunLog:
         if not ok or (n is not None and vehicle >= n):
             raise ValueError(f"vehicle must be an index in [0, {n}), got {vehicle!r}")
 
-    def _blocks(self, vehicle: int) -> list[wire.Telemetry]:
+    def _blocks(self, vehicle: int, until_window: int | None = None) -> list[wire.Telemetry]:
         self._vehicle(vehicle)
         seen: dict[int, wire.Telemetry] = {}
         for e in self._entries.get(keys.telemetry(self.run_id, vehicle), ()):
@@ -295,24 +310,25 @@ class RunLog:
                 continue
             if isinstance(m, wire.Telemetry) and m.src == vehicle and m.w not in seen:
                 seen[m.w] = m  # a repeated window (resent grant) keeps its first block
-        return [seen[w] for w in sorted(seen)]
+        return [seen[w] for w in sorted(seen) if until_window is None or w < until_window]
 
     def windows(self, vehicle: int) -> np.ndarray:
         """Window indices of the telemetry blocks ``telemetry(vehicle)`` concatenates, in order."""
         return np.array([b.w for b in self._blocks(vehicle)], dtype=np.int64)
 
-    def telemetry(self, vehicle: int) -> dict[str, np.ndarray]:
+    def telemetry(self, vehicle: int, until_window: int | None = None) -> dict[str, np.ndarray]:
         """Vehicle ``vehicle``'s recorded rows as one float64 array per ``header["fields"]`` entry.
 
         Every Telemetry block of ``auv/<vehicle>/telemetry`` that decodes is used once per window
-        index (the first copy wins), in window order. ``"tau_abs_max"`` is the running maximum of
-        |τ| (3 floats) from the last window, or zeros if there is none.
+        index (the first copy wins), in window order, up to window ``until_window`` (excluded).
+        ``"tau_abs_max"`` is the running maximum of |τ| (3 floats) from the last window, or zeros
+        if there is none.
         """
         fields = self.header.get("fields")
         if not isinstance(fields, list) or not fields or not all(isinstance(f, str) for f in fields):
             raise ValueError(f"{self.path}: the header has no list of telemetry field names")
         nf = len(fields)
-        blocks = self._blocks(vehicle)
+        blocks = self._blocks(vehicle, until_window)
         for b in blocks:
             if b.n_fields != nf:
                 raise ValueError(
@@ -334,9 +350,11 @@ class RunLog:
         arr = np.array(rows, dtype=np.float64).reshape(-1, len(names))
         return {name: arr[:, j].copy() for j, name in enumerate(names)}
 
-    def events(self, vehicle: int) -> list[tuple[int, int, float, int, int, float]]:
-        """Vehicle ``vehicle``'s channel events (src, seq, t_sent, step, outcome, delay), in window order;
-        the first copy of a repeated window wins."""
+    def events(
+        self, vehicle: int, until_window: int | None = None
+    ) -> list[tuple[int, int, float, int, int, float]]:
+        """Vehicle ``vehicle``'s channel events (src, seq, t_sent, step, outcome, delay), in window order,
+        up to window ``until_window`` (excluded); the first copy of a repeated window wins."""
         self._vehicle(vehicle)
         seen: dict[int, wire.Events] = {}
         for e in self._entries.get(keys.events(self.run_id, vehicle), ()):
@@ -346,7 +364,28 @@ class RunLog:
                 continue
             if isinstance(m, wire.Events) and m.dst == vehicle and m.w not in seen:
                 seen[m.w] = m
-        return [row for w in sorted(seen) for row in seen[w].rows]
+        return [row for w in sorted(seen) if until_window is None or w < until_window for row in seen[w].rows]
+
+    def rejections(self, vehicle: int) -> dict[str, int]:
+        """What vehicle ``vehicle`` had dropped by its last telemetry block, by reason (``channel.auth``)."""
+        blocks = self._blocks(vehicle)
+        return dict(blocks[-1].rejected) if blocks else {}
+
+    def rejected(self) -> list[tuple[str, str, bytes, bytes | None]]:
+        """Every sample the recorder refused: (key, reason, payload, attachment), in order per key."""
+        out = []
+        for key, entries in self._rejected.items():
+            for e in entries:
+                with contextlib.suppress(wire.WireError):
+                    out.append((key, *wire.decode_rejected(e.data)))
+        return out
+
+    def rejected_counts(self) -> dict[str, int]:
+        """How many samples the recorder refused, by reason."""
+        counts: dict[str, int] = {}
+        for _key, reason, _payload, _att in self.rejected():
+            counts[reason] = counts.get(reason, 0) + 1
+        return counts
 
     def path_params(self, vehicle: int) -> dict[str, np.ndarray]:
         """The coordination messages of vehicle ``vehicle`` that decode, in receipt order:
@@ -389,6 +428,7 @@ def read_log(path: str | os.PathLike[str]) -> RunLog:
     channels: dict[int, tuple[str, str]] = {}
     entries: dict[str, list[Entry]] = {}
     zattach: dict[str, dict[int, bytes]] = {}
+    rejected: dict[str, list[Entry]] = {}
     liveliness: list[tuple[int, str, bool]] = []
     metadata: dict[str, dict[str, str]] = {}
     attachments: dict[str, bytes] = {}
@@ -404,6 +444,8 @@ def read_log(path: str | os.PathLike[str]) -> RunLog:
             zattach.setdefault(topic, {})[seq] = payload
         elif enc == LIVELINESS_ENCODING:
             liveliness.append((log_time, topic, payload == b"put"))
+        elif enc == REJECTED_ENCODING:
+            rejected.setdefault(topic, []).append(Entry(log_time, pub, seq, payload))
         else:
             entries.setdefault(topic, []).append(Entry(log_time, pub, seq, payload))
 
@@ -449,7 +491,7 @@ def read_log(path: str | os.PathLike[str]) -> RunLog:
     counts = {k: len(v) for k, v in entries.items()}
     return RunLog(
         p, header, complete, dict(end) if end is not None else None, counts, liveliness,
-        pos if not complete else n, attachments, entries, zattach,
+        pos if not complete else n, attachments, entries, zattach, rejected,
     )  # fmt: skip
 
 

@@ -45,6 +45,7 @@ class RunSpec:
     seed: int = 0
     observers: tuple[str, ...] = ("fosmo",)  # one run per observer, compared in one invocation
     engine: Literal["distributed", "inprocess"] = "distributed"  # DESIGN.md §7
+    on_vehicle_loss: Literal["continue", "abort"] = "continue"  # a vehicle lost mid-run (launcher)
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and math.isfinite(self.duration)):
@@ -62,6 +63,8 @@ class RunSpec:
                 raise ValueError(f"observers: unknown observer {o!r}, allowed {list(OBSERVERS)}")
         if self.engine not in ("distributed", "inprocess"):
             raise ValueError(f"engine: must be 'distributed' or 'inprocess', got {self.engine!r}")
+        if self.on_vehicle_loss not in ("continue", "abort"):
+            raise ValueError(f"on_vehicle_loss: must be 'continue' or 'abort', got {self.on_vehicle_loss!r}")
         if len(set(self.observers)) != len(self.observers):
             raise ValueError(f"observers: listed twice in {list(self.observers)}")
 

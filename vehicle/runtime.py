@@ -50,13 +50,31 @@ class SimulationDiverged(RuntimeError):
 
 
 class Recorder:
-    """Preallocated rows of ``fields``, one every ``every`` steps, plus exact per-step maxima of |τ|."""
+    """Rows of ``fields``, one every ``every`` steps, plus exact per-step maxima of |τ|.
 
-    def __init__(self, steps: int, every: int, fields: tuple[str, ...]) -> None:
+    ``keep="all"`` preallocates the whole run (the in-process engine returns it as the
+    trajectory); ``keep="window"`` holds only the rows of the current window (a vehicle process
+    publishes them and forgets them, so its memory does not grow with the length of the run).
+    """
+
+    def __init__(self, steps: int, every: int, fields: tuple[str, ...], keep: str = "all") -> None:
+        if keep not in ("all", "window"):
+            raise ValueError(f"keep must be 'all' or 'window', got {keep!r}")
         self.every = every
         self.fields = fields
-        self.rows = np.empty((math.ceil(steps / every), len(fields)))
+        self.window_only = keep == "window"
+        self.rows = np.empty((0 if self.window_only else math.ceil(steps / every), len(fields)))
+        self.base = 0  # row index of rows[0]
         self.tmax = [0.0, 0.0, 0.0]
+
+    def begin(self, k0: int, k1: int) -> None:
+        """Make room for the rows of steps k0 ≤ k < k1 (``keep="window"``: only those)."""
+        if not self.window_only:
+            return
+        i0, i1 = self.row_range(k0, k1)
+        if self.rows.shape[0] < i1 - i0:
+            self.rows = np.empty((i1 - i0, len(self.fields)))
+        self.base = i0
 
     def add(
         self, k: int, prev: AgentState, nxt: AgentState, out: StepOut, extra: tuple[float, ...], who: str
@@ -69,9 +87,9 @@ class Recorder:
         if k % self.every:
             return
         if not all(map(math.isfinite, nxt.x)):
-            raise SimulationDiverged(f"{who}: state not finite after t={out.t:.3f} s: {nxt.x}")
+            raise SimulationDiverged(f"{who}: state not finite after t = {out.t:.3f} s: {nxt.x}")
         g = out.guid
-        self.rows[k // self.every] = (
+        self.rows[k // self.every - self.base] = (
             out.t, *prev.x, prev.s, *g.e, *out.geom.p, prev.alpha_hat, prev.beta_hat,
             out.u_d, g.q_d, g.r_d, *tau, *out.G_meas, *out.G_hat, *extra,
         )  # fmt: skip
@@ -79,6 +97,11 @@ class Recorder:
     def row_range(self, k0: int, k1: int) -> tuple[int, int]:
         """Indices of the rows recorded for steps k0 ≤ k < k1."""
         return -(-k0 // self.every), -(-k1 // self.every)
+
+    def window_rows(self, k0: int, k1: int) -> np.ndarray:
+        """The rows recorded for steps k0 ≤ k < k1 (of the current window if ``keep="window"``)."""
+        i0, i1 = self.row_range(k0, k1)
+        return self.rows[i0 - self.base : i1 - self.base]
 
     def trajectory(self) -> Trajectory:
         return {name: np.ascontiguousarray(self.rows[:, i]) for i, name in enumerate(self.fields)}
@@ -91,12 +114,20 @@ class VehicleRuntime:
     """A formation member with its inbox and recorder (vehicle 0 is the leader)."""
 
     def __init__(
-        self, cfg: MemberConfig, x0: State, s0: float, inbox: Inbox, steps: int, record_every: int, who: str
+        self,
+        cfg: MemberConfig,
+        x0: State,
+        s0: float,
+        inbox: Inbox,
+        steps: int,
+        record_every: int,
+        who: str,
+        keep: str = "all",
     ) -> None:
         self.cfg = cfg
         self.state: MemberState = member_init(cfg, x0, s0)
         self.inbox = inbox
-        self.rec = Recorder(steps, record_every, FORMATION_FIELDS)
+        self.rec = Recorder(steps, record_every, FORMATION_FIELDS, keep)
         self.who = who
         self.sent = 0  # messages handed to ``send``
         self._rate = cfg.agent.rate
@@ -117,11 +148,15 @@ class VehicleRuntime:
         u = self._u_lead
         return self.inbox.estimate(0, t, lambda s: u / nominal.geometry(s).rho)
 
-    def run(self, k0: int, k1: int, send: Sender) -> list[ChannelEvent]:
+    def run(
+        self, k0: int, k1: int, send: Sender, frontier: tuple[int, ...] | None = None
+    ) -> list[ChannelEvent]:
         """Simulate steps k0 ≤ k < k1; every message is passed to ``send`` as it is produced,
         with this vehicle's true position at sending (for the receivers' channel layers).
+        ``frontier``: the grant's, for the channel decision (``Inbox.decide``).
 
         Returns the channel layer's decisions of the window (delivered, superseded), in order.
+        Raises ``SimulationDiverged`` before a non-finite state is recorded or its s is sent.
         """
         if self.state.agent.k != k0:
             raise RuntimeError(
@@ -130,7 +165,8 @@ class VehicleRuntime:
         estimate = None if self.cfg.is_leader else self._leader_estimate
         rec, box, cfg = self.rec, self.inbox, self.cfg
         x = self.state.agent.x
-        box.decide(k0, (x[0], x[1], x[2]))  # every message sent before the window (DESIGN.md §5)
+        rec.begin(k0, k1)
+        box.decide(k0, (x[0], x[1], x[2]), frontier)  # every message sent before the window (DESIGN.md §5)
         for k in range(k0, k1):
             box.advance(k)
             prev = self.state
@@ -138,6 +174,8 @@ class VehicleRuntime:
             self.state = st
             rec.add(k, prev.agent, st.agent, out.step, (out.s_leader_hat, out.s_tilde, out.aoi), self.who)
             if msg is not None:
+                if not math.isfinite(msg.s):
+                    raise SimulationDiverged(f"{self.who}: path parameter not finite at t = {msg.t:.3f} s")
                 x = prev.agent.x
                 send(PathParam(cfg.index, msg.seq, msg.t, msg.s), (x[0], x[1], x[2]))
                 self.sent += 1

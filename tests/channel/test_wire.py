@@ -71,6 +71,7 @@ def test_runtime_messages_round_trip_and_reject_garbage() -> None:
         Grant(3, 101, 201, (2, 5, 0)),
         Ack(1, 3, 9, 18, 1, 0),
         Telemetry(2, 3, 101, 201, 2, b"\x00" * 32, (1.0, 2.0, 3.0)),
+        Telemetry(2, 3, 101, 201, 2, b"\x00" * 32, (1.0, 2.0, 3.0), (0.5,), (("unauthenticated", 4),)),
         Control("stop", "done"),
         Events(1, 4, ((0, 7, 0.7, 701, 0, 0.001), (2, 7, 0.7, 701, 1, 0.34))),
     ):
@@ -78,7 +79,9 @@ def test_runtime_messages_round_trip_and_reject_garbage() -> None:
     bad = [
         msgpack.packb({"v": 1, "k": "clock", "w": 0, "k0": 5, "k1": 5, "front": []}),  # empty window
         msgpack.packb({"v": 1, "k": "tel", "src": 0, "w": 0, "k0": 0, "k1": 1, "nf": 3, "rows": b"\x00" * 16,
-                       "tmax": [0.0, 0.0, 0.0]}),  # not whole rows
+                       "tmax": [0.0, 0.0, 0.0], "st": [], "rej": {}}),  # not whole rows
+        msgpack.packb({"v": 1, "k": "tel", "src": 0, "w": 0, "k0": 0, "k1": 1, "nf": 2, "rows": b"\x00" * 16,
+                       "tmax": [0.0, 0.0, 0.0], "st": [], "rej": {"replayed": -1}}),  # negative count
         msgpack.packb({"v": 1, "k": "ctl", "cmd": "reboot", "why": ""}),
         msgpack.packb({"v": 1, "k": "ev", "dst": 0, "w": 0, "rows": [[0, 1, 2, 3, 4, 0.5]]}),  # int t_sent
     ]  # fmt: skip

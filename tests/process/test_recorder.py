@@ -4,7 +4,8 @@ Over a real in-process Zenoh router on ``tcp/127.0.0.1:0`` (ZENOH.md §14), with
 separate OS process:
 
 * it records exactly what was published (byte-equal telemetry, counts per key, attachments,
-  invalid payloads too) and exits 0 with a complete log on ``Control("stop")``;
+  invalid payloads too) and exits 0 with a complete log on ``Control("stop")``; what is not
+  sealed with the run's key, or replayed, or too large, is kept apart with its reason;
 * after kill -9 the log is readable up to the last flush: every window flushed before the kill;
 * it exits by itself with status 3 within 2 s when the coordinator's token disappears;
 * SIGTERM in the middle of a stream leaves a complete log;
@@ -36,7 +37,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from channel import keys, wire
+from channel import auth, keys, wire
 from channel.zconfig import is_matched, listen_locators, local_config, reliable_publisher
 from coordinator.export import export_csv
 from coordinator.recorder import Recorder
@@ -50,6 +51,7 @@ RATE = 1000  # steps per second
 STEPS = 100  # steps per window (0.1 s: the ideal channel's comm period)
 ROWS = 10  # telemetry rows per window (100 Hz)
 DEADLINE_S = 15.0  # generous bound for "eventually"; never a sleep
+KEY = auth.new_key()  # the message key of every synthetic run here
 
 # --- synthetic run -------------------------------------------------------------------------
 
@@ -213,6 +215,7 @@ def _start(
     cmd = [sys.executable, "-m", "coordinator.recorder", "--connect", locator, "--run-id", run_id,
            "--out", str(out), "--header", str(hpath)]  # fmt: skip
     full_env = {k: v for k, v in os.environ.items() if not k.startswith("SHOAL_ZENOH_")}
+    full_env[auth.KEY_ENV] = KEY.hex()
     full_env.update(env or {})
     with stdout.open("wb") as f:
         p = subprocess.Popen(
@@ -247,13 +250,15 @@ def _wait_token(session: zenoh.Session, key: str, rec: Rec, timeout: float = DEA
 
 
 class Publishers:
-    """One declared publisher per key (BLOCK congestion control), created on first use."""
+    """One declared publisher per key (BLOCK congestion control), created on first use; every
+    message sealed with ``KEY`` (``attachment`` travels as the extra bytes), unless ``raw``."""
 
     def __init__(self, session: zenoh.Session) -> None:
         self.session = session
         self.pubs: dict[str, zenoh.Publisher] = {}
+        self.signer = auth.Signer(KEY)
 
-    def put(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
+    def put(self, key: str, payload: bytes, attachment: bytes | None = None, raw: bool = False) -> None:
         pub = self.pubs.get(key)
         if pub is None:
             pub = self.pubs[key] = reliable_publisher(self.session, key, bulk=key.endswith("/telemetry"))
@@ -261,6 +266,8 @@ class Publishers:
             while not is_matched(pub):  # the recorder's subscriber reached the router
                 assert time.monotonic() < deadline, f"no subscriber for {key}"
                 time.sleep(0.001)
+        if not raw:
+            attachment = self.signer.seal(key, payload, attachment or b"")
         if attachment is None:
             pub.put(payload)
         else:
@@ -311,6 +318,21 @@ def test_records_exactly_what_was_published(
         for key, payload in extra:
             pubs.put(key, payload)
             synth.add(key, payload)
+        s_key, s_payload = keys.path_param(run_id, 2), synth.sent[keys.path_param(run_id, 2)][-1]
+        forged = [  # not sealed with the run's key, or sealed but replayed: kept apart, never data
+            (s_key, s_payload, None, auth.UNAUTHENTICATED),
+            (s_key, s_payload, b"\x00" * (auth.HEAD_BYTES + 24), auth.UNAUTHENTICATED),
+            (
+                keys.clock(run_id),
+                wire.encode_runtime(wire.Grant(99, 0, 1, (0, 0, 0))),
+                None,
+                auth.UNAUTHENTICATED,
+            ),
+            (s_key, s_payload, auth.Signer(KEY).seal(s_key, s_payload), auth.REPLAYED),  # counter 1 again
+            (keys.telemetry(run_id, 0), b"\x00" * (wire.MAX_RUNTIME_BYTES + 1), None, auth.OVERSIZED),
+        ]
+        for key, payload, att, _ in forged:
+            pubs.put(key, payload, att, raw=True)
         stop = wire.encode_runtime(wire.Control("stop", "run complete"))
         pubs.put(keys.control(run_id), stop)
         synth.add(keys.control(run_id), stop)
@@ -327,7 +349,8 @@ def test_records_exactly_what_was_published(
     for key, payloads in synth.sent.items():
         assert log.messages(key) == payloads, key
         assert [e.sequence for e in log.entries(key)] == list(range(len(payloads)))
-        assert log.attachments(key) == synth.attachments[key], key
+        got = [a[auth.HEAD_BYTES :] if a is not None else None for a in log.attachments(key)]
+        assert got == [a or b"" for a in synth.attachments[key]], key
     for i in range(len(VEHICLES)):
         tel = log.telemetry(i)
         _assert_telemetry_equal(tel, _expected_rows(synth, i))
@@ -346,6 +369,8 @@ def test_records_exactly_what_was_published(
     ]
     wall = time.time_ns()
     assert all(wall - 120 * 10**9 < e.log_time <= wall for k in synth.sent for e in log.entries(k))
+    assert sorted((k, r) for k, r, _, _ in log.rejected()) == sorted((k, r) for k, _, _, r in forged)
+    assert log.rejected_counts() == {"unauthenticated": 3, "replayed": 1, "oversized": 1}
     tokens = {(k, up) for _, k, up in log.liveliness}
     assert (keys.alive(run_id, "coordinator"), True) in tokens
     assert (keys.alive(run_id, "recorder"), True) in tokens
@@ -571,20 +596,26 @@ def test_a_grant_flushes_the_file(tmp_path: Path) -> None:
     path = tmp_path / "run.mcap"
     with path.open("xb") as f:
         run_id = "flush1"
-        rec = Recorder(LogWriter(f, _header(run_id)), run_id)
+        rec = Recorder(LogWriter(f, _header(run_id)), run_id, KEY)
+        signer = auth.Signer(KEY)
+
+        def sample(key: str, payload: bytes) -> tuple[str, int, str, bytes, bytes]:
+            return ("d", time.time_ns(), key, payload, signer.seal(key, payload))
+
         size0 = path.stat().st_size
         tel = wire.Telemetry(
             0, 0, 0, STEPS, len(FIELDS), _rows(np.random.default_rng(0), 0, 0).tobytes(), (1.0, 2.0, 3.0)
         )
-        rec.handle(("d", time.time_ns(), keys.telemetry(run_id, 0), wire.encode_runtime(tel), None))
+        rec.handle(sample(keys.telemetry(run_id, 0), wire.encode_runtime(tel)))
         assert path.stat().st_size == size0  # still in the file's buffer
         grant = wire.encode_runtime(wire.Grant(1, STEPS, 2 * STEPS, (0,)))
-        rec.handle(("d", time.time_ns(), keys.clock(run_id), grant, None))
+        rec.handle(sample(keys.clock(run_id), grant))
         assert path.stat().st_size > size0
         assert read_log(path).windows(0).tolist() == [0]
-        rec.handle(
-            ("d", time.time_ns(), keys.control(run_id), wire.encode_runtime(wire.Control("abort", "x")), None)
-        )
+        forged_stop = wire.encode_runtime(wire.Control("stop", "forged"))
+        rec.handle(("d", time.time_ns(), keys.control(run_id), forged_stop, None))
+        assert rec.stop is None  # an unauthenticated command is not obeyed
+        rec.handle(sample(keys.control(run_id), wire.encode_runtime(wire.Control("abort", "x"))))
         assert rec.stop == ("abort", "x")
         rec.handle(("l", time.time_ns(), keys.alive(run_id, "coordinator"), False, None))
         assert rec.coordinator_lost

@@ -1,0 +1,130 @@
+"""Message authentication of a distributed run: an HMAC under a per-run key, in the Zenoh attachment.
+
+DESIGN.md §4 and §10. The router keeps out processes without the run's credentials; this layer
+keeps out messages that no process of the run wrote, from whoever reached the bus anyway. Every
+message a shoal process publishes on ``shoal/<run>/**`` carries, in its attachment::
+
+    tag (16 bytes) | counter (8 bytes, big-endian) | extra (the sender's position on auv/<i>/s, or nothing)
+
+``tag`` is HMAC-SHA256, truncated to 128 bits (RFC 2104 §5), of the key expression, the counter,
+the extra bytes and the payload, each length-prefixed, so no byte can move between fields. The
+counter counts the messages of one publisher on one key from 1, so a receiver refuses a replayed
+copy of an authentic message: each key has exactly one publisher in a run, and Zenoh delivers the
+messages of one publisher in order (ZENOH.md §12). The key is 32 random bytes per run, handed to
+the children in the environment (``SHOAL_RUN_KEY``, hex) like the Zenoh credentials, never on a
+command line (ZENOH.md §13).
+
+A rejected message is counted by reason and dropped; it never stops a process (DESIGN.md §4).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import os
+import secrets
+from collections import Counter
+
+KEY_BYTES = 32
+TAG_BYTES = 16
+COUNTER_BYTES = 8
+HEAD_BYTES = TAG_BYTES + COUNTER_BYTES
+KEY_ENV = "SHOAL_RUN_KEY"
+
+# why a message was dropped before anyone read it (the order is the order of the checks)
+OVERSIZED, UNAUTHENTICATED, REPLAYED, WRONG_SENDER, MALFORMED = (
+    "oversized", "unauthenticated", "replayed", "wrong_sender", "malformed",
+)  # fmt: skip
+REASONS = (OVERSIZED, UNAUTHENTICATED, REPLAYED, WRONG_SENDER, MALFORMED)
+
+
+class Rejected(ValueError):
+    """A message failed a check; ``reason`` is one of ``REASONS``."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+
+
+def new_key() -> bytes:
+    return secrets.token_bytes(KEY_BYTES)
+
+
+def key_from_env(environ: dict[str, str] | None = None) -> bytes:
+    """The run key from ``SHOAL_RUN_KEY``; a missing or malformed one is an error naming the variable."""
+    text = (os.environ if environ is None else environ).get(KEY_ENV, "")
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b""
+    if len(key) != KEY_BYTES:
+        raise ValueError(
+            f"{KEY_ENV}: needs the run's {KEY_BYTES}-byte message key as hex (`shoal run` sets it for "
+            f"its children; to join by hand, copy the coordinator's), got {len(text)} characters"
+        )
+    return key
+
+
+def _tag(key: bytes, topic: str, counter: bytes, extra: bytes, payload: bytes) -> bytes:
+    t = topic.encode()
+    msg = b"".join((len(t).to_bytes(4, "big"), t, counter, len(extra).to_bytes(4, "big"), extra, payload))
+    return hmac.digest(key, msg, hashlib.sha256)[:TAG_BYTES]
+
+
+class Signer:
+    """Seals what one process publishes: one counter per key expression."""
+
+    def __init__(self, key: bytes) -> None:
+        if len(key) != KEY_BYTES:
+            raise ValueError(f"the run key must be {KEY_BYTES} bytes, got {len(key)}")
+        self._key = key
+        self._counters: dict[str, int] = {}
+
+    def seal(self, topic: str, payload: bytes, extra: bytes = b"") -> bytes:
+        """The attachment that authenticates ``payload`` (with ``extra``) on ``topic``."""
+        n = self._counters.get(topic, 0) + 1
+        self._counters[topic] = n
+        counter = n.to_bytes(COUNTER_BYTES, "big")
+        return _tag(self._key, topic, counter, extra, payload) + counter + extra
+
+
+class Verifier:
+    """Opens what one process receives; keeps the last counter seen per key expression and counts
+    every rejection by reason (``rejected``)."""
+
+    def __init__(self, key: bytes) -> None:
+        if len(key) != KEY_BYTES:
+            raise ValueError(f"the run key must be {KEY_BYTES} bytes, got {len(key)}")
+        self._key = key
+        self._last: dict[str, int] = {}
+        self.rejected: Counter[str] = Counter()
+
+    def open(self, topic: str, payload: bytes, attachment: bytes | None, max_bytes: int) -> bytes:
+        """The extra bytes of an authentic, fresh message of at most ``max_bytes``; raises ``Rejected``
+        (and counts it) otherwise."""
+        try:
+            if len(payload) > max_bytes:
+                raise Rejected(OVERSIZED, f"{len(payload)} bytes on {topic}, at most {max_bytes}")
+            if attachment is None or len(attachment) < HEAD_BYTES:
+                raise Rejected(UNAUTHENTICATED, f"no authentication tag on {topic}")
+            tag, counter, extra = (
+                attachment[:TAG_BYTES], attachment[TAG_BYTES:HEAD_BYTES], attachment[HEAD_BYTES:],
+            )  # fmt: skip
+            if not hmac.compare_digest(tag, _tag(self._key, topic, counter, extra, payload)):
+                raise Rejected(UNAUTHENTICATED, f"bad authentication tag on {topic}")
+            n = int.from_bytes(counter, "big")
+            if n <= self._last.get(topic, 0):
+                raise Rejected(REPLAYED, f"counter {n} on {topic}, already saw {self._last[topic]}")
+        except Rejected as exc:
+            self.rejected[exc.reason] += 1
+            raise
+        self._last[topic] = n
+        return extra
+
+    def count(self, reason: str) -> None:
+        """Count a rejection found after ``open`` (a wrong sender, a payload that does not decode)."""
+        self.rejected[reason] += 1
+
+    def counts(self) -> dict[str, int]:
+        """Rejections so far, by reason (reasons never seen are left out)."""
+        return {r: self.rejected[r] for r in REASONS if self.rejected[r]}
