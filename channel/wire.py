@@ -112,7 +112,8 @@ def decode_position(data: bytes) -> tuple[float, float, float]:
 
 # --- runtime messages of a distributed run (DESIGN.md §4, §5) ------------------------------
 
-MAX_RUNTIME_BYTES = 4 * 2**20
+MAX_RUNTIME_BYTES = 4 * 2**20  # a telemetry or events block
+MAX_COMMAND_BYTES = 2**16  # a grant, an ack or a control command (a grant's frontier: ~9 B per vehicle)
 CONTROL_COMMANDS = ("stop", "abort")
 
 

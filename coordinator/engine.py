@@ -45,11 +45,11 @@ class Loss:
     window: int
     t_s: float  # s, simulated
     reason: str
-    detected_after_s: float | None = None  # wall s from the process's exit to the coordinator noticing
+    detected_at: float | None = None  # Unix time (s) the coordinator noticed (distributed engine)
 
     def as_dict(self) -> dict[str, object]:
         return {"vehicle": self.vehicle, "index": self.index, "window": self.window, "t_s": self.t_s,
-                "reason": self.reason, "detected_after_s": self.detected_after_s}  # fmt: skip
+                "reason": self.reason, "detected_at": self.detected_at}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -205,9 +205,12 @@ def run_formation(
                     raise RunFailed(f"{exc}; run.on_vehicle_loss = 'abort' stops the run") from None
                 lost[i] = Loss(sc.vehicles[i].name, i, w, k0 / rate, str(exc))
                 rt.rec.tmax = tmax  # its process publishes the maxima of the windows it completed
+                if len(lost) == len(rts):
+                    why = f"every vehicle was lost, the last at t = {k0 / rate:.3f} s: {exc}"
+                    raise RunFailed(why) from None
                 continue
             frontier[i] = rt.sent
-        if progress is not None and k1 >= next_report:
+        if progress is not None and (k1 >= next_report or k1 == sc.run.steps):
             progress(k1 / rate, sc.run.duration)
             next_report = k1 + rate
     wall = time.perf_counter() - t0

@@ -55,7 +55,6 @@ from vehicle.runtime import FORMATION_FIELDS, STATE_FIELDS, TAU_NAMES
 READY_TIMEOUT_S = 60.0
 RESEND_AFTER_S = 2.0
 STOP_TIMEOUT_S = 5.0
-MAX_REPORT_BYTES = 2**16  # an ack or a status report
 Progress = Callable[[float, float], None]
 
 
@@ -316,7 +315,7 @@ class _Bus:
     def read(self, key: str, data: tuple[bytes, bytes | None]) -> wire.RuntimeMessage | None:
         """The message on ``key`` if it is authentic and decodes, else None (counted by reason)."""
         try:
-            self.verifier.open(key, data[0], data[1], MAX_REPORT_BYTES)
+            self.verifier.open(key, data[0], data[1], wire.MAX_COMMAND_BYTES)
             return wire.decode_runtime(data[0])
         except auth.Rejected:
             return None
@@ -440,7 +439,7 @@ def _lockstep(
             last[i] = a
         if w == 0:
             t_first = time.perf_counter()
-        if progress is not None and k1 >= next_report:
+        if progress is not None and (k1 >= next_report or k1 == sc.run.steps):
             progress(k1 / rate, sc.run.duration)
             next_report = k1 + rate
     return last, list(lost.values()), t_first

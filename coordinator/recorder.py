@@ -123,8 +123,7 @@ class Recorder:
                 self.coordinator_seen |= bool(a)
                 self.coordinator_lost |= not a
             return
-        is_s = key.endswith("/s") and key.startswith(self.s_prefix)
-        limit = wire.MAX_MESSAGE_BYTES if is_s else wire.MAX_RUNTIME_BYTES
+        limit = self._limit(key)
         try:
             self.verifier.open(key, a, b, limit)
         except auth.Rejected as exc:
@@ -140,6 +139,13 @@ class Recorder:
                 return  # recorded as received; it just isn't a command
             if isinstance(m, wire.Control):
                 self.stop = (m.cmd, m.why)
+
+    def _limit(self, key: str) -> int:
+        """The largest payload a shoal process publishes on ``key``."""
+        kind = key.rsplit("/", 1)[-1]
+        if key.startswith(self.s_prefix) and kind == "s":
+            return wire.MAX_MESSAGE_BYTES
+        return wire.MAX_RUNTIME_BYTES if kind in ("telemetry", "events") else wire.MAX_COMMAND_BYTES
 
     def flush(self, sync: bool = False) -> None:
         self.log.flush(sync=sync)

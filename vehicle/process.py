@@ -38,7 +38,6 @@ from vehicle.runtime import SimulationDiverged, VehicleRuntime
 
 EXIT_OK, EXIT_ABORTED, EXIT_LOST_COORDINATOR, EXIT_FAILED = 0, 4, 3, 5
 POLL_S = 0.05  # how often the main loop looks at the coordinator's health while waiting
-MAX_COMMAND_BYTES = 2**16  # a grant or a control command (a grant's frontier: ~9 bytes per vehicle)
 
 
 class LostCoordinator(RuntimeError):
@@ -151,7 +150,7 @@ def _serve(
             else:
                 topic, payload, att = data
                 try:
-                    verifier.open(topic, payload, att, MAX_COMMAND_BYTES)
+                    verifier.open(topic, payload, att, wire.MAX_COMMAND_BYTES)
                     msg = wire.decode_runtime(payload)
                 except auth.Rejected:
                     continue

@@ -87,7 +87,7 @@ class Recorder:
         if k % self.every:
             return
         if not all(map(math.isfinite, nxt.x)):
-            raise SimulationDiverged(f"{who}: state not finite after t = {out.t:.3f} s: {nxt.x}")
+            raise SimulationDiverged(f"{who}: diverged at t = {out.t:.3f} s (state not finite: {nxt.x})")
         g = out.guid
         self.rows[k // self.every - self.base] = (
             out.t, *prev.x, prev.s, *g.e, *out.geom.p, prev.alpha_hat, prev.beta_hat,
@@ -167,16 +167,24 @@ class VehicleRuntime:
         x = self.state.agent.x
         rec.begin(k0, k1)
         box.decide(k0, (x[0], x[1], x[2]), frontier)  # every message sent before the window (DESIGN.md §5)
-        for k in range(k0, k1):
-            box.advance(k)
-            prev = self.state
-            st, out, msg = member_step(cfg, prev, estimate)
-            self.state = st
-            rec.add(k, prev.agent, st.agent, out.step, (out.s_leader_hat, out.s_tilde, out.aoi), self.who)
-            if msg is not None:
-                if not math.isfinite(msg.s):
-                    raise SimulationDiverged(f"{self.who}: path parameter not finite at t = {msg.t:.3f} s")
-                x = prev.agent.x
-                send(PathParam(cfg.index, msg.seq, msg.t, msg.s), (x[0], x[1], x[2]))
-                self.sent += 1
+        k = k0
+        try:
+            for k in range(k0, k1):
+                box.advance(k)
+                prev = self.state
+                st, out, msg = member_step(cfg, prev, estimate)
+                self.state = st
+                rec.add(k, prev.agent, st.agent, out.step, (out.s_leader_hat, out.s_tilde, out.aoi), self.who)
+                if msg is not None:
+                    if not math.isfinite(msg.s):
+                        why = f"{self.who}: diverged at t = {msg.t:.3f} s (path parameter {msg.s})"
+                        raise SimulationDiverged(why)
+                    x = prev.agent.x
+                    send(PathParam(cfg.index, msg.seq, msg.t, msg.s), (x[0], x[1], x[2]))
+                    self.sent += 1
+        except (ArithmeticError, ValueError) as exc:  # float arithmetic that left the finite range
+            if isinstance(exc, ValueError) and "math domain" not in str(exc):
+                raise  # a bug, not a divergence
+            why = f"{type(exc).__name__}: {exc}"
+            raise SimulationDiverged(f"{self.who}: diverged at t = {k / self._rate:.3f} s ({why})") from None
         return box.drain_events()

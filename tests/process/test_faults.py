@@ -1,0 +1,378 @@
+"""Faults and intruders in a real distributed run (issue 6; DESIGN.md §3, §4, §10; RELIABILITY.md).
+
+Every test starts ``shoal run`` as an OS process with its router on 127.0.0.1, and acts on it
+from outside: it kills a vehicle, the leader or the recorder with SIGKILL, or it joins the bus as
+an intruder. An intruder that holds the run's Zenoh credentials (read, like an attacker on the
+same account could, from a vehicle's /proc/<pid>/environ) but not its message key publishes
+garbage, forgeries and replays on every key. Checked:
+
+* without the credentials nobody can open a session with the run's router;
+* the intruder changes nothing: trajectories equal the in-process run's bit for bit, and every
+  process counted what it dropped;
+* a follower killed mid-run is noticed within 1 s; with ``on_vehicle_loss = "continue"`` the
+  others finish exactly as they would have, with ``"abort"`` the run stops; the log is readable;
+* the leader killed: the followers go on extrapolating, and its age of information grows;
+* the recorder killed: the run stops with a clear message and a readable partial log;
+* two runs at once on one machine do not meet.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import msgpack
+import numpy as np
+import pytest
+import zenoh
+
+from channel import auth, keys, wire
+from channel.zconfig import local_config
+from coordinator.engine import run_formation
+from coordinator.runlog import read_log
+from coordinator.scenario import load
+
+pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(180)]
+
+ROOT = Path(__file__).resolve().parents[2]
+DURATION = 12.0  # s simulated: ~5 s of lockstep on two cores
+WAIT_S = 60.0  # generous bound for "eventually"; never a sleep where a condition can be awaited
+
+
+class Run:
+    """``shoal run case2`` as a child process, and what it wrote."""
+
+    def __init__(self, tmp: Path, name: str, overrides: list[str]) -> None:
+        self.out = tmp / name
+        self.err = tmp / f"{name}.err"
+        self.overrides = [f"run.duration={DURATION}", *overrides]
+        cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "-o", str(self.out)]
+        for o in self.overrides:
+            cmd += ["--set", o]
+        with self.err.open("wb") as f:
+            self.proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=f)
+
+    def stderr(self) -> str:
+        return self.err.read_text(errors="replace")
+
+    def running(self) -> dict[str, Any]:
+        """run.json once every process is up (it is written then, before the first window)."""
+        deadline = time.monotonic() + WAIT_S
+        path = self.out / "run.json"
+        while time.monotonic() < deadline:
+            assert self.proc.poll() is None, self.stderr()
+            if path.is_file():
+                run = json.loads(path.read_text())
+                if run.get("status") == "running":
+                    return run
+            time.sleep(0.01)  # a file written by another process: nothing to wait on but the file
+        raise TimeoutError(f"the run did not start:\n{self.stderr()}")
+
+    def wait(self) -> int:
+        return self.proc.wait(timeout=WAIT_S * 2)
+
+    def metrics(self) -> dict[str, Any]:
+        m: dict[str, Any] = json.loads((self.out / "metrics.json").read_text())["variants"]["B-tanh"]
+        return m
+
+    def trajectory(self, vehicle: str) -> dict[str, np.ndarray]:
+        with np.load(self.out / "trajectories" / "B-tanh" / f"{vehicle}.npz") as z:
+            return {k: z[k] for k in z.files}
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+
+@pytest.fixture
+def runs(tmp_path: Path) -> Iterator[list[Run]]:
+    started: list[Run] = []
+    yield started
+    for r in started:
+        r.kill()
+
+
+def _environ(pid: int) -> dict[str, str]:
+    raw = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+    return dict(e.decode(errors="replace").split("=", 1) for e in raw if b"=" in e)
+
+
+def _pid(run: dict[str, Any], name: str) -> int:
+    return next(int(p["pid"]) for p in run["processes"] if p["name"] == f"run-{name}")
+
+
+def _session(locator: str, env: dict[str, str] | None) -> zenoh.Session:
+    user = None if env is None else env["SHOAL_ZENOH_USER"]
+    password = None if env is None else env["SHOAL_ZENOH_PASSWORD"]
+    return zenoh.open(local_config("client", connect=[locator], user=user, password=password))
+
+
+def _await_window(session: zenoh.Session, run_id: str, vehicle: int, w: int, run: Run) -> None:
+    """Block until vehicle ``vehicle`` acks window ``w`` (acks are readable without the key)."""
+    q: queue.SimpleQueue[int] = queue.SimpleQueue()
+    sub = session.declare_subscriber(
+        keys.ack(run_id, vehicle), lambda s: q.put(msgpack.unpackb(s.payload.to_bytes())["w"])
+    )
+    try:
+        deadline = time.monotonic() + WAIT_S
+        while time.monotonic() < deadline:
+            assert run.proc.poll() is None, run.stderr()
+            try:
+                if q.get(timeout=0.05) >= w:
+                    return
+            except queue.Empty:
+                continue
+        raise TimeoutError(f"vehicle {vehicle} never acked window {w}")
+    finally:
+        sub.undeclare()
+
+
+def _reference(overrides: list[str]) -> dict[str, dict[str, np.ndarray]]:
+    sc = load(ROOT / "scenarios" / "case2.toml", overrides)
+    return {n: r.traj for n, r in run_formation(sc, "fosmo").vehicles.items()}
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    return stat.rsplit(") ", 1)[-1][0] != "Z"
+
+
+def _gone_within(pids: list[int], timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if not any(_alive(p) for p in pids):
+            return True
+        time.sleep(0.02)
+    return False
+
+
+# --- intruders -----------------------------------------------------------------------------
+
+
+Sample = tuple[str, bytes, bytes | None]  # key, payload, attachment
+
+
+def _garbage(run_id: str, n: int, captured: list[Sample]) -> Iterator[Sample]:
+    """Bad input for every key of the run, then the captured authentic messages again."""
+    rng = np.random.default_rng(66)
+    every = [keys.clock(run_id), keys.control(run_id)]
+    for i in range(n):
+        every += [keys.path_param(run_id, i), keys.ack(run_id, i), keys.telemetry(run_id, i),
+                  keys.events(run_id, i), keys.status(run_id, i)]  # fmt: skip
+    good_s = wire.encode(wire.PathParam(0, 10**6, 1.0, 1e3))  # well formed, not from the leader
+    pos = wire.encode_position((0.0, 0.0, 0.0))
+    pack = msgpack.packb
+    payloads = [
+        rng.bytes(40),
+        good_s[:-3],  # truncated msgpack
+        pack({"v": 2, "k": "s", "src": 0, "seq": 1, "t": 0.5, "s": 1.0}),  # wrong schema version
+        pack({"v": 1, "k": "s", "src": "0", "seq": 1.5, "t": "x", "s": [1]}),  # wrong types
+        pack({"v": 1, "k": "s", "src": 0, "seq": 1, "t": 0.5, "s": float("nan")}),
+        pack({"v": 1, "k": "s", "src": 0, "seq": 1, "t": float("inf"), "s": 1.0}),
+        pack({"v": 1, "k": "s", "src": 7, "seq": 1, "t": 0.5, "s": 1.0}),  # wrong sender id
+        wire.encode_runtime(wire.Control("stop", "forged")),
+        wire.encode_runtime(wire.Grant(10**6, 0, 10, (0,) * n)),
+        good_s,
+    ]
+    for key in every:
+        for p in payloads:
+            yield key, p, None
+            yield key, p, pos  # a position, but no tag
+            yield key, p, rng.bytes(auth.HEAD_BYTES) + pos  # a random tag
+        bulk = key.endswith(("/telemetry", "/events"))
+        yield (
+            key,
+            b"\x00" * ((wire.MAX_RUNTIME_BYTES if bulk else wire.MAX_COMMAND_BYTES) + 1),
+            None,
+        )  # too large
+    yield from captured  # replays of authentic messages, verbatim
+
+
+@pytest.mark.timeout(240)
+def test_intruders_cannot_join_and_change_nothing(runs: list[Run], tmp_path: Path) -> None:
+    run = Run(tmp_path, "attacked", [])
+    runs.append(run)
+    info = run.running()
+    locator = info["router"]
+    assert locator.startswith("tcp/127.0.0.1:")
+    vehicle = _pid(info, "f1")
+    env = _environ(vehicle)
+    secret = (env["SHOAL_ZENOH_PASSWORD"], env[auth.KEY_ENV])
+    for p in info["processes"]:  # never on a command line (ps shows those to every user)
+        cmdline = Path(f"/proc/{p['pid']}/cmdline").read_bytes().decode(errors="replace")
+        assert not any(x in cmdline for x in secret), p["name"]
+    with pytest.raises(zenoh.ZError):
+        _session(locator, None).close()
+    with pytest.raises(zenoh.ZError):
+        _session(locator, {**env, "SHOAL_ZENOH_PASSWORD": env["SHOAL_ZENOH_PASSWORD"] + "x"}).close()
+
+    run_id = info["run_id"]
+    captured: list[Sample] = []
+
+    def capture(s: zenoh.Sample) -> None:
+        if len(captured) < 200:
+            att = s.attachment
+            captured.append((str(s.key_expr), s.payload.to_bytes(), None if att is None else att.to_bytes()))
+
+    with _session(locator, env) as intruder:  # holds the credentials, not the message key
+        sub = intruder.declare_subscriber(f"{keys.root(run_id)}/**", capture)
+        _await_window(intruder, run_id, 0, 5, run)
+        sub.undeclare()
+        pubs: dict[str, zenoh.Publisher] = {}
+        sent = 0
+        for key, payload, att in _garbage(run_id, 3, list(captured)):
+            if key not in pubs:
+                pubs[key] = intruder.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+            if att is None:
+                pubs[key].put(payload)
+            else:
+                pubs[key].put(payload, attachment=att)
+            sent += 1
+        _await_window(intruder, run_id, 0, 40, run)  # everything above has long arrived
+    assert run.wait() == 0, run.stderr()
+    m = run.metrics()
+    assert m["errors"] == []
+    ref = _reference(run.overrides)
+    for name, traj in ref.items():
+        got = run.trajectory(name)
+        for k, arr in traj.items():
+            assert got[k].tobytes() == arr.tobytes(), (name, k)
+    rej = m["rejected"]
+    assert set(rej) == {"coordinator", "recorder", "leader", "f1", "f2"}
+    for who in ("leader", "f1", "f2", "recorder"):  # each saw garbage on its own subscriptions
+        assert rej[who].get("unauthenticated", 0) > 0 and rej[who].get("oversized", 0) > 0, (who, rej)
+        assert rej[who].get("replayed", 0) > 0, (who, rej)
+    assert rej["coordinator"].get("unauthenticated", 0) > 0
+    assert sum(rej["recorder"].values()) == sent  # it hears every key: it refused every message
+    log = read_log(run.out / "run.mcap")
+    assert sum(log.rejected_counts().values()) == sum(rej["recorder"].values())
+    assert all(log.rejections(i) == rej[v] for i, v in enumerate(("leader", "f1", "f2")))
+
+
+# --- crashed processes ---------------------------------------------------------------------
+
+
+def _kill_at_window(run: Run, name: str, w: int) -> tuple[dict[str, Any], float]:
+    info = run.running()
+    pid = _pid(info, name)
+    with _session(info["router"], _environ(pid)) as s:
+        _await_window(s, info["run_id"], 0, w, run)
+    t_kill = time.time()
+    os.kill(pid, signal.SIGKILL)
+    return info, t_kill
+
+
+def test_a_killed_follower_is_noticed_within_1_s_and_the_others_finish(
+    runs: list[Run], tmp_path: Path
+) -> None:
+    run = Run(tmp_path, "lost_f2", [])
+    runs.append(run)
+    _, t_kill = _kill_at_window(run, "f2", 30)
+    assert run.wait() == 1, run.stderr()  # the run completes; the loss is an error of the run
+    assert "vehicle f2 lost" in run.stderr() and "the others go on" in run.stderr()
+    m = run.metrics()
+    (loss,) = m["vehicle_loss"]["lost"]
+    assert loss["vehicle"] == "f2" and 2.9 <= loss["t_s"] < DURATION
+    assert 0 <= loss["detected_at"] - t_kill < 1.0, loss
+    assert any("f2 lost" in e for e in m["errors"])
+    assert m["vehicle_loss"]["analysed_span"]["vehicles"] == ["leader", "f1"]
+    ref = _reference(run.overrides)
+    for name in ("leader", "f1"):  # followers use only the leader's s: f2's death changes nothing
+        got = run.trajectory(name)
+        assert got["t"][-1] == ref[name]["t"][-1] == DURATION - 0.01
+        assert all(got[k].tobytes() == ref[name][k].tobytes() for k in ref[name]), name
+    f2 = run.trajectory("f2")  # everything up to its last completed window
+    rows = len(f2["t"])
+    assert rows == -(-round(loss["t_s"] * 1000) // 10)  # rows every 10 steps, up to the lost window
+    assert all(f2[k].tobytes() == ref["f2"][k][:rows].tobytes() for k in ref["f2"])
+    assert read_log(run.out / "run.mcap").telemetry(2)["t"].size >= rows
+
+
+def test_with_abort_a_killed_follower_stops_the_run(runs: list[Run], tmp_path: Path) -> None:
+    run = Run(tmp_path, "abort", ["run.on_vehicle_loss='abort'"])
+    runs.append(run)
+    info, _ = _kill_at_window(run, "f1", 20)
+    assert run.wait() == 1
+    assert "vehicle f1 lost" in run.stderr() and "'abort' stops the run" in run.stderr()
+    assert _gone_within([int(p["pid"]) for p in info["processes"]], 5.0)
+    assert json.loads((run.out / "run.json").read_text())["status"] == "failed"
+    log = read_log(run.out / "run.mcap")
+    assert log.telemetry(0)["t"].size >= 200  # window 20 = 2 s at 100 Hz, recorded and readable
+
+
+def test_a_killed_leader_leaves_the_followers_extrapolating(runs: list[Run], tmp_path: Path) -> None:
+    run = Run(tmp_path, "lost_leader", [])
+    runs.append(run)
+    _kill_at_window(run, "leader", 30)
+    assert run.wait() == 1, run.stderr()
+    loss = run.metrics()["vehicle_loss"]
+    (lost,) = loss["lost"]
+    assert lost["vehicle"] == "leader"
+    for f in ("f1", "f2"):
+        traj = run.trajectory(f)
+        assert traj["t"][-1] == DURATION - 0.01  # they ran to the end
+        after = traj["t"] >= lost["t_s"] + 0.2
+        assert np.all(np.diff(traj["aoi"][after]) > 0)  # nothing arrives any more: the age only grows
+        assert loss["leader_aoi_at_end_s"][f] == pytest.approx(DURATION - 0.01 - lost["t_s"], abs=0.15)
+        assert np.all(np.isfinite(traj["s_hat_l"]))  # ŝ_l extrapolated with the nominal rate
+    assert loss["analysed_span"]["until_s"] < lost["t_s"]
+
+
+def test_a_killed_recorder_ends_the_run_with_a_readable_log(runs: list[Run], tmp_path: Path) -> None:
+    run = Run(tmp_path, "lost_recorder", [])
+    runs.append(run)
+    info, _ = _kill_at_window(run, "recorder", 20)
+    assert run.wait() == 1
+    err = run.stderr()
+    assert "the recorder" in err and "run log up to then" in err and "Traceback" not in err, err
+    assert _gone_within([int(p["pid"]) for p in info["processes"]], 5.0)
+    log = read_log(run.out / "run.mcap")
+    assert not log.complete and log.telemetry(0)["t"].size >= 100  # up to its last flush (a grant)
+
+
+def test_a_diverging_vehicle_stops_alone_exactly_as_in_process(runs: list[Run], tmp_path: Path) -> None:
+    run = Run(tmp_path, "diverged", ["vehicles.2.initial_velocity=[1000.0, 0.0, 0.0, 0.0, 0.0]"])
+    runs.append(run)
+    assert run.wait() == 1, run.stderr()
+    (loss,) = run.metrics()["vehicle_loss"]["lost"]
+    assert loss["vehicle"] == "f2" and "diverged" in loss["reason"]
+    assert (
+        "shoal vehicle 2: stopped: vehicle f2 (fosmo): diverged"
+        in (run.out / "logs" / "run-f2.log").read_text()
+    )
+    ref = run_formation(load(ROOT / "scenarios" / "case2.toml", run.overrides), "fosmo")
+    assert [x.as_dict()["t_s"] for x in ref.lost] == [loss["t_s"]]
+    for name, r in ref.vehicles.items():  # f2 cut at the same window, the others untouched
+        got = run.trajectory(name)
+        assert all(got[k].tobytes() == r.traj[k].tobytes() for k in r.traj), name
+
+
+# --- concurrency ---------------------------------------------------------------------------
+
+
+def test_two_runs_at_once_do_not_meet(runs: list[Run], tmp_path: Path) -> None:
+    a, b = Run(tmp_path, "a", []), Run(tmp_path, "b", [])
+    runs += [a, b]
+    ia, ib = a.running(), b.running()
+    assert ia["run_id"] != ib["run_id"] and ia["router"] != ib["router"]
+    assert _environ(_pid(ia, "f1"))[auth.KEY_ENV] != _environ(_pid(ib, "f1"))[auth.KEY_ENV]
+    assert a.wait() == 0, a.stderr()
+    assert b.wait() == 0, b.stderr()
+    for name in ("leader", "f1", "f2"):  # the same scenario and seed: the same trajectories
+        ta, tb = a.trajectory(name), b.trajectory(name)
+        assert all(ta[k].tobytes() == tb[k].tobytes() for k in ta), name
+    for r in (a, b):
+        m = r.metrics()
+        assert m["errors"] == [] and all(not v for v in m["rejected"].values()), m["rejected"]
