@@ -15,7 +15,8 @@ carries an HMAC under a random per-run key (``channel.auth``). Both reach the ch
 environment (``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``, ``SHOAL_RUN_KEY``), never on a command
 line; the router's credential file lives in a private temporary directory (0700, file 0600)
 removed at the end of the run. With ``connect`` the external router's credentials come from the
-coordinator's own environment.
+coordinator's own environment, and so does the message key if ``SHOAL_RUN_KEY`` is set (so that
+vehicles started by hand on other hosts can share it); otherwise it is made for the run.
 
 Supervision: a vehicle whose process exits, whose liveliness token goes, or that reports a
 failure (a non-finite state) is lost. ``run.on_vehicle_loss = "continue"`` takes it out of the
@@ -188,7 +189,8 @@ def run_distributed(
     secret_dir = Path(tempfile.mkdtemp(prefix="shoal-"))  # 0700: the router's credential file
     if connect:
         user = os.environ.get("SHOAL_ZENOH_USER") or None
-        creds = Credentials(user, os.environ.get("SHOAL_ZENOH_PASSWORD"), auth.new_key())
+        key = auth.key_from_env() if auth.KEY_ENV in os.environ else auth.new_key()  # shared, or this run's
+        creds = Credentials(user, os.environ.get("SHOAL_ZENOH_PASSWORD"), key)
         cfg = local_config("client", connect=[connect], lease_ms=None, user=user, password=creds.password)
     else:
         creds = Credentials.generate()

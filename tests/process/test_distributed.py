@@ -107,14 +107,17 @@ def _wait_running(p: subprocess.Popen[bytes], out: Path, timeout: float = 60.0) 
     raise TimeoutError("the distributed run did not get going")
 
 
-def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path, sig: signal.Signals) -> None:
+    """SIGTERM, or Ctrl-C (SIGINT): a valid partial run directory that ``shoal export`` reads."""
+    from coordinator.export import export_csv
     from coordinator.runlog import read_log
 
     p, out = _start_run(tmp_path, 300)
     try:
         run = _wait_running(p, out)
         pids = [c["pid"] for c in run["processes"]]
-        p.send_signal(signal.SIGTERM)
+        p.send_signal(sig)
         p.wait(timeout=10)
         assert _wait_gone(pids, 5.0) == []
         assert p.returncode != 0
@@ -123,6 +126,10 @@ def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path) -> 
         assert len(tel["t"]) > 10 and tel["t"][0] == 0.0
         final = json.loads((out / "run.json").read_text())
         assert final["status"] in ("interrupted", "failed")
+        assert (out / "scenario.toml").is_file()
+        assert all(c["returncode"] is not None for c in final["processes"])
+        csvs = export_csv(out)
+        assert len(csvs) == 3 and all(f.stat().st_size > 0 for f in csvs)
     finally:
         if p.poll() is None:
             p.kill()
