@@ -142,7 +142,7 @@ def test_vehicles_and_recorder_exit_when_the_coordinator_is_killed(tmp_path: Pat
         pids = [c["pid"] for c in run["processes"]]
         p.kill()
         p.wait(timeout=5)
-        left = _wait_gone(pids, 2.5)
+        left = _wait_gone(pids, 2.0)
         for pid in left:
             os.kill(pid, signal.SIGKILL)
         assert left == [], "children outlived the coordinator by more than 2 s"
