@@ -97,6 +97,8 @@ def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
     """Create RUN_DIR; refuse a non-empty one, so no earlier result is overwritten."""
     if out is None:
         out = Path("runs") / f"{sc.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if out.exists() and not out.is_dir():
+        raise ScenarioError(f"{out}: exists and is not a directory; -o needs a new or empty directory")
     if out.exists() and any(out.iterdir()):
         raise ScenarioError(f"{out}: run directory exists and is not empty; choose another -o")
     (out / "figures").mkdir(parents=True, exist_ok=True)
@@ -107,7 +109,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     from coordinator.case1 import run_case1
     from coordinator.case2 import run_case2, scenario_variants
 
-    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops children and keeps the log
     overrides = list(args.set or [])
     if args.engine:
         overrides.append(f"run.engine='{args.engine}'")
@@ -115,20 +116,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         opts = EngineOptions(sc.run.engine, args.connect, args.clock, args.speed)
     except ValueError as exc:
-        raise ScenarioError(str(exc)) from None
-    formation = len(sc.vehicles) > 1
+        raise ScenarioError(f"shoal run: {exc}") from None
+    formation = len(sc.vehicles) > 1  # a formation scenario has exactly one observer (Scenario checks)
     if formation:
         names = list(scenario_variants(sc, args.compare or []))  # validates --compare before anything runs
-        if len(sc.run.observers) != 1:
-            raise ScenarioError(
-                "run.observers: a formation run uses one observer on every vehicle, "
-                f"got {list(sc.run.observers)}"
-            )
     elif args.compare:
         raise ScenarioError("--compare: speed-law variants need a formation scenario (more than one vehicle)")
     else:
         names = list(sc.run.observers)
-    run_dir = prepare_run_dir(args.output, sc)
+    run_dir = prepare_run_dir(args.output, sc)  # only once everything is validated: bad input leaves no trace
+    signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops children and keeps the log
     (run_dir / "scenario.toml").write_text(to_toml(sc), encoding="utf-8")
     print(
         f"shoal: {sc.name}: {len(sc.vehicles)} vehicle(s), {sc.run.duration:g} s at dt = {sc.run.dt:g} s, "
@@ -263,8 +260,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         rc: int = args.func(args)
         return rc
-    except ScenarioError as exc:
-        print(f"shoal: error: {exc}", file=sys.stderr)
+    except ScenarioError as exc:  # one line that starts with what is wrong (file, option or directory)
+        print(str(exc).replace("\n", " "), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("shoal: interrupted", file=sys.stderr)

@@ -21,11 +21,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, Union
 
-from channel.emulation import ChannelSpec
+from channel.emulation import ChannelSpec, LinkOverride
 from vehicle.control import IsmcGains
 from vehicle.formation import FormationGains
 from vehicle.guidance import GuidanceGains
-from vehicle.model import Disturbance, DisturbancePhase, VehicleParams
+from vehicle.model import CHANNELS, Disturbance, DisturbancePhase, VehicleParams
 from vehicle.observers import OBSERVERS, FosmoGains, Ndo, Smo
 from vehicle.paths import Circle, Helix, SCurve
 
@@ -52,6 +52,12 @@ class RunSpec:
             raise ValueError(f"duration: must be a finite number of seconds > 0, got {self.duration}")
         if self.rate <= 0:
             raise ValueError(f"rate: must be a positive number of steps per second, got {self.rate}")
+        n = self.duration * self.rate
+        if n < 0.5 or abs(n - round(n)) > 1e-9 * self.rate:
+            raise ValueError(
+                f"duration: must be a whole number (>= 1) of control steps of 1/{self.rate} s, "
+                f"got {self.duration} s"
+            )
         if self.record_rate <= 0 or self.rate % self.record_rate:
             raise ValueError(f"record_rate: must be > 0 and divide rate={self.rate}, got {self.record_rate}")
         if self.seed < 0:
@@ -100,6 +106,10 @@ class VehicleSpec:
             raise ValueError(f"initial_pose: pitch must lie in (-pi/2, pi/2), got {self.initial_pose[3]}")
         if not 0 < self.speed < 20:
             raise ValueError(f"speed: must lie in (0, 20) m/s, got {self.speed}")
+        if self.comm_period is not None and not self.comm_period > 0:
+            raise ValueError(
+                f"comm_period: must be > 0 s (or left out for the channel's), got {self.comm_period}"
+            )
 
 
 @dataclass(frozen=True, slots=True)
@@ -151,41 +161,74 @@ class Scenario:
     provenance: tuple[tuple[str, str], ...] = ()  # written with the resolved scenario, ignored on input
 
     def __post_init__(self) -> None:
+        if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", self.name):
+            raise ValueError(
+                f"name: must be letters, digits, '_', '-' and '.' (it names the run directory), "
+                f"got {self.name!r}"
+            )
         if self.schema != SCHEMA_VERSION:
-            raise ValueError(f"schema: this shoal reads schema {SCHEMA_VERSION}, got {self.schema}")
+            raise ValueError(
+                f"schema: must be {SCHEMA_VERSION} (the schema this shoal reads), got {self.schema}"
+            )
         if not self.vehicles:
             raise ValueError("vehicles: need at least one [[vehicles]] entry")
         try:
             Disturbance(self.disturbance)
         except ValueError as exc:
             raise ValueError(f"disturbance: {exc}") from None
-        names = [v.name for v in self.vehicles]
-        if len(set(names)) != len(names):
-            raise ValueError(f"vehicles: names must be unique, got {names}")
+        _check_disturbance(self.disturbance, self.run.duration)
+        seen: dict[str, int] = {}
+        for i, v in enumerate(self.vehicles):
+            if v.name in seen:
+                raise ValueError(
+                    f"vehicles[{i}].name: names must be unique, {v.name!r} is also vehicles[{seen[v.name]}]"
+                )
+            seen[v.name] = i
         phases = 1 if self.switch is None else 2
         for i, v in enumerate(self.vehicles):
             if len(v.iota) != phases:
                 raise ValueError(
-                    f"vehicles: vehicles[{i}].iota needs {phases} formation vector(s) (one per path phase), "
-                    f"got {len(v.iota)}"
+                    f"vehicles[{i}].iota: needs {phases} formation vector(s) (one per path phase, "
+                    f"{'with' if self.switch else 'without'} a [switch]), got {len(v.iota)}"
                 )
-        if self.vehicles[0].iota[0] != (0.0, 0.0, 0.0):
+        for k, iota in enumerate(self.vehicles[0].iota):
+            if iota != (0.0, 0.0, 0.0):
+                raise ValueError(
+                    f"vehicles[0].iota[{k}]: vehicles[0] is the leader and follows the nominal path: "
+                    f"its iota must be [0, 0, 0] in every phase, got {list(iota)} (list the leader first)"
+                )
+        if len(self.vehicles) > 1 and len(self.run.observers) != 1:
             raise ValueError(
-                "vehicles: vehicles[0] is the leader and follows the nominal path: its iota must be zero"
+                "run.observers: a formation run uses one observer on every vehicle, need exactly one, "
+                f"got {list(self.run.observers)}"
             )
+        rate = self.run.rate
         try:
-            self.channel.period_steps(self.run.rate)
-        except ValueError as exc:
-            raise ValueError(f"channel: {exc}") from None
-        for i in range(len(self.vehicles)):
+            self.channel.period_steps(rate)
+        except ValueError:
+            raise ValueError(
+                f"channel.comm_period: must be a whole number of control steps (1/{rate} s), "
+                f"got {self.channel.comm_period} s"
+            ) from None
+        for i, v in enumerate(self.vehicles):
             try:
                 self.send_every(i)
-            except ValueError as exc:
-                raise ValueError(f"vehicles: vehicles[{i}].comm_period: {exc}") from None
-        named = [*self.channel.topology, *((o.src, o.dst) for o in self.channel.per_link)]
-        for src, dst in named:
-            if max(src, dst) >= len(self.vehicles):
-                raise ValueError(f"channel: link {(src, dst)} names a vehicle the scenario lacks")
+            except ValueError:
+                raise ValueError(
+                    f"vehicles[{i}].comm_period: must be a whole number of control steps (1/{rate} s), "
+                    f"got {v.comm_period} s"
+                ) from None
+        n = len(self.vehicles)
+        named = [
+            *(("channel.topology", link) for link in self.channel.topology),
+            *(("channel.per_link", (o.src, o.dst)) for o in self.channel.per_link),
+        ]
+        for key, (src, dst) in named:
+            if max(src, dst) >= n:
+                raise ValueError(
+                    f"{key}: link {(src, dst)} names a vehicle the scenario lacks: "
+                    f"vehicle indices must lie in 0..{n - 1}"
+                )
 
     def send_every(self, i: int) -> int:
         """Vehicle i's send period in control steps (its own comm_period or the channel's)."""
@@ -194,7 +237,81 @@ class Scenario:
         return spec.period_steps(self.run.rate)
 
 
+def _check_disturbance(phases: tuple[DisturbancePhase, ...], duration: float) -> None:
+    """Each disturbance expression must give a finite number over its phase of the run.
+
+    ``check_expression`` accepts only arithmetic, but arithmetic can still fail (``1/0``,
+    ``sqrt(t - 100)`` before 100 s, ``exp(t)`` late in a run, ``(-1)**0.5``, ``1e999``); such an
+    expression is refused here, at up to 201 instants of its phase, rather than mid-run.
+    """
+    for k, ph in enumerate(phases):
+        t0 = ph.start
+        t1 = phases[k + 1].start if k + 1 < len(phases) else duration
+        if t0 >= duration:
+            continue
+        t1 = min(t1, duration)
+        times = [t0 + (t1 - t0) * i / 200 for i in range(201)]
+        for ch in CHANNELS:
+            text = getattr(ph, f"tau_{ch}")
+            fn = Disturbance((DisturbancePhase(start=0.0, **{f"tau_{ch}": text}),))
+            for t in times:
+                try:
+                    value = fn(t)[CHANNELS.index(ch)]
+                    bad = None if math.isfinite(value) else f"gives {value}"
+                except (ArithmeticError, ValueError, TypeError) as exc:
+                    bad = f"fails ({type(exc).__name__}: {exc})"
+                if bad is not None:
+                    raise ValueError(
+                        f"disturbance[{k}].tau_{ch}: must give a finite number over its phase "
+                        f"[{t0:g}, {t1:g}) s, but {text!r} {bad} at t = {t:g} s"
+                    )
+
+
 # --- generic strict builder ----------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True)
+class _Range:
+    """An allowed interval for a number (or every entry of an array of numbers)."""
+
+    lo: float
+    hi: float = math.inf
+    lo_closed: bool = False
+
+    def holds(self, x: float) -> bool:
+        return (x >= self.lo if self.lo_closed else x > self.lo) and x < self.hi
+
+    def __str__(self) -> str:
+        if self.hi == math.inf:
+            return f"{'>=' if self.lo_closed else '>'} {self.lo:g}"
+        return f"lie in {'[' if self.lo_closed else '('}{self.lo:g}, {self.hi:g})"
+
+
+# Ranges the parameter classes of vehicle/ check without naming the key precisely (or at all);
+# the builder checks them first, so the error names the key and the allowed range.
+_RANGES: dict[type, dict[str, _Range]] = {
+    FosmoGains: {"e1": _Range(0.0, 1.0), "e2": _Range(1.0)},  # PAPER.md §4, eq. 19: 0 < e1 (p) < 1 < e2 (q)
+    FormationGains: {"k_delta": _Range(0.0), "delta_s": _Range(0.0)},  # PAPER.md §7.3
+    VehicleParams: {"m": _Range(0.0), "d": _Range(0.0, lo_closed=True), "w_bg": _Range(0.0, lo_closed=True)},
+}
+
+
+def _check_ranges(cls: type, kwargs: dict[str, Any], prefix: str) -> None:
+    for key, rng in _RANGES.get(cls, {}).items():
+        if key not in kwargs:
+            continue
+        value = kwargs[key]
+        items = enumerate(value) if isinstance(value, tuple) else [(None, value)]
+        for i, x in items:
+            if not rng.holds(x):
+                where = prefix + key + ("" if i is None else f"[{i}]")
+                raise ScenarioError(f"{where}: must {'be ' if rng.hi == math.inf else ''}{rng}, got {x}")
+    for key in ("outages",) if cls in (ChannelSpec, LinkOverride) else ():
+        for i, (t1, t2) in enumerate(kwargs.get(key, ())):
+            if not t2 > t1:
+                raise ScenarioError(
+                    f"{prefix}{key}[{i}]: [t_start_s, t_end_s]: t_end_s must be > t_start_s, got {[t1, t2]}"
+                )
 
 
 def _type_name(tp: Any) -> str:
@@ -271,7 +388,8 @@ def build(cls: type, raw: Any, where: str) -> Any:
         if n not in kwargs and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
     ]
     if missing:
-        raise ScenarioError(f"{where or 'top level'}: missing required keys {missing}")
+        raise ScenarioError(f"{where or 'top level'}: missing required keys {missing}; these must be given")
+    _check_ranges(cls, kwargs, prefix)
     try:
         return cls(**kwargs)
     except (ValueError, TypeError) as exc:
@@ -288,11 +406,32 @@ def _build_path(raw: Any, where: str) -> PathSpec:
         raise ScenarioError(f"{where}: must be a table with a 'type' key")
     raw = dict(raw)
     kind = raw.pop("type", "helix")
-    if kind not in PATH_TYPES:
+    if not isinstance(kind, str) or kind not in PATH_TYPES:
         raise ScenarioError(f"{where}.type: must be one of {sorted(PATH_TYPES)}, got {kind!r}")
     obj = build(PATH_TYPES[kind], raw, where)
+    _check_path(obj, where)
     params = tuple((f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj))
     return PathSpec(kind, params)
+
+
+def _check_path(path: Helix | SCurve | Circle, where: str) -> None:
+    """The path angles need a horizontal tangent (PAPER.md §2.1): refuse a vertical or point path.
+
+    Sampled at s = 0, 0.5, …, 100; the paths of ``vehicle.paths`` are periodic or linear in s.
+    """
+    for i in range(201):
+        s = 0.5 * i
+        try:
+            g = path.geometry(s)
+            ok = all(map(math.isfinite, (*g.p, g.psi, g.theta, g.dpsi_ds, g.dtheta_ds, g.rho)))
+        except (ArithmeticError, ValueError):
+            ok = False
+        if not ok:
+            params = ", ".join(f"{f.name} = {getattr(path, f.name)}" for f in dataclasses.fields(path))
+            raise ScenarioError(
+                f"{where}: the path has no horizontal direction at s = {s:g} ({params}); "
+                "it must move horizontally everywhere (nonzero radius, omega or along)"
+            )
 
 
 def from_dict(raw: dict[str, Any], source: str = "scenario") -> Scenario:
@@ -313,12 +452,30 @@ def _scenario_with_path(raw: dict[str, Any], path: PathSpec) -> Scenario:
         raise ScenarioError(f"top level: unknown keys {extra}; allowed {sorted(allowed | {'path'})}")
     for req in ("name", "run", "vehicles"):
         if req not in raw:
-            raise ScenarioError(f"top level: missing required key {req!r}")
+            raise ScenarioError(f"top level: missing required key {req!r}; need name, [run] and [[vehicles]]")
     kwargs = {k: _convert(v, hints[k], k) for k, v in raw.items()}
     try:
         return Scenario(path=path, **kwargs)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
+
+
+_TOML_HINTS = {
+    "Invalid value": "expected a number, a quoted string, true/false, a date, [array] or {inline table}",
+    "Cannot overwrite a value": "each key must be given once per table",
+    "Cannot declare": "each [table] must be declared once ([[name]] for an array of tables)",
+}
+
+
+def toml_error(exc: tomllib.TOMLDecodeError) -> str:
+    """One line: ``line L, column C: not valid TOML: <what>; <hint>`` from tomllib's message."""
+    msg = str(exc).splitlines()[0] if str(exc) else "parse error"
+    m = re.fullmatch(r"(.*) \(at line (\d+), column (\d+)\)", msg)
+    where, what = (f"line {m.group(2)}, column {m.group(3)}: ", m.group(1)) if m else ("", msg)
+    if not m and (e := re.fullmatch(r"(.*) \(at end of document\)", msg)):
+        where, what = "at the end of the document: ", e.group(1)
+    hint = next((h for k, h in _TOML_HINTS.items() if what.startswith(k)), "the file must be TOML 1.0")
+    return f"{where}not valid TOML: {what}; {hint}"
 
 
 # --- overrides -----------------------------------------------------------------------------
@@ -365,11 +522,20 @@ def load(path: str | Path, overrides: list[str] = ()) -> Scenario:  # type: igno
     """Read and validate a scenario file, with ``--set`` overrides applied first."""
     p = Path(path)
     try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+        text = p.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ScenarioError(f"{p}: no such scenario file") from None
+    except UnicodeDecodeError as exc:
+        line = p.read_bytes()[: exc.start].count(b"\n") + 1
+        raise ScenarioError(
+            f"{p.name}: line {line}: not valid TOML: must be UTF-8 text ({exc.reason})"
+        ) from None
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read the scenario file: {exc.strerror or exc}") from None
+    try:
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+        raise ScenarioError(f"{p.name}: {toml_error(exc)}") from None
     for o in overrides:
         parts, value = parse_override(o)
         apply_override(raw, parts, value)
@@ -416,8 +582,8 @@ def to_toml(sc: Scenario) -> str:
     tables: list[tuple[str, dict[str, Any]]] = []
     arrays: list[tuple[str, list[dict[str, Any]]]] = []
     for k, v in d.items():
-        if v is None:  # an optional section left out
-            continue
+        if v is None or (isinstance(v, dict) and v and all(x is None for x in v.values())):
+            continue  # an optional section left out, or one with every value at its None default
         if isinstance(v, dict):
             tables.append((k, v))
         elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):

@@ -66,7 +66,7 @@ def test_resolved_toml_reads_back_equal(case1: Path) -> None:
         ("disturbance.0.tau_u='t.real'", "disturbance[0].tau_u: Attribute not allowed"),
         ("disturbance.1.start=0.0", "disturbance: disturbance phases must start at 0 and increase strictly"),
         ("vehicle.m=[1, 2]", "vehicle.m: must be an array of 5 float"),
-        ("schema=2", "schema: this shoal reads schema 1, got 2"),
+        ("schema=2", "schema: must be 1 (the schema this shoal reads), got 2"),
     ],
 )
 def test_bad_values_name_the_key(case1: Path, override: str, message: str) -> None:
