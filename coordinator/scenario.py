@@ -39,13 +39,23 @@ class ScenarioError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class RunSpec:
+    """How long and how finely to run, and what to do when part of a distributed run fails.
+
+    ``on_vehicle_loss`` is what the distributed coordinator does when a vehicle process dies
+    mid-run (crashes, is killed, or stops answering): ``"continue"`` (default) lets the remaining
+    vehicles run to the end without the lost one (its messages simply stop, as if its modem had
+    failed) and reports the loss with the results; ``"abort"`` stops every process at once,
+    keeps what was recorded up to then and ends the run as failed. Either way the run log stays
+    readable.
+    """
+
     duration: float = 200.0  # s, simulated length
     rate: int = 1000  # control steps per second: dt = 1/rate (PAPER.md §11 row 13)
     record_rate: int = 100  # Hz, telemetry samples kept for figures and metrics
     seed: int = 0
     observers: tuple[str, ...] = ("fosmo",)  # one run per observer, compared in one invocation
     engine: Literal["distributed", "inprocess"] = "distributed"  # DESIGN.md §7
-    on_vehicle_loss: Literal["continue", "abort"] = "continue"  # a vehicle lost mid-run (launcher)
+    on_vehicle_loss: Literal["continue", "abort"] = "continue"  # distributed engine, see above
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and math.isfinite(self.duration)):

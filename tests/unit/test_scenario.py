@@ -138,3 +138,13 @@ def test_per_vehicle_comm_periods_shape_the_windows(scenarios_dir: Path) -> None
         load(scenarios_dir / "case2.toml", ["vehicles.2.comm_period=0.0001"])
     with pytest.raises(ScenarioError, match=r"link \(0, 7\) names a vehicle"):
         load(scenarios_dir / "case2.toml", ["channel.topology=[[0, 7]]"])
+
+
+def test_on_vehicle_loss_defaults_to_continue(scenarios_dir: Path) -> None:
+    case2 = scenarios_dir / "case2.toml"
+    assert load(case2).run.on_vehicle_loss == "continue"
+    sc = load(case2, ["run.on_vehicle_loss='abort'"])
+    assert sc.run.on_vehicle_loss == "abort"
+    assert from_dict(tomllib.loads(to_toml(sc))) == sc
+    with pytest.raises(ScenarioError, match=r"run\.on_vehicle_loss: must be one of \['continue', 'abort'\]"):
+        load(case2, ["run.on_vehicle_loss='retry'"])
