@@ -81,6 +81,7 @@ def make_agent_config(sc: Scenario, observer: str) -> AgentConfig:
         guidance=sc.guidance,
         ismc=sc.ismc,
         observer=make_observer(sc, observer),
+        tau_max=sc.actuators.tau_max,
     )
 
 

@@ -137,6 +137,26 @@ class SwitchSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class ActuatorLimits:
+    """Actuator limits ``[actuators]``: |τ_X| ≤ tau_max[0] N, |τ_M| ≤ tau_max[1] N·m, |τ_N| ≤ tau_max[2] N·m.
+
+    The ISMC output is clipped to these after the control law (``vehicle.control.ismc``). Off by
+    default (``None``, unlimited): the paper applies no saturation (PAPER.md §6, §11 row 33).
+    """
+
+    tau_max: tuple[float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.tau_max is not None:
+            for i, lim in enumerate(self.tau_max):
+                if not (lim > 0 and math.isfinite(lim)):
+                    raise ValueError(
+                        f"tau_max: tau_max[{i}] must be a finite limit > 0 (N for X, N·m for M and N), "
+                        f"got {lim}; leave tau_max out for no limit"
+                    )
+
+
+@dataclass(frozen=True, slots=True)
 class PathSpec:
     """The nominal path: ``type`` picks the class, the other keys are its parameters."""
 
@@ -167,6 +187,7 @@ class Scenario:
     ndo: Ndo = field(default_factory=Ndo)
     formation: FormationGains = field(default_factory=FormationGains)
     channel: ChannelSpec = field(default_factory=ChannelSpec)
+    actuators: ActuatorLimits = field(default_factory=ActuatorLimits)
     switch: SwitchSpec | None = None
     provenance: tuple[tuple[str, str], ...] = ()  # written with the resolved scenario, ignored on input
 

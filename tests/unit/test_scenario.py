@@ -148,3 +148,44 @@ def test_on_vehicle_loss_defaults_to_continue(scenarios_dir: Path) -> None:
     assert from_dict(tomllib.loads(to_toml(sc))) == sc
     with pytest.raises(ScenarioError, match=r"run\.on_vehicle_loss: must be one of \['continue', 'abort'\]"):
         load(case2, ["run.on_vehicle_loss='retry'"])
+
+
+@pytest.mark.parametrize("name", ["case1", "case2"])
+def test_the_paper_scenarios_have_no_actuator_limits(scenarios_dir: Path, name: str) -> None:
+    from coordinator.engine import make_agent_config, member_configs
+
+    sc = load(scenarios_dir / f"{name}.toml")
+    assert sc.actuators.tau_max is None  # PAPER.md §11 row 33: no saturation
+    assert make_agent_config(sc, "fosmo").tau_max is None
+    assert all(m.agent.tau_max is None for m in member_configs(sc, "fosmo"))
+    assert "actuators" not in to_toml(sc)  # the resolved scenario of a paper run is unchanged
+
+
+def test_actuator_limits_reach_every_vehicle_and_read_back(scenarios_dir: Path) -> None:
+    from coordinator.engine import member_configs
+
+    sc = load(scenarios_dir / "case2_bursty.toml")
+    assert sc.actuators.tau_max == (2000.0, 3000.0, 3000.0)
+    assert [m.agent.tau_max for m in member_configs(sc, "fosmo")] == [sc.actuators.tau_max] * 3
+    assert from_dict(tomllib.loads(to_toml(sc))) == sc
+    with pytest.raises(ScenarioError, match=r"actuators\.tau_max: tau_max\[1\] must be a finite limit > 0"):
+        load(scenarios_dir / "case2.toml", ["actuators.tau_max=[1.0, 0.0, 1.0]"])
+
+
+def test_actuator_limits_bound_the_applied_torque(scenarios_dir: Path) -> None:
+    """A 2 s formation start-up: unlimited, |τ| exceeds the limits; limited, it never does."""
+    from coordinator.engine import run_formation
+
+    limits = (800.0, 300.0, 600.0)  # N, N·m, N·m: below the start-up peaks (PAPER.md §12.5)
+    base = ["run.duration=2", "run.observers=['ndo']"]
+    free = run_formation(load(scenarios_dir / "case2.toml", base))
+    held = run_formation(load(scenarios_dir / "case2.toml", [*base, f"actuators.tau_max={list(limits)}"]))
+    names = ("tau_X", "tau_M", "tau_N")
+    for i, n in enumerate(names):
+        assert max(r.tau_abs_max[n] for r in free.vehicles.values()) > limits[i]
+        peak = max(r.tau_abs_max[n] for r in held.vehicles.values())
+        assert peak == pytest.approx(limits[i])  # reached (saturated) and never exceeded
+    for r in held.vehicles.values():
+        for i, n in enumerate(names):
+            assert r.tau_abs_max[n] <= limits[i]
+            assert abs(r.traj[n]).max() <= limits[i]
