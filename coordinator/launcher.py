@@ -389,6 +389,8 @@ def _lockstep(
         ) -> None:
             if i in lost:
                 return
+            if i in procs:
+                why = _stopped_reason(procs[i]) or why  # its own words, if it left any
             name = sc.vehicles[i].name
             done = i in got  # it acked this window: it is lost from the next one
             t = (k1 if done else k0) / rate
@@ -445,6 +447,16 @@ def _lockstep(
             progress(k1 / rate, sc.run.duration)
             next_report = k1 + rate
     return last, list(lost.values()), t_first
+
+
+def _stopped_reason(c: Child) -> str:
+    """Why a vehicle stopped itself, from the last line of its log (``vehicle.process`` prints it
+    before it reports on ``status`` and exits: the status message may arrive after its token goes)."""
+    mark = f"shoal vehicle {c.index}: stopped: "
+    for line in reversed(_tail(c.log_path, 5).splitlines()):
+        if mark in line:
+            return line.split(mark, 1)[1].strip()
+    return ""
 
 
 def _await_exit(children: list[Child]) -> None:

@@ -41,12 +41,14 @@ class ScenarioError(ValueError):
 class RunSpec:
     """How long and how finely to run, and what to do when part of a distributed run fails.
 
-    ``on_vehicle_loss`` is what the distributed coordinator does when a vehicle process dies
-    mid-run (crashes, is killed, or stops answering): ``"continue"`` (default) lets the remaining
-    vehicles run to the end without the lost one (its messages simply stop, as if its modem had
-    failed) and reports the loss with the results; ``"abort"`` stops every process at once,
-    keeps what was recorded up to then and ends the run as failed. Either way the run log stays
-    readable.
+    ``on_vehicle_loss`` is what a run does when a vehicle is lost mid-run: its process dies or
+    is killed (distributed engine), or its state stops being finite (either engine):
+    ``"continue"`` (default) lets the remaining vehicles run to the end without the lost one (its
+    messages simply stop, as if its modem had failed; its trajectory ends with the last window
+    it completed), reports the loss in ``metrics.json`` (``vehicle_loss``, ``errors``) and exits 1;
+    ``"abort"`` stops every process at once, keeps what was recorded up to then and ends the run
+    as failed. Either way the run log stays readable. A vehicle that hangs without dying is not
+    detected as lost (its grant is resent every 2 s).
     """
 
     duration: float = 200.0  # s, simulated length

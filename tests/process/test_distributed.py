@@ -90,7 +90,12 @@ def _start_run(tmp_path: Path, duration: float) -> tuple[subprocess.Popen[bytes]
         "-o",
         str(out),
     ]
-    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=(tmp_path / "shoal.err").open("wb"))
+    p = subprocess.Popen(  # SIGINT as at a terminal: a shell running us in the background ignores it
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=(tmp_path / "shoal.err").open("wb"),
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     return p, out
 
 
