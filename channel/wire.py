@@ -290,19 +290,27 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
 # --- a message the recorder refused, as it keeps it for the post-mortem (coordinator/runlog.py) ----
 
 
+REJECTED_KEEP_BYTES = 256  # of a refused payload and attachment: enough to tell what it was
+
+
 def encode_rejected(reason: str, payload: bytes, attachment: bytes | None) -> bytes:
-    out: bytes = msgpack.packb([reason, payload, attachment], use_bin_type=True)
+    """[reason, payload size, its first bytes, the attachment's first bytes or None]: a flood of
+    huge payloads cannot fill the log."""
+    keep = REJECTED_KEEP_BYTES
+    head = None if attachment is None else attachment[:keep]
+    out: bytes = msgpack.packb([reason, len(payload), payload[:keep], head], use_bin_type=True)
     return out
 
 
-def decode_rejected(data: bytes) -> tuple[str, bytes, bytes | None]:
+def decode_rejected(data: bytes) -> tuple[str, int, bytes, bytes | None]:
+    """(reason, payload size in bytes, its first bytes, the attachment's first bytes or None)."""
     try:
         obj = msgpack.unpackb(bytes(data), raw=False, use_list=True)
     except Exception as exc:
         raise WireError(f"rejected record: not msgpack: {exc}") from None
     if not (
-        isinstance(obj, list) and len(obj) == 3 and isinstance(obj[0], str) and isinstance(obj[1], bytes)
-        and (obj[2] is None or isinstance(obj[2], bytes))
+        isinstance(obj, list) and len(obj) == 4 and isinstance(obj[0], str) and isinstance(obj[1], int)
+        and isinstance(obj[2], bytes) and (obj[3] is None or isinstance(obj[3], bytes))
     ):  # fmt: skip
-        raise WireError("rejected record: expected [reason, payload, attachment]")
-    return obj[0], obj[1], obj[2]
+        raise WireError("rejected record: expected [reason, size, payload head, attachment head]")
+    return obj[0], obj[1], obj[2], obj[3]

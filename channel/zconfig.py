@@ -73,7 +73,8 @@ def listen_locators(session: zenoh.Session) -> list[str]:
 
 def reliable_publisher(session: zenoh.Session, key: str, bulk: bool = False) -> zenoh.Publisher:
     """A publisher that blocks rather than drops (ZENOH.md §4): REAL_TIME priority for clock,
-    control, acks and coordination; DATA for bulk telemetry."""
+    control and coordination; DATA for bulk telemetry and for what must not overtake it (a
+    vehicle's ack follows its window's telemetry: one priority keeps them in order)."""
     return session.declare_publisher(
         key,
         congestion_control=zenoh.CongestionControl.BLOCK,

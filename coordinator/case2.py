@@ -167,7 +167,10 @@ def run_case2(
         if res.lost:
             trajs, loss = analysed_span(trajs, res.lost)
         iotas = {vname: v.iota for vname, v in zip(names, sc.vehicles, strict=True) if vname in trajs}
-        m = formation_analysis.formation_metrics(trajs, iotas, switch)
+        rows = min(len(t["t"]) for t in trajs.values())
+        m = (
+            formation_analysis.formation_metrics(trajs, iotas, switch) if rows else {}
+        )  # {}: nothing to analyse
         m["tau_max"] = {vname: r.tau_abs_max for vname, r in res.vehicles.items()}
         m["channel"] = res.channel
         m["links"] = link_metrics(res, names)
@@ -182,11 +185,18 @@ def run_case2(
         m["wall_s"] = round(res.wall_s, 3)
         metrics["variants"][name] = m
         fig_dir = run_dir / "figures" if i == 0 else run_dir / "figures" / name
-        figures += formation_plots.plot_case2(trajs, iotas, switch, fig_dir)
+        if len(trajs) >= 2 and rows >= 2:
+            figures += formation_plots.plot_case2(trajs, iotas, switch, fig_dir)
+        else:
+            print(f"shoal: {name}: no formation figures: the analysed span has {len(trajs)} vehicle(s) "
+                  f"and {rows} sample(s)", file=sys.stderr)  # fmt: skip
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    analysed = {n: m for n, m in metrics["variants"].items() if "distances" in m}
     (run_dir / "comparison.md").write_text(
-        formation_analysis.formation_comparison_markdown(metrics["variants"]), encoding="utf-8"
-    )
+        formation_analysis.formation_comparison_markdown(analysed) if analysed
+        else "No formation metrics: every variant lost its leader before the first sample.\n",
+        encoding="utf-8",
+    )  # fmt: skip
     print(f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr)
     return {"run_dir": str(run_dir), "variants": list(results), "figures": [str(f) for f in figures],
             "errors": errors}  # fmt: skip

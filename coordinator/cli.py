@@ -24,6 +24,7 @@ from typing import TextIO
 
 import numpy as np
 
+from channel import auth
 from coordinator.launcher import EngineOptions, RunFailed
 from coordinator.scenario import Scenario, ScenarioError, load, to_toml
 
@@ -156,9 +157,13 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
     sc = load(args.scenario)
     if not 0 <= args.index < len(sc.vehicles):
         raise ScenarioError(f"--index {args.index}: the scenario has vehicles 0..{len(sc.vehicles) - 1}")
+    try:
+        key = auth.key_from_env()
+    except ValueError as exc:
+        raise ScenarioError(f"shoal vehicle: {exc}") from None
     rt = make_runtime(sc, member_configs(sc, args.observer)[args.index], args.observer, keep="window")
     user, password = os.environ.get("SHOAL_ZENOH_USER"), os.environ.get("SHOAL_ZENOH_PASSWORD")
-    return serve(rt, args.index, args.run_id, [args.connect], user, password)
+    return serve(rt, args.index, args.run_id, [args.connect], user, password, key)
 
 
 def cmd_export(args: argparse.Namespace) -> int:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -198,14 +198,15 @@ def run_formation(
         for i, (rt, send, ev) in enumerate(zip(rts, senders, events, strict=True)):
             if i in lost:
                 continue
-            tmax = list(rt.rec.tmax)
+            tmax, counts = list(rt.rec.tmax), replace(rt.inbox.stats)
+            counts.received_from = dict(counts.received_from)
             try:
                 ev += rt.run(k0, k1, send, front)
             except SimulationDiverged as exc:  # the vehicle stops, as its process would (vehicle.process)
                 if sc.run.on_vehicle_loss == "abort":
                     raise RunFailed(f"{exc}; run.on_vehicle_loss = 'abort' stops the run") from None
                 lost[i] = Loss(sc.vehicles[i].name, i, w, k0 / rate, str(exc))
-                rt.rec.tmax = tmax  # its process publishes the maxima of the windows it completed
+                rt.rec.tmax, rt.inbox.stats = tmax, counts  # as its process last reported: windows completed
                 if len(lost) == len(rts):
                     why = f"every vehicle was lost, the last at t = {k0 / rate:.3f} s: {exc}"
                     raise RunFailed(why) from None

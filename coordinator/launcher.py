@@ -186,20 +186,28 @@ def run_distributed(
     }  # fmt: skip
     header_path.write_text(json.dumps(header, indent=2), encoding="utf-8")
     record = RunRecord(run_dir / ("run.json" if log_name == "run" else f"{log_name}.run.json"))
-    secret_dir = Path(tempfile.mkdtemp(prefix="shoal-"))  # 0700: the router's credential file
-    if connect:
-        user = os.environ.get("SHOAL_ZENOH_USER") or None
-        key = auth.key_from_env() if auth.KEY_ENV in os.environ else auth.new_key()  # shared, or this run's
-        creds = Credentials(user, os.environ.get("SHOAL_ZENOH_PASSWORD"), key)
-        cfg = local_config("client", connect=[connect], lease_ms=None, user=user, password=creds.password)
-    else:
-        creds = Credentials.generate()
-        cfg = _router_config(creds, secret_dir)
     children: list[Child] = []
     t_start = time.time()
     status = "failed"
+    secret_dir = Path(tempfile.mkdtemp(prefix="shoal-"))  # 0700: the router's credential file
     try:
-        with zenoh.open(cfg) as session:
+        if connect:
+            user = os.environ.get("SHOAL_ZENOH_USER") or None
+            try:  # a shared key if one is given, else this run's
+                key = auth.key_from_env() if auth.KEY_ENV in os.environ else auth.new_key()
+            except ValueError as exc:
+                raise RunFailed(str(exc)) from None
+            creds = Credentials(user, os.environ.get("SHOAL_ZENOH_PASSWORD"), key)
+            cfg = local_config("client", connect=[connect], lease_ms=None, user=user, password=creds.password)
+        else:
+            creds = Credentials.generate()
+            cfg = _router_config(creds, secret_dir)
+        try:
+            session = zenoh.open(cfg)
+        except zenoh.ZError as exc:
+            where = f"the router at {connect}" if connect else "a router on 127.0.0.1"
+            raise RunFailed(f"cannot open a Zenoh session with {where}: {exc}") from None
+        with session:
             locator = connect or listen_locators(session)[0]
             result = _drive(sc, observer, session, locator, run_id, run_dir, scenario_path, header_path,
                             log_path, record, children, progress, clock, speed, creds)  # fmt: skip
@@ -398,10 +406,12 @@ def _lockstep(
                 raise RunFailed(f"vehicle {name} lost at t = {t:.3f} s ({why}); "
                                 "run.on_vehicle_loss = 'abort' stops the run")  # fmt: skip
             lost[i] = Loss(name, i, w + done, t, why, time.time())
+            if i in procs and procs[i].popen.poll() is None:  # lost but running (its token went): stop it
+                procs[i].popen.send_signal(signal.SIGTERM)
             print(f"shoal: vehicle {name} lost at t = {t:.3f} s ({why}); the others go on "
                   "(run.on_vehicle_loss = 'continue')", file=sys.stderr, flush=True)  # fmt: skip
             if len(lost) == n:
-                raise RunFailed(f"every vehicle was lost, the last one at t = {t:.3f} s")
+                raise RunFailed(f"every vehicle was lost, the last one at t = {t:.3f} s ({why})")
 
         sent_at = time.monotonic()
         while any(i not in got for i in range(n) if i not in lost):
@@ -415,7 +425,7 @@ def _lockstep(
                 if i is None or msg is None:
                     pass
                 elif isinstance(msg, wire.Ack) and msg.src == i:
-                    if msg.w == w:
+                    if msg.w == w and i not in lost:  # a lost vehicle's late ack moves nothing
                         got[i] = msg
                 elif isinstance(msg, wire.Control) and key == keys.status(run_id, i):
                     lose(i, msg.why)
@@ -492,6 +502,13 @@ def _read_back(sc: Scenario, observer: str, log_path: Path, result: dict[str, An
     rate, every = sc.run.rate, sc.run.rate // sc.run.record_rate
     for i, v in enumerate(sc.vehicles):
         until = lost[i].window if i in lost else None  # a lost vehicle: the windows it completed
+        if until is not None:
+            have = log.windows(i).tolist()
+            whole = next((w for w, got in enumerate(have) if w != got), len(have))  # first gap
+            if whole < until:
+                problems.append(f"vehicle {v.name}: the log lacks its telemetry from window {whole} on, "
+                                f"which it acked before it was lost; its trajectory ends there")  # fmt: skip
+                until = whole
         tel = log.telemetry(i, until)
         traj = {k: tel[k] for k in FORMATION_FIELDS}
         if i in lost:

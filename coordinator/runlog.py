@@ -20,13 +20,15 @@ Layout (MCAP, https://mcap.dev/spec; one file per run, ``RUN_DIR/run.mcap``):
   ``k0 / rate`` of a Grant on ``clock`` or of a Telemetry block. Otherwise it is the log time (wall
   clock ns). Simulated times stay below 10**18 ns (31 years) and wall times above, so the two
   never mix up. ``sequence`` counts 0, 1, 2, … per channel.
-* **Zenoh attachments** (the sender's true position on ``auv/<i>/s``) go on a second channel with
+* **Zenoh attachments** (the authentication tag and counter of ``channel.auth``, followed on
+  ``auv/<i>/s`` by the sender's true position) go on a second channel with
   the same topic, encoding ``shoal-attachment`` and channel metadata ``{"part": "attachment"}``.
   Each carries the sequence number of the payload message it came with.
 * **Rejected samples**: what failed the run's authentication (``channel.auth``: no or a bad tag,
   a replay, too large) goes on a channel with the same topic and encoding ``shoal-rejected``,
-  each message ``wire.encode_rejected(reason, payload, attachment)``, so nothing that reached the
-  recorder is lost and nothing unauthenticated is read as the run's data.
+  each message ``wire.encode_rejected(reason, payload, attachment)`` (the reason, the payload's
+  size and the first 256 bytes of payload and attachment), so every refusal is on record, a flood
+  of huge payloads cannot fill the disk, and nothing unauthenticated is read as the run's data.
 * **Liveliness**: one channel per token key (``shoal/<run>/alive/...``), encoding
   ``shoal-liveliness``, data ``b"put"`` (token appeared) or ``b"delete"`` (process gone).
 * **Metadata "shoal.end"** just before the summary: ``reason`` (stop, abort, coordinator-lost,
@@ -371,8 +373,9 @@ class RunLog:
         blocks = self._blocks(vehicle)
         return dict(blocks[-1].rejected) if blocks else {}
 
-    def rejected(self) -> list[tuple[str, str, bytes, bytes | None]]:
-        """Every sample the recorder refused: (key, reason, payload, attachment), in order per key."""
+    def rejected(self) -> list[tuple[str, str, int, bytes, bytes | None]]:
+        """Every sample the recorder refused, in order per key: (key, reason, payload size, the
+        payload's first bytes, the attachment's first bytes or None; ``wire.REJECTED_KEEP_BYTES``)."""
         out = []
         for key, entries in self._rejected.items():
             for e in entries:
@@ -383,7 +386,7 @@ class RunLog:
     def rejected_counts(self) -> dict[str, int]:
         """How many samples the recorder refused, by reason."""
         counts: dict[str, int] = {}
-        for _key, reason, _payload, _att in self.rejected():
+        for _key, reason, *_ in self.rejected():
             counts[reason] = counts.get(reason, 0) + 1
         return counts
 

@@ -94,7 +94,7 @@ def _serve(
     tr = ZenohTransport(session)  # coordination messages go through the Transport interface
     signer, verifier = auth.Signer(key), auth.Verifier(key)
     s_key = keys.path_param(run_id, index)
-    ack_pub = SealedPublisher(session, keys.ack(run_id, index), signer)
+    ack_pub = SealedPublisher(session, keys.ack(run_id, index), signer, bulk=True)  # behind its telemetry
     tel_pub = SealedPublisher(session, keys.telemetry(run_id, index), signer, bulk=True)
     ev_pub = SealedPublisher(session, keys.events(run_id, index), signer, bulk=True)
     status_pub = SealedPublisher(session, keys.status(run_id, index), signer)

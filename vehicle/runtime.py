@@ -187,4 +187,7 @@ class VehicleRuntime:
                 raise  # a bug, not a divergence
             why = f"{type(exc).__name__}: {exc}"
             raise SimulationDiverged(f"{self.who}: diverged at t = {k / self._rate:.3f} s ({why})") from None
+        if not all(map(math.isfinite, self.state_vector())):  # the state a window boundary publishes
+            why = "state not finite"
+            raise SimulationDiverged(f"{self.who}: diverged by t = {k1 / self._rate:.3f} s ({why})")
         return box.drain_events()

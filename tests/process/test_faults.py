@@ -13,7 +13,7 @@ garbage, forgeries and replays on every key. Checked:
   others finish exactly as they would have, with ``"abort"`` the run stops; the log is readable;
 * the leader killed: the followers go on extrapolating, and its age of information grows;
 * the recorder killed: the run stops with a clear message and a readable partial log;
-* two runs at once on one machine do not meet.
+* two runs at once on one machine do not meet, each on its own router or both on one.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import pytest
 import zenoh
 
 from channel import auth, keys, wire
-from channel.zconfig import local_config
+from channel.zconfig import listen_locators, local_config
 from coordinator.engine import run_formation
 from coordinator.runlog import read_log
 from coordinator.scenario import load
@@ -50,11 +50,11 @@ WAIT_S = 60.0  # generous bound for "eventually"; never a sleep where a conditio
 class Run:
     """``shoal run case2`` as a child process, and what it wrote."""
 
-    def __init__(self, tmp: Path, name: str, overrides: list[str]) -> None:
+    def __init__(self, tmp: Path, name: str, overrides: list[str], args: tuple[str, ...] = ()) -> None:
         self.out = tmp / name
         self.err = tmp / f"{name}.err"
         self.overrides = [f"run.duration={DURATION}", *overrides]
-        cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "-o", str(self.out)]
+        cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "-o", str(self.out), *args]
         for o in self.overrides:
             cmd += ["--set", o]
         with self.err.open("wb") as f:
@@ -256,9 +256,9 @@ def test_intruders_cannot_join_and_change_nothing(runs: list[Run], tmp_path: Pat
         assert rej[who].get("replayed", 0) > 0, (who, rej)
     assert rej["coordinator"].get("unauthenticated", 0) > 0
     assert sum(rej["recorder"].values()) == sent  # it hears every key: it refused every message
-    log = read_log(run.out / "run.mcap")
-    assert sum(log.rejected_counts().values()) == sum(rej["recorder"].values())
-    assert all(log.rejections(i) == rej[v] for i, v in enumerate(("leader", "f1", "f2")))
+    kept = read_log(run.out / "run.mcap").rejected()  # on record, but cut short: a flood cannot fill the disk
+    assert len(kept) == sent and max(size for _, _, size, _, _ in kept) > wire.MAX_RUNTIME_BYTES
+    assert all(len(head) <= wire.REJECTED_KEEP_BYTES for _, _, _, head, _ in kept)
 
 
 # --- crashed processes ---------------------------------------------------------------------
@@ -362,11 +362,26 @@ def test_a_diverging_vehicle_stops_alone_exactly_as_in_process(runs: list[Run], 
 # --- concurrency ---------------------------------------------------------------------------
 
 
-def test_two_runs_at_once_do_not_meet(runs: list[Run], tmp_path: Path) -> None:
-    a, b = Run(tmp_path, "a", []), Run(tmp_path, "b", [])
+@pytest.mark.parametrize("router", ["embedded", "shared"])
+def test_two_runs_at_once_do_not_meet(runs: list[Run], tmp_path: Path, router: str) -> None:
+    """Each with its own router, or both on one external router (``--connect``), where anything
+    of one run that reached the other would be refused under the other's key and counted."""
+    shared = None
+    if router == "shared":
+        shared = zenoh.open(local_config("router", listen=["tcp/127.0.0.1:0"], adminspace=True))
+    try:
+        args = () if shared is None else ("--connect", listen_locators(shared)[0])
+        _two_runs(runs, tmp_path, args)
+    finally:
+        if shared is not None:
+            shared.close()
+
+
+def _two_runs(runs: list[Run], tmp_path: Path, args: tuple[str, ...]) -> None:
+    a, b = Run(tmp_path, "a", [], args), Run(tmp_path, "b", [], args)
     runs += [a, b]
     ia, ib = a.running(), b.running()
-    assert ia["run_id"] != ib["run_id"] and ia["router"] != ib["router"]
+    assert ia["run_id"] != ib["run_id"] and (args or ia["router"] != ib["router"])
     assert _environ(_pid(ia, "f1"))[auth.KEY_ENV] != _environ(_pid(ib, "f1"))[auth.KEY_ENV]
     assert a.wait() == 0, a.stderr()
     assert b.wait() == 0, b.stderr()

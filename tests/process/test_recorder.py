@@ -369,7 +369,9 @@ def test_records_exactly_what_was_published(
     ]
     wall = time.time_ns()
     assert all(wall - 120 * 10**9 < e.log_time <= wall for k in synth.sent for e in log.entries(k))
-    assert sorted((k, r) for k, r, _, _ in log.rejected()) == sorted((k, r) for k, _, _, r in forged)
+    assert sorted((k, r) for k, r, *_ in log.rejected()) == sorted((k, r) for k, _, _, r in forged)
+    oversized = next(x for x in log.rejected() if x[1] == auth.OVERSIZED)
+    assert oversized[2] == wire.MAX_RUNTIME_BYTES + 1 and len(oversized[3]) == wire.REJECTED_KEEP_BYTES
     assert log.rejected_counts() == {"unauthenticated": 3, "replayed": 1, "oversized": 1}
     tokens = {(k, up) for _, k, up in log.liveliness}
     assert (keys.alive(run_id, "coordinator"), True) in tokens
