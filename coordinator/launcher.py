@@ -13,10 +13,11 @@ Security (DESIGN.md §10, ZENOH.md §13): the embedded router listens on 127.0.0
 only clients with the run's credentials, a random user and password made at launch; every message
 carries an HMAC under a random per-run key (``channel.auth``). Both reach the children in their
 environment (``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``, ``SHOAL_RUN_KEY``), never on a command
-line; the router's credential file lives in a private temporary directory (0700, file 0600)
-removed at the end of the run. With ``connect`` the external router's credentials come from the
-coordinator's own environment, and so does the message key if ``SHOAL_RUN_KEY`` is set (so that
-vehicles started by hand on other hosts can share it); otherwise it is made for the run.
+line. The router's credential file lives in a private temporary directory (0700, file 0600)
+only until the router has read it, when its session opens, so not even a kill -9 leaves it
+behind. With ``connect`` the external router's credentials come from the coordinator's own
+environment, and so does the message key if ``SHOAL_RUN_KEY`` is set (so that vehicles started
+by hand on other hosts can share it); otherwise it is made for the run.
 
 Supervision: a vehicle whose process exits, whose liveliness token goes, or that reports a
 failure (a non-finite state) is lost. ``run.on_vehicle_loss = "continue"`` takes it out of the
@@ -207,6 +208,7 @@ def run_distributed(
         except zenoh.ZError as exc:
             where = f"the router at {connect}" if connect else "a router on 127.0.0.1"
             raise RunFailed(f"cannot open a Zenoh session with {where}: {exc}") from None
+        shutil.rmtree(secret_dir, ignore_errors=True)  # read at open: gone before any child starts
         with session:
             locator = connect or listen_locators(session)[0]
             result = _drive(sc, observer, session, locator, run_id, run_dir, scenario_path, header_path,

@@ -24,6 +24,7 @@ import queue
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -213,6 +214,8 @@ def test_intruders_cannot_join_and_change_nothing(runs: list[Run], tmp_path: Pat
     for p in info["processes"]:  # never on a command line (ps shows those to every user)
         cmdline = Path(f"/proc/{p['pid']}/cmdline").read_bytes().decode(errors="replace")
         assert not any(x in cmdline for x in secret), p["name"]
+    for f in Path(tempfile.gettempdir()).glob("shoal-*/credentials"):  # read by the router, then gone
+        assert secret[0] not in f.read_text(), f
     with pytest.raises(zenoh.ZError):
         _session(locator, None).close()
     with pytest.raises(zenoh.ZError):
@@ -242,6 +245,9 @@ def test_intruders_cannot_join_and_change_nothing(runs: list[Run], tmp_path: Pat
             sent += 1
         _await_window(intruder, run_id, 0, 40, run)  # everything above has long arrived
     assert run.wait() == 0, run.stderr()
+    for f in (x for x in run.out.rglob("*") if x.is_file()):  # nothing of the run keeps a secret
+        data = f.read_bytes()
+        assert not any(x.encode() in data for x in secret) and bytes.fromhex(secret[1]) not in data, f
     m = run.metrics()
     assert m["errors"] == []
     ref = _reference(run.overrides)
