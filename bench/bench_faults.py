@@ -7,6 +7,7 @@ has acked window 20 (t = 2 s), does one thing to it:
 
 * ``follower``: SIGKILL f2. Detection = the coordinator's ``detected_at`` (metrics.json) minus the
   kill time; the run must finish with the others.
+* ``hung``: SIGSTOP f2: it is there but silent, until its 1 s Zenoh lease runs out.
 * ``leader``: SIGKILL the leader; also reports the followers' age of information at the end.
 * ``recorder``: SIGKILL the recorder. Time until ``shoal run`` has exited and every child is gone.
 * ``coordinator``: SIGKILL ``shoal run`` itself. Time until every vehicle and the recorder are gone.
@@ -42,7 +43,7 @@ from channel.zconfig import local_config
 from coordinator.runlog import read_log
 
 ROOT = Path(__file__).resolve().parents[1]
-KINDS = ("follower", "leader", "recorder", "coordinator", "sigterm", "no-credentials")
+KINDS = ("follower", "hung", "leader", "recorder", "coordinator", "sigterm", "no-credentials")
 
 
 def _environ(pid: int) -> dict[str, str]:
@@ -124,6 +125,8 @@ def trial(kind: str, out: Path, duration: float) -> dict[str, Any]:
         t_wall, t0 = time.time(), time.monotonic()
         if kind in ("follower", "leader", "recorder"):
             os.kill(_pid(run, {"follower": "f2"}.get(kind, kind)), signal.SIGKILL)
+        elif kind == "hung":
+            os.kill(_pid(run, "f2"), signal.SIGSTOP)
         elif kind == "coordinator":
             p.kill()
         else:
@@ -169,7 +172,8 @@ def main() -> None:
             ap.error(f"--kinds: unknown {k!r}, allowed {','.join(KINDS)}")
     base = a.out or Path(tempfile.mkdtemp(prefix="shoal-faults-"))
     measured = {
-        "follower": "kill → detected", "leader": "kill → detected", "recorder": "kill → all exited",
+        "follower": "kill → detected", "hung": "SIGSTOP → detected", "leader": "kill → detected",
+        "recorder": "kill → all exited",
         "coordinator": "kill → all children gone", "sigterm": "SIGTERM → all exited",
         "no-credentials": "refusal takes",
     }  # fmt: skip

@@ -408,8 +408,8 @@ def _lockstep(
                 raise RunFailed(f"vehicle {name} lost at t = {t:.3f} s ({why}); "
                                 "run.on_vehicle_loss = 'abort' stops the run")  # fmt: skip
             lost[i] = Loss(name, i, w + done, t, why, time.time())
-            if i in procs and procs[i].popen.poll() is None:  # lost but running (its token went): stop it
-                procs[i].popen.send_signal(signal.SIGTERM)
+            if i in procs and procs[i].popen.poll() is None:  # lost but there (hung: its lease ran out)
+                procs[i].popen.kill()  # out of the run; a stopped or hung process ignores SIGTERM
             print(f"shoal: vehicle {name} lost at t = {t:.3f} s ({why}); the others go on "
                   "(run.on_vehicle_loss = 'continue')", file=sys.stderr, flush=True)  # fmt: skip
             if len(lost) == n:

@@ -306,6 +306,24 @@ def test_a_killed_follower_is_noticed_within_1_s_and_the_others_finish(
     assert read_log(run.out / "run.mcap").telemetry(2)["t"].size >= rows
 
 
+def test_a_hung_follower_is_lost_when_its_lease_runs_out(runs: list[Run], tmp_path: Path) -> None:
+    """SIGSTOP: the process is there but silent; the router drops it after its 1 s lease."""
+    run = Run(tmp_path, "hung_f1", [])
+    runs.append(run)
+    info = run.running()
+    pid = _pid(info, "f1")
+    with _session(info["router"], _environ(pid)) as s:
+        _await_window(s, info["run_id"], 0, 20, run)
+    t_stop = time.time()
+    os.kill(pid, signal.SIGSTOP)
+    assert run.wait() == 1, run.stderr()
+    assert time.time() - t_stop < 20.0  # the coordinator killed it: nothing waits for it at the end
+    (loss,) = run.metrics()["vehicle_loss"]["lost"]
+    assert loss["vehicle"] == "f1" and "liveliness" in loss["reason"]
+    assert 0.5 < loss["detected_at"] - t_stop < 2.5, loss  # the lease is 1 s
+    assert not _alive(pid)
+
+
 def test_with_abort_a_killed_follower_stops_the_run(runs: list[Run], tmp_path: Path) -> None:
     run = Run(tmp_path, "abort", ["run.on_vehicle_loss='abort'"])
     runs.append(run)
