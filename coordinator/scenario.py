@@ -47,8 +47,8 @@ class RunSpec:
     messages simply stop, as if its modem had failed; its trajectory ends with the last window
     it completed), reports the loss in ``metrics.json`` (``vehicle_loss``, ``errors``) and exits 1;
     ``"abort"`` stops every process at once, keeps what was recorded up to then and ends the run
-    as failed. Either way the run log stays readable. A vehicle that hangs without dying is not
-    detected as lost (its grant is resent every 2 s).
+    as failed. Either way the run log stays readable. A process that hangs as a whole is lost when
+    its 1 s Zenoh lease runs out; a hang of its main thread alone is not detected.
     """
 
     duration: float = 200.0  # s, simulated length
