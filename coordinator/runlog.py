@@ -302,21 +302,24 @@ class RunLog:
         if not ok or (n is not None and vehicle >= n):
             raise ValueError(f"vehicle must be an index in [0, {n}), got {vehicle!r}")
 
-    def _blocks(self, vehicle: int, until_window: int | None = None) -> list[wire.Telemetry]:
+    def _chosen(self, vehicle: int, until_window: int | None = None) -> list[tuple[int, Entry]]:
+        """(window, entry) of the telemetry blocks that count, in window order: the first copy of
+        each window that decodes (a resent grant repeats a block), up to ``until_window`` (excluded).
+        Decoded one at a time and dropped, so a long run is never held twice."""
         self._vehicle(vehicle)
-        seen: dict[int, wire.Telemetry] = {}
+        first: dict[int, Entry] = {}
         for e in self._entries.get(keys.telemetry(self.run_id, vehicle), ()):
-            try:
-                m = wire.decode_runtime(e.data)
-            except wire.WireError:
-                continue
-            if isinstance(m, wire.Telemetry) and m.src == vehicle and m.w not in seen:
-                seen[m.w] = m  # a repeated window (resent grant) keeps its first block
-        return [seen[w] for w in sorted(seen) if until_window is None or w < until_window]
+            m = _telemetry(e)
+            if m is not None and m.src == vehicle and m.w not in first:
+                first[m.w] = e
+        return [(w, first[w]) for w in sorted(first) if until_window is None or w < until_window]
+
+    def _blocks(self, vehicle: int, until_window: int | None = None) -> list[wire.Telemetry]:
+        return [b for _, e in self._chosen(vehicle, until_window) if (b := _telemetry(e)) is not None]
 
     def windows(self, vehicle: int) -> np.ndarray:
         """Window indices of the telemetry blocks ``telemetry(vehicle)`` concatenates, in order."""
-        return np.array([b.w for b in self._blocks(vehicle)], dtype=np.int64)
+        return np.array([w for w, _ in self._chosen(vehicle)], dtype=np.int64)
 
     def telemetry(self, vehicle: int, until_window: int | None = None) -> dict[str, np.ndarray]:
         """Vehicle ``vehicle``'s recorded rows as one float64 array per ``header["fields"]`` entry.
@@ -330,17 +333,26 @@ class RunLog:
         if not isinstance(fields, list) or not fields or not all(isinstance(f, str) for f in fields):
             raise ValueError(f"{self.path}: the header has no list of telemetry field names")
         nf = len(fields)
-        blocks = self._blocks(vehicle, until_window)
-        for b in blocks:
+        chosen = self._chosen(vehicle, until_window)
+        sizes = []
+        for w, e in chosen:  # a second decoding, one block at a time: the columns are filled in place
+            b = _telemetry(e)
+            assert b is not None  # it decoded in _chosen
             if b.n_fields != nf:
                 raise ValueError(
-                    f"{self.path}: vehicle {vehicle}, window {b.w}: {b.n_fields} fields per row, "
+                    f"{self.path}: vehicle {vehicle}, window {w}: {b.n_fields} fields per row, "
                     f"the header names {nf}"
                 )
-        rows = np.frombuffer(b"".join(b.rows for b in blocks), dtype="<f8").reshape(-1, nf)
-        cols = rows.T.astype(np.float64, copy=True)  # C order: every column is contiguous
+            sizes.append(len(b.rows) // (8 * nf))
+        cols = np.empty((nf, sum(sizes)))  # C order: every column is contiguous
+        r, tmax = 0, (0.0, 0.0, 0.0)
+        for (_, e), n in zip(chosen, sizes, strict=True):
+            b = _telemetry(e)
+            assert b is not None
+            cols[:, r : r + n] = np.frombuffer(b.rows, dtype="<f8").reshape(n, nf).T
+            r, tmax = r + n, b.tau_abs_max
         out = {name: cols[j] for j, name in enumerate(fields)}
-        out["tau_abs_max"] = np.array(blocks[-1].tau_abs_max if blocks else (0.0, 0.0, 0.0), dtype=np.float64)
+        out["tau_abs_max"] = np.array(tmax, dtype=np.float64)
         return out
 
     def states(self, vehicle: int) -> dict[str, np.ndarray]:
@@ -370,8 +382,9 @@ class RunLog:
 
     def rejections(self, vehicle: int) -> dict[str, int]:
         """What vehicle ``vehicle`` had dropped by its last telemetry block, by reason (``channel.auth``)."""
-        blocks = self._blocks(vehicle)
-        return dict(blocks[-1].rejected) if blocks else {}
+        chosen = self._chosen(vehicle)
+        last = _telemetry(chosen[-1][1]) if chosen else None
+        return dict(last.rejected) if last is not None else {}
 
     def rejected(self) -> list[tuple[str, str, int, bytes, bytes | None]]:
         """Every sample the recorder refused, in order per key: (key, reason, payload size, the
@@ -410,6 +423,15 @@ class RunLog:
             "seq": np.array(seq, dtype=np.int64), "t": np.array(t, dtype=np.float64),
             "s": np.array(s, dtype=np.float64), "log_time": np.array(lt, dtype=np.int64),
         }  # fmt: skip
+
+
+def _telemetry(e: Entry) -> wire.Telemetry | None:
+    """The Telemetry block an entry holds, or None if it holds anything else."""
+    try:
+        m = wire.decode_runtime(e.data)
+    except wire.WireError:
+        return None
+    return m if isinstance(m, wire.Telemetry) else None
 
 
 def read_log(path: str | os.PathLike[str]) -> RunLog:
