@@ -57,7 +57,7 @@ class RunSpec:
     seed: int = 0
     observers: tuple[str, ...] = ("fosmo",)  # one run per observer, compared in one invocation
     engine: Literal["distributed", "inprocess"] = "distributed"  # DESIGN.md §7
-    on_vehicle_loss: Literal["continue", "abort"] = "continue"  # distributed engine, see above
+    on_vehicle_loss: Literal["continue", "abort"] = "continue"  # see above
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and math.isfinite(self.duration)):
