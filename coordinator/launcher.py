@@ -502,15 +502,15 @@ def _read_back(sc: Scenario, observer: str, log_path: Path, result: dict[str, An
     vehicles: dict[str, RunResult] = {}
     problems: list[str] = []
     rate, every = sc.run.rate, sc.run.rate // sc.run.record_rate
+    n_windows = len(lockstep_windows(sc))
     for i, v in enumerate(sc.vehicles):
-        until = lost[i].window if i in lost else None  # a lost vehicle: the windows it completed
-        if until is not None:
-            have = log.windows(i).tolist()
-            whole = next((w for w, got in enumerate(have) if w != got), len(have))  # first gap
-            if whole < until:
-                problems.append(f"vehicle {v.name}: the log lacks its telemetry from window {whole} on, "
-                                f"which it acked before it was lost; its trajectory ends there")  # fmt: skip
-                until = whole
+        until = lost[i].window if i in lost else n_windows  # a lost vehicle: the windows it completed
+        have = log.windows(i).tolist()
+        whole = next((w for w, got in enumerate(have) if w != got), len(have))  # up to the first gap
+        if whole < until:
+            problems.append(f"vehicle {v.name}: the log lacks its telemetry from window {whole} on, "
+                            f"which it acked; its trajectory ends there")  # fmt: skip
+            until = whole
         tel = log.telemetry(i, until)
         traj = {k: tel[k] for k in FORMATION_FIELDS}
         if i in lost:

@@ -666,3 +666,36 @@ def test_export_of_a_crashed_log(tmp_path: Path) -> None:
             rows = list(csv.reader(f))
         back = np.array([[float(x) for x in r] for r in rows[1:]], dtype=np.float64)
         assert back.tobytes() == _expected_rows(synth, i).tobytes()
+
+
+def test_a_missing_telemetry_window_is_an_error_not_a_silent_gap(tmp_path: Path) -> None:
+    """``launcher._read_back``: a vehicle whose log lacks an acked window ends there, and says so."""
+    from coordinator.engine import lockstep_windows
+    from coordinator.launcher import _read_back
+    from coordinator.scenario import load
+
+    sc = load(ROOT / "scenarios" / "case2.toml", ["run.duration=0.5"])
+    windows = lockstep_windows(sc)
+    run_id, every = "gap" + os.urandom(3).hex(), sc.run.rate // sc.run.record_rate
+    path = tmp_path / "run.mcap"
+    with path.open("xb") as f:
+        log = LogWriter(f, {**_header(run_id), "vehicles": [v.name for v in sc.vehicles]})
+        for i in range(3):
+            for w, (k0, k1) in enumerate(windows):
+                if (i, w) == (1, 2):
+                    continue  # lost on the way to the recorder
+                rows = np.full((-(-k1 // every) - -(-k0 // every), len(FIELDS)), float(w))
+                tel = wire.Telemetry(i, w, k0, k1, len(FIELDS), rows.tobytes(), (0.0, 0.0, 0.0))
+                log.message(keys.telemetry(run_id, i), wire.encode_runtime(tel), time.time_ns())
+        log.finish("stop")
+    last = {i: wire.Ack(i, len(windows) - 1, 0) for i in range(3)}
+    res = _read_back(
+        sc, "fosmo", path, {"acks": last, "lost": [], "run_id": run_id, "wall_s": 0.0, "rejected": {}}
+    )
+    assert res.errors == ("vehicle f1: the log lacks its telemetry from window 2 on, which it acked; "
+                          "its trajectory ends there",)  # fmt: skip
+    assert (
+        len(res.vehicles["f1"].traj["t"])
+        < len(res.vehicles["f2"].traj["t"])
+        == round(0.5 * sc.run.record_rate)
+    )
