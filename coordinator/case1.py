@@ -32,7 +32,15 @@ def run_observers(
     for n in sc.run.observers:
         one = replace(sc, run=replace(sc.run, observers=(n,)))
         res = run_distributed(
-            one, n, run_dir, f"run-{n}", bind(progress, n), opts.connect, opts.clock, opts.speed
+            one,
+            n,
+            run_dir,
+            f"run-{n}",
+            bind(progress, n),
+            opts.connect,
+            opts.clock,
+            opts.speed,
+            opts.hang_timeout,
         )
         if res.errors:
             raise RunFailed("; ".join(res.errors))

@@ -70,6 +70,7 @@ def run_variants(
             opts.connect,
             opts.clock,
             opts.speed,
+            opts.hang_timeout,
         )  # fmt: skip
         for n, sc in variants.items()
     }

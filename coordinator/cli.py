@@ -25,7 +25,7 @@ from typing import TextIO
 import numpy as np
 
 from channel import auth
-from coordinator.launcher import EngineOptions, RunFailed
+from coordinator.launcher import HANG_TIMEOUT_S, EngineOptions, RunFailed
 from coordinator.scenario import Scenario, ScenarioError, load, to_toml
 
 BUILTIN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
@@ -115,7 +115,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides.append(f"run.engine='{args.engine}'")
     sc = with_provenance(load(resolve_scenario_path(args.scenario), overrides))
     try:
-        opts = EngineOptions(sc.run.engine, args.connect, args.clock, args.speed)
+        opts = EngineOptions(sc.run.engine, args.connect, args.clock, args.speed, args.hang_timeout)
     except ValueError as exc:
         raise ScenarioError(f"shoal run: {exc}") from None
     formation = len(sc.vehicles) > 1  # a formation scenario has exactly one observer (Scenario checks)
@@ -226,6 +226,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--speed", type=float, default=1.0, help="real-time clock: simulated seconds per wall second"
     )
+    run.add_argument(
+        "--hang-timeout", type=float, default=HANG_TIMEOUT_S, metavar="S",
+        help=f"distributed: a vehicle that has not acked a window S s after its grant is lost as hung "
+        f"(default {HANG_TIMEOUT_S:g})",
+    )  # fmt: skip
     run.set_defaults(func=cmd_run)
     veh = sub.add_parser(
         "vehicle", help="run one vehicle process of a distributed run (started by shoal run)"

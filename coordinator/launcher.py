@@ -19,12 +19,12 @@ behind. With ``connect`` the external router's credentials come from the coordin
 environment, and so does the message key if ``SHOAL_RUN_KEY`` is set (so that vehicles started
 by hand on other hosts can share it); otherwise it is made for the run.
 
-Supervision: a vehicle whose process exits, whose liveliness token goes, or that reports a
-failure (a non-finite state) is lost. ``run.on_vehicle_loss = "continue"`` takes it out of the
-barrier and the others go on: its frontier stays at its last ack, so what it published after
-that is never decided by any channel layer, and its trajectory ends with the last window it
-completed. ``"abort"`` ends the run. Losing the recorder always ends the run, with what it wrote
-so far readable.
+Supervision: a vehicle whose process exits, whose liveliness token goes, that reports a failure
+(a non-finite state), or that has not acked a window ``hang_timeout`` s after its grant is
+lost. ``run.on_vehicle_loss = "continue"`` takes it out of the barrier and the others go on:
+its frontier stays at its last ack, so what it published after that is never decided by any
+channel layer, and its trajectory ends with the last window it completed. ``"abort"`` ends the
+run. Losing the recorder always ends the run, with what it wrote so far readable.
 """
 
 from __future__ import annotations
@@ -57,18 +57,21 @@ from vehicle.runtime import FORMATION_FIELDS, STATE_FIELDS, TAU_NAMES
 READY_TIMEOUT_S = 60.0
 RESEND_AFTER_S = 2.0
 STOP_TIMEOUT_S = 5.0
+HANG_TIMEOUT_S = 60.0  # no ack this long after a grant: the vehicle is hung (a window takes ~0.01–1 s)
 Progress = Callable[[float, float], None]
 
 
 @dataclass(frozen=True, slots=True)
 class EngineOptions:
     """How to run: ``engine`` distributed (default) or inprocess; for distributed runs an external
-    router (``connect``), and the clock: ``lockstep`` (deterministic) or ``realtime`` at ``speed``×."""
+    router (``connect``), the clock: ``lockstep`` (deterministic) or ``realtime`` at ``speed``×,
+    and how long a vehicle may take to ack a window before it counts as hung (``hang_timeout`` s)."""
 
     engine: str = "distributed"
     connect: str | None = None
     clock: str = "lockstep"
     speed: float = 1.0
+    hang_timeout: float = HANG_TIMEOUT_S
 
     def __post_init__(self) -> None:
         if self.engine not in ("distributed", "inprocess"):
@@ -77,6 +80,10 @@ class EngineOptions:
             raise ValueError(f"clock must be 'lockstep' or 'realtime', got {self.clock!r}")
         if not self.speed > 0:
             raise ValueError(f"speed must be > 0, got {self.speed}")
+        if not (self.hang_timeout > 0 and math.isfinite(self.hang_timeout)):
+            raise ValueError(
+                f"--hang-timeout must be a finite number of seconds > 0, got {self.hang_timeout}"
+            )
         if self.engine == "inprocess" and (self.connect or self.clock != "lockstep"):
             raise ValueError("--connect and --clock realtime need the distributed engine")
 
@@ -167,8 +174,10 @@ def run_distributed(
     connect: str | None = None,
     clock: str = "lockstep",
     speed: float = 1.0,
+    hang_timeout: float = HANG_TIMEOUT_S,
 ) -> FormationResult:
-    """Run ``sc`` with one process per vehicle; returns what the recorder logged, like ``run_formation``."""
+    """Run ``sc`` with one process per vehicle; returns what the recorder logged, like ``run_formation``.
+    A vehicle that has not acked a window ``hang_timeout`` s after its grant is lost as hung."""
     if clock not in ("lockstep", "realtime"):
         raise ValueError(f"clock must be 'lockstep' or 'realtime', got {clock!r}")
     if not speed > 0:
@@ -212,7 +221,8 @@ def run_distributed(
         with session:
             locator = connect or listen_locators(session)[0]
             result = _drive(sc, observer, session, locator, run_id, run_dir, scenario_path, header_path,
-                            log_path, record, children, progress, clock, speed, creds)  # fmt: skip
+                            log_path, record, children, progress, clock, speed, creds,
+                            hang_timeout)  # fmt: skip
             status = "ok"
     except KeyboardInterrupt:
         status = "interrupted"
@@ -244,6 +254,7 @@ def _drive(
     clock: str,
     speed: float,
     creds: Credentials,
+    hang_timeout: float,
 ) -> dict[str, Any]:
     n = len(sc.vehicles)
     events: queue.SimpleQueue[tuple[str, str, Any]] = queue.SimpleQueue()
@@ -300,7 +311,7 @@ def _drive(
             time.sleep(0.001)
         t0 = time.perf_counter()
         acks, lost, t_first = _lockstep(sc, events, alive, run_id, bus, children, progress, clock, speed,
-                                        log_path)  # fmt: skip
+                                        log_path, hang_timeout)  # fmt: skip
         wall = time.perf_counter() - t0
         record.data["startup_to_first_window_s"] = round(t_first - t_launch, 3)
         record.data["lost"] = [x.as_dict() for x in lost]
@@ -368,6 +379,7 @@ def _lockstep(
     clock: str,
     speed: float,
     log_path: Path,
+    hang_timeout: float = HANG_TIMEOUT_S,
 ) -> tuple[dict[int, wire.Ack], list[Loss], float]:
     """Grant every window and collect its acks; returns every vehicle's last ack, the vehicles
     lost on the way, and when window 0 completed."""
@@ -415,7 +427,7 @@ def _lockstep(
             if len(lost) == n:
                 raise RunFailed(f"every vehicle was lost, the last one at t = {t:.3f} s ({why})")
 
-        sent_at = time.monotonic()
+        sent_at = granted_at = time.monotonic()
         while any(i not in got for i in range(n) if i not in lost):
             try:
                 kind, key, data = events.get(timeout=0.05)
@@ -447,6 +459,9 @@ def _lockstep(
                 raise RunFailed(f"the recorder exited with status {recorder.popen.returncode} at t = "
                                 f"{k0 / rate:.3f} s; the vehicles were stopped, and the run log up to then "
                                 f"is {log_path}")  # fmt: skip
+            if time.monotonic() - granted_at > hang_timeout:  # alive, but its main loop answers no more
+                for i in [i for i in range(n) if i not in got and i not in lost]:
+                    lose(i, f"no ack {hang_timeout:g} s after its grant: hung")
             if time.monotonic() - sent_at > RESEND_AFTER_S:
                 bus.clock.put(grant)  # idempotent: vehicles answer a repeated grant with the same ack
                 sent_at = time.monotonic()

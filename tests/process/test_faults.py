@@ -324,6 +324,21 @@ def test_a_hung_follower_is_lost_when_its_lease_runs_out(runs: list[Run], tmp_pa
     assert not _alive(pid)
 
 
+def test_a_vehicle_that_does_not_ack_in_time_is_lost_as_hung(runs: list[Run], tmp_path: Path) -> None:
+    """A main loop that answers no more (its Zenoh threads renewing the lease) is only seen by
+    its missing ack. Here every window takes ~0.1 s of computing (1 s of latency: 1000 steps per
+    window) against a 0.02 s ``--hang-timeout``, so every vehicle counts as hung and is killed."""
+    run = Run(
+        tmp_path, "slow", ["channel.model='acoustic'", "channel.latency_s=1.0"], ("--hang-timeout", "0.02")
+    )
+    runs.append(run)
+    info = run.running()
+    assert run.wait() == 1
+    err = run.stderr()
+    assert "every vehicle was lost" in err and "no ack 0.02 s after its grant: hung" in err, err
+    assert _gone_within([int(p["pid"]) for p in info["processes"]], 5.0)
+
+
 def test_with_abort_a_killed_follower_stops_the_run(runs: list[Run], tmp_path: Path) -> None:
     run = Run(tmp_path, "abort", ["run.on_vehicle_loss='abort'"])
     runs.append(run)
