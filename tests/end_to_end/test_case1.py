@@ -1,5 +1,5 @@
-"""A shortened Case 1 (PAPER.md §8) converges for each observer to the magnitudes of §13.1,
-and the same scenario gives bit-identical trajectories twice."""
+"""A shortened Case 1 converges for each observer, with estimation errors that tell the observers
+apart, and the same scenario gives bit-identical trajectories twice."""
 
 from __future__ import annotations
 
@@ -17,15 +17,44 @@ from vehicle.runtime import FIELDS
 
 pytestmark = pytest.mark.slow
 
-# §13.1 reports 20–50 s maxima of 0.003 / 0.26 / 1.9 m (x_e, y_e, z_e) and, for 5–50 s, RMS estimation
-# errors (u, q, r) FOSMO 0.0064/0.0035/0.0046, SMO 0.0087/0.0041/0.0059, NDO 0.0275/0.0627/0.0214.
-# Bounds: twice those figures (the window here is shorter, 5–25 s, and starts nearer the transient).
-RMS_BOUND = {"fosmo": (0.013, 0.008, 0.010), "smo": (0.018, 0.009, 0.012), "ndo": (0.06, 0.13, 0.045)}
+SHORT = ["run.duration=25", "run.record_rate=1000"]  # every step recorded: the switching is resolved
+
+# Estimation errors G − Ĝ over 5–25 s on the u, q, r channels, measured on this scenario: the RMS
+# of every sample, and the RMS of its 0.2 s means (the error with the switching chatter of the two
+# sliding-mode observers averaged out). Unchanged to 3 digits with the initial position moved by
+# 1 mm or the initial surge by 1e-7 m/s. Each bound is a band of 1.5× either way around the measured
+# value; the bands tell the observers apart (checked below): the NDO's errors are 5–25× larger, and
+# the SMO's averaged error is 1.65× (u) and 2.5× (r) the FOSMO's.
+MEASURED = {
+    "fosmo": {"rms": (0.00735, 0.00334, 0.00455), "rms_0.2s": (0.000938, 0.000334, 0.000499)},
+    "smo": {"rms": (0.00919, 0.00390, 0.00574), "rms_0.2s": (0.00155, 0.000326, 0.00124)},
+    "ndo": {"rms": (0.0411, 0.0859, 0.0312), "rms_0.2s": (0.0408, 0.0858, 0.0312)},
+}
+BAND = 1.5
+
+
+def estimation_errors(tr) -> dict[str, tuple[float, ...]]:
+    """The two error figures of ``MEASURED`` for one trajectory (every step recorded)."""
+    est = tr["t"] >= 5.0
+    e = np.stack([tr[f"G_{c}"][est] - tr[f"Gh_{c}"][est] for c in "uqr"], axis=1)
+    means = e.reshape(-1, 200, 3).mean(axis=1)  # 0.2 s blocks
+    return {
+        "rms": tuple(np.sqrt(np.mean(e**2, axis=0)).tolist()),
+        "rms_0.2s": tuple(np.sqrt(np.mean(means**2, axis=0)).tolist()),
+    }
+
+
+def within_bands(got: dict[str, tuple[float, ...]], name: str) -> bool:
+    return all(
+        m / BAND < x < m * BAND
+        for key, ms in MEASURED[name].items()
+        for x, m in zip(got[key], ms, strict=True)
+    )
 
 
 @pytest.fixture(scope="module")
 def short_runs(scenarios_dir: Path):
-    sc = load(scenarios_dir / "case1.toml", ["run.duration=25"])
+    sc = load(scenarios_dir / "case1.toml", SHORT)
     return {name: run_single(sc, name) for name in ("fosmo", "smo", "ndo")}
 
 
@@ -33,23 +62,30 @@ def short_runs(scenarios_dir: Path):
 def test_short_case1_converges(short_runs, name: str) -> None:
     tr = short_runs[name].traj
     t = tr["t"]
-    assert t[0] == 0.0 and t[-1] == pytest.approx(24.99)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(24.999)
     start = t < 0.001
-    assert tr["xe"][start][0] == pytest.approx(44.72, abs=0.01)  # e(0) = (44.73, 40.00, −4.97), §8
+    assert tr["xe"][start][0] == pytest.approx(44.72, abs=0.01)  # e(0) = (44.73, 40.00, −4.97)
     assert tr["ye"][start][0] == pytest.approx(40.0, abs=0.01)
     late = t >= 20.0
     assert np.abs(tr["xe"][late]).max() < 0.01
     assert np.abs(tr["ye"][late]).max() < 0.35
     assert np.abs(tr["ze"][late]).max() < 2.5
     assert np.abs(tr["u"][late] - 2.55).max() < 0.002
-    est = t >= 5.0
-    for ch, bound in zip("uqr", RMS_BOUND[name], strict=True):
-        rms = float(np.sqrt(np.mean((tr[f"G_{ch}"][est] - tr[f"Gh_{ch}"][est]) ** 2)))
-        assert rms < bound, (name, ch, rms)
+    got = estimation_errors(tr)
+    assert within_bands(got, name), (name, got)
+
+
+@pytest.mark.parametrize(
+    ("name", "other"), [(a, b) for a in ("fosmo", "smo", "ndo") for b in ("fosmo", "smo", "ndo") if a != b]
+)
+def test_another_observers_errors_fail_the_bounds(short_runs, name: str, other: str) -> None:
+    """The Case 1 bounds tell the observers apart: the SMO's numbers fail the FOSMO's, and vice versa."""
+    got = estimation_errors(short_runs[other].traj)
+    assert not within_bands(got, name), (other, got)
 
 
 def test_same_scenario_gives_identical_trajectories(scenarios_dir: Path, short_runs) -> None:
-    sc = load(scenarios_dir / "case1.toml", ["run.duration=25"])
+    sc = load(scenarios_dir / "case1.toml", SHORT)
     again = run_single(sc, "fosmo")
     for key in FIELDS:
         assert again.traj[key].tobytes() == short_runs["fosmo"].traj[key].tobytes(), key
