@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import pytest
@@ -229,14 +230,21 @@ def test_a_preset_whose_frames_cannot_carry_the_message_is_refused() -> None:
 
 
 def test_per_link_overrides_apply_to_their_link_only() -> None:
-    from channel.emulation import DROP_OUTAGE, LinkOverride
+    from channel.emulation import DROP_OUTAGE, MIN_PAYLOAD_BYTES, LinkOverride
 
     spec = ChannelSpec(
         model="acoustic", preset="short_range_fast_v1", drop_prob=0.0,
         per_link=(LinkOverride(src=0, dst=1, latency_s=2.0, outages=((5.0, 6.0),)),),
     )  # fmt: skip
     assert spec.link_model(0, 1).latency_s == 2.0 and spec.link_model(1, 0).latency_s == 0.0
-    assert spec.min_delay_steps(RATE) == spec.min_delay_steps(RATE)  # the smallest over every link
+    # the smallest over every link: the fast one, 5 ms preamble + 8 bit × (8 B header + the smallest
+    # message) at 4800 bit/s (85 steps), not the 2 s slower link 0 -> 1 ...
+    fast = math.floor((0.005 + 8 * (8 + MIN_PAYLOAD_BYTES) / 4800.0) * RATE + 1e-9)
+    assert spec.min_delay_steps(RATE) == fast
+    # ... and a per-link value is a candidate too: here the channel-wide latency is 2 s, link 0 -> 1 has none
+    other = replace(spec, latency_s=2.0, per_link=(LinkOverride(src=0, dst=1, latency_s=0.0),))
+    assert other.min_delay_steps(RATE) == fast
+    assert replace(other, per_link=()).min_delay_steps(RATE) == fast + 2 * RATE
     slow, fast = Inbox(1, RATE, spec, prior={0: 0.0}), Inbox(0, RATE, spec, prior={1: 0.0})
     _send(slow, 0, 1.0, (10.0, 0.0, 0.0))
     _send(slow, 1, 5.5, (10.0, 0.0, 0.0))
