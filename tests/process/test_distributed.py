@@ -130,7 +130,7 @@ def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path, sig
         tel = log.telemetry(0)
         assert len(tel["t"]) > 10 and tel["t"][0] == 0.0
         final = json.loads((out / "run.json").read_text())
-        assert final["status"] in ("interrupted", "failed")
+        assert final["status"] == "interrupted"  # SIGTERM is turned into KeyboardInterrupt, like SIGINT
         assert (out / "scenario.toml").is_file()
         assert all(c["returncode"] is not None for c in final["processes"])
         csvs = export_csv(out)

@@ -326,16 +326,17 @@ def test_a_hung_follower_is_lost_when_its_lease_runs_out(runs: list[Run], tmp_pa
 
 def test_a_vehicle_that_does_not_ack_in_time_is_lost_as_hung(runs: list[Run], tmp_path: Path) -> None:
     """A main loop that answers no more (its Zenoh threads renewing the lease) is only seen by
-    its missing ack. Here every window takes ~0.1 s of computing (1 s of latency: 1000 steps per
-    window) against a 0.02 s ``--hang-timeout``, so every vehicle counts as hung and is killed."""
+    its missing ack. Here every window takes ~15 ms of computing (5 s of latency: 5000 steps per
+    window) against a 2 ms ``--hang-timeout``; an ack that comes after the timeout is too late, so
+    every vehicle counts as hung and is killed."""
     run = Run(
-        tmp_path, "slow", ["channel.model='acoustic'", "channel.latency_s=1.0"], ("--hang-timeout", "0.02")
+        tmp_path, "slow", ["channel.model='acoustic'", "channel.latency_s=5.0"], ("--hang-timeout", "0.002")
     )
     runs.append(run)
     info = run.running()
     assert run.wait() == 1
     err = run.stderr()
-    assert "every vehicle was lost" in err and "no ack 0.02 s after its grant: hung" in err, err
+    assert "every vehicle was lost" in err and "no ack 0.002 s after its grant: hung" in err, err
     assert _gone_within([int(p["pid"]) for p in info["processes"]], 5.0)
 
 
@@ -365,7 +366,16 @@ def test_a_killed_leader_leaves_the_followers_extrapolating(runs: list[Run], tmp
         after = traj["t"] >= lost["t_s"] + 0.2
         assert np.all(np.diff(traj["aoi"][after]) > 0)  # nothing arrives any more: the age only grows
         assert loss["leader_aoi_at_end_s"][f] == pytest.approx(DURATION - 0.01 - lost["t_s"], abs=0.15)
-        assert np.all(np.isfinite(traj["s_hat_l"]))  # ŝ_l extrapolated with the nominal rate
+        # ŝ_l = s_m + (u_l / ρ(s_m)) (t − t_m) from the last message (t_m, s_m) = (t − aoi, ŝ_l − rate·aoi):
+        # a straight line in t with the nominal rate at s_m ("hold" would keep ŝ_l at s_m)
+        t, s_hat, aoi = traj["t"][after], traj["s_hat_l"][after], traj["aoi"][after]
+        rate = np.diff(s_hat) / np.diff(t)
+        assert np.ptp(rate) < 1e-9 * rate.mean()
+        s_m = s_hat - rate.mean() * aoi
+        assert np.ptp(s_m) < 1e-9 * abs(s_m.mean())  # the same last message throughout
+        sc = load(ROOT / "scenarios" / "case2.toml", run.overrides)
+        u_l, rho = sc.vehicles[0].speed, sc.path.build().geometry(float(s_m[0])).rho  # before the switch
+        assert rate.mean() == pytest.approx(u_l / rho, rel=1e-9)
     assert loss["analysed_span"]["until_s"] < lost["t_s"]
 
 
