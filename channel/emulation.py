@@ -338,6 +338,24 @@ class Inbox:
             self.stats.delivered += 1
             self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, DELIVERED, p.delay))
 
+    def deliver(self, k0: int, k1: int) -> list[tuple[int, int, float, float]]:
+        """``advance`` at every step k0 ≤ k < k1 where something arrives; returns, in order, the
+        (step, src, t_sent, s) of each sender's message held after that step when it changed.
+
+        A window's arrivals are all known at its start (nothing sent inside it arrives inside it),
+        so an engine can deliver them up front and give the vehicle the steps they take effect at.
+        """
+        out: list[tuple[int, int, float, float]] = []
+        pend = self._pending
+        while pend and pend[0].step < k1:
+            k = max(pend[0].step, k0)
+            before = dict(self.latest)
+            self.advance(k)
+            for src, m in self.latest.items():
+                if before.get(src) is not m:
+                    out.append((k, src, m.t, m.s))
+        return out
+
     def drain_events(self) -> list[ChannelEvent]:
         """The channel decisions taken since the last call, in the order they were taken."""
         out, self._events = self._events, []

@@ -19,9 +19,9 @@ from channel.emulation import ChannelEvent, Inbox
 from channel.transport import MemoryTransport
 from coordinator.clock import windows
 from coordinator.scenario import Scenario, VehicleSpec
-from vehicle.agent import AgentConfig, agent_init, agent_step
+from vehicle.agent import AgentConfig
 from vehicle.formation import PathPlan
-from vehicle.member import MemberConfig
+from vehicle.member import SEND_FIELDS, MemberConfig, frac_init, member_init, run_window
 from vehicle.model import Disturbance, State
 from vehicle.observers import Fosmo, Observer
 from vehicle.runtime import FIELDS, Recorder, Sender, SimulationDiverged, Trajectory, VehicleRuntime
@@ -92,25 +92,31 @@ def initial_state(v: VehicleSpec) -> State:
 def run_single(sc: Scenario, observer: str, progress: Progress | None = None, vehicle: int = 0) -> RunResult:
     """Simulate one vehicle of ``sc`` alone on the scenario path with the named observer.
 
-    The plain loop over ``agent_step``: the reference the formation engine must reproduce for N = 1.
+    The vehicle alone, in one-second pieces of the compiled window loop, without a channel: the
+    reference the formation engine must reproduce for N = 1.
     """
     spec = sc.vehicles[vehicle]
-    cfg = make_agent_config(sc, observer)
-    path = sc.path.build()
-    st = agent_init(cfg, initial_state(spec), spec.initial_s)
-    rec = Recorder(sc.run.steps, sc.run.rate // sc.run.record_rate, FIELDS)
-    t0 = time.perf_counter()
-    u_d = spec.speed
+    cfg = MemberConfig(
+        0, make_agent_config(sc, observer), PathPlan(sc.path.build()), ((0.0, 0.0, 0.0),), spec.speed,
+        sc.formation, sc.run.steps + 1,
+    )  # fmt: skip
+    z = member_init(cfg, initial_state(spec), spec.initial_s, spec.initial_s)
+    frac = frac_init(cfg)
+    rec = Recorder(sc.run.steps, sc.run.rate // sc.run.record_rate)
+    packed, none, sends = cfg.packed(), np.zeros((0, 3)), np.empty((1, SEND_FIELDS))
     who = f"vehicle {spec.name} ({observer})"
-    for k in range(sc.run.steps):
-        prev = st
-        st, out = agent_step(cfg, st, path.geometry(st.s), u_d)
-        rec.add(k, prev, st, out, (), who)
-        if progress is not None and k % sc.run.rate == 0:
-            progress(k / sc.run.rate, sc.run.duration)
-    if progress is not None:
-        progress(sc.run.duration, sc.run.duration)
-    return RunResult(spec.name, observer, rec.trajectory(), rec.tau_abs_max(), time.perf_counter() - t0)
+    rate, steps = sc.run.rate, sc.run.steps
+    t0 = time.perf_counter()
+    for k0 in range(0, steps, rate):
+        status, k, _ = run_window(
+            z, frac, min(k0 + rate, steps), packed, none, rec.rows, 0, rec.every, rec.tmax, sends
+        )
+        if status != 0:
+            raise SimulationDiverged(f"{who}: diverged at t = {k / rate:.3f} s")
+        if progress is not None:
+            progress(min(k0 + rate, steps) / rate, sc.run.duration)
+    traj = rec.trajectory(FIELDS)
+    return RunResult(spec.name, observer, traj, rec.tau_abs_max(), time.perf_counter() - t0)
 
 
 @dataclass(frozen=True)
@@ -140,6 +146,7 @@ def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
             sc.vehicles[0].speed,
             sc.formation,
             sc.send_every(i),
+            sc.channel.estimate == "hold",
         )
         for i, v in enumerate(sc.vehicles)
     ]
@@ -198,7 +205,7 @@ def run_formation(
         for i, (rt, send, ev) in enumerate(zip(rts, senders, events, strict=True)):
             if i in lost:
                 continue
-            tmax, counts = list(rt.rec.tmax), replace(rt.inbox.stats)
+            tmax, counts = rt.rec.tmax.copy(), replace(rt.inbox.stats)
             counts.received_from = dict(counts.received_from)
             try:
                 ev += rt.run(k0, k1, send, front)

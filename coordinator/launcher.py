@@ -440,7 +440,10 @@ def _lockstep(
                     pass
                 elif isinstance(msg, wire.Ack) and msg.src == i:
                     if msg.w == w and i not in lost:  # a lost vehicle's late ack moves nothing
-                        got[i] = msg
+                        if time.monotonic() - granted_at > hang_timeout:  # it had not acked in time
+                            lose(i, f"no ack {hang_timeout:g} s after its grant: hung")
+                        else:
+                            got[i] = msg
                 elif isinstance(msg, wire.Control) and key == keys.status(run_id, i):
                     lose(i, msg.why)
                 else:

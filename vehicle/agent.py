@@ -1,20 +1,23 @@
 """One vehicle's whole control step: plant, measured acceleration, guidance, observer, controller.
 
-State in, state out, no transport and no I/O (DESIGN.md §2). The order of operations is
-PAPER.md §6.1; time is t_k = k / rate with an integer step rate, so decimal instants such as the
-50 s and 100 s disturbance jumps fall exactly on the grid (§12.5).
+State in, state out, no transport and no I/O (docs/design.md, "Layout"). The order of operations
+is the one of docs/control.md, "One step"; time is t_k = k / rate with an integer step rate, so
+decimal instants such as the 50 s and 100 s disturbance jumps fall exactly on the grid.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
-from vehicle.control import IsmcGains, IsmcState, ismc, ismc_init
+from vehicle.compiled import kernel
+from vehicle.control import NO_LIMIT, IsmcState, ismc
 from vehicle.guidance import GuidanceGains, GuidanceOut, ilos
-from vehicle.model import Disturbance, State, Vec3, Vec5, VehicleParams, lumped, rk4_step
-from vehicle.observers import Observer
+from vehicle.model import Disturbance, State, Vec3, Vec5, VehicleParams, disturbance_at, lumped, rk4_step
+from vehicle.observers import Observer, observer_update
 from vehicle.paths import Geometry
+
+PackedAgent = tuple[Any, ...]  # see AgentConfig.packed
 
 
 @dataclass(frozen=True)
@@ -26,7 +29,7 @@ class AgentConfig:
     current: Vec3  # v_c in I, m/s
     disturbance: Disturbance
     guidance: GuidanceGains
-    ismc: IsmcGains
+    ismc: Any  # IsmcGains
     observer: Observer
     tau_max: Vec3 | None = None  # actuator limits (N, N·m, N·m); None = unlimited (the paper)
 
@@ -40,69 +43,46 @@ class AgentConfig:
     def dt(self) -> float:
         return 1.0 / self.rate
 
-
-@dataclass(frozen=True, slots=True)
-class AgentState:
-    k: int  # step index; t = k / rate
-    x: State  # plant state (x, y, z, θ, ψ, u, v, w, q, r)
-    s: float  # path parameter
-    alpha_hat: float  # α̂, rad
-    beta_hat: float  # β̂, rad
-    obs: Any  # observer state
-    ctrl: IsmcState
+    def packed(self) -> PackedAgent:
+        """What :func:`agent_step` takes: (rate, vehicle, current, disturbance program, guidance,
+        ISMC gains, observer code, observer gains, SOE coefficients, actuator limits)."""
+        return (
+            int(self.rate), self.vehicle.packed(), tuple(map(float, self.current)), self.disturbance.program,
+            self.guidance.packed(), self.ismc.packed(), int(self.observer.code), self.observer.packed(),
+            self.observer.soe(), NO_LIMIT if self.tau_max is None else tuple(map(float, self.tau_max)),
+        )  # fmt: skip
 
 
-class StepOut(NamedTuple):
-    """What one step computed at t_k (for recording and for the formation layer)."""
+@kernel
+def agent_step(
+    k: int, x: State, s: float, alpha_hat: float, beta_hat: float,
+    v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, frac: Any, ctrl: IsmcState,
+    geom: Geometry, u_d: float, cfg: PackedAgent,
+) -> tuple[State, float, float, float, Vec5, Vec5, Vec5, IsmcState, GuidanceOut, Vec3, Vec5]:  # fmt: skip
+    """Advance one vehicle from step k to k + 1 with surge reference ``u_d`` (m/s).
 
-    t: float
-    geom: Geometry
-    guid: GuidanceOut
-    u_d: float
-    tau: Vec3
-    G_meas: Vec5
-    G_hat: Vec5
-
-
-def agent_init(cfg: AgentConfig, x0: State, s0: float = 0.0) -> AgentState:
-    """Initial state: estimators at zero, v̂_r(0) = v_r(0) (PAPER.md §11 rows 15–16)."""
-    return AgentState(0, x0, s0, 0.0, 0.0, cfg.observer.init(x0[5:10]), ismc_init())
-
-
-def agent_step(cfg: AgentConfig, st: AgentState, geom: Geometry, u_d: float) -> tuple[AgentState, StepOut]:
-    """Advance one vehicle by one control step dt with surge reference ``u_d`` (m/s).
-
-    ``geom`` is the geometry of the vehicle's path at its parameter, ``path.geometry(st.s)``
-    (PAPER.md §6.1 step 1; the caller has it already when it needs ρ for the speed law).
+    ``geom`` is the geometry of the vehicle's path at s (docs/control.md, "One step", step 1); the
+    observer's fractional memory ``frac`` holds k samples and is advanced in place. Returns the
+    next (x, s, α̂, β̂, v̂_r, Ĝ, ω̂, controller state) and what the step computed at t_k: the
+    guidance output, τ and G_meas.
     """
-    dt = 1.0 / cfg.rate
-    t = st.k / cfg.rate
-    x = st.x
-    p = cfg.vehicle
-    guid = ilos(x, geom, st.alpha_hat, st.beta_hat, cfg.current, cfg.guidance)
-    G_meas = lumped(x, cfg.disturbance(t), p)
-    G_hat = cfg.observer.estimate(st.obs)
-    m = p.m
-    tau, ctrl, _ = ismc(
-        st.ctrl,
-        (x[5], x[8], x[9]),
-        (u_d, guid.q_d, guid.r_d),
-        (G_hat[0], G_hat[3], G_hat[4]),
-        (m[0], m[3], m[4]),
-        cfg.ismc,
-        dt,
-        cfg.tau_max,
-    )
-    x_next = rk4_step(t, x, tau, dt, p, cfg.current, cfg.disturbance, G_meas)
+    rate, p, current, dist, guidance, ismc_gains, obs_code, obs_gains, soe, tau_max = cfg
+    dt = 1.0 / rate
+    t = k / rate
+    m = p[0]
+    guid = ilos(x, geom, alpha_hat, beta_hat, current, guidance)
+    G_meas = lumped(x, disturbance_at(dist, t), p)
+    tau, ctrl_next, _ = ismc(
+        ctrl, (x[5], x[8], x[9]), (u_d, guid.q_d, guid.r_d), (G_hat[0], G_hat[3], G_hat[4]),
+        (m[0], m[3], m[4]), ismc_gains, dt, tau_max,
+    )  # fmt: skip
+    x_next = rk4_step(t, x, tau, dt, p, current, dist, G_meas)
     minv_tau = (tau[0] / m[0], 0.0, 0.0, tau[1] / m[3], tau[2] / m[4])
-    obs = cfg.observer.update(st.obs, x[5:10], G_meas, minv_tau, dt)
-    nxt = AgentState(
-        st.k + 1,
-        x_next,
-        st.s + dt * guid.s_dot,
-        st.alpha_hat + dt * guid.alpha_dot,
-        st.beta_hat + dt * guid.beta_dot,
-        obs,
-        ctrl,
+    v_r = (x[5], x[6], x[7], x[8], x[9])
+    vh, gh, om = observer_update(
+        obs_code, v_hat, G_hat, omega_hat, frac, k, v_r, G_meas, minv_tau, dt, obs_gains, soe
     )
-    return nxt, StepOut(t, geom, guid, u_d, tau, G_meas, G_hat)
+    return (
+        x_next, s + dt * guid.s_dot, alpha_hat + dt * guid.alpha_dot, beta_hat + dt * guid.beta_dot,
+        vh, gh, om, ctrl_next, guid, tau, G_meas,
+    )  # fmt: skip

@@ -1,24 +1,30 @@
-"""Integral sliding-mode dynamic controller with adaptive Φ̂ (PAPER.md §6, eqs. 24–27).
+"""Integral sliding-mode dynamic controller with adaptive Φ̂ (docs/control.md, eqs. 24–27).
 
 Channels (u, q, r) → (τ_X, τ_M, τ_N) in N, N·m, N·m. For each channel i:
 
     E = v − v_d,   S = h_1 E + h_2 ∫E,
     τ = M [ −Ĝ + V̇_d − Φ̂ sgn S − (h_2 E + b_1 sig^γ S + b_2 S) / h_1 ],   Φ̂̇ = h_1 k_Φ |S|,
 
-with V̇_d by backward difference (0 at the first step, §6 and §11 row 17) and ∫E, Φ̂ by forward
-Euler (§6.1 step 7). Optional actuator limits clip τ after the law (off by default, §11 row 33).
+with V̇_d by backward difference (0 at the first step) and ∫E, Φ̂ by forward Euler. Optional
+actuator limits clip τ after the law (off by default, as in the paper).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
+from vehicle.compiled import kernel
 from vehicle.model import Vec3
+
+PackedIsmc = tuple[float, float, float, float, float, float]
+NO_LIMIT: Vec3 = (math.inf, math.inf, math.inf)
 
 
 @dataclass(frozen=True, slots=True)
 class IsmcGains:
-    """ISMC gains, the same on the u, q, r channels (PAPER.md §8 table)."""
+    """ISMC gains, the same on the u, q, r channels (the paper's gain table)."""
 
     h1: float = 1.5
     h2: float = 0.5
@@ -34,54 +40,73 @@ class IsmcGains:
         if not 0.0 < self.gamma < 1.0:
             raise ValueError(f"IsmcGains.gamma must lie in (0, 1), got {self.gamma}")
 
+    def packed(self) -> PackedIsmc:
+        """(h1, h2, b1, b2, γ, k_Φ) for :func:`ismc`."""
+        return (
+            float(self.h1),
+            float(self.h2),
+            float(self.b1),
+            float(self.b2),
+            float(self.gamma),
+            float(self.k_phi),
+        )
 
-@dataclass(frozen=True, slots=True)
-class IsmcState:
+
+class IsmcState(NamedTuple):
     int_e: Vec3  # ∫E dt for (u, q, r): m, rad, rad
     phi_hat: Vec3  # adaptive switching gains Φ̂
-    v_d_prev: Vec3 | None  # V_d at the previous step (None before the first step)
+    v_d_prev: Vec3  # V_d at the previous step (zeros before the first step)
+    started: bool  # whether a previous step exists (V̇_d = 0 at the first step)
 
 
 def ismc_init() -> IsmcState:
-    return IsmcState((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None)
+    return IsmcState((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), False)
 
 
+@kernel
+def _channel(
+    e: float, int_e: float, phi: float, G_hat: float, vd_dot: float, mass: float, k: PackedIsmc
+) -> tuple[float, float]:
+    """(τ, S) of one channel, eq. 27."""
+    h1, h2, b1, b2, gam = k[0], k[1], k[2], k[3], k[4]
+    s = h1 * e + h2 * int_e
+    a = abs(s)
+    sg = (s > 0.0) - (s < 0.0)
+    return mass * (-G_hat + vd_dot - phi * sg - (h2 * e + b1 * a**gam * sg + b2 * s) / h1), s
+
+
+@kernel
+def _clip(t: float, limit: float) -> float:
+    if t > limit:
+        return limit
+    if t < -limit:
+        return -limit
+    return t
+
+
+@kernel
 def ismc(
-    st: IsmcState,
-    v: Vec3,
-    v_d: Vec3,
-    G_hat: Vec3,
-    mass: Vec3,
-    k: IsmcGains,
-    dt: float,
-    tau_max: Vec3 | None = None,
+    st: IsmcState, v: Vec3, v_d: Vec3, G_hat: Vec3, mass: Vec3, k: PackedIsmc, dt: float, tau_max: Vec3
 ) -> tuple[Vec3, IsmcState, Vec3]:
-    """τ_k and the next controller state (PAPER.md eq. 27, §6.1 step 5).
+    """τ_k and the next controller state (docs/control.md, eq. 27; ``k`` packed).
 
     ``v`` = (u, q, r) measured, ``v_d`` = (u_d, q_d, r_d), ``G_hat`` = (Ĝ_u, Ĝ_q, Ĝ_r),
-    ``mass`` = (m_1, m_4, m_5). Returns (τ, next state, S) with S the sliding variables.
+    ``mass`` = (m_1, m_4, m_5), ``tau_max`` the actuator limits (:data:`NO_LIMIT` for none).
+    Returns (τ, next state, S) with S the sliding variables.
     """
+    h1, k_phi = k[0], k[5]
     prev = st.v_d_prev
-    h1, h2, b1, b2, gam, kp = k.h1, k.h2, k.b1, k.b2, k.gamma, k.k_phi
-    tau: list[float] = []
-    s_out: list[float] = []
-    int_e: list[float] = []
-    phi: list[float] = []
-    for i in range(3):
-        e = v[i] - v_d[i]
-        s = h1 * e + h2 * st.int_e[i]
-        a = abs(s)
-        sg = (s > 0.0) - (s < 0.0)
-        vd_dot = 0.0 if prev is None else (v_d[i] - prev[i]) / dt
-        t = mass[i] * (-G_hat[i] + vd_dot - st.phi_hat[i] * sg - (h2 * e + b1 * a**gam * sg + b2 * s) / h1)
-        if tau_max is not None:
-            t = min(max(t, -tau_max[i]), tau_max[i])
-        tau.append(t)
-        s_out.append(s)
-        int_e.append(st.int_e[i] + dt * e)
-        phi.append(st.phi_hat[i] + dt * h1 * kp * a)
-    return (
-        (tau[0], tau[1], tau[2]),
-        IsmcState((int_e[0], int_e[1], int_e[2]), (phi[0], phi[1], phi[2]), v_d),
-        (s_out[0], s_out[1], s_out[2]),
-    )
+    started = st.started
+    e0, e1, e2 = v[0] - v_d[0], v[1] - v_d[1], v[2] - v_d[2]
+    d0 = (v_d[0] - prev[0]) / dt if started else 0.0
+    d1 = (v_d[1] - prev[1]) / dt if started else 0.0
+    d2 = (v_d[2] - prev[2]) / dt if started else 0.0
+    t0, s0 = _channel(e0, st.int_e[0], st.phi_hat[0], G_hat[0], d0, mass[0], k)
+    t1, s1 = _channel(e1, st.int_e[1], st.phi_hat[1], G_hat[1], d1, mass[1], k)
+    t2, s2 = _channel(e2, st.int_e[2], st.phi_hat[2], G_hat[2], d2, mass[2], k)
+    tau = (_clip(t0, tau_max[0]), _clip(t1, tau_max[1]), _clip(t2, tau_max[2]))
+    int_e = (st.int_e[0] + dt * e0, st.int_e[1] + dt * e1, st.int_e[2] + dt * e2)
+    ph = st.phi_hat
+    c = dt * h1 * k_phi
+    phi = (ph[0] + c * abs(s0), ph[1] + c * abs(s1), ph[2] + c * abs(s2))
+    return tau, IsmcState(int_e, phi, v_d, True), (s0, s1, s2)

@@ -1,11 +1,11 @@
-"""Leader–follower coordination by path parameters (PAPER.md §2.6, §7, §9).
+"""Leader–follower coordination by path parameters (docs/formation.md).
 
 * The coordination error s̃ = ŝ_l − s_f (eq. 33), with ŝ_l the follower's estimate of the leader's
   parameter as received through its inbox (never the leader's state).
 * The follower's desired surge (eq. 34): law (A) paper-literal U_l,d + k_Δ f(s̃/δ_s), or law (B)
-  radius-corrected (ρ_f(s_f)/ρ_0(s_f))·(U_l,d + k_Δ f(s̃/δ_s)), with f = tanh or arctan (§7.3).
+  radius-corrected (ρ_f(s_f)/ρ_0(s_f))·(U_l,d + k_Δ f(s̃/δ_s)), with f = tanh or arctan.
 * The per-vehicle reference paths η_r,i(s) = p_f(s) + R_SF(s) ι_i with the time switch of path and
-  formation vectors (§9): phase 1 on the base path, after ``switch_time`` a circle tangent to it at
+  formation vectors: phase 1 on the base path, after ``switch_time`` a circle tangent to it at
   s_mid (the leader's parameter at the switch).
 
 Speeds in m/s, s dimensionless, times in s.
@@ -17,19 +17,21 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from vehicle.compiled import kernel
 from vehicle.model import Vec3
-from vehicle.paths import OffsetPath, Path, tangent_circle
+from vehicle.paths import Circle, Helix, OffsetPath, SCurve, tangent_circle, unpack, with_offset
 
 Law = Literal["A", "B"]
 Shape = Literal["tanh", "arctan"]
+PackedFormation = tuple[bool, bool, float, float]  # (law B, arctan, k_Δ, δ_s)
 
 
 @dataclass(frozen=True, slots=True)
 class FormationGains:
-    """Coordination parameters (PAPER.md §7.3, §11 rows 7–10)."""
+    """Coordination parameters (docs/formation.md; defaults in docs/parameters.md)."""
 
     law: Law = "B"  # (B) radius-corrected (default) or (A) paper-literal
-    shape: Shape = "tanh"  # saturation of the correction: tanh (eq. 34) or arctan (Note 3)
+    shape: Shape = "tanh"  # saturation of the correction: tanh (eq. 34) or arctan
     k_delta: float = 1.0  # m/s, k_Δ
     delta_s: float = 1.0  # scale δ_s of s̃ inside the saturation
 
@@ -43,42 +45,52 @@ class FormationGains:
                 f"FormationGains.k_delta and delta_s must be > 0, got {self.k_delta}, {self.delta_s}"
             )
 
+    def packed(self) -> PackedFormation:
+        """(law is B, shape is arctan, k_Δ, δ_s) for :func:`follower_speed`."""
+        return self.law == "B", self.shape == "arctan", float(self.k_delta), float(self.delta_s)
 
+
+@kernel
 def coordination_error(s_leader_hat: float, s_follower: float) -> float:
     """s̃ = ŝ_l − s_f (eq. 33): positive when the follower is behind its reference."""
     return s_leader_hat - s_follower
 
 
-def follower_speed(s_tilde: float, u_leader: float, rho_f: float, rho_0: float, g: FormationGains) -> float:
-    """Desired surge U_f,d of a follower (eq. 34, laws A and B of §7.3), m/s.
+@kernel
+def follower_speed(s_tilde: float, u_leader: float, rho_f: float, rho_0: float, g: PackedFormation) -> float:
+    """Desired surge U_f,d of a follower (eq. 34, laws A and B), m/s; ``g`` packed.
 
-    ``rho_f`` = ‖∂η_r,f/∂s‖ and ``rho_0`` = ‖∂p_f/∂s‖ at the follower's s_f (§11 row 10).
+    ``rho_f`` = ‖∂η_r,f/∂s‖ and ``rho_0`` = ‖∂p_f/∂s‖ at the follower's s_f.
     """
-    sat = math.tanh(s_tilde / g.delta_s) if g.shape == "tanh" else math.atan(s_tilde / g.delta_s)
-    u = u_leader + g.k_delta * sat
-    return u * (rho_f / rho_0) if g.law == "B" else u
+    law_b, arctan, k_delta, delta_s = g
+    sat = math.atan(s_tilde / delta_s) if arctan else math.tanh(s_tilde / delta_s)
+    u = u_leader + k_delta * sat
+    return u * (rho_f / rho_0) if law_b else u
 
 
 @dataclass(frozen=True, slots=True)
 class PathPlan:
-    """A time-switched composition of paths shared by the formation (PAPER.md §9).
+    """A time-switched composition of paths shared by the formation (docs/formation.md, Case 2).
 
     Before ``switch_time`` (inclusive: phase 2 starts at the first step with t > switch_time) the
     nominal path is ``base``; after it, the circle of ``circle_radius`` tangent to ``base`` at
     s_mid. ``switch_time = None`` keeps ``base`` for the whole run.
     """
 
-    base: Path
+    base: Helix | SCurve | Circle
     switch_time: float | None = None
     circle_radius: float = 60.0
 
-    def nominal(self, phase: int, s_mid: float) -> Path:
-        return self.base if phase == 0 else tangent_circle(self.base, s_mid, self.circle_radius)
+    def nominal(self, phase: int, s_mid: float) -> Helix | SCurve | Circle:
+        if phase == 0:
+            return self.base
+        circle = unpack(tangent_circle(self.base.packed(), float(s_mid), float(self.circle_radius)))
+        assert isinstance(circle, Circle)
+        return circle
 
     def phase_at(self, t: float) -> int:
         return 1 if self.switch_time is not None and t > self.switch_time else 0
 
-    def vehicle_path(self, phase: int, s_mid: float, iota: Vec3) -> Path:
+    def vehicle_path(self, phase: int, s_mid: float, iota: Vec3) -> Helix | SCurve | Circle | OffsetPath:
         """η_r,i for formation vector ι_i in the given phase (the nominal path itself if ι = 0)."""
-        nominal = self.nominal(phase, s_mid)
-        return nominal if iota == (0.0, 0.0, 0.0) else OffsetPath(nominal, iota)
+        return unpack(with_offset(self.nominal(phase, s_mid).packed(), tuple(map(float, iota))))  # type: ignore[arg-type]

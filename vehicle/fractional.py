@@ -40,6 +40,8 @@ from scipy.optimize import brentq
 from scipy.special import gamma as gamma_fn
 from scipy.special import gammainccinv, gammaln, loggamma
 
+from vehicle import compiled
+
 __all__ = [
     "SOEKernel",
     "SOEOperator",
@@ -53,14 +55,14 @@ __all__ = [
 
 FloatArray = npt.NDArray[np.float64]
 
-# Layout of the packed state array Z, shape (channels, P + _EXTRA): columns 0..P-1 are the history
-# modes H_j, then the columns below (negative indices, counted from the end).
+# Layout of the state array Z, shape (channels, P + _EXTRA): columns 0..P-1 are the history modes
+# H_j, then the columns below, counted from the end.
 _XA = -6  # x_{n-2}: the sample before the last one
 _XB = -5  # x_{n-1}: the last sample
 _IA = -4  # I_{n-2}
 _IB = -3  # I_{n-1}
 _D = -2  # BDF2 of I at the last step (an output; not read by the next step)
-_XN = -1  # scratch slot: the new sample x_n is written here before the product with the step matrix
+_X0 = -1  # x_0, the first sample
 _EXTRA = 6
 
 # Bracket for the quadrature step h_u in u = ln s (FRACTIONAL.md §3.2).
@@ -199,10 +201,11 @@ class SOEKernel:
         Weights w̃_j (unit s^{−γ}) of the SOE of τ^{−γ} (not divided by Γ(ν)).
     E, A0, A1 : ndarray, shape (P,)
         e^{−s_j h}, h·f0(s_j h) and h·f1(s_j h) (s) of §4.
-    step_matrix : ndarray, shape (P + 6, P + 6)
-        The whole n ≥ 2 step as one matrix acting on the packed state (see :class:`SOEState`):
-        mode decay, the two input terms c2 = E·A1 and c1 = E·(A0 − A1), the weights w/Γ(ν), the
-        local term h^ν/Γ(ν+2)·(ν x_{n−1} + x_n) and the BDF2 combination are all folded into it.
+    c1, c2, wf : ndarray, shape (P,)
+        The per-step coefficients of the recursion (§4.1, §4.5): H_j(n) = E_j H_j(n−1) +
+        c2_j x_{n−2} + c1_j x_{n−1} with c2 = E·A1 and c1 = E·(A0 − A1) (s), and the weights
+        wf = w/Γ(ν) of the kernel τ^{ν−1}/Γ(ν), so that I_n = Σ_j wf_j H_j(n) + local_prev x_{n−1}
+        + local_new x_n.
     """
 
     m: float
@@ -217,7 +220,9 @@ class SOEKernel:
     E: FloatArray
     A0: FloatArray
     A1: FloatArray
-    step_matrix: FloatArray
+    c1: FloatArray
+    c2: FloatArray
+    wf: FloatArray
     local_prev: float  # ν h^ν/Γ(ν+2), weight of x_{n−1} in the last-interval term (s^ν)
     local_new: float  # h^ν/Γ(ν+2), weight of x_n (s^ν)
     tau_coef: float  # h^ν/Γ(ν+1): I^ν 1 at t_n is tau_coef·n^ν (s^ν)
@@ -308,28 +313,6 @@ class SOEKernel:
         local_new = h**nu / float(gamma_fn(nu + 2.0))
         local_prev = nu * local_new
 
-        p = s.shape[0]
-        r = p + _EXTRA
-        xa, xb, ia, ib, dd, xn = (r + k for k in (_XA, _XB, _IA, _IB, _D, _XN))
-        M = np.zeros((r, r))
-        # H_j(n) = E_j H_j(n−1) + c2_j x_{n−2} + c1_j x_{n−1}
-        M[np.arange(p), np.arange(p)] = E
-        M[xa, :p] = c2
-        M[xb, :p] = c1
-        # sample and integral shift registers
-        M[xb, xa] = 1.0
-        M[xn, xb] = 1.0
-        M[ib, ia] = 1.0
-        # I_n = Σ wf_j H_j(n) + local_prev x_{n−1} + local_new x_n, expressed in the old state
-        M[:p, ib] = wf * E
-        M[xa, ib] = float(wf @ c2)
-        M[xb, ib] = float(wf @ c1) + local_prev
-        M[xn, ib] = local_new
-        # BDF2 of I: (3 I_n − 4 I_{n−1} + I_{n−2}) / (2h)
-        M[:, dd] = (1.5 / h) * M[:, ib]
-        M[ib, dd] += -2.0 / h
-        M[ia, dd] += 0.5 / h
-
         return cls(
             m=m,
             dt=dt,
@@ -343,7 +326,9 @@ class SOEKernel:
             E=_readonly(E),
             A0=_readonly(A0),
             A1=_readonly(A1),
-            step_matrix=_readonly(M),
+            c1=_readonly(c1),
+            c2=_readonly(c2),
+            wf=_readonly(wf),
             local_prev=local_prev,
             local_new=local_new,
             tau_coef=h**nu / float(gamma_fn(nu + 1.0)),
@@ -369,13 +354,86 @@ class SOEKernel:
         float
             κ_n (s^−a).
         """
-        nu = -self.m
+        return _singular_coef(n, -self.m, self.tau_coef, self.sigma_coef, self.dt)
 
-        def d(k: int) -> float:  # k^ν − (k−1)^ν
-            return 1.0 if k == 1 else -(k**nu) * math.expm1(nu * math.log1p(-1.0 / k))
+    @property
+    def packed(self) -> PackedKernel:
+        """What :func:`soe_advance` takes: (E, c1, c2, wf, local_prev, local_new, dt, ν, τ-, σ-coef)."""
+        return (
+            self.E, self.c1, self.c2, self.wf, self.local_prev, self.local_new, self.dt,
+            -self.m, self.tau_coef, self.sigma_coef,
+        )  # fmt: skip
 
-        bdf2_tau = self.tau_coef * (3.0 * d(n) - d(n - 1)) / (2.0 * self.dt)
-        return self.sigma_coef * n ** (nu - 1.0) - bdf2_tau
+
+PackedKernel = tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float, float, float, float, float]
+
+
+@compiled.kernel
+def _singular_coef(n: int, nu: float, tau_coef: float, sigma_coef: float, dt: float) -> float:
+    """κ_n of :meth:`SOEKernel.singular_coef` (k^ν − (k−1)^ν by expm1/log1p, no cancellation)."""
+    d_n = 1.0 if n == 1 else -(n**nu) * math.expm1(nu * math.log1p(-1.0 / n))
+    m = n - 1
+    d_m = 1.0 if m == 1 else -(m**nu) * math.expm1(nu * math.log1p(-1.0 / m))
+    bdf2_tau = tau_coef * (3.0 * d_n - d_m) / (2.0 * dt)
+    return sigma_coef * n ** (nu - 1.0) - bdf2_tau
+
+
+@compiled.kernel
+def soe_advance(
+    Z: FloatArray, n: int, x: FloatArray, k: PackedKernel, dm: FloatArray, dm1: FloatArray
+) -> None:
+    """Consume the samples x_n (one per channel) into the memory ``Z`` **in place** (FRACTIONAL.md §4).
+
+    ``Z`` (channels × P + 6) holds the memory after n samples; afterwards it holds the memory
+    after n + 1. ``dm`` and ``dm1`` receive D^m x(t_n) and RL D^(m+1) x(t_n) (see :func:`soe_step`).
+    For n ≥ 2, per channel (§4.1, §4.2, §4.5):
+
+        H_j ← E_j H_j + c2_j x_{n−2} + c1_j x_{n−1},
+        I_n = Σ_j wf_j H_j + local_prev x_{n−1} + local_new x_n,
+        D^(m+1) x(t_n) = (3 I_n − 4 I_{n−1} + I_{n−2}) / (2h) + κ_n x_0.
+    """
+    E, c1, c2, wf, local_prev, local_new, dt, nu, tau_coef, sigma_coef = k
+    P = E.shape[0]
+    xa_, xb_, ia_, ib_, d_, x0_ = P, P + 1, P + 2, P + 3, P + 4, P + 5
+    kappa = 0.0
+    for i in range(Z.shape[0]):
+        xn = x[i]
+        if n == 0:  # §4.4: store x_0; I_0 = 0; RL_0 = 0 if x_0 = 0, else undefined (nan)
+            Z[i, x0_] = xn
+            Z[i, xb_] = xn
+            dm[i] = 0.0
+            dm1[i] = 0.0 if xn == 0.0 else math.nan
+            continue
+        x0 = Z[i, x0_]
+        if n == 1:  # empty history: the last interval only; backward Euler on J = I − x_0 τ
+            i1 = local_prev * x0 + local_new * xn
+            d = (i1 - tau_coef * x0) / dt + sigma_coef * x0
+            Z[i, xa_] = x0
+            Z[i, xb_] = xn
+            Z[i, ib_] = i1
+            Z[i, d_] = d
+            dm[i] = i1
+            dm1[i] = d
+            continue
+        xa, xb, ia, ib = Z[i, xa_], Z[i, xb_], Z[i, ia_], Z[i, ib_]
+        acc = 0.0
+        for j in range(P):
+            h = E[j] * Z[i, j] + c2[j] * xa + c1[j] * xb
+            Z[i, j] = h
+            acc += wf[j] * h
+        i_n = acc + local_prev * xb + local_new * xn
+        d = (1.5 * i_n - 2.0 * ib + 0.5 * ia) / dt
+        Z[i, xa_] = xb
+        Z[i, xb_] = xn
+        Z[i, ia_] = ib
+        Z[i, ib_] = i_n
+        Z[i, d_] = d
+        dm[i] = i_n
+        if x0 != 0.0:  # the observer's x_0 is 0 (RL = Caputo): no scalar work
+            if kappa == 0.0:
+                kappa = _singular_coef(n, nu, tau_coef, sigma_coef, dt)
+            d += kappa * x0
+        dm1[i] = d
 
 
 # --------------------------------------------------------------------------------------------
@@ -385,20 +443,16 @@ class SOEKernel:
 
 @dataclass(frozen=True, slots=True, eq=False)
 class SOEState:
-    """Memory of the online operators after n samples (FRACTIONAL.md §4.5). Read-only arrays.
+    """Memory of the online operators after n samples (FRACTIONAL.md §4.5). Read-only array.
 
     Attributes
     ----------
     n : int
         Number of samples consumed; the next call of :func:`soe_step` is at t_n = n·dt.
-    x0 : ndarray, shape (channels,)
-        The first sample x_0 (zeros before the first step).
     Z : ndarray, shape (channels, P + 6)
         Packed memory: the history modes H_j (columns 0..P−1, unit of x times s) followed by
-        x_{n−2}, x_{n−1}, I_{n−2}, I_{n−1}, the last BDF2 value and a scratch column. Use the
-        properties below rather than the column layout.
-    x0_nonzero : bool
-        Whether any channel of x_0 is non-zero (only then the singular RL term is added).
+        x_{n−2}, x_{n−1}, I_{n−2}, I_{n−1}, the last BDF2 value and x_0. Use the properties below
+        rather than the column layout.
 
     Notes
     -----
@@ -408,9 +462,17 @@ class SOEState:
     """
 
     n: int
-    x0: FloatArray
     Z: FloatArray
-    x0_nonzero: bool
+
+    @property
+    def x0(self) -> FloatArray:
+        """The first sample x_0 (zeros before the first step)."""
+        return self.Z[:, _X0]
+
+    @property
+    def x0_nonzero(self) -> bool:
+        """Whether any channel of x_0 is non-zero (only then the singular RL term is added)."""
+        return bool(np.any(self.Z[:, _X0] != 0.0))
 
     @property
     def channels(self) -> int:
@@ -459,19 +521,14 @@ def soe_init(kernel: SOEKernel, channels: int) -> SOEState:
     if isinstance(channels, bool) or not isinstance(channels, (int, np.integer)) or channels < 1:
         raise ValueError(f"channels must be an integer >= 1, got channels={channels!r}")
     ch = int(channels)
-    return SOEState(
-        n=0,
-        x0=_readonly(np.zeros(ch)),
-        Z=_readonly(np.zeros((ch, kernel.P + _EXTRA))),
-        x0_nonzero=False,
-    )
+    return SOEState(n=0, Z=_readonly(np.zeros((ch, kernel.P + _EXTRA))))
 
 
 def soe_step(kernel: SOEKernel, state: SOEState, x: npt.ArrayLike) -> tuple[FloatArray, FloatArray, SOEState]:
     """One step of the online operators: (D^m x, D^(m+1) x) at t_n, RL sense (FRACTIONAL.md §4).
 
     Pure: ``state`` is not modified; the returned arrays are fresh. Cost and memory per step are
-    independent of n (one (channels × P+6)·(P+6 × P+6) product plus a few vector operations).
+    independent of n (a recursion over the P modes per channel, :func:`soe_advance`).
 
     Parameters
     ----------
@@ -501,36 +558,10 @@ def soe_step(kernel: SOEKernel, state: SOEState, x: npt.ArrayLike) -> tuple[Floa
     """
     if np.shape(x) != state.x0.shape:
         raise ValueError(f"x must have shape {state.x0.shape}, got {np.shape(x)}")
-    n = state.n
-    if n >= 2:
-        z = state.Z.copy()
-        z[:, _XN] = x
-        out = z @ kernel.step_matrix
-        out.setflags(write=False)
-        dm = out[:, _IB].copy()
-        # x_0 = 0 (the observer, PAPER.md §4): RL = Caputo and no scalar work is needed.
-        dm1 = out[:, _D] + kernel.singular_coef(n) * state.x0 if state.x0_nonzero else out[:, _D].copy()
-        return dm, dm1, SOEState(n + 1, state.x0, out, state.x0_nonzero)
-    xv = np.array(x, dtype=np.float64)
-    z = np.zeros_like(state.Z)
-    if n == 0:
-        # §4.4: store x_0; I_0 = 0; C_0 = 0; RL_0 = 0 if x_0 = 0, else undefined (NaN).
-        x0 = _readonly(xv)
-        z[:, _XB] = x0
-        dm = np.zeros_like(x0)
-        dm1 = np.where(x0 != 0.0, np.nan, 0.0)
-        return dm, dm1, SOEState(1, x0, _readonly(z), bool(np.any(x0 != 0.0)))
-    # n == 1: empty history, only the last-interval term; BDF2 falls back to backward Euler on
-    # J = I − x_0 τ (J_0 = 0), then the singular term (§4.2, §4.4).
-    x0 = state.x0
-    i1 = kernel.local_prev * x0 + kernel.local_new * xv
-    c1 = (i1 - kernel.tau_coef * x0) / kernel.dt
-    dm1 = c1 + kernel.sigma_coef * x0
-    z[:, _XA] = x0
-    z[:, _XB] = xv
-    z[:, _IB] = i1
-    z[:, _D] = dm1
-    return i1.copy(), dm1, SOEState(2, x0, _readonly(z), state.x0_nonzero)
+    z = state.Z.copy()
+    dm, dm1 = np.empty(z.shape[0]), np.empty(z.shape[0])
+    soe_advance(z, state.n, np.asarray(x, dtype=np.float64), kernel.packed, dm, dm1)
+    return dm, dm1, SOEState(state.n + 1, _readonly(z))
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,24 +1,58 @@
-"""One formation member's step: coordination (PAPER.md §7, §9) around the vehicle step of agent.py.
+"""One formation member: coordination (docs/formation.md) around the vehicle step, and the window loop.
 
-Pure: state in, state out, no transport (it imports neither zenoh nor msgpack). The caller
-(``vehicle.runtime``) owns the inbox and the transport: it hands in the estimate of the leader's
-parameter, obtained from what the channel layer delivered, and sends the message this step
-returns, if any. Vehicle 0 is the
-leader; it uses its own s in place of an estimate.
+Pure and compiled: state in, state out, no transport (it imports neither zenoh nor msgpack). The
+caller (``vehicle.runtime``) owns the inbox and the transport: it hands in, for a window, the
+leader's messages that the channel delivers in it and the steps at which they arrive, and sends
+the messages the window produced. Vehicle 0 is the leader; it uses its own s for the estimate.
+
+A member's state is one float64 array laid out by :data:`LAYOUT` (the vehicle, its estimators,
+its controller, the path phase, its paths and the leader message it holds) plus the observer's
+fractional memory, a (5 × P + 6) array; :func:`run_window` advances both in place.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any
 
-from vehicle.agent import AgentConfig, AgentState, StepOut, agent_init, agent_step
+import numpy as np
+
+from vehicle.agent import AgentConfig, agent_step
+from vehicle.compiled import kernel
+from vehicle.control import IsmcState
 from vehicle.formation import FormationGains, PathPlan, coordination_error, follower_speed
 from vehicle.model import State, Vec3
-from vehicle.paths import Path
+from vehicle.paths import path_geometry, tangent_circle, with_offset
 
-LeaderEstimate = Callable[[Path], tuple[float, float]]  # nominal path -> (ŝ_l, age of information s)
+Array = np.ndarray
+PackedMember = tuple[Any, ...]  # see MemberConfig.packed
+
+
+def _layout(*fields: tuple[str, int]) -> dict[str, slice]:
+    out, i = {}, 0
+    for name, n in fields:
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+LAYOUT = _layout(
+    ("k", 1), ("x", 10), ("s", 1), ("alpha_hat", 1), ("beta_hat", 1),
+    ("v_hat", 5), ("G_hat", 5), ("omega_hat", 5),
+    ("int_e", 3), ("phi_hat", 3), ("v_d_prev", 3), ("started", 1),
+    ("phase", 1), ("s_mid", 1), ("next_seq", 1), ("path", 11), ("nominal", 11),
+    ("lead_t", 1), ("lead_s", 1),
+)  # fmt: skip
+"""Where each part of a member's state lives in its state array (k, phase, next_seq as floats)."""
+STATE_SIZE = max(s.stop for s in LAYOUT.values())
+_K, _X, _S, _ALPHA, _BETA, _VHAT, _GHAT, _OMEGA, _INTE, _PHI, _VDPREV, _STARTED, _PHASE, _SMID, _SEQ, \
+    _PATH, _NOMINAL, _LEAD_T, _LEAD_S = (s.start for s in LAYOUT.values())  # fmt: skip
+
+# What run_window reports.
+OK, STATE_NOT_FINITE, S_NOT_FINITE = 0, 1, 2
+ROW_FIELDS = 39  # the recorded fields of vehicle.runtime.FORMATION_FIELDS
+SEND_FIELDS = 6  # seq, t (s), s, and the sender's position x, y, z (m) at sending
 
 
 @dataclass(frozen=True)
@@ -30,6 +64,7 @@ class MemberConfig:
     leader_speed: float  # U_l,d, m/s
     formation: FormationGains  # follower speed law (unused by the leader)
     send_every: int  # steps between two coordination messages
+    hold: bool = False  # ŝ_l is the last value received (True) or extrapolated from it (False)
 
     def __post_init__(self) -> None:
         phases = 1 if self.plan.switch_time is None else 2
@@ -44,71 +79,187 @@ class MemberConfig:
     def is_leader(self) -> bool:
         return self.index == 0
 
-
-@dataclass(frozen=True, slots=True)
-class MemberState:
-    agent: AgentState
-    phase: int
-    s_mid: float  # the leader's parameter at the path switch, as this member knows it
-    path: Path  # this member's reference path η_r,i in the current phase
-    nominal: Path  # the nominal (leader) path of the current phase
-    seq: int  # next sequence number to send
-
-
-class Outgoing(NamedTuple):
-    """The coordination message this step sends (only s, plus its header)."""
-
-    seq: int
-    t: float  # s, time of sending
-    s: float
-
-
-class MemberOut(NamedTuple):
-    step: StepOut
-    s_leader_hat: float
-    s_tilde: float
-    aoi: float  # age of the leader information, s
-    u_d: float
-
-
-def member_init(cfg: MemberConfig, x0: State, s0: float = 0.0) -> MemberState:
-    nominal = cfg.plan.nominal(0, 0.0)
-    path = cfg.plan.vehicle_path(0, 0.0, cfg.iotas[0])
-    return MemberState(agent_init(cfg.agent, x0, s0), 0, 0.0, path, nominal, 0)
-
-
-def member_step(
-    cfg: MemberConfig, st: MemberState, leader_estimate: LeaderEstimate | None
-) -> tuple[MemberState, MemberOut, Outgoing | None]:
-    """One control step at t_k = k / rate: switch phase if due, speed law, vehicle step, message."""
-    k = st.agent.k
-    t = k / cfg.agent.rate
-    s = st.agent.s
-    if cfg.is_leader or leader_estimate is None:
-        s_hat, aoi = s, 0.0
-    else:
-        s_hat, aoi = leader_estimate(st.nominal)
-    phase = cfg.plan.phase_at(t)
-    if phase != st.phase:  # first step with t > switch_time (§9): the same s_mid anchors everyone's circle
-        st = MemberState(
-            st.agent, phase, s_hat, cfg.plan.vehicle_path(phase, s_hat, cfg.iotas[phase]),
-            cfg.plan.nominal(phase, s_hat), st.seq,
+    def packed(self) -> PackedMember:
+        """What :func:`run_window` takes (see its docstring)."""
+        plan = self.plan
+        iotas = [tuple(map(float, i)) for i in self.iotas]
+        return (
+            self.agent.packed(), self.is_leader, float(self.leader_speed), self.formation.packed(),
+            int(self.send_every), plan.base.packed(), plan.switch_time is not None,
+            math.inf if plan.switch_time is None else float(plan.switch_time), float(plan.circle_radius),
+            iotas[0], iotas[-1], bool(self.hold),
         )  # fmt: skip
-    geom = st.path.geometry(s)
-    if cfg.is_leader:
-        s_tilde, u_d = 0.0, cfg.leader_speed
-    else:
-        s_tilde = coordination_error(s_hat, s)
-        rho_0 = st.nominal.geometry(s).rho if cfg.formation.law == "B" else 1.0
-        u_d = follower_speed(s_tilde, cfg.leader_speed, geom.rho, rho_0, cfg.formation)
-    agent, out = agent_step(cfg.agent, st.agent, geom, u_d)
-    msg = None
-    seq = st.seq
-    if k % cfg.send_every == 0:
-        msg = Outgoing(seq, t, s)
-        seq += 1
+
+
+def member_init(cfg: MemberConfig, x0: State, s0: float = 0.0, s_leader0: float = 0.0) -> Array:
+    """The state array at k = 0: estimators at zero, v̂_r(0) = v_r(0) (docs/parameters.md), phase 0
+    on the base path; ``s_leader0`` is the leader's s(0), which every member knows beforehand."""
+    z = np.zeros(STATE_SIZE)
+    z[LAYOUT["x"]] = x0
+    z[LAYOUT["s"]] = s0
+    z[LAYOUT["v_hat"]] = x0[5:10]
+    base = cfg.plan.base.packed()
+    ix, iy, iz = cfg.iotas[0]
+    z[LAYOUT["path"]] = with_offset(base, (float(ix), float(iy), float(iz)))
+    z[LAYOUT["nominal"]] = base
+    z[LAYOUT["lead_s"]] = s_leader0
+    return z
+
+
+def frac_init(cfg: MemberConfig) -> Array:
+    """The observer's fractional memory at k = 0."""
+    return np.array(cfg.agent.observer.init((0.0,) * 5).frac.Z, dtype=np.float64)
+
+
+@kernel
+def _t11(
+    z: Array, i: int
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float]:
     return (
-        MemberState(agent, st.phase, st.s_mid, st.path, st.nominal, seq),
-        MemberOut(out, s_hat, s_tilde, aoi, u_d),
-        msg,
+        z[i],
+        z[i + 1],
+        z[i + 2],
+        z[i + 3],
+        z[i + 4],
+        z[i + 5],
+        z[i + 6],
+        z[i + 7],
+        z[i + 8],
+        z[i + 9],
+        z[i + 10],
     )
+
+
+@kernel
+def _t10(z: Array, i: int) -> State:
+    return (z[i], z[i + 1], z[i + 2], z[i + 3], z[i + 4], z[i + 5], z[i + 6], z[i + 7], z[i + 8], z[i + 9])
+
+
+@kernel
+def _t5(z: Array, i: int) -> tuple[float, float, float, float, float]:
+    return (z[i], z[i + 1], z[i + 2], z[i + 3], z[i + 4])
+
+
+@kernel
+def _t3(z: Array, i: int) -> tuple[float, float, float]:
+    return (z[i], z[i + 1], z[i + 2])
+
+
+@kernel
+def _put(z: Array, i: int, values: Any) -> None:
+    for j in range(len(values)):
+        z[i + j] = values[j]
+
+
+@kernel
+def run_window(
+    z: Array, frac: Array, k1: int, cfg: PackedMember, deliveries: Array,
+    rows: Array, row0: int, every: int, tmax: Array, sends: Array,
+) -> tuple[int, int, int]:  # fmt: skip
+    """Simulate steps k ≤ k' < k1 from the state ``z`` (at step k) and ``frac``, both in place.
+
+    ``cfg`` is :meth:`MemberConfig.packed`: (agent, is leader, U_l,d, formation gains, send
+    period in steps, base path, has a switch, switch time, circle radius, ι of phase 1, ι of phase
+    2, hold). ``deliveries`` (n × 3: step, t_sent, s) are the leader's messages that take effect in
+    the window, in order: one with step ≤ k' is what the member holds at step k'.
+
+    Per step (docs/formation.md): the estimate ŝ_l = s_m + (U_l,d / ρ_0(s_m)) (t − t_m) of the last
+    leader message (s_m, t_m) held (or s_m with ``hold``; the leader's own s for the leader); at the
+    first step with t > switch time, the circle tangent to the base path at s_mid = ŝ_l; the speed
+    law; the vehicle step; a message (seq, t, s) every send period.
+
+    Writes a row of ``vehicle.runtime.FORMATION_FIELDS`` (values at t_k before the step) into
+    ``rows[k'/every − row0]`` for every k' divisible by ``every``, the per-step maxima of |τ| into
+    ``tmax``, and the messages sent, with the sender's position, into ``sends``. Returns (status,
+    step, messages written): :data:`OK`, or where the state (:data:`STATE_NOT_FINITE`, checked on
+    recorded steps) or the path parameter to send (:data:`S_NOT_FINITE`) stopped being finite.
+    """
+    agent, is_leader, u_lead, formation, send_every, base, has_switch, switch_time, radius, \
+        iota0, iota1, hold = cfg  # fmt: skip
+    rate = agent[0]
+    k = int(z[_K])
+    x = _t10(z, _X)
+    s, alpha_hat, beta_hat = z[_S], z[_ALPHA], z[_BETA]
+    v_hat, G_hat, omega_hat = _t5(z, _VHAT), _t5(z, _GHAT), _t5(z, _OMEGA)
+    ctrl = IsmcState(_t3(z, _INTE), _t3(z, _PHI), _t3(z, _VDPREV), z[_STARTED] != 0.0)
+    phase, s_mid, seq = int(z[_PHASE]), z[_SMID], int(z[_SEQ])
+    path, nominal = _t11(z, _PATH), _t11(z, _NOMINAL)
+    lead_t, lead_s = z[_LEAD_T], z[_LEAD_S]
+    law_b = formation[0]
+    n_deliv = deliveries.shape[0]
+    d = 0
+    n_sent = 0
+    status = OK
+    while k < k1:
+        t = k / rate
+        while d < n_deliv and deliveries[d, 0] <= k:
+            lead_t, lead_s = deliveries[d, 1], deliveries[d, 2]
+            d += 1
+        if is_leader:
+            s_hat, aoi = s, 0.0
+        else:
+            aoi = t - lead_t
+            s_hat = lead_s if hold else lead_s + u_lead / path_geometry(nominal, lead_s).rho * aoi
+        if has_switch and phase == 0 and t > switch_time:  # the same s_mid anchors every circle
+            phase, s_mid = 1, s_hat
+            nominal = tangent_circle(base, s_hat, radius)
+            path = with_offset(nominal, iota1)
+        geom = path_geometry(path, s)
+        if is_leader:
+            s_tilde, u_d = 0.0, u_lead
+        else:
+            s_tilde = coordination_error(s_hat, s)
+            rho_0 = path_geometry(nominal, s).rho if law_b else 1.0
+            u_d = follower_speed(s_tilde, u_lead, geom.rho, rho_0, formation)
+        x_next, s_next, a_next, b_next, vh, gh, om, ctrl_next, guid, tau, G_meas = agent_step(
+            k, x, s, alpha_hat, beta_hat, v_hat, G_hat, omega_hat, frac, ctrl, geom, u_d, agent
+        )
+        for i in range(3):
+            a = abs(tau[i])
+            if a > tmax[i]:
+                tmax[i] = a
+        if k % every == 0:
+            finite = True
+            for i in range(10):
+                finite = finite and math.isfinite(x_next[i])
+            if not finite:
+                status = STATE_NOT_FINITE
+                x = x_next
+                break
+            r = rows[k // every - row0]
+            r[0] = t
+            _put(r, 1, x)
+            r[11] = s
+            _put(r, 12, guid.e)
+            _put(r, 15, geom.p)
+            r[18], r[19], r[20], r[21], r[22] = alpha_hat, beta_hat, u_d, guid.q_d, guid.r_d
+            _put(r, 23, tau)
+            _put(r, 26, G_meas)
+            _put(r, 31, G_hat)
+            r[36], r[37], r[38] = s_hat, s_tilde, aoi
+        if k % send_every == 0:
+            if not math.isfinite(s):
+                status = S_NOT_FINITE
+                break
+            m = sends[n_sent]
+            m[0], m[1], m[2], m[3], m[4], m[5] = seq, t, s, x[0], x[1], x[2]
+            n_sent += 1
+            seq += 1
+        x, s, alpha_hat, beta_hat = x_next, s_next, a_next, b_next
+        v_hat, G_hat, omega_hat, ctrl = vh, gh, om, ctrl_next
+        k += 1
+    z[_K] = k
+    _put(z, _X, x)
+    z[_S], z[_ALPHA], z[_BETA] = s, alpha_hat, beta_hat
+    _put(z, _VHAT, v_hat)
+    _put(z, _GHAT, G_hat)
+    _put(z, _OMEGA, omega_hat)
+    _put(z, _INTE, ctrl.int_e)
+    _put(z, _PHI, ctrl.phi_hat)
+    _put(z, _VDPREV, ctrl.v_d_prev)
+    z[_STARTED] = 1.0 if ctrl.started else 0.0
+    z[_PHASE], z[_SMID], z[_SEQ] = phase, s_mid, seq
+    _put(z, _PATH, path)
+    _put(z, _NOMINAL, nominal)
+    z[_LEAD_T], z[_LEAD_S] = lead_t, lead_s
+    return status, k, n_sent

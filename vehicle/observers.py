@@ -1,60 +1,208 @@
-"""Disturbance observers of the lumped term G (PAPER.md §4, §5), behind one interface.
+"""Disturbance observers of the lumped term G (docs/observers.md), compiled, behind one interface.
 
-All three estimate G = v̇_r − M⁻¹τ (§1.3) on the five channels (u, v, w, q, r), units m/s² and
-rad/s². Each observer is a frozen parameter object with three pure methods:
+All three estimate G = v̇_r − M⁻¹τ on the five channels (u, v, w, q, r), units m/s² and rad/s².
+Each update is forward Euler over [t_k, t_k + dt] with the values at t_k: ``G_meas`` is the
+measured acceleration minus M⁻¹τ, ``minv_tau`` = M⁻¹τ_k on the five channels.
 
-* ``init(v_r0) -> state``: the initial state (§11 row 15: v̂_r(0) = v_r(0), everything else 0);
-* ``estimate(state) -> Ĝ_k`` (a 5-tuple of floats), used by the controller at t_k;
-* ``update(state, v_r, G_meas, minv_tau, dt) -> state``: forward Euler over [t_k, t_k + dt]
-  with the values at t_k (§6.1 steps 4 and 7). ``G_meas`` is the measured acceleration minus
-  M⁻¹τ (§4.1), ``minv_tau`` = M⁻¹τ_k on the five channels.
+* the kernels :func:`fosmo_update`, :func:`smo_update`, :func:`ndo_update` advance the observer
+  state (v̂_r, Ĝ, ω̂) as tuples of floats; the FOSMO's fractional memory is an SOE array that
+  :func:`fosmo_update` advances in place. The vehicle step calls them through :func:`observer_update`.
+* the classes :class:`Fosmo`, :class:`Smo`, :class:`Ndo` hold the gains and give the same update
+  as a pure Python API (``init``, ``estimate``, ``update``; the input state is never modified),
+  for tests and for scripts.
 
-States are frozen dataclasses of tuples (and the SOE memory); ``update`` never modifies its input.
-The per-channel arithmetic is plain Python: for five channels numpy's per-call cost dominates.
 Observers are chosen by name in a scenario via ``OBSERVERS``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, ClassVar, Protocol
+from typing import Any, ClassVar, NamedTuple, Protocol
 
 import numpy as np
 
-from vehicle.fractional import SOEKernel, SOEState, soe_init, soe_step
+from vehicle.compiled import kernel
+from vehicle.fractional import PackedKernel, SOEKernel, SOEState, soe_advance
 from vehicle.model import Vec5
 
 Array = np.ndarray
+FOSMO, SMO, NDO = 0, 1, 2
+OBSERVERS = ("fosmo", "smo", "ndo")
+PackedGains = tuple[float, float, float, float, float, float, float]  # see observer_update
+
+_ZERO5 = (0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+class ObserverState(NamedTuple):
+    """The observer state: v̂_r, Ĝ, the adaptive gains ω̂ (an NDO uses Ĝ only) and the SOE memory."""
+
+    v_hat: Vec5
+    G_hat: Vec5
+    omega_hat: Vec5
+    frac: SOEState  # SOE memory of D^m ṽ_r, n = steps taken (5 × 0 memory for SMO and NDO)
 
 
 class Observer(Protocol):
     @property
     def name(self) -> str: ...
 
-    def init(self, v_r0: Vec5) -> Any: ...
+    @property
+    def code(self) -> int: ...
 
-    def estimate(self, state: Any) -> Vec5: ...
+    def packed(self) -> PackedGains: ...
 
-    def update(self, state: Any, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float) -> Any: ...
+    def soe(self) -> PackedKernel: ...
+
+    def init(self, v_r0: Vec5) -> ObserverState: ...
+
+    def estimate(self, state: ObserverState) -> Vec5: ...
+
+    def update(self, state: ObserverState, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float) -> Any: ...
 
 
-_ZERO5 = (0.0, 0.0, 0.0, 0.0, 0.0)
+@kernel
+def fosmo_update(
+    v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, frac: Array, n: int,
+    v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float, gains: PackedGains, soe: PackedKernel,
+) -> tuple[Vec5, Vec5, Vec5]:  # fmt: skip
+    """One FOSMO step (docs/observers.md, eqs. 17, 19–21); advances ``frac`` in place.
+
+    Ω = k_s ṽ + D^m ṽ + ṽ̇,  Ĝ̇ = D^{m+1} ṽ + k_s ṽ̇ + ω̂ sgnΩ + μ_1 sig^{e_1}Ω + μ_2 sig^{e_2}Ω + μ_3 Ω,
+    ω̂̇ = λ|Ω|, v̂̇_r = Ĝ + M⁻¹τ, with ṽ = v_r − v̂_r and ṽ̇ = G_meas − Ĝ. D^m and D^{m+1} are the
+    RL operators of ``vehicle.fractional`` on ṽ (``frac`` holds n samples of it).
+    ``gains`` = (k_s, μ_1, μ_2, μ_3, e_1, e_2, λ).
+    """
+    k_s, mu1, mu2, mu3, e1, e2, lam = gains
+    vt = np.empty(5)
+    for i in range(5):
+        vt[i] = v_r[i] - v_hat[i]
+    dm, dm1 = np.empty(5), np.empty(5)
+    soe_advance(frac, n, vt, soe, dm, dm1)
+    G, om_, vh = np.empty(5), np.empty(5), np.empty(5)
+    for i in range(5):
+        gh = G_hat[i]
+        vtd = G_meas[i] - gh  # ṽ̇ = G_meas − Ĝ
+        om = k_s * vt[i] + dm[i] + vtd  # Ω, eq. 17
+        a = abs(om)
+        sg = (om > 0.0) - (om < 0.0)
+        reach = (omega_hat[i] + mu1 * a**e1 + mu2 * a**e2) * sg + mu3 * om  # eq. 19 terms
+        G[i] = gh + dt * (dm1[i] + k_s * vtd + reach)  # eq. 20
+        om_[i] = omega_hat[i] + lam * dt * a  # eq. 21
+        vh[i] = v_hat[i] + dt * (gh + minv_tau[i])  # observer model v̂̇_r = Ĝ + M⁻¹τ
+    return (
+        (vh[0], vh[1], vh[2], vh[3], vh[4]),
+        (G[0], G[1], G[2], G[3], G[4]),
+        (om_[0], om_[1], om_[2], om_[3], om_[4]),
+    )
 
 
-# --- FOSMO ---------------------------------------------------------------------------------
+@kernel
+def smo_update(
+    v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float,
+    gains: PackedGains,
+) -> tuple[Vec5, Vec5, Vec5]:  # fmt: skip
+    """Method 1, the FOSMO without its fractional and power terms (docs/observers.md).
+
+    Ω = k_s ṽ + ṽ̇,  Ĝ̇ = k_s ṽ̇ + ω̂ sgnΩ + μ_3 Ω,  ω̂̇ = λ|Ω|.  ``gains`` = (k_s, μ_3, λ, …).
+    """
+    k_s, mu3, lam = gains[0], gains[1], gains[2]
+    G, om_, vh = np.empty(5), np.empty(5), np.empty(5)
+    for i in range(5):
+        gh = G_hat[i]
+        vtd = G_meas[i] - gh
+        om = k_s * (v_r[i] - v_hat[i]) + vtd
+        sg = (om > 0.0) - (om < 0.0)
+        G[i] = gh + dt * (k_s * vtd + omega_hat[i] * sg + mu3 * om)
+        om_[i] = omega_hat[i] + lam * dt * abs(om)
+        vh[i] = v_hat[i] + dt * (gh + minv_tau[i])
+    return (
+        (vh[0], vh[1], vh[2], vh[3], vh[4]),
+        (G[0], G[1], G[2], G[3], G[4]),
+        (om_[0], om_[1], om_[2], om_[3], om_[4]),
+    )
 
 
-@dataclass(frozen=True, slots=True)
-class FosmoState:
-    v_hat: Vec5  # v̂_r
-    G_hat: Vec5  # Ĝ
-    omega_hat: Vec5  # adaptive switching gains ω̂ (eq. 21)
-    frac: SOEState  # SOE memory of D^m ṽ_r: the fractional history is state
+@kernel
+def ndo_update(G_hat: Vec5, G_meas: Vec5, dt: float, gain: float) -> Vec5:
+    """Method 2, the NDO of Chen et al. (2000) on G in direct form, Ĝ̇ = L (G_meas − Ĝ)."""
+    c = dt * gain
+    return (
+        G_hat[0] + c * (G_meas[0] - G_hat[0]),
+        G_hat[1] + c * (G_meas[1] - G_hat[1]),
+        G_hat[2] + c * (G_meas[2] - G_hat[2]),
+        G_hat[3] + c * (G_meas[3] - G_hat[3]),
+        G_hat[4] + c * (G_meas[4] - G_hat[4]),
+    )
+
+
+@kernel
+def observer_update(
+    code: int, v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, frac: Array, n: int,
+    v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float, gains: PackedGains, soe: PackedKernel,
+) -> tuple[Vec5, Vec5, Vec5]:  # fmt: skip
+    """The update of observer ``code`` (FOSMO, SMO or NDO) on the common state."""
+    if code == FOSMO:
+        return fosmo_update(v_hat, G_hat, omega_hat, frac, n, v_r, G_meas, minv_tau, dt, gains, soe)
+    if code == SMO:
+        return smo_update(v_hat, G_hat, omega_hat, v_r, G_meas, minv_tau, dt, gains)
+    return v_hat, ndo_update(G_hat, G_meas, dt, gains[0]), omega_hat
+
+
+def _readonly_empty() -> Array:
+    a = np.zeros(0)
+    a.setflags(write=False)  # typed like the FOSMO's read-only SOE coefficients: one compiled loop
+    return a
+
+
+_NO_SOE: PackedKernel = (*(_readonly_empty() for _ in range(4)), 0.0, 0.0, 1.0, 0.5, 0.0, 0.0)  # type: ignore[assignment]
+
+
+class _Methods:
+    """``init``, ``estimate`` and the pure ``update`` of every observer, through the kernels."""
+
+    __slots__ = ()
+    code: ClassVar[int]
+
+    def packed(self) -> PackedGains:
+        raise NotImplementedError  # pragma: no cover
+
+    def soe(self) -> PackedKernel:
+        """The SOE coefficients for the kernels (unused placeholders for SMO and NDO)."""
+        return _NO_SOE
+
+    def _frac(self) -> Array:
+        return np.zeros((5, 0))
+
+    def init(self, v_r0: Vec5) -> ObserverState:
+        """v̂_r(0) = v_r(0), Ĝ(0) = 0, ω̂(0) = 0 (docs/parameters.md)."""
+        frac = self._frac()
+        frac.setflags(write=False)
+        return ObserverState(tuple(map(float, v_r0)), _ZERO5, _ZERO5, SOEState(0, frac))  # type: ignore[arg-type]
+
+    def estimate(self, state: ObserverState) -> Vec5:
+        return state.G_hat
+
+    def update(
+        self, state: ObserverState, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float
+    ) -> ObserverState:
+        """The state after one step; ``state`` is left as it was."""
+        frac = state.frac.Z.copy()
+        v, g, mt = (_floats5(a) for a in (v_r, G_meas, minv_tau))
+        v_hat, G_hat, omega_hat = observer_update(
+            self.code, state.v_hat, state.G_hat, state.omega_hat, frac, state.frac.n,
+            v, g, mt, float(dt), self.packed(), self.soe(),
+        )  # fmt: skip
+        frac.setflags(write=False)
+        return ObserverState(v_hat, G_hat, omega_hat, SOEState(state.frac.n + 1, frac))
+
+
+def _floats5(a: Vec5) -> Vec5:
+    return (float(a[0]), float(a[1]), float(a[2]), float(a[3]), float(a[4]))
 
 
 @dataclass(frozen=True, slots=True)
 class FosmoGains:
-    """FOSMO gains (PAPER.md §8 table; m = −0.5 by §11 row 1; ε of the SOE by §11 row 22)."""
+    """FOSMO gains (the paper's gain table; m = −0.5 and the SOE tolerance ε: docs/parameters.md)."""
 
     k_s: float = 5.0
     m: float = -0.5
@@ -78,58 +226,43 @@ class FosmoGains:
                 raise ValueError(f"FosmoGains.{n} must be > 0, got {getattr(self, n)}")
 
 
-class Fosmo:
-    """Fractional-order sliding-mode observer (PAPER.md §4, eqs. 17, 19–21).
+class Fosmo(_Methods):
+    """Fractional-order sliding-mode observer (docs/observers.md, eqs. 17, 19–21).
 
-    Ω = k_s ṽ + D^m ṽ + ṽ̇, Ĝ̇ = D^{m+1} ṽ + k_s ṽ̇ + ω̂ sgnΩ + μ_1 sig^{e_1}Ω + μ_2 sig^{e_2}Ω + μ_3 Ω,
-    ω̂̇ = λ|Ω|, with ṽ = v_r − v̂_r and ṽ̇ = G_meas − Ĝ (§4.1). D^m, D^{m+1} are the RL operators of
-    FRACTIONAL.md by SOE (horizon ≥ run length, s; dt in s, §4.2).
+    D^m, D^{m+1} are the RL operators of ``vehicle.fractional`` by SOE on [dt, horizon] (s),
+    horizon ≥ run length.
     """
 
+    __slots__ = ("gains", "kernel")
     name = "fosmo"
+    code = FOSMO
 
     def __init__(self, gains: FosmoGains, dt: float, horizon: float) -> None:
         self.gains = gains
         self.kernel = SOEKernel.build(gains.m, dt, horizon, gains.eps)
 
-    def init(self, v_r0: Vec5) -> FosmoState:
-        return FosmoState(tuple(map(float, v_r0)), _ZERO5, _ZERO5, soe_init(self.kernel, 5))  # type: ignore[arg-type]
+    def packed(self) -> PackedGains:
+        g = self.gains
+        return (
+            float(g.k_s),
+            float(g.mu1),
+            float(g.mu2),
+            float(g.mu3),
+            float(g.e1),
+            float(g.e2),
+            float(g.lam),
+        )
 
-    def estimate(self, state: FosmoState) -> Vec5:
-        return state.G_hat
+    def soe(self) -> PackedKernel:
+        return self.kernel.packed
 
-    def update(self, st: FosmoState, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float) -> FosmoState:
-        k = self.gains
-        k_s, mu1, mu2, mu3, e1, e2, lam_dt = k.k_s, k.mu1, k.mu2, k.mu3, k.e1, k.e2, k.lam * dt
-        vt = [a - b for a, b in zip(v_r, st.v_hat, strict=True)]
-        dm, dm1, frac = soe_step(self.kernel, st.frac, vt)
-        G_hat, omega_hat, v_hat = [], [], []
-        for i, (dmi, dm1i) in enumerate(zip(dm.tolist(), dm1.tolist(), strict=True)):
-            gh = st.G_hat[i]
-            vtd = G_meas[i] - gh  # ṽ̇ = G_meas − Ĝ (§4.1)
-            om = k_s * vt[i] + dmi + vtd  # Ω, eq. 17
-            a = abs(om)
-            sg = (om > 0.0) - (om < 0.0)
-            reach = (st.omega_hat[i] + mu1 * a**e1 + mu2 * a**e2) * sg + mu3 * om  # eq. 19 terms
-            G_hat.append(gh + dt * (dm1i + k_s * vtd + reach))  # eq. 20
-            omega_hat.append(st.omega_hat[i] + lam_dt * a)  # eq. 21
-            v_hat.append(st.v_hat[i] + dt * (gh + minv_tau[i]))  # after eq. 16
-        return FosmoState(tuple(v_hat), tuple(G_hat), tuple(omega_hat), frac)  # type: ignore[arg-type]
-
-
-# --- Method 1: linear reaching-law SMO -----------------------------------------------------
+    def _frac(self) -> Array:
+        return np.zeros((5, self.kernel.P + 6))
 
 
 @dataclass(frozen=True, slots=True)
-class SmoState:
-    v_hat: Vec5
-    G_hat: Vec5
-    omega_hat: Vec5
-
-
-@dataclass(frozen=True, slots=True)
-class Smo:
-    """Method 1, the FOSMO without the fractional and power terms (PAPER.md §5.1).
+class Smo(_Methods):
+    """Method 1, the FOSMO without the fractional and power terms (docs/observers.md).
 
     Ω = k_s ṽ + ṽ̇, Ĝ̇ = k_s ṽ̇ + ω̂ sgnΩ + μ_3 Ω, ω̂̇ = λ|Ω|.
     """
@@ -138,63 +271,31 @@ class Smo:
     mu3: float = 0.5
     lam: float = 5.0
     name: ClassVar[str] = "smo"
+    code: ClassVar[int] = SMO
 
     def __post_init__(self) -> None:
         for n in ("k_s", "mu3", "lam"):
             if not getattr(self, n) > 0:
                 raise ValueError(f"Smo.{n} must be > 0, got {getattr(self, n)}")
 
-    def init(self, v_r0: Vec5) -> SmoState:
-        return SmoState(tuple(map(float, v_r0)), _ZERO5, _ZERO5)  # type: ignore[arg-type]
-
-    def estimate(self, state: SmoState) -> Vec5:
-        return state.G_hat
-
-    def update(self, st: SmoState, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float) -> SmoState:
-        k_s, mu3, lam_dt = self.k_s, self.mu3, self.lam * dt
-        G_hat, omega_hat, v_hat = [], [], []
-        for i in range(5):
-            gh = st.G_hat[i]
-            vtd = G_meas[i] - gh
-            om = k_s * (v_r[i] - st.v_hat[i]) + vtd
-            sg = (om > 0.0) - (om < 0.0)
-            G_hat.append(gh + dt * (k_s * vtd + st.omega_hat[i] * sg + mu3 * om))
-            omega_hat.append(st.omega_hat[i] + lam_dt * abs(om))
-            v_hat.append(st.v_hat[i] + dt * (gh + minv_tau[i]))
-        return SmoState(tuple(v_hat), tuple(G_hat), tuple(omega_hat))  # type: ignore[arg-type]
-
-
-# --- Method 2: nonlinear disturbance observer ----------------------------------------------
+    def packed(self) -> PackedGains:
+        return (float(self.k_s), float(self.mu3), float(self.lam), 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True, slots=True)
-class NdoState:
-    G_hat: Vec5
-
-
-@dataclass(frozen=True, slots=True)
-class Ndo:
-    """Method 2, the NDO of Chen et al. (2000) on G, direct form Ĝ̇ = L (G_meas − Ĝ) (PAPER.md §5.2).
+class Ndo(_Methods):
+    """Method 2, the NDO of Chen et al. (2000) on G, direct form Ĝ̇ = L (G_meas − Ĝ) (docs/observers.md).
 
     L = diag(gain) in 1/s; Ĝ(0) = 0 (z(0) = −L v_r(0)).
     """
 
     gain: float = 5.0
     name: ClassVar[str] = "ndo"
+    code: ClassVar[int] = NDO
 
     def __post_init__(self) -> None:
         if not self.gain > 0:
             raise ValueError(f"Ndo.gain must be > 0, got {self.gain}")
 
-    def init(self, v_r0: Vec5) -> NdoState:
-        return NdoState((0.0,) * 5)
-
-    def estimate(self, state: NdoState) -> Vec5:
-        return state.G_hat
-
-    def update(self, st: NdoState, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float) -> NdoState:
-        c = dt * self.gain
-        return NdoState(tuple(g + c * (gm - g) for g, gm in zip(st.G_hat, G_meas, strict=True)))  # type: ignore[arg-type]
-
-
-OBSERVERS = ("fosmo", "smo", "ndo")
+    def packed(self) -> PackedGains:
+        return (float(self.gain), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)

@@ -1,12 +1,19 @@
-"""One vehicle's run loop, shared by every engine: inbox → member step → recording → outgoing message.
+"""One vehicle's run loop, shared by every engine: inbox → compiled window → recording → messages.
 
-Not numerics: this module joins the pure step of ``vehicle.member`` to the channel layer
-(``channel.emulation``) and the wire format. The in-process engine and the vehicle process both
-drive a ``VehicleRuntime`` window by window (``run(k0, k1, send)``), so both produce the same
-trajectories by construction; only the transport that carries ``send``'s bytes differs.
+Not numerics: this module joins the compiled member step of ``vehicle.member`` to the channel
+layer (``channel.emulation``) and the wire format. The in-process engine and the vehicle process
+both drive a ``VehicleRuntime`` window by window (``run(k0, k1, send, frontier)``), so both produce
+the same trajectories by construction; only the transport that carries ``send``'s bytes differs.
 
-Recording: rows of ``FIELDS`` (or ``FORMATION_FIELDS``) every ``record_every`` steps, with the
-values at t_k before the step, plus the exact per-step maxima of |τ|.
+Per window, in this order: the channel layer decides on every message sent before the window
+(``Inbox.decide``) and delivers what arrives in it (``Inbox.deliver``); the window runs compiled
+(``vehicle.member.run_window``) with the leader's deliveries and the steps they arrive at; then
+the messages the window produced go to ``send`` in the order they were made. No message sent
+inside a window is delivered inside it (docs/design.md, "Time"), so nothing is lost by handing
+them over at its end.
+
+Recording: rows of ``FORMATION_FIELDS`` every ``record_every`` steps, with the values at t_k
+before the step, plus the exact per-step maxima of |τ|.
 """
 
 from __future__ import annotations
@@ -18,10 +25,18 @@ import numpy as np
 
 from channel.emulation import ChannelEvent, Inbox
 from channel.wire import PathParam
-from vehicle.agent import AgentState, StepOut
-from vehicle.member import MemberConfig, MemberState, member_init, member_step
+from vehicle.member import (
+    LAYOUT,
+    ROW_FIELDS,
+    S_NOT_FINITE,
+    SEND_FIELDS,
+    STATE_NOT_FINITE,
+    MemberConfig,
+    frac_init,
+    member_init,
+    run_window,
+)
 from vehicle.model import State
-from vehicle.paths import Path
 
 FIELDS = (
     "t",
@@ -40,6 +55,20 @@ STATE_FIELDS = (
     "int_e_u", "int_e_q", "int_e_r", "phi_hat_u", "phi_hat_q", "phi_hat_r",
     "phase", "s_mid", "next_seq",
 )  # fmt: skip  # the vehicle's state after a window (the SOE memory of the FOSMO is not included)
+_STATE_PARTS = (
+    "k",
+    "x",
+    "s",
+    "alpha_hat",
+    "beta_hat",
+    "G_hat",
+    "int_e",
+    "phi_hat",
+    "phase",
+    "s_mid",
+    "next_seq",
+)
+assert len(FORMATION_FIELDS) == ROW_FIELDS  # the kernel writes the rows in this order
 
 Trajectory = dict[str, np.ndarray]
 Sender = Callable[[PathParam, tuple[float, float, float]], None]  # (message, sender position at sending, m)
@@ -50,22 +79,22 @@ class SimulationDiverged(RuntimeError):
 
 
 class Recorder:
-    """Rows of ``fields``, one every ``every`` steps, plus exact per-step maxima of |τ|.
+    """The row buffer the compiled window writes into, and the per-step maxima of |τ|.
 
     ``keep="all"`` preallocates the whole run (the in-process engine returns it as the
     trajectory); ``keep="window"`` holds only the rows of the current window (a vehicle process
     publishes them and forgets them, so its memory does not grow with the length of the run).
     """
 
-    def __init__(self, steps: int, every: int, fields: tuple[str, ...], keep: str = "all") -> None:
+    def __init__(self, steps: int, every: int, keep: str = "all") -> None:
         if keep not in ("all", "window"):
             raise ValueError(f"keep must be 'all' or 'window', got {keep!r}")
         self.every = every
-        self.fields = fields
+        self.fields = FORMATION_FIELDS
         self.window_only = keep == "window"
-        self.rows = np.empty((0 if self.window_only else math.ceil(steps / every), len(fields)))
+        self.rows = np.empty((0 if self.window_only else math.ceil(steps / every), ROW_FIELDS))
         self.base = 0  # row index of rows[0]
-        self.tmax = [0.0, 0.0, 0.0]
+        self.tmax = np.zeros(3)
 
     def begin(self, k0: int, k1: int) -> None:
         """Make room for the rows of steps k0 ≤ k < k1 (``keep="window"``: only those)."""
@@ -73,26 +102,8 @@ class Recorder:
             return
         i0, i1 = self.row_range(k0, k1)
         if self.rows.shape[0] < i1 - i0:
-            self.rows = np.empty((i1 - i0, len(self.fields)))
+            self.rows = np.empty((i1 - i0, ROW_FIELDS))
         self.base = i0
-
-    def add(
-        self, k: int, prev: AgentState, nxt: AgentState, out: StepOut, extra: tuple[float, ...], who: str
-    ) -> None:
-        tau, tmax = out.tau, self.tmax
-        for i in range(3):
-            a = abs(tau[i])
-            if a > tmax[i]:
-                tmax[i] = a
-        if k % self.every:
-            return
-        if not all(map(math.isfinite, nxt.x)):
-            raise SimulationDiverged(f"{who}: diverged at t = {out.t:.3f} s (state not finite: {nxt.x})")
-        g = out.guid
-        self.rows[k // self.every - self.base] = (
-            out.t, *prev.x, prev.s, *g.e, *out.geom.p, prev.alpha_hat, prev.beta_hat,
-            out.u_d, g.q_d, g.r_d, *tau, *out.G_meas, *out.G_hat, *extra,
-        )  # fmt: skip
 
     def row_range(self, k0: int, k1: int) -> tuple[int, int]:
         """Indices of the rows recorded for steps k0 ≤ k < k1."""
@@ -103,11 +114,12 @@ class Recorder:
         i0, i1 = self.row_range(k0, k1)
         return self.rows[i0 - self.base : i1 - self.base]
 
-    def trajectory(self) -> Trajectory:
-        return {name: np.ascontiguousarray(self.rows[:, i]) for i, name in enumerate(self.fields)}
+    def trajectory(self, fields: tuple[str, ...] = FORMATION_FIELDS) -> Trajectory:
+        """The recorded columns named by ``fields`` (default all), each a contiguous array."""
+        return {name: np.ascontiguousarray(self.rows[:, FORMATION_FIELDS.index(name)]) for name in fields}
 
     def tau_abs_max(self) -> dict[str, float]:
-        return dict(zip(TAU_NAMES, self.tmax, strict=True))
+        return dict(zip(TAU_NAMES, map(float, self.tmax), strict=True))
 
 
 class VehicleRuntime:
@@ -125,69 +137,80 @@ class VehicleRuntime:
         keep: str = "all",
     ) -> None:
         self.cfg = cfg
-        self.state: MemberState = member_init(cfg, x0, s0)
         self.inbox = inbox
-        self.rec = Recorder(steps, record_every, FORMATION_FIELDS, keep)
+        self.state = member_init(cfg, x0, s0, inbox.latest[0].s if 0 in inbox.latest else 0.0)
+        self.frac = frac_init(cfg)
+        self.rec = Recorder(steps, record_every, keep)
         self.who = who
         self.sent = 0  # messages handed to ``send``
+        self._packed = cfg.packed()
         self._rate = cfg.agent.rate
-        self._u_lead = cfg.leader_speed
+
+    @property
+    def k(self) -> int:
+        """The step the vehicle is at (the next one it simulates)."""
+        return int(self.state[LAYOUT["k"]][0])
 
     def state_vector(self) -> tuple[float, ...]:
         """The current state as floats named by ``STATE_FIELDS`` (sent at every window boundary)."""
-        st = self.state
-        a = st.agent
-        gh = self.cfg.agent.observer.estimate(a.obs)
-        return (
-            float(a.k), *a.x, a.s, a.alpha_hat, a.beta_hat, *gh, *a.ctrl.int_e, *a.ctrl.phi_hat,
-            float(st.phase), st.s_mid, float(st.seq),
-        )  # fmt: skip
-
-    def _leader_estimate(self, nominal: Path) -> tuple[float, float]:
-        t = self.state.agent.k / self._rate
-        u = self._u_lead
-        return self.inbox.estimate(0, t, lambda s: u / nominal.geometry(s).rho)
+        return tuple(float(v) for part in _STATE_PARTS for v in self.state[LAYOUT[part]])
 
     def run(
         self, k0: int, k1: int, send: Sender, frontier: tuple[int, ...] | None = None
     ) -> list[ChannelEvent]:
-        """Simulate steps k0 ≤ k < k1; every message is passed to ``send`` as it is produced,
-        with this vehicle's true position at sending (for the receivers' channel layers).
-        ``frontier``: the grant's, for the channel decision (``Inbox.decide``).
+        """Simulate steps k0 ≤ k < k1; every message is passed to ``send``, with this vehicle's true
+        position at sending (for the receivers' channel layers). ``frontier``: the grant's, for the
+        channel decision (``Inbox.decide``).
 
         Returns the channel layer's decisions of the window (delivered, superseded), in order.
-        Raises ``SimulationDiverged`` before a non-finite state is recorded or its s is sent.
+        Raises ``SimulationDiverged`` when a state to record or an s to send is not finite.
         """
-        if self.state.agent.k != k0:
+        if self.k != k0:
             raise RuntimeError(
-                f"{self.who}: asked to run from step {k0}, but the vehicle is at step {self.state.agent.k}"
+                f"{self.who}: asked to run from step {k0}, but the vehicle is at step {self.k}"
             )
-        estimate = None if self.cfg.is_leader else self._leader_estimate
         rec, box, cfg = self.rec, self.inbox, self.cfg
-        x = self.state.agent.x
+        x = self.state[LAYOUT["x"]]
         rec.begin(k0, k1)
-        box.decide(k0, (x[0], x[1], x[2]), frontier)  # every message sent before the window (DESIGN.md §5)
-        k = k0
+        box.decide(k0, (float(x[0]), float(x[1]), float(x[2])), frontier)  # every message sent before k0
+        arrivals = [(k, t, s) for k, src, t, s in box.deliver(k0, k1) if src == 0]
+        leader = np.array(arrivals, dtype=np.float64).reshape(-1, 3)
+        sends = np.empty(((k1 - k0) // cfg.send_every + 1, SEND_FIELDS))
         try:
-            for k in range(k0, k1):
-                box.advance(k)
-                prev = self.state
-                st, out, msg = member_step(cfg, prev, estimate)
-                self.state = st
-                rec.add(k, prev.agent, st.agent, out.step, (out.s_leader_hat, out.s_tilde, out.aoi), self.who)
-                if msg is not None:
-                    if not math.isfinite(msg.s):
-                        why = f"{self.who}: diverged at t = {msg.t:.3f} s (path parameter {msg.s})"
-                        raise SimulationDiverged(why)
-                    x = prev.agent.x
-                    send(PathParam(cfg.index, msg.seq, msg.t, msg.s), (x[0], x[1], x[2]))
-                    self.sent += 1
-        except (ArithmeticError, ValueError) as exc:  # float arithmetic that left the finite range
+            status, k, n = run_window(
+                self.state,
+                self.frac,
+                k1,
+                self._packed,
+                leader,
+                rec.rows,
+                rec.base,
+                rec.every,
+                rec.tmax,
+                sends,
+            )
+        except (
+            ArithmeticError,
+            ValueError,
+        ) as exc:  # interpreted kernels raise where compiled ones give inf/nan
             if isinstance(exc, ValueError) and "math domain" not in str(exc):
                 raise  # a bug, not a divergence
             why = f"{type(exc).__name__}: {exc}"
-            raise SimulationDiverged(f"{self.who}: diverged at t = {k / self._rate:.3f} s ({why})") from None
+            raise SimulationDiverged(
+                f"{self.who}: diverged in [{k0 / self._rate:.3f}, {k1 / self._rate:.3f}) s ({why})"
+            ) from None
+        for seq, t, s, px, py, pz in sends[:n].tolist():
+            send(PathParam(cfg.index, int(seq), t, s), (px, py, pz))
+            self.sent += 1
+        t = k / self._rate
+        if status == STATE_NOT_FINITE:
+            state = tuple(map(float, self.state[LAYOUT["x"]]))
+            raise SimulationDiverged(f"{self.who}: diverged at t = {t:.3f} s (state not finite: {state})")
+        if status == S_NOT_FINITE:
+            s = float(self.state[LAYOUT["s"]][0])
+            raise SimulationDiverged(f"{self.who}: diverged at t = {t:.3f} s (path parameter {s})")
         if not all(map(math.isfinite, self.state_vector())):  # the state a window boundary publishes
-            why = "state not finite"
-            raise SimulationDiverged(f"{self.who}: diverged by t = {k1 / self._rate:.3f} s ({why})")
+            raise SimulationDiverged(
+                f"{self.who}: diverged by t = {k1 / self._rate:.3f} s (state not finite)"
+            )
         return box.drain_events()

@@ -1,4 +1,4 @@
-"""A vehicle whose state stops being finite is stopped, not propagated (issue 6; engine.py, runtime.py).
+"""A vehicle whose state stops being finite is stopped, not propagated (engine.py, runtime.py).
 
 f2 starts at 1000 m/s: its state overflows within a second. Followers use only the leader's path
 parameter, so with ``on_vehicle_loss = "continue"`` the leader and f1 must come out exactly as in
@@ -41,7 +41,8 @@ def test_with_abort_divergence_fails_the_run(scenarios_dir: Path) -> None:
 
 
 def test_overflow_in_the_arithmetic_is_divergence_too(scenarios_dir: Path) -> None:
-    """Python floats raise OverflowError in ** and math functions instead of giving inf."""
+    """An overflow gives inf in the compiled IEEE arithmetic (Python would raise OverflowError):
+    the state stops being finite and the vehicle is stopped at the first recorded step after it."""
     sc = load(scenarios_dir / "case2.toml", ["run.duration=1", DIVERGE.replace("1000.0", "1e10")])
     (loss,) = run_formation(sc).lost
-    assert loss.vehicle == "f2" and "OverflowError" in loss.reason and loss.t_s < 0.01
+    assert loss.vehicle == "f2" and "state not finite" in loss.reason and loss.t_s < 0.02

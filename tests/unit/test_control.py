@@ -6,16 +6,17 @@ import math
 
 import pytest
 
-from vehicle.control import IsmcGains, ismc, ismc_init
+from vehicle.control import NO_LIMIT, IsmcGains, ismc, ismc_init
 
 K = IsmcGains()
+KP = K.packed()
 M = (215.0, 80.0, 80.0)
 
 
 def test_first_step_law_matches_eq27_with_zero_vd_dot() -> None:
     st = ismc_init()
     v, vd, gh = (2.0, 0.1, -0.2), (2.5, 0.0, 0.0), (0.3, -0.1, 0.05)
-    tau, nxt, S = ismc(st, v, vd, gh, M, K, 0.001)
+    tau, nxt, S = ismc(st, v, vd, gh, M, KP, 0.001, NO_LIMIT)
     for i in range(3):
         e = v[i] - vd[i]
         s = K.h1 * e  # ∫E(0) = 0
@@ -28,14 +29,14 @@ def test_first_step_law_matches_eq27_with_zero_vd_dot() -> None:
 
 
 def test_below_reference_pushes_forward_above_pulls_back() -> None:
-    slow, _, _ = ismc(ismc_init(), (2.0, 0.0, 0.0), (2.5, 0.0, 0.0), (0.0, 0.0, 0.0), M, K, 0.001)
-    fast, _, _ = ismc(ismc_init(), (3.0, 0.0, 0.0), (2.5, 0.0, 0.0), (0.0, 0.0, 0.0), M, K, 0.001)
+    slow, _, _ = ismc(ismc_init(), (2.0, 0.0, 0.0), (2.5, 0.0, 0.0), (0.0, 0.0, 0.0), M, KP, 0.001, NO_LIMIT)
+    fast, _, _ = ismc(ismc_init(), (3.0, 0.0, 0.0), (2.5, 0.0, 0.0), (0.0, 0.0, 0.0), M, KP, 0.001, NO_LIMIT)
     assert slow[0] > 0 > fast[0]
 
 
 def test_vd_dot_is_a_backward_difference() -> None:
-    _, st, _ = ismc(ismc_init(), (2.5, 0.0, 0.0), (2.5, 0.0, 0.0), (0.0,) * 3, M, K, 0.001)
-    tau, _, _ = ismc(st, (2.5, 0.0, 0.0), (2.501, 0.0, 0.0), (0.0,) * 3, M, K, 0.001)
+    _, st, _ = ismc(ismc_init(), (2.5, 0.0, 0.0), (2.5, 0.0, 0.0), (0.0,) * 3, M, KP, 0.001, NO_LIMIT)
+    tau, _, _ = ismc(st, (2.5, 0.0, 0.0), (2.501, 0.0, 0.0), (0.0,) * 3, M, KP, 0.001, NO_LIMIT)
     # E = −0.001: feedback terms are tiny; the feed-forward M·V̇_d = 215 · (0.001/0.001) dominates
     e = -0.001
     s = K.h1 * e
@@ -46,7 +47,7 @@ def test_vd_dot_is_a_backward_difference() -> None:
 
 def test_actuator_limits_clip() -> None:
     tau, _, _ = ismc(
-        ismc_init(), (0.0, 0.0, 0.0), (2.5, 1.0, -1.0), (0.0,) * 3, M, K, 0.001, (100.0, 10.0, 10.0)
+        ismc_init(), (0.0, 0.0, 0.0), (2.5, 1.0, -1.0), (0.0,) * 3, M, KP, 0.001, (100.0, 10.0, 10.0)
     )
     assert tau == (100.0, 10.0, -10.0)
 
@@ -60,7 +61,9 @@ def test_closed_loop_surge_with_unknown_constant_disturbance(flip: bool) -> None
     dt, m, G = 0.001, 215.0, -0.4
     u, st = 0.5, ismc_init()
     for _ in range(int(20.0 / dt)):
-        tau, st, S = ismc(st, (u, 0.0, 0.0), (2.5, 0.0, 0.0), (0.0, 0.0, 0.0), (m, 80.0, 80.0), K, dt)
+        tau, st, S = ismc(
+            st, (u, 0.0, 0.0), (2.5, 0.0, 0.0), (0.0, 0.0, 0.0), (m, 80.0, 80.0), KP, dt, NO_LIMIT
+        )
         if flip:
             tau = (2 * m * (-0.0) - tau[0], tau[1], tau[2])
         u += dt * (G + tau[0] / m)

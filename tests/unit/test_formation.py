@@ -10,7 +10,7 @@ import pytest
 from vehicle.formation import FormationGains, PathPlan, coordination_error, follower_speed
 from vehicle.paths import Circle, OffsetPath, SCurve
 
-B, A = FormationGains(), FormationGains(law="A")
+B, A = FormationGains().packed(), FormationGains(law="A").packed()
 
 
 def test_follower_behind_speeds_up_ahead_slows_down() -> None:
@@ -30,13 +30,15 @@ def test_law_a_is_eq34_and_law_b_scales_by_the_path_speed_ratio() -> None:
 
 
 def test_tanh_and_arctan_bounds_and_order() -> None:
-    at = FormationGains(law="A", shape="arctan")
+    at = FormationGains(law="A", shape="arctan").packed()
     for s in (0.1, 1.0, 5.0, 50.0):
-        assert follower_speed(s, 2.5, 1, 1, at) >= follower_speed(s, 2.5, 1, 1, A)  # arctan b ≥ tanh b (§7.3)
-    assert follower_speed(1e6, 2.5, 1, 1, A) == pytest.approx(2.5 + 1.0)  # ±k_Δ
-    assert follower_speed(1e6, 2.5, 1, 1, at) == pytest.approx(2.5 + math.pi / 2, rel=1e-5)  # ±k_Δ π/2
-    scaled = FormationGains(law="A", delta_s=2.0, k_delta=0.5)
-    assert follower_speed(1.0, 2.5, 1, 1, scaled) == pytest.approx(2.5 + 0.5 * math.tanh(0.5))
+        assert follower_speed(s, 2.5, 1.0, 1.0, at) >= follower_speed(
+            s, 2.5, 1.0, 1.0, A
+        )  # arctan b ≥ tanh b (§7.3)
+    assert follower_speed(1e6, 2.5, 1.0, 1.0, A) == pytest.approx(2.5 + 1.0)  # ±k_Δ
+    assert follower_speed(1e6, 2.5, 1.0, 1.0, at) == pytest.approx(2.5 + math.pi / 2, rel=1e-5)  # ±k_Δ π/2
+    scaled = FormationGains(law="A", delta_s=2.0, k_delta=0.5).packed()
+    assert follower_speed(1.0, 2.5, 1.0, 1.0, scaled) == pytest.approx(2.5 + 0.5 * math.tanh(0.5))
 
 
 def test_path_plan_switches_after_the_switch_time() -> None:
@@ -47,7 +49,7 @@ def test_path_plan_switches_after_the_switch_time() -> None:
     assert isinstance(circle, Circle)
     g0, g1 = SCurve().geometry(45.0), circle.geometry(45.0)
     np.testing.assert_allclose(g1.p, g0.p, atol=1e-12)
-    assert plan.vehicle_path(0, 0.0, (0.0, 0.0, 0.0)) is plan.base
+    assert plan.vehicle_path(0, 0.0, (0.0, 0.0, 0.0)) == plan.base
     off = plan.vehicle_path(1, 45.0, (-5.0, -5.0, 0.0))
     assert isinstance(off, OffsetPath) and off.geometry(46.0).rho == pytest.approx(
         math.hypot(65, 5), rel=1e-6

@@ -19,6 +19,7 @@ from vehicle.model import (
 )
 
 P = VehicleParams()
+PP = P.packed()
 NO_DIST = Disturbance([DisturbancePhase(0.0)])
 
 
@@ -46,13 +47,13 @@ def test_lumped_matches_kirchhoff_on_random_states() -> None:
         x = rng.normal(size=10)
         x[3] = rng.uniform(-1.0, 1.0)
         tau_d = rng.normal(scale=10.0, size=5)
-        got = np.array(lumped(tuple(x), tuple(tau_d), P))
+        got = np.array(lumped(tuple(map(float, x)), tuple(map(float, tau_d)), PP))
         np.testing.assert_allclose(got, kirchhoff_accel(x, tau_d, P), rtol=1e-12, atol=1e-12)
 
 
 def test_restoring_moment_opposes_pitch() -> None:
     x = (0.0, 0.0, 0.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    assert lumped(x, (0.0,) * 5, P)[3] == pytest.approx(-36.26 * math.sin(0.2) / 80.0)
+    assert lumped(x, (0.0,) * 5, PP)[3] == pytest.approx(-36.26 * math.sin(0.2) / 80.0)
 
 
 @pytest.mark.parametrize(
@@ -75,21 +76,21 @@ def test_ground_velocity_signs(theta: float, psi: float, vel: tuple, expected: t
 
 def test_yaw_kinematics_divides_by_cos_theta() -> None:
     x = (0.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.1, 0.2)
-    d = rhs(0.0, x, (0.0, 0.0, 0.0), P, (0.0, 0.0, 0.0), NO_DIST)
+    d = rhs(0.0, x, (0.0, 0.0, 0.0), PP, (0.0, 0.0, 0.0), NO_DIST.program)
     assert d[3] == 0.1
     assert d[4] == pytest.approx(0.2 / math.cos(0.5))
 
 
 def test_tau_enters_only_u_q_r() -> None:
     x = (0.0,) * 5 + (1.0, 0.1, 0.1, 0.05, 0.05)
-    base = rhs(0.0, x, (0.0, 0.0, 0.0), P, (0.0, 0.0, 0.0), NO_DIST)
-    pushed = rhs(0.0, x, (215.0, 80.0, 160.0), P, (0.0, 0.0, 0.0), NO_DIST)
+    base = rhs(0.0, x, (0.0, 0.0, 0.0), PP, (0.0, 0.0, 0.0), NO_DIST.program)
+    pushed = rhs(0.0, x, (215.0, 80.0, 160.0), PP, (0.0, 0.0, 0.0), NO_DIST.program)
     np.testing.assert_allclose(np.subtract(pushed, base), [0, 0, 0, 0, 0, 1.0, 0, 0, 1.0, 2.0], atol=1e-12)
 
 
 def _reference_solution(x0: tuple, tau: tuple, dist: Disturbance, t_end: float) -> np.ndarray:
     sol = solve_ivp(
-        lambda t, y: rhs(t, tuple(y), tau, P, (0.2, 0.2, 0.15), dist),
+        lambda t, y: rhs(t, tuple(map(float, y)), tau, PP, (0.2, 0.2, 0.15), dist.program),
         (0.0, t_end),
         x0,
         method="DOP853",
@@ -109,19 +110,22 @@ def test_rk4_is_fourth_order() -> None:
     for n in (20, 40, 80):
         x, dt = x0, t_end / n
         for k in range(n):
-            x = rk4_step(k * dt, x, tau, dt, P, (0.2, 0.2, 0.15), dist)
+            g0 = lumped(x, dist(k * dt), PP)
+            x = rk4_step(k * dt, x, tau, dt, PP, (0.2, 0.2, 0.15), dist.program, g0)
         errs.append(np.max(np.abs(np.array(x) - ref)))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(np.abs(orders - 4.0) < 0.3), (errs, orders)
 
 
-def test_rk4_reuses_the_given_first_stage_exactly() -> None:
+def test_rk4_first_stage_is_the_given_lumped_term() -> None:
+    """k1 comes from g0 = G(x, t) as given (the observer's G_meas): a different g0 moves the step."""
     dist = Disturbance([DisturbancePhase(0.0, tau_u="15*sin(0.5*t)")])
     x = (0.0, 0.0, 0.0, 0.1, 0.2, 2.0, 0.1, 0.0, 0.01, 0.02)
-    g0 = lumped(x, dist(0.3), P)
-    a = rk4_step(0.3, x, (10.0, 1.0, 1.0), 0.001, P, (0.2, 0.2, 0.15), dist, g0)
-    b = rk4_step(0.3, x, (10.0, 1.0, 1.0), 0.001, P, (0.2, 0.2, 0.15), dist)
-    assert a == b
+    g0 = lumped(x, dist(0.3), PP)
+    a = rk4_step(0.3, x, (10.0, 1.0, 1.0), 0.001, PP, (0.2, 0.2, 0.15), dist.program, g0)
+    shifted = (g0[0] + 1.0, *g0[1:])
+    b = rk4_step(0.3, x, (10.0, 1.0, 1.0), 0.001, PP, (0.2, 0.2, 0.15), dist.program, shifted)
+    assert b[5] - a[5] == pytest.approx(0.001 / 6.0, rel=1e-3)  # k1 enters u with weight dt/6 (+ O(dt²))
 
 
 def test_disturbance_phases_switch_at_start_times() -> None:

@@ -15,6 +15,7 @@ from vehicle.paths import (
     frame,
     geometry_from_derivatives,
     tangent_circle,
+    unpack,
     wrap,
 )
 
@@ -79,7 +80,7 @@ def test_circle_turns_to_starboard_with_rho_equal_radius() -> None:
 
 def test_tangent_circle_is_c1_with_the_path() -> None:
     base = SCurve()
-    c = tangent_circle(base, 37.0, 60.0)
+    c = unpack(tangent_circle(base.packed(), 37.0, 60.0))
     g0, g1 = base.geometry(37.0), c.geometry(37.0)
     np.testing.assert_allclose(g1.p, g0.p, atol=1e-12)
     assert g1.psi == pytest.approx(g0.psi, abs=1e-12)

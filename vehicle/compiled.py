@@ -1,0 +1,69 @@
+"""Compiled or interpreted numerics: the one switch between them (docs/numerics.md, "Compiled code").
+
+Every per-step function of ``vehicle/`` (model, paths, guidance, fractional operators, observers,
+controller, formation laws, the member step and its window loop) is written once, as plain Python
+over floats, tuples of floats and float64 arrays, and decorated with :func:`kernel`. By default
+``kernel`` compiles it with numba (``njit``); with ``SHOAL_JIT=0`` in the environment it returns
+the function unchanged, so the same source runs in the interpreter for reading, debugging and
+coverage. Both give bit-identical results on one machine (``tests/unit/test_compiled.py``).
+
+Compiled code is cached on disk, keyed by a hash of every ``vehicle/`` source file, so an edit
+of any kernel module makes a fresh cache (numba itself only watches the file of the function it
+compiles, not the files of its callees). The cache lives in ``$SHOAL_CACHE_DIR`` or, by default,
+``$XDG_CACHE_HOME/shoal`` (``~/.cache/shoal``). ``shoal compile`` fills it ahead of time.
+
+Numerics rules that keep the two modes identical: no ``fastmath`` (so no reassociation and no
+fused multiply-add), IEEE results instead of Python exceptions for float errors
+(``error_model="numpy"``: 1/0 is inf, sqrt(−1) is nan; the runtime checks the state for
+finiteness), and only math functions whose compiled version calls the same C library as CPython
+(``math.hypot`` is avoided: CPython's own algorithm differs from the C library's in the last bit).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar, cast
+
+__all__ = ["JIT", "cache_dir", "kernel"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+JIT: bool = os.environ.get("SHOAL_JIT", "1").strip() not in ("0", "false", "no", "off")
+"""Whether :func:`kernel` compiles (``SHOAL_JIT`` unset or 1) or leaves functions interpreted (0)."""
+
+_SOURCES = Path(__file__).resolve().parent
+
+
+def _source_hash() -> str:
+    h = hashlib.sha256()
+    for path in sorted(_SOURCES.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_dir() -> Path:
+    """Where compiled kernels are kept: one directory per version of the ``vehicle/`` sources."""
+    root = os.environ.get("SHOAL_CACHE_DIR")
+    base = Path(root) if root else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "shoal"
+    return base / f"kernels-{_source_hash()}"
+
+
+if JIT:
+    import numba
+    import numba.core.config
+
+    numba.core.config.CACHE_DIR = str(cache_dir())  # type: ignore[attr-defined]
+
+    def kernel(fn: F) -> F:
+        """Compile ``fn`` with numba (nopython, cached on disk, IEEE float errors, no fastmath)."""
+        return cast(F, numba.njit(cache=True, error_model="numpy", nogil=True)(fn))
+
+else:
+
+    def kernel(fn: F) -> F:
+        """``SHOAL_JIT=0``: leave ``fn`` as it is, to run in the interpreter."""
+        return fn
