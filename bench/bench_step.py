@@ -19,6 +19,8 @@ from pathlib import Path
 
 from coordinator.engine import run_formation, run_single
 from coordinator.scenario import load
+from vehicle import compiled
+from vehicle.runtime import warm_up
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -36,11 +38,13 @@ def main() -> None:
         "--case2", type=float, default=0.0, metavar="D", help="also run Case 2 for D simulated seconds"
     )
     args = ap.parse_args()
+    warm = warm_up()  # compile or load the kernels first: the runs below measure the steps only
     sc = load(ROOT / "scenarios" / "case1.toml", [f"run.duration={args.duration}"])
     print(
         f"# bench_step: Case 1, {args.duration:g} s at dt = {sc.run.dt * 1e3:g} ms, one vehicle, in-process"
     )
     print(f"# python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cores")
+    print(f"# kernels {'compiled (numba)' if compiled.JIT else 'interpreted'}, ready in {warm:.2f} s")
     print("| observer | wall (s) | real-time factor | µs per step | RSS at 10 % / 50 % / 100 % (MiB) |")
     print("|---|---|---|---|---|")
     per_step: dict[str, float] = {}

@@ -7,8 +7,8 @@ over floats, tuples of floats and float64 arrays, and decorated with :func:`kern
 the function unchanged, so the same source runs in the interpreter for reading, debugging and
 coverage. Both give bit-identical results on one machine (``tests/unit/test_compiled.py``).
 
-Compiled code is cached on disk, keyed by a hash of every ``vehicle/`` source file, so an edit
-of any kernel module makes a fresh cache (numba itself only watches the file of the function it
+Compiled code is cached on disk, keyed by a hash of every ``vehicle/`` module that defines
+kernels, so an edit of any of them makes a fresh cache (numba itself only watches the file of the function it
 compiles, not the files of its callees). The cache lives in ``$SHOAL_CACHE_DIR`` or, by default,
 ``$XDG_CACHE_HOME/shoal`` (``~/.cache/shoal``). ``shoal compile`` fills it ahead of time.
 
@@ -38,10 +38,13 @@ _SOURCES = Path(__file__).resolve().parent
 
 
 def _source_hash() -> str:
+    """A hash of every ``vehicle/`` module that defines kernels (numba itself checks its version)."""
     h = hashlib.sha256()
     for path in sorted(_SOURCES.glob("*.py")):
-        h.update(path.name.encode())
-        h.update(path.read_bytes())
+        text = path.read_bytes()
+        if b"@kernel" in text or b"@compiled.kernel" in text:
+            h.update(path.name.encode())
+            h.update(text)
     return h.hexdigest()[:16]
 
 

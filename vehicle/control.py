@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 from vehicle.compiled import kernel
-from vehicle.model import Vec3
+from vehicle.model import Vec3, sgn
 
 PackedIsmc = tuple[float, float, float, float, float, float]
 NO_LIMIT: Vec3 = (math.inf, math.inf, math.inf)
@@ -71,7 +71,7 @@ def _channel(
     h1, h2, b1, b2, gam = k[0], k[1], k[2], k[3], k[4]
     s = h1 * e + h2 * int_e
     a = abs(s)
-    sg = (s > 0.0) - (s < 0.0)
+    sg = sgn(s)
     return mass * (-G_hat + vd_dot - phi * sg - (h2 * e + b1 * a**gam * sg + b2 * s) / h1), s
 
 

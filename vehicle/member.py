@@ -23,7 +23,7 @@ from vehicle.compiled import kernel
 from vehicle.control import IsmcState
 from vehicle.formation import FormationGains, PathPlan, coordination_error, follower_speed
 from vehicle.model import State, Vec3
-from vehicle.paths import path_geometry, tangent_circle, with_offset
+from vehicle.paths import Packed, path_geometry, tangent_circle, with_offset
 
 Array = np.ndarray
 PackedMember = tuple[Any, ...]  # see MemberConfig.packed
@@ -111,38 +111,28 @@ def frac_init(cfg: MemberConfig) -> Array:
     return np.array(cfg.agent.observer.init((0.0,) * 5).frac.Z, dtype=np.float64)
 
 
+# Tuples of floats read from a state array (float() is free when compiled; interpreted, it keeps the
+# arithmetic on Python floats).
 @kernel
-def _t11(
-    z: Array, i: int
-) -> tuple[float, float, float, float, float, float, float, float, float, float, float]:
-    return (
-        z[i],
-        z[i + 1],
-        z[i + 2],
-        z[i + 3],
-        z[i + 4],
-        z[i + 5],
-        z[i + 6],
-        z[i + 7],
-        z[i + 8],
-        z[i + 9],
-        z[i + 10],
-    )
-
-
-@kernel
-def _t10(z: Array, i: int) -> State:
-    return (z[i], z[i + 1], z[i + 2], z[i + 3], z[i + 4], z[i + 5], z[i + 6], z[i + 7], z[i + 8], z[i + 9])
+def _t3(z: Array, i: int) -> tuple[float, float, float]:
+    return (float(z[i]), float(z[i + 1]), float(z[i + 2]))
 
 
 @kernel
 def _t5(z: Array, i: int) -> tuple[float, float, float, float, float]:
-    return (z[i], z[i + 1], z[i + 2], z[i + 3], z[i + 4])
+    return (float(z[i]), float(z[i + 1]), float(z[i + 2]), float(z[i + 3]), float(z[i + 4]))
 
 
 @kernel
-def _t3(z: Array, i: int) -> tuple[float, float, float]:
-    return (z[i], z[i + 1], z[i + 2])
+def _t10(z: Array, i: int) -> State:
+    a, b = _t5(z, i), _t5(z, i + 5)
+    return (a[0], a[1], a[2], a[3], a[4], b[0], b[1], b[2], b[3], b[4])
+
+
+@kernel
+def _t11(z: Array, i: int) -> Packed:
+    a, b = _t5(z, i), _t5(z, i + 5)
+    return (a[0], a[1], a[2], a[3], a[4], b[0], b[1], b[2], b[3], b[4], float(z[i + 10]))
 
 
 @kernel
@@ -179,12 +169,12 @@ def run_window(
     rate = agent[0]
     k = int(z[_K])
     x = _t10(z, _X)
-    s, alpha_hat, beta_hat = z[_S], z[_ALPHA], z[_BETA]
+    s, alpha_hat, beta_hat = float(z[_S]), float(z[_ALPHA]), float(z[_BETA])
     v_hat, G_hat, omega_hat = _t5(z, _VHAT), _t5(z, _GHAT), _t5(z, _OMEGA)
     ctrl = IsmcState(_t3(z, _INTE), _t3(z, _PHI), _t3(z, _VDPREV), z[_STARTED] != 0.0)
-    phase, s_mid, seq = int(z[_PHASE]), z[_SMID], int(z[_SEQ])
+    phase, s_mid, seq = int(z[_PHASE]), float(z[_SMID]), int(z[_SEQ])
     path, nominal = _t11(z, _PATH), _t11(z, _NOMINAL)
-    lead_t, lead_s = z[_LEAD_T], z[_LEAD_S]
+    lead_t, lead_s = float(z[_LEAD_T]), float(z[_LEAD_S])
     law_b = formation[0]
     n_deliv = deliveries.shape[0]
     d = 0
@@ -193,7 +183,7 @@ def run_window(
     while k < k1:
         t = k / rate
         while d < n_deliv and deliveries[d, 0] <= k:
-            lead_t, lead_s = deliveries[d, 1], deliveries[d, 2]
+            lead_t, lead_s = float(deliveries[d, 1]), float(deliveries[d, 2])
             d += 1
         if is_leader:
             s_hat, aoi = s, 0.0

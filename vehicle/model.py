@@ -135,6 +135,16 @@ def disturbance_at(prog: Program, t: float) -> Vec5:
     )
 
 
+@kernel
+def sgn(x: float) -> float:
+    """sgn(x): 1, −1 or 0."""
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    return 0.0
+
+
 # --- kinematics and dynamics ---------------------------------------------------------------
 
 

@@ -23,7 +23,7 @@ import numpy as np
 
 from vehicle.compiled import kernel
 from vehicle.fractional import PackedKernel, SOEKernel, SOEState, soe_advance
-from vehicle.model import Vec5
+from vehicle.model import Vec5, sgn
 
 Array = np.ndarray
 FOSMO, SMO, NDO = 0, 1, 2
@@ -82,11 +82,11 @@ def fosmo_update(
     for i in range(5):
         gh = G_hat[i]
         vtd = G_meas[i] - gh  # ṽ̇ = G_meas − Ĝ
-        om = k_s * vt[i] + dm[i] + vtd  # Ω, eq. 17
+        om = k_s * vt[i] + float(dm[i]) + vtd  # Ω, eq. 17
         a = abs(om)
-        sg = (om > 0.0) - (om < 0.0)
+        sg = sgn(om)
         reach = (omega_hat[i] + mu1 * a**e1 + mu2 * a**e2) * sg + mu3 * om  # eq. 19 terms
-        G[i] = gh + dt * (dm1[i] + k_s * vtd + reach)  # eq. 20
+        G[i] = gh + dt * (float(dm1[i]) + k_s * vtd + reach)  # eq. 20
         om_[i] = omega_hat[i] + lam * dt * a  # eq. 21
         vh[i] = v_hat[i] + dt * (gh + minv_tau[i])  # observer model v̂̇_r = Ĝ + M⁻¹τ
     return (
@@ -111,7 +111,7 @@ def smo_update(
         gh = G_hat[i]
         vtd = G_meas[i] - gh
         om = k_s * (v_r[i] - v_hat[i]) + vtd
-        sg = (om > 0.0) - (om < 0.0)
+        sg = sgn(om)
         G[i] = gh + dt * (k_s * vtd + omega_hat[i] * sg + mu3 * om)
         om_[i] = omega_hat[i] + lam * dt * abs(om)
         vh[i] = v_hat[i] + dt * (gh + minv_tau[i])

@@ -214,3 +214,39 @@ class VehicleRuntime:
                 f"{self.who}: diverged by t = {k1 / self._rate:.3f} s (state not finite)"
             )
         return box.drain_events()
+
+
+def warm_up() -> float:
+    """Compile the kernels a run calls (or load them from the disk cache); returns the seconds taken.
+
+    One two-step window of a FOSMO vehicle on a helix compiles the whole loop: the three observers
+    share its types, so it serves every scenario. Then the path and disturbance kernels that the
+    scenario checks call directly.
+    """
+    import time
+
+    from vehicle.agent import AgentConfig
+    from vehicle.control import IsmcGains
+    from vehicle.formation import FormationGains, PathPlan
+    from vehicle.guidance import GuidanceGains
+    from vehicle.model import Disturbance, DisturbancePhase, VehicleParams
+    from vehicle.observers import Fosmo, FosmoGains
+    from vehicle.paths import Helix, path_point, tangent_circle
+
+    t0 = time.perf_counter()
+    rate = 1000
+    dist = Disturbance([DisturbancePhase(0.0, tau_u="sin(t)")])
+    agent = AgentConfig(
+        rate, VehicleParams(), (0.0, 0.0, 0.0), dist, GuidanceGains(), IsmcGains(),
+        Fosmo(FosmoGains(), 1.0 / rate, 1.0),
+    )  # fmt: skip
+    cfg = MemberConfig(1, agent, PathPlan(Helix()), ((0.0, -1.0, 0.0),), 2.0, FormationGains(), 1)
+    x0 = (45.0, 0.0, 0.0, 0.0, 1.6, 1.0, 0.0, 0.0, 0.0, 0.0)
+    z, frac, rec = member_init(cfg, x0), frac_init(cfg), Recorder(2, 1)
+    arrivals = np.array([[1.0, 0.0, 0.1]])
+    run_window(z, frac, 2, cfg.packed(), arrivals, rec.rows, 0, 1, rec.tmax, np.empty((2, SEND_FIELDS)))
+    path = Helix().packed()
+    dist(0.5)
+    path_point(path, 1.0)
+    tangent_circle(path, 1.0, 60.0)
+    return time.perf_counter() - t0
