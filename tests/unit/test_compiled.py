@@ -8,6 +8,7 @@ array and the |τ| maxima must agree byte for byte.
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -22,31 +23,35 @@ CASE1 = ["run.duration=1.0", "disturbance.1.start=0.3", "disturbance.2.start=0.6
 CASE2 = ["run.duration=1.0", "switch.time=0.5", "run.record_rate=1000"]
 
 _RUN = """
+import json
 import sys
 import numpy as np
 from coordinator.engine import run_formation, run_single
 from coordinator.scenario import load
 
-out, scenarios = sys.argv[1], sys.argv[2]
+out, scenarios, case1, case2 = sys.argv[1], sys.argv[2], json.loads(sys.argv[3]), json.loads(sys.argv[4])
 arrays = {}
-sc = load(f"{scenarios}/case1.toml", %r)
+sc = load(f"{scenarios}/case1.toml", case1)
 for obs in ("fosmo", "smo", "ndo"):
     r = run_single(sc, obs)
     arrays.update({f"case1/{obs}/{k}": v for k, v in r.traj.items()})
     arrays[f"case1/{obs}/tau_abs_max"] = np.array(list(r.tau_abs_max.values()))
-res = run_formation(load(f"{scenarios}/case2.toml", %r), "fosmo")
+res = run_formation(load(f"{scenarios}/case2.toml", case2), "fosmo")
 for name, r in res.vehicles.items():
     arrays.update({f"case2/{name}/{k}": v for k, v in r.traj.items()})
     arrays[f"case2/{name}/tau_abs_max"] = np.array(list(r.tau_abs_max.values()))
 np.savez(out, **arrays)
-""" % (CASE1, CASE2)
+"""
 
 
 def _run(tmp_path: Path, scenarios_dir: Path, jit: str) -> dict[str, np.ndarray]:
     out = tmp_path / f"jit{jit}.npz"
     env = {**os.environ, "SHOAL_JIT": jit}
     subprocess.run(
-        [sys.executable, "-c", _RUN, str(out), str(scenarios_dir)], env=env, check=True, timeout=240
+        [sys.executable, "-c", _RUN, str(out), str(scenarios_dir), json.dumps(CASE1), json.dumps(CASE2)],
+        env=env,
+        check=True,
+        timeout=240,
     )
     with np.load(out) as f:
         return {k: f[k] for k in f.files}
