@@ -142,11 +142,31 @@ def cmd_run(args: argparse.Namespace) -> int:
     except RunFailed as exc:
         print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
         return 1
+    if opts.clock == "realtime":
+        add_realtime_figures(run_dir, names)
     print(json.dumps(summary, indent=2))
     if summary.get("errors"):
         print(f"shoal: the run finished with errors: {summary['errors']}", file=sys.stderr)
         return 1
     return 0
+
+
+def add_realtime_figures(run_dir: Path, names: Sequence[str]) -> None:
+    """Copy the real-time clock's lag figures of each distributed run (its ``run.json``, or
+    ``run-<name>.run.json`` when a command made several runs) into ``metrics.json`` as
+    ``realtime.<name>``: ``lag_max_s``, ``lag_final_s`` (wall seconds behind the schedule of
+    ``--speed``), ``late_windows``, ``behind`` (lag over ``lag_warn_s``)."""
+    path = run_dir / "metrics.json"
+    metrics = json.loads(path.read_text(encoding="utf-8"))
+    figures = {}
+    for name in names:
+        for f in (run_dir / f"run-{name}.run.json", run_dir / "run.json"):
+            if f.is_file():
+                if "realtime" in (data := json.loads(f.read_text(encoding="utf-8"))):
+                    figures[name] = data["realtime"]
+                break
+    metrics["realtime"] = figures
+    path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
 
 
 def cmd_vehicle(args: argparse.Namespace) -> int:

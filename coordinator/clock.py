@@ -1,14 +1,25 @@
-"""Lockstep windows of simulated time (DESIGN.md §5).
+"""Lockstep windows of simulated time (DESIGN.md §5), and the real-time pacing of their grants.
 
 The window length is the lookahead of conservative parallel simulation: no message sent inside a
 window can be delivered inside it. With every vehicle sending at steps that are multiples of
 ``send_every`` and the smallest possible delay ``min_delay`` steps, a window starting at k0 may
 end at ``next_send(k0) + min_delay``, never less than one step after k0.
+
+With the real-time clock a window starting at step k0 is granted no earlier than
+``k0 / rate / speed`` wall seconds after the first grant (``Pacer``). A run whose vehicles cannot
+keep up falls behind that schedule; the pacer measures by how much (the lag).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+import math
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+LAG_WARN_S = 0.25  # a real-time run more than this behind its wall-clock schedule is reported
 
 
 def windows(steps: int, send_every: int | Sequence[int], min_delay: int = 1) -> Iterator[tuple[int, int]]:
@@ -26,3 +37,83 @@ def windows(steps: int, send_every: int | Sequence[int], min_delay: int = 1) -> 
         k1 = min(max(next_send + min_delay, k0 + 1), steps)
         yield k0, k1
         k0 = k1
+
+
+def _warn_stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+@dataclass
+class Pacer:
+    """The real-time clock of a distributed run: ``speed`` simulated seconds per wall second.
+
+    ``start()`` at the first grant; ``wait(k0)`` before granting the window that starts at step
+    k0: it sleeps until the window is due, ``k0 / rate / speed`` s after the start, and records how
+    late the grant is; ``finish(steps)`` once the last window is acked. The lag of a grant is the
+    wall time between when it was due and when it went out; the final lag is how much later than
+    ``steps / rate / speed`` the run ended (0 if on time). The first time a lag exceeds
+    ``warn_after_s``, one line goes to ``warn`` (stderr): the run is not keeping up with real time.
+    """
+
+    rate: int
+    speed: float
+    warn_after_s: float = LAG_WARN_S
+    warn: Callable[[str], None] = _warn_stderr
+    now: Callable[[], float] = time.monotonic
+    sleep: Callable[[float], None] = time.sleep
+    wall0: float = math.nan
+    lag_max_s: float = 0.0
+    lag_final_s: float | None = None
+    late_windows: int = 0  # grants more than warn_after_s late
+    warned: bool = False
+    _grants: int = field(default=0, repr=False)
+
+    def start(self) -> None:
+        self.wall0 = self.now()
+
+    def due(self, k: int) -> float:
+        """The wall-clock time (of ``now``) at which step k is due."""
+        return self.wall0 + k / self.rate / self.speed
+
+    def wait(self, k0: int) -> float:
+        """Sleep until the window starting at step k0 is due; returns its lag (s, >= 0)."""
+        delay = self.due(k0) - self.now()
+        if delay > 0:
+            self.sleep(delay)  # pacing to the wall clock is the point of this mode
+        lag = max(0.0, self.now() - self.due(k0))
+        self._grants += 1
+        self.lag_max_s = max(self.lag_max_s, lag)
+        if lag > self.warn_after_s:
+            self.late_windows += 1
+            self._behind(k0, lag, "window")
+        return lag
+
+    def finish(self, steps: int) -> float:
+        """The final lag (s, >= 0), once the window ending at ``steps`` is complete."""
+        self.lag_final_s = max(0.0, self.now() - self.due(steps))
+        self.lag_max_s = max(self.lag_max_s, self.lag_final_s)
+        if self.lag_final_s > self.warn_after_s:
+            self._behind(steps, self.lag_final_s, "end")
+        return self.lag_final_s
+
+    def _behind(self, k: int, lag: float, what: str) -> None:
+        if self.warned:
+            return
+        self.warned = True
+        at = f"the window at t = {k / self.rate:.3f} s started" if what == "window" else "the run ended"
+        self.warn(
+            f"shoal: warning: the run is behind real time at --speed {self.speed:g}: {at} {lag:.3f} s "
+            f"late (more than {self.warn_after_s:g} s); the vehicles cannot keep up"
+        )
+
+    def figures(self) -> dict[str, Any]:
+        """The lag figures for run.json and metrics.json (seconds of wall time)."""
+        return {
+            "speed": self.speed,
+            "lag_max_s": round(self.lag_max_s, 6),
+            "lag_final_s": None if self.lag_final_s is None else round(self.lag_final_s, 6),
+            "late_windows": self.late_windows,
+            "windows": self._grants,
+            "behind": self.lag_max_s > self.warn_after_s,
+            "lag_warn_s": self.warn_after_s,
+        }

@@ -50,6 +50,7 @@ import zenoh
 
 from channel import auth, keys, wire
 from channel.zconfig import SealedPublisher, is_matched, listen_locators, local_config
+from coordinator.clock import Pacer
 from coordinator.engine import FormationResult, Loss, RunFailed, RunResult, events_array, lockstep_windows
 from coordinator.scenario import Scenario, to_toml
 from vehicle.runtime import FORMATION_FIELDS, STATE_FIELDS, TAU_NAMES
@@ -310,9 +311,12 @@ def _drive(
                 raise RunFailed("no vehicle subscribed to the clock")
             time.sleep(0.001)
         t0 = time.perf_counter()
-        acks, lost, t_first = _lockstep(sc, events, alive, run_id, bus, children, progress, clock, speed,
+        pacer = Pacer(sc.run.rate, speed) if clock == "realtime" else None
+        acks, lost, t_first = _lockstep(sc, events, alive, run_id, bus, children, progress, pacer,
                                         log_path, hang_timeout)  # fmt: skip
         wall = time.perf_counter() - t0
+        if pacer is not None:
+            record.data["realtime"] = pacer.figures()
         record.data["startup_to_first_window_s"] = round(t_first - t_launch, 3)
         record.data["lost"] = [x.as_dict() for x in lost]
         control_pub.put(wire.encode_runtime(wire.Control("stop", "run complete")))
@@ -376,13 +380,13 @@ def _lockstep(
     bus: _Bus,
     children: list[Child],
     progress: Progress | None,
-    clock: str,
-    speed: float,
+    pacer: Pacer | None,
     log_path: Path,
     hang_timeout: float = HANG_TIMEOUT_S,
 ) -> tuple[dict[int, wire.Ack], list[Loss], float]:
     """Grant every window and collect its acks; returns every vehicle's last ack, the vehicles
-    lost on the way, and when window 0 completed."""
+    lost on the way, and when window 0 completed. With a ``pacer`` (the real-time clock) each
+    grant waits until its window is due, and the pacer measures how far behind the run falls."""
     n = len(sc.vehicles)
     index_of = {keys.alive(run_id, "auv", i): i for i in range(n)}
     index_of.update({keys.ack(run_id, i): i for i in range(n)})
@@ -395,13 +399,12 @@ def _lockstep(
     lost: dict[int, Loss] = {}
     t_first = math.nan
     rate = sc.run.rate
-    wall0 = time.monotonic()
+    if pacer is not None:
+        pacer.start()
     next_report = 0
     for w, (k0, k1) in enumerate(lockstep_windows(sc)):
-        if clock == "realtime":
-            delay = wall0 + k0 / rate / speed - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)  # pacing to the wall clock is the point of this mode
+        if pacer is not None:
+            pacer.wait(k0)
         grant = wire.encode_runtime(wire.Grant(w, k0, k1, tuple(frontier)))
         bus.clock.put(grant)
         got: dict[int, wire.Ack] = {}
@@ -476,6 +479,8 @@ def _lockstep(
         if progress is not None and (k1 >= next_report or k1 == sc.run.steps):
             progress(k1 / rate, sc.run.duration)
             next_report = k1 + rate
+    if pacer is not None:
+        pacer.finish(sc.run.steps)
     return last, list(lost.values()), t_first
 
 
