@@ -8,6 +8,7 @@ maxima of |τ|.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -19,12 +20,13 @@ from channel.emulation import ChannelEvent, Inbox
 from channel.transport import MemoryTransport
 from coordinator.clock import windows
 from coordinator.scenario import Scenario, VehicleSpec
+from vehicle import compiled
 from vehicle.agent import AgentConfig
 from vehicle.formation import PathPlan
 from vehicle.member import SEND_FIELDS, MemberConfig, frac_init, member_init, run_window
 from vehicle.model import Disturbance, State
 from vehicle.observers import Fosmo, Observer
-from vehicle.runtime import FIELDS, Recorder, Sender, SimulationDiverged, Trajectory, VehicleRuntime
+from vehicle.runtime import FIELDS, Recorder, Sender, SimulationDiverged, Trajectory, VehicleRuntime, warm_up
 
 Progress = Callable[[float, float], None]  # (simulated seconds done, total)
 
@@ -59,6 +61,15 @@ class RunResult:
     traj: Trajectory
     tau_abs_max: dict[str, float]
     wall_s: float
+
+
+def prepare_kernels() -> float:
+    """Compile the vehicle kernels if this version of them is not in the disk cache yet (saying so
+    on stderr, since it takes a while once), else load them; returns the seconds it took."""
+    if compiled.JIT and not compiled.cache_is_warm():
+        print(f"shoal: compiling the vehicle kernels into {compiled.cache_dir()} (once per version, "
+              "about 10-20 s)", file=sys.stderr, flush=True)  # fmt: skip
+    return warm_up()
 
 
 def make_observer(sc: Scenario, name: str) -> Observer:

@@ -51,7 +51,15 @@ import zenoh
 from channel import auth, keys, wire
 from channel.zconfig import SealedPublisher, is_matched, listen_locators, local_config
 from coordinator.clock import Pacer
-from coordinator.engine import FormationResult, Loss, RunFailed, RunResult, events_array, lockstep_windows
+from coordinator.engine import (
+    FormationResult,
+    Loss,
+    RunFailed,
+    RunResult,
+    events_array,
+    lockstep_windows,
+    prepare_kernels,
+)
 from coordinator.scenario import Scenario, to_toml
 from vehicle.runtime import FORMATION_FIELDS, STATE_FIELDS, TAU_NAMES
 
@@ -284,6 +292,7 @@ def _drive(
     env.setdefault("MPLBACKEND", "Agg")
     log_dir = run_dir / "logs"
     alive: set[str] = set()
+    prepare_kernels()  # compile the vehicles' kernels once, into the disk cache they load them from
     t_launch = time.perf_counter()
     ok = False
     try:

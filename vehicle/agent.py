@@ -1,7 +1,7 @@
 """One vehicle's whole control step: plant, measured acceleration, guidance, observer, controller.
 
-State in, state out, no transport and no I/O (docs/design.md, "Layout"). The order of operations
-is the one of docs/control.md, "One step"; time is t_k = k / rate with an integer step rate, so
+State in, state out, no transport and no I/O (docs/design.md §2). The order of operations
+is the one of docs/math.md §6.1; time is t_k = k / rate with an integer step rate, so
 decimal instants such as the 50 s and 100 s disturbance jumps fall exactly on the grid.
 """
 
@@ -61,7 +61,7 @@ def agent_step(
 ) -> tuple[State, float, float, float, Vec5, Vec5, Vec5, IsmcState, GuidanceOut, Vec3, Vec5]:  # fmt: skip
     """Advance one vehicle from step k to k + 1 with surge reference ``u_d`` (m/s).
 
-    ``geom`` is the geometry of the vehicle's path at s (docs/control.md, "One step", step 1); the
+    ``geom`` is the geometry of the vehicle's path at s (docs/math.md §6.1 step 1); the
     observer's fractional memory ``frac`` holds k samples and is advanced in place. Returns the
     next (x, s, α̂, β̂, v̂_r, Ĝ, ω̂, controller state) and what the step computed at t_k: the
     guidance output, τ and G_meas.

@@ -1,4 +1,4 @@
-"""Compiled or interpreted numerics: the one switch between them (docs/numerics.md, "Compiled code").
+"""Compiled or interpreted numerics: the one switch between them (docs/numerics.md §1).
 
 Every per-step function of ``vehicle/`` (model, paths, guidance, fractional operators, observers,
 controller, formation laws, the member step and its window loop) is written once, as plain Python
@@ -27,7 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
-__all__ = ["JIT", "cache_dir", "kernel"]
+__all__ = ["JIT", "cache_dir", "cache_is_warm", "kernel"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -53,6 +53,12 @@ def cache_dir() -> Path:
     root = os.environ.get("SHOAL_CACHE_DIR")
     base = Path(root) if root else Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "shoal"
     return base / f"kernels-{_source_hash()}"
+
+
+def cache_is_warm() -> bool:
+    """Whether compiled kernels of this version of the sources are on disk (else the next call compiles)."""
+    d = cache_dir()
+    return JIT and d.is_dir() and any(d.glob("*.nbi"))
 
 
 if JIT:

@@ -1,4 +1,4 @@
-"""Integral sliding-mode dynamic controller with adaptive Φ̂ (docs/control.md, eqs. 24–27).
+"""Integral sliding-mode dynamic controller with adaptive Φ̂ (docs/math.md §6, eqs. 24–27).
 
 Channels (u, q, r) → (τ_X, τ_M, τ_N) in N, N·m, N·m. For each channel i:
 
@@ -88,7 +88,7 @@ def _clip(t: float, limit: float) -> float:
 def ismc(
     st: IsmcState, v: Vec3, v_d: Vec3, G_hat: Vec3, mass: Vec3, k: PackedIsmc, dt: float, tau_max: Vec3
 ) -> tuple[Vec3, IsmcState, Vec3]:
-    """τ_k and the next controller state (docs/control.md, eq. 27; ``k`` packed).
+    """τ_k and the next controller state (docs/math.md §6, eq. 27; ``k`` packed).
 
     ``v`` = (u, q, r) measured, ``v_d`` = (u_d, q_d, r_d), ``G_hat`` = (Ĝ_u, Ĝ_q, Ĝ_r),
     ``mass`` = (m_1, m_4, m_5), ``tau_max`` the actuator limits (:data:`NO_LIMIT` for none).

@@ -1,6 +1,6 @@
 """Disturbance expressions of time t: checked, translated into a postfix program, evaluated compiled.
 
-A scenario gives each disturbance channel as arithmetic of ``t`` (docs/scenarios.md): numbers,
+A scenario gives each disturbance channel as arithmetic of ``t`` (docs/math.md §8, §9): numbers,
 ``t``, ``pi``, ``+ - * / **``, unary ``-``/``+``, and one-argument calls of sin, cos, tan, exp,
 sqrt, tanh, abs. :func:`check_expression` refuses anything else. :func:`compile_expression` turns
 the checked syntax tree into a postfix (stack) program of ``(opcode, argument)`` pairs over float64

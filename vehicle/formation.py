@@ -1,4 +1,4 @@
-"""Leader–follower coordination by path parameters (docs/formation.md).
+"""Leader–follower coordination by path parameters (docs/math.md §2.6, §7, §9).
 
 * The coordination error s̃ = ŝ_l − s_f (eq. 33), with ŝ_l the follower's estimate of the leader's
   parameter as received through its inbox (never the leader's state).
@@ -28,7 +28,7 @@ PackedFormation = tuple[bool, bool, float, float]  # (law B, arctan, k_Δ, δ_s)
 
 @dataclass(frozen=True, slots=True)
 class FormationGains:
-    """Coordination parameters (docs/formation.md; defaults in docs/parameters.md)."""
+    """Coordination parameters (docs/math.md §7.3; defaults §11)."""
 
     law: Law = "B"  # (B) radius-corrected (default) or (A) paper-literal
     shape: Shape = "tanh"  # saturation of the correction: tanh (eq. 34) or arctan
@@ -70,7 +70,7 @@ def follower_speed(s_tilde: float, u_leader: float, rho_f: float, rho_0: float, 
 
 @dataclass(frozen=True, slots=True)
 class PathPlan:
-    """A time-switched composition of paths shared by the formation (docs/formation.md, Case 2).
+    """A time-switched composition of paths shared by the formation (docs/math.md §9).
 
     Before ``switch_time`` (inclusive: phase 2 starts at the first step with t > switch_time) the
     nominal path is ``base``; after it, the circle of ``circle_radius`` tangent to ``base`` at

@@ -1,9 +1,9 @@
-"""Kinematic controller: ILOS with adaptive attack and drift angles (docs/control.md, "Guidance").
+"""Kinematic controller: ILOS with adaptive attack and drift angles (docs/math.md §2–§3).
 
 Given the vehicle's pose and velocity and the path geometry at its parameter s, this computes
 the path-frame error e (m), the reference-point speed u_f (m/s) and ṡ (1/s), the adaptive-angle
 rates α̂̇, β̂̇ (rad/s), and the desired pitch and yaw rates q_d, r_d (rad/s). Pure, compiled; the
-estimator states α̂, β̂ and s are integrated by the caller (forward Euler, docs/control.md "One step").
+estimator states α̂, β̂ and s are integrated by the caller (forward Euler, docs/math.md §6.1 step 7).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ PackedGuidance = tuple[float, float, float, float, float, float, float, bool]
 
 @dataclass(frozen=True, slots=True)
 class GuidanceGains:
-    """ILOS gains (the paper's gain table; the look-ahead distances are shoal's, docs/parameters.md)."""
+    """ILOS gains (the paper's gain table; the look-ahead distances: docs/math.md §11)."""
 
     k1: float = 5.0  # 1/s, reference-point speed gain (eq. 10)
     k_theta: float = 12.0  # 1/s, pitch-error gain (eq. 11)
@@ -30,7 +30,7 @@ class GuidanceGains:
     k_beta: float = 0.02  # adaptation gain of β̂ (eq. 12)
     delta_theta: float = 5.0  # m, vertical look-ahead Δ_θ
     delta_psi: float = 5.0  # m, horizontal look-ahead Δ_ψ
-    u_f_mode: Literal["ground", "literal"] = "ground"  # t^T ṗ (default) or U cψ_e cθ_e (docs/control.md)
+    u_f_mode: Literal["ground", "literal"] = "ground"  # t^T ṗ (default) or U cψ_e cθ_e (docs/math.md §3.2)
 
     def __post_init__(self) -> None:
         for name in ("k1", "k_theta", "k_psi", "k_alpha", "k_beta", "delta_theta", "delta_psi"):
@@ -64,7 +64,7 @@ class GuidanceOut(NamedTuple):
 def ilos(
     x: State, g: Geometry, alpha_hat: float, beta_hat: float, current: Vec3, k: PackedGuidance
 ) -> GuidanceOut:
-    """One evaluation of the ILOS guidance law (docs/control.md, eqs. 4, 8, 10–12; ``k`` packed)."""
+    """One evaluation of the ILOS guidance law (docs/math.md §2.3–§3.4; ``k`` packed)."""
     k1, k_theta, k_psi, k_alpha, k_beta, dth, dps, literal = k
     th, ps = x[3], x[4]
     pdot = ground_velocity(x, current)

@@ -1,4 +1,4 @@
-"""One formation member: coordination (docs/formation.md) around the vehicle step, and the window loop.
+"""One formation member: coordination (docs/math.md §7, §9) around the vehicle step, and the window loop.
 
 Pure and compiled: state in, state out, no transport (it imports neither zenoh nor msgpack). The
 caller (``vehicle.runtime``) owns the inbox and the transport: it hands in, for a window, the
@@ -92,7 +92,7 @@ class MemberConfig:
 
 
 def member_init(cfg: MemberConfig, x0: State, s0: float = 0.0, s_leader0: float = 0.0) -> Array:
-    """The state array at k = 0: estimators at zero, v̂_r(0) = v_r(0) (docs/parameters.md), phase 0
+    """The state array at k = 0: estimators at zero, v̂_r(0) = v_r(0) (docs/math.md §11), phase 0
     on the base path; ``s_leader0`` is the leader's s(0), which every member knows beforehand."""
     z = np.zeros(STATE_SIZE)
     z[LAYOUT["x"]] = x0
@@ -153,7 +153,7 @@ def run_window(
     2, hold). ``deliveries`` (n × 3: step, t_sent, s) are the leader's messages that take effect in
     the window, in order: one with step ≤ k' is what the member holds at step k'.
 
-    Per step (docs/formation.md): the estimate ŝ_l = s_m + (U_l,d / ρ_0(s_m)) (t − t_m) of the last
+    Per step (docs/math.md §7, §9): the estimate ŝ_l = s_m + (U_l,d / ρ_0(s_m)) (t − t_m) of the last
     leader message (s_m, t_m) held (or s_m with ``hold``; the leader's own s for the leader); at the
     first step with t > switch time, the circle tangent to the base path at s_mid = ŝ_l; the speed
     law; the vehicle step; a message (seq, t, s) every send period.

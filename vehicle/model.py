@@ -1,4 +1,4 @@
-"""The 5-DOF underactuated AUV (docs/model.md), its disturbances and its RK4 step.
+"""The 5-DOF underactuated AUV (docs/math.md §1), its disturbances and its RK4 step.
 
 State ``x = (x, y, z, theta, psi, u, v, w, q, r)``: position in the NED inertial frame I (m),
 pitch and yaw (rad, pitch nose-up positive, roll ≡ 0), and the velocity relative to the water in
@@ -35,7 +35,7 @@ CHANNELS = ("u", "v", "w", "q", "r")
 
 @dataclass(frozen=True, slots=True)
 class VehicleParams:
-    """Rigid-body + added-mass inertia and linear damping (docs/model.md, values from the paper).
+    """Rigid-body + added-mass inertia and linear damping (docs/math.md §1.2, values §11).
 
     ``m`` = (m_1..m_5) in kg, kg, kg, kg·m², kg·m²; ``d`` = (d_1..d_5) in kg/s, kg/s, kg/s,
     kg·m²/s, kg·m²/s; ``w_bg`` = W·BG in N·m, the restoring moment being M_g = w_bg·sin θ.
@@ -63,7 +63,7 @@ class VehicleParams:
 class DisturbancePhase:
     """Disturbance expressions (of t in s) valid from ``start`` (s) until the next phase starts.
 
-    Units N for tau_u, tau_v, tau_w and N·m for tau_q, tau_r (docs/scenarios.md).
+    Units N for tau_u, tau_v, tau_w and N·m for tau_q, tau_r (docs/math.md §8, §9).
     """
 
     start: float
@@ -150,7 +150,7 @@ def sgn(x: float) -> float:
 
 @kernel
 def ground_velocity(x: State, current: Vec3) -> Vec3:
-    """ṗ = R_z(ψ) R_y(θ) [u, v, w]^T + v_c (docs/model.md, kinematics), m/s in I."""
+    """ṗ = R_z(ψ) R_y(θ) [u, v, w]^T + v_c (docs/math.md §1.1), m/s in I."""
     th, ps, u, v, w = x[3], x[4], x[5], x[6], x[7]
     ct, st, cp, sp = math.cos(th), math.sin(th), math.cos(ps), math.sin(ps)
     a = u * ct + w * st
@@ -159,7 +159,7 @@ def ground_velocity(x: State, current: Vec3) -> Vec3:
 
 @kernel
 def lumped(x: State, tau_d: Vec5, p: PackedParams) -> Vec5:
-    """G(v_r, η, t) = v̇_r − M⁻¹τ (docs/model.md, lumped term): the dynamics without τ.
+    """G(v_r, η, t) = v̇_r − M⁻¹τ (docs/math.md §1.3): the dynamics without τ.
 
     This is also the acceleration "measurement" G_meas the observers take (m/s², rad/s²).
     """
@@ -197,7 +197,7 @@ def deriv(x: State, g: Vec5, tau: Vec3, p: PackedParams, current: Vec3) -> State
 
 @kernel
 def rhs(t: float, x: State, tau: Vec3, p: PackedParams, current: Vec3, dist: Program) -> State:
-    """ẋ = f(t, x, τ) for the full 10-state model (docs/model.md, kinematics and dynamics)."""
+    """ẋ = f(t, x, τ) for the full 10-state model (docs/math.md §1.1–§1.2)."""
     return deriv(x, lumped(x, disturbance_at(dist, t), p), tau, p, current)
 
 
@@ -221,7 +221,7 @@ def _axpy(x: State, h: float, k: State) -> State:
 def rk4_step(
     t: float, x: State, tau: Vec3, dt: float, p: PackedParams, current: Vec3, dist: Program, g0: Vec5
 ) -> State:
-    """One classical RK4 step over [t, t + dt] with τ held (zero-order hold, docs/model.md).
+    """One classical RK4 step over [t, t + dt] with τ held (zero-order hold, docs/math.md §6.1 step 6).
 
     The disturbance is evaluated at the stage times t + dt/2 and t + dt; ``g0`` = G(x, t), which
     the caller has already (it is the observer's G_meas).

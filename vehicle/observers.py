@@ -1,4 +1,4 @@
-"""Disturbance observers of the lumped term G (docs/observers.md), compiled, behind one interface.
+"""Disturbance observers of the lumped term G (docs/math.md §4, §5), compiled, behind one interface.
 
 All three estimate G = v̇_r − M⁻¹τ on the five channels (u, v, w, q, r), units m/s² and rad/s².
 Each update is forward Euler over [t_k, t_k + dt] with the values at t_k: ``G_meas`` is the
@@ -65,7 +65,7 @@ def fosmo_update(
     v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, frac: Array, n: int,
     v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float, gains: PackedGains, soe: PackedKernel,
 ) -> tuple[Vec5, Vec5, Vec5]:  # fmt: skip
-    """One FOSMO step (docs/observers.md, eqs. 17, 19–21); advances ``frac`` in place.
+    """One FOSMO step (docs/math.md §4, eqs. 17, 19–21); advances ``frac`` in place.
 
     Ω = k_s ṽ + D^m ṽ + ṽ̇,  Ĝ̇ = D^{m+1} ṽ + k_s ṽ̇ + ω̂ sgnΩ + μ_1 sig^{e_1}Ω + μ_2 sig^{e_2}Ω + μ_3 Ω,
     ω̂̇ = λ|Ω|, v̂̇_r = Ĝ + M⁻¹τ, with ṽ = v_r − v̂_r and ṽ̇ = G_meas − Ĝ. D^m and D^{m+1} are the
@@ -101,7 +101,7 @@ def smo_update(
     v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float,
     gains: PackedGains,
 ) -> tuple[Vec5, Vec5, Vec5]:  # fmt: skip
-    """Method 1, the FOSMO without its fractional and power terms (docs/observers.md).
+    """Method 1, the FOSMO without its fractional and power terms (docs/math.md §5.1).
 
     Ω = k_s ṽ + ṽ̇,  Ĝ̇ = k_s ṽ̇ + ω̂ sgnΩ + μ_3 Ω,  ω̂̇ = λ|Ω|.  ``gains`` = (k_s, μ_3, λ, …).
     """
@@ -174,7 +174,7 @@ class _Methods:
         return np.zeros((5, 0))
 
     def init(self, v_r0: Vec5) -> ObserverState:
-        """v̂_r(0) = v_r(0), Ĝ(0) = 0, ω̂(0) = 0 (docs/parameters.md)."""
+        """v̂_r(0) = v_r(0), Ĝ(0) = 0, ω̂(0) = 0 (docs/math.md §11)."""
         frac = self._frac()
         frac.setflags(write=False)
         return ObserverState(tuple(map(float, v_r0)), _ZERO5, _ZERO5, SOEState(0, frac))  # type: ignore[arg-type]
@@ -202,7 +202,7 @@ def _floats5(a: Vec5) -> Vec5:
 
 @dataclass(frozen=True, slots=True)
 class FosmoGains:
-    """FOSMO gains (the paper's gain table; m = −0.5 and the SOE tolerance ε: docs/parameters.md)."""
+    """FOSMO gains (the paper's gain table; m = −0.5 and the SOE tolerance ε: docs/math.md §11)."""
 
     k_s: float = 5.0
     m: float = -0.5
@@ -227,7 +227,7 @@ class FosmoGains:
 
 
 class Fosmo(_Methods):
-    """Fractional-order sliding-mode observer (docs/observers.md, eqs. 17, 19–21).
+    """Fractional-order sliding-mode observer (docs/math.md §4, eqs. 17, 19–21).
 
     D^m, D^{m+1} are the RL operators of ``vehicle.fractional`` by SOE on [dt, horizon] (s),
     horizon ≥ run length.
@@ -262,7 +262,7 @@ class Fosmo(_Methods):
 
 @dataclass(frozen=True, slots=True)
 class Smo(_Methods):
-    """Method 1, the FOSMO without the fractional and power terms (docs/observers.md).
+    """Method 1, the FOSMO without the fractional and power terms (docs/math.md §5.1).
 
     Ω = k_s ṽ + ṽ̇, Ĝ̇ = k_s ṽ̇ + ω̂ sgnΩ + μ_3 Ω, ω̂̇ = λ|Ω|.
     """
@@ -284,7 +284,7 @@ class Smo(_Methods):
 
 @dataclass(frozen=True, slots=True)
 class Ndo(_Methods):
-    """Method 2, the NDO of Chen et al. (2000) on G, direct form Ĝ̇ = L (G_meas − Ĝ) (docs/observers.md).
+    """Method 2, the NDO of Chen et al. (2000) on G, direct form Ĝ̇ = L (G_meas − Ĝ) (docs/math.md §5.2).
 
     L = diag(gain) in 1/s; Ĝ(0) = 0 (z(0) = −L v_r(0)).
     """

@@ -1,6 +1,6 @@
 """Parameterised paths p_f(s) with analytic derivatives, and their path-frame geometry.
 
-docs/model.md, "Paths": the path angles ψ_f, θ_f and their s-derivatives, ρ, the path-frame
+docs/math.md §2.1, §2.2, §2.6, §8, §9: the path angles ψ_f, θ_f and their s-derivatives, ρ, the path-frame
 rotation R_SF, the formation offset paths η_r(s) = p_f(s) + R_SF(s) ι, the helix of Case 1, the
 S-curve and the tangent circle of Case 2. Positions in m in the NED frame I; s is the path parameter
 (not arc length: ρ(s) = ‖∂p_f/∂s‖ metres of path per unit of s).
@@ -36,7 +36,7 @@ def wrap(a: float) -> float:
 
 
 class Geometry(NamedTuple):
-    """Path-frame quantities at one s (docs/model.md, "Paths")."""
+    """Path-frame quantities at one s (docs/math.md §2.1–§2.2)."""
 
     p: Vec3  # path point p_f(s), m
     psi: float  # ψ_f, rad
@@ -48,7 +48,7 @@ class Geometry(NamedTuple):
 
 @kernel
 def geometry_from_derivatives(p: Vec3, d1: Vec3, d2: Vec3) -> Geometry:
-    """Path angles and their s-derivatives from p', p'' (docs/model.md, "Paths")."""
+    """Path angles and their s-derivatives from p', p'' (docs/math.md §2.1–§2.2)."""
     xd, yd, zd = d1
     xdd, ydd, zdd = d2
     h2 = xd * xd + yd * yd
@@ -116,7 +116,7 @@ def path_point(path: Packed, s: float) -> tuple[Vec3, Vec3, Vec3]:
 
     η = p + R ι, η' = p' + R (ω × ι), η'' = p'' + R (ω × (ω × ι) + ω' × ι), with R = R_SF and
     ω = (−sin θ ψ', θ', cos θ ψ') the path frame's rate per unit s in its own axes (R' = R [ω]×);
-    ψ'', θ'' for ω' come from the base's third derivative (docs/model.md, "Offset paths").
+    ψ'', θ'' for ω' come from the base's third derivative (docs/math.md §2.6).
     """
     p, d1, d2, d3 = base_point(path, s)
     ix, iy, iz = path[8], path[9], path[10]
@@ -169,7 +169,7 @@ def path_geometry(path: Packed, s: float) -> Geometry:
 
 @kernel
 def tangent_circle(path: Packed, s_mid: float, radius: float) -> Packed:
-    """The circle that leaves ``path`` at s_mid in its heading (C¹ in x–y; docs/model.md, Case 2)."""
+    """The circle that leaves ``path`` at s_mid in its heading (C¹ in x–y; docs/math.md §9)."""
     g = path_geometry(path, s_mid)
     return (CIRCLE, radius, g.p[0], g.p[1], g.p[2], s_mid, g.psi, 0.0, 0.0, 0.0, 0.0)
 
@@ -254,7 +254,7 @@ class Circle(_PathMethods):
 
 @dataclass(frozen=True, slots=True)
 class OffsetPath(_PathMethods):
-    """Formation reference path η_r(s) = p_f(s) + R_SF(s) ι (docs/model.md, "Offset paths").
+    """Formation reference path η_r(s) = p_f(s) + R_SF(s) ι (docs/math.md §2.6).
 
     ι = (along tangent, to starboard, down) in m, in the path frame of ``base``.
     """

@@ -9,7 +9,7 @@ Per window, in this order: the channel layer decides on every message sent befor
 (``Inbox.decide``) and delivers what arrives in it (``Inbox.deliver``); the window runs compiled
 (``vehicle.member.run_window``) with the leader's deliveries and the steps they arrive at; then
 the messages the window produced go to ``send`` in the order they were made. No message sent
-inside a window is delivered inside it (docs/design.md, "Time"), so nothing is lost by handing
+inside a window is delivered inside it (docs/design.md §5), so nothing is lost by handing
 them over at its end.
 
 Recording: rows of ``FORMATION_FIELDS`` every ``record_every`` steps, with the values at t_k
