@@ -173,6 +173,7 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
     """One AUV as an OS process (started by ``shoal run``, or by hand to span hosts)."""
     from coordinator.engine import make_runtime, member_configs
     from vehicle.process import serve
+    from vehicle.runtime import warm_up
 
     sc = load(args.scenario)
     if not 0 <= args.index < len(sc.vehicles):
@@ -183,6 +184,7 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
         raise ScenarioError(f"shoal vehicle: {exc}") from None
     rt = make_runtime(sc, member_configs(sc, args.observer)[args.index], args.observer, keep="window")
     user, password = os.environ.get("SHOAL_ZENOH_USER"), os.environ.get("SHOAL_ZENOH_PASSWORD")
+    warm_up()  # compile the kernels (or load them from the disk cache) before joining: window 0 runs at speed
     return serve(rt, args.index, args.run_id, [args.connect], user, password, key)
 
 
