@@ -52,28 +52,47 @@ def test_actuator_limits_clip() -> None:
     assert tau == (100.0, 10.0, -10.0)
 
 
-@pytest.mark.parametrize("flip", [False, True])
-def test_closed_loop_surge_with_unknown_constant_disturbance(flip: bool) -> None:
-    """u̇ = G + τ/m with G = −0.4 unknown to the controller (Ĝ = 0): the robust term and Φ̂ absorb it.
-
-    With the sign of the feedback flipped (a sign error in eq. 27) the loop diverges.
-    """
+def test_closed_loop_surge_with_unknown_constant_disturbance() -> None:
+    """u̇ = G + τ/m with G = −0.4 unknown to the controller (Ĝ = 0): the robust term and Φ̂ absorb it."""
     dt, m, G = 0.001, 215.0, -0.4
     u, st = 0.5, ismc_init()
     for _ in range(int(20.0 / dt)):
         tau, st, S = ismc(
             st, (u, 0.0, 0.0), (2.5, 0.0, 0.0), (0.0, 0.0, 0.0), (m, 80.0, 80.0), KP, dt, NO_LIMIT
         )
-        if flip:
-            tau = (2 * m * (-0.0) - tau[0], tau[1], tau[2])
         u += dt * (G + tau[0] / m)
-        if abs(u) > 1e3:
-            break
-    if flip:
-        assert abs(u - 2.5) > 10.0
-    else:
-        assert abs(u - 2.5) < 2e-3
-        assert st.phi_hat[0] > 0.0
+    assert abs(u - 2.5) < 2e-3
+    assert st.phi_hat[0] > 0.0
+
+
+def test_sliding_variable_obeys_the_reaching_law_through_the_plant() -> None:
+    """On the plant v̇ = G + τ/M with an estimate off by d = G − Ĝ, eqs. 24–27 make the sliding variable
+    follow Ṡ = h_1 d − h_1 Φ̂ sgnS − b_1 sig^γ S − b_2 S (the derivative of the Lyapunov function of
+    eq. 29), with Φ̂_{k+1} = Φ̂_k + dt h_1 k_Φ |S_k|. By forward Euler this holds step by step to
+    rounding; a reference ramp (q channel) is cancelled by the feed-forward V̇_d from the second step
+    on (at the first, V̇_d = 0 and the ramp b adds −h_1 b). A sign error in any term of eq. 27 breaks it.
+    """
+    dt = 0.001
+    G, d = (-0.4, 0.3, 0.1), (0.05, -0.02, 0.0)  # the true G and the estimate's error
+    G_hat = tuple(g - e for g, e in zip(G, d, strict=True))
+    ramp = (0.0, 0.2, 0.0)  # rad/s² on q_d
+    v, st = [2.0, 0.1, -0.2], ismc_init()
+    S_prev, phi = None, [0.0, 0.0, 0.0]
+    for k in range(3000):
+        v_d = (2.5, 0.05 + ramp[1] * k * dt, 0.0)
+        tau, st, S = ismc(st, tuple(v), v_d, G_hat, M, KP, dt, NO_LIMIT)
+        if S_prev is not None:
+            for i in range(3):
+                s = S_prev[i]
+                sgn = (s > 0) - (s < 0)
+                law = K.h1 * d[i] - K.h1 * phi[i] * sgn - K.b1 * abs(s) ** K.gamma * sgn - K.b2 * s
+                if k == 1:
+                    law -= K.h1 * ramp[i]
+                assert (S[i] - s) / dt == pytest.approx(law, abs=1e-8), (k, i)
+                phi[i] += dt * K.h1 * K.k_phi * abs(s)
+        S_prev = S
+        v = [v[i] + dt * (G[i] + tau[i] / M[i]) for i in range(3)]
+    assert max(abs(x) for x in S_prev) < 0.01  # and it reaches the surface
 
 
 def test_gains_are_validated() -> None:
