@@ -16,6 +16,7 @@ import numpy as np
 
 from coordinator import analysis
 from coordinator.engine import RunResult, run_single
+from coordinator.figure_workers import FigureWorkers
 from coordinator.launcher import EngineOptions, RunFailed, run_distributed
 from coordinator.parallel import NamedProgress, bind, run_parallel
 from coordinator.scenario import Scenario
@@ -63,8 +64,22 @@ def run_case1(
     from coordinator import plots
 
     opts = opts or EngineOptions(engine=sc.run.engine)
-    results = run_observers(sc, run_dir, opts, progress)
-    save_trajectories(results, run_dir)
+    with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs
+        results = run_observers(sc, run_dir, opts, progress)
+        save_trajectories(results, run_dir)
+        drawing = workers.draw(
+            plots.case1_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()}
+        )
+        summary = _write_metrics(sc, results, run_dir, opts)
+        figures = [f.result() for f in drawing]
+    print(f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr)
+    return {**summary, "figures": [str(f) for f in figures]}
+
+
+def _write_metrics(
+    sc: Scenario, results: dict[str, RunResult], run_dir: Path, opts: EngineOptions
+) -> dict[str, Any]:
+    """metrics.json and comparison.md of a Case 1 run; returns the summary's run_dir and wall_s."""
     metrics: dict[str, Any] = {
         "scenario": sc.name,
         "duration_s": sc.run.duration,
@@ -77,10 +92,4 @@ def run_case1(
     (run_dir / "comparison.md").write_text(
         analysis.comparison_markdown(metrics["observers"]), encoding="utf-8"
     )
-    figures = plots.plot_case1({n: r.traj for n, r in results.items()}, run_dir / "figures")
-    print(f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr)
-    return {
-        "run_dir": str(run_dir),
-        "figures": [str(f) for f in figures],
-        "wall_s": metrics["wall_s"],
-    }
+    return {"run_dir": str(run_dir), "wall_s": metrics["wall_s"]}

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Sequence
+from concurrent.futures import Future
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from coordinator.engine import FormationResult, Loss, run_formation
+from coordinator.figure_workers import FigureWorkers
 from coordinator.launcher import EngineOptions, run_distributed
 from coordinator.parallel import NamedProgress, bind, run_parallel
 from coordinator.scenario import Scenario, ScenarioError
@@ -143,11 +145,31 @@ def run_case2(
     progress: NamedProgress | None = None,
     opts: EngineOptions | None = None,
 ) -> dict[str, Any]:
-    from coordinator import formation_analysis, formation_plots
-
+    """Run the variants, save their trajectories, write metrics.json and comparison.md while the
+    figures are drawn in worker processes; returns a short summary."""
     opts = opts or EngineOptions(engine=sc.run.engine)
     variants = scenario_variants(sc, compare)
-    results = run_variants(variants, run_dir, opts, progress)
+    with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs
+        results = run_variants(variants, run_dir, opts, progress)
+        metrics, drawing, errors = _analyse(sc, results, run_dir, opts, workers)
+        _write_metrics(metrics, run_dir)
+        figures = [f.result() for f in drawing]
+    print(f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr)
+    return {"run_dir": str(run_dir), "variants": list(results), "figures": [str(f) for f in figures],
+            "errors": errors}  # fmt: skip
+
+
+def _analyse(
+    sc: Scenario,
+    results: dict[str, FormationResult],
+    run_dir: Path,
+    opts: EngineOptions,
+    workers: FigureWorkers,
+) -> tuple[dict[str, Any], list[Future[Path]], list[str]]:
+    """Trajectories saved, metrics per variant, figures handed to ``workers``; returns (metrics,
+    the figures' futures, the run's errors)."""
+    from coordinator import formation_analysis, formation_plots
+
     names = [v.name for v in sc.vehicles]
     switch = None if sc.switch is None else sc.switch.time
     metrics: dict[str, Any] = {
@@ -156,7 +178,7 @@ def run_case2(
         "dt_s": sc.run.dt,
         "variants": {},
     }
-    figures: list[Path] = []
+    figures: list[Future[Path]] = []
     errors: list[str] = []
     for i, (name, res) in enumerate(results.items()):
         tdir = run_dir / "trajectories" / name
@@ -187,10 +209,17 @@ def run_case2(
         metrics["variants"][name] = m
         fig_dir = run_dir / "figures" if i == 0 else run_dir / "figures" / name
         if len(trajs) >= 2 and rows >= 2:
-            figures += formation_plots.plot_case2(trajs, iotas, switch, fig_dir)
+            figures += workers.draw(formation_plots.case2_figures(iotas, switch, fig_dir), trajs)
         else:
             print(f"shoal: {name}: no formation figures: the analysed span has {len(trajs)} vehicle(s) "
                   f"and {rows} sample(s)", file=sys.stderr)  # fmt: skip
+    return metrics, figures, errors
+
+
+def _write_metrics(metrics: dict[str, Any], run_dir: Path) -> None:
+    """metrics.json and comparison.md of a Case 2 run."""
+    from coordinator import formation_analysis
+
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     analysed = {n: m for n, m in metrics["variants"].items() if "distances" in m}
     (run_dir / "comparison.md").write_text(
@@ -198,6 +227,3 @@ def run_case2(
         else "No formation metrics: every variant lost its leader before the first sample.\n",
         encoding="utf-8",
     )  # fmt: skip
-    print(f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr)
-    return {"run_dir": str(run_dir), "variants": list(results), "figures": [str(f) for f in figures],
-            "errors": errors}  # fmt: skip

@@ -17,6 +17,7 @@ import itertools
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 import numpy as np
@@ -537,14 +538,22 @@ def plot_case2(
     """
     if not trajs:
         raise ValueError("plot_case2: no trajectories")
+    return [fn(trajs, *args) for fn, args in case2_figures(iotas, switch_time, out_dir)]
+
+
+def case2_figures(
+    iotas: Mapping[str, Sequence[Vec3]], switch_time: float | None, out_dir: Path
+) -> list[tuple[Any, tuple[Any, ...]]]:
+    """The figures of :func:`plot_case2` as (function, arguments after the trajectories), for
+    drawing one by one or in parallel (``coordinator.figure_workers``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     return [
-        plot_formation_3d(trajs, switch_time, out_dir),
-        plot_formation_snapshots(trajs, iotas, switch_time, out_dir),
-        plot_position_errors(trajs, switch_time, out_dir),
-        plot_speeds(trajs, switch_time, out_dir),
-        plot_disturbance_estimates(trajs, switch_time, out_dir),
-        plot_s_tilde(trajs, switch_time, out_dir),
-        plot_distances(trajs, iotas, switch_time, out_dir),
+        (plot_formation_3d, (switch_time, out_dir)),
+        (plot_formation_snapshots, (iotas, switch_time, out_dir)),
+        (plot_position_errors, (switch_time, out_dir)),
+        (plot_speeds, (switch_time, out_dir)),
+        (plot_disturbance_estimates, (switch_time, out_dir)),
+        (plot_s_tilde, (switch_time, out_dir)),
+        (plot_distances, (iotas, switch_time, out_dir)),
     ]

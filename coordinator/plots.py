@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 import numpy as np
@@ -421,13 +422,19 @@ def plot_case1(trajs: dict[str, dict[str, np.ndarray]], out_dir: Path) -> list[P
     """
     if not trajs:
         raise ValueError("plot_case1: no trajectories")
+    return [fn(trajs, *args) for fn, args in case1_figures(out_dir)]
+
+
+def case1_figures(out_dir: Path) -> list[tuple[Any, tuple[Any, ...]]]:
+    """The figures of :func:`plot_case1` as (function, arguments after the trajectories), for
+    drawing one by one or in parallel (``coordinator.figure_workers``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     return [
-        plot_path_3d(trajs, out_dir),
-        plot_position_errors(trajs, out_dir),
-        plot_speed(trajs, out_dir),
-        plot_disturbance_estimates(trajs, out_dir),
-        plot_adaptive_angles(trajs, out_dir),
-        plot_observer_errors(trajs, out_dir),
+        (plot_path_3d, (out_dir,)),
+        (plot_position_errors, (out_dir,)),
+        (plot_speed, (out_dir,)),
+        (plot_disturbance_estimates, (out_dir,)),
+        (plot_adaptive_angles, (out_dir,)),
+        (plot_observer_errors, (out_dir,)),
     ]

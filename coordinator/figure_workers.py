@@ -1,0 +1,96 @@
+"""A run's figures drawn in worker processes, side by side on the machine's cores.
+
+The figures of a run are independent PNGs, each a second or more of matplotlib layout and
+rendering; drawn one after the other in the coordinator they made the longest wait at the end of
+a run. :class:`FigureWorkers` starts its processes when a run starts, so that their import of
+matplotlib overlaps the simulation, and draws each figure in whichever worker is free. The
+trajectories go to the workers through ``.npz`` files in a private temporary directory, written
+once per figure set: nothing large is pickled. Processes are spawned, never forked (the
+coordinator may hold Zenoh's threads).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+
+Figure = tuple[Callable[..., Path], tuple[Any, ...]]  # (plot function of (trajs, *args) -> PNG path, args)
+
+
+def _warm() -> None:
+    """Import matplotlib and draw one text, so the first real figure pays no start-up."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(1, 1), layout="constrained")
+    fig.text(0.5, 0.5, "Ĝ [m/s²]")
+    fig.savefig(io.BytesIO(), format="png")
+    plt.close(fig)
+
+
+def _draw(fn: Callable[..., Path], traj_files: Mapping[str, Path], args: tuple[Any, ...]) -> Path:
+    trajs = {}
+    for name, path in traj_files.items():
+        with np.load(path) as f:
+            trajs[name] = {k: f[k] for k in f.files}
+    return fn(trajs, *args)
+
+
+Trajectories = Mapping[str, Mapping[str, np.ndarray]]
+
+
+class FigureWorkers:
+    """Up to ``jobs`` (default: the number of cores) processes that draw figures."""
+
+    def __init__(self, jobs: int | None = None) -> None:
+        self.jobs = max(1, jobs or os.cpu_count() or 1)
+        ctx = mp.get_context("spawn")
+        self._pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx)
+        self._tmp = Path(tempfile.mkdtemp(prefix="shoal-figures-"))
+        self._sets = 0
+        for _ in range(self.jobs):
+            self._pool.submit(_warm)
+
+    def draw(self, figures: Sequence[Figure], trajs: Trajectories) -> list[Future[Path]]:
+        """Draw every figure of ``figures`` (plot functions of ``trajs`` and their arguments);
+        the futures give the PNG paths, or raise what the plot function raised."""
+        d = self._tmp / str(self._sets)
+        self._sets += 1
+        d.mkdir()
+        files = {}
+        for i, (name, traj) in enumerate(trajs.items()):
+            files[name] = d / f"{i}.npz"
+            np.savez(files[name], **traj)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
+        return [self._pool.submit(_draw, fn, files, args) for fn, args in figures]
+
+    def close(self) -> None:
+        """Wait for the figures submitted, then stop the workers."""
+        try:
+            self._pool.shutdown(wait=True, cancel_futures=False)
+        finally:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self) -> FigureWorkers:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        if exc_type is None:
+            self.close()
+        else:  # interrupted or failed: do not wait for figures nobody will look at
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            shutil.rmtree(self._tmp, ignore_errors=True)
