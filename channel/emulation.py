@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import heapq
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Literal, NamedTuple
 
@@ -360,11 +359,3 @@ class Inbox:
         """The channel decisions taken since the last call, in the order they were taken."""
         out, self._events = self._events, []
         return out
-
-    def estimate(self, src: int, t: float, nominal_rate: Callable[[float], float]) -> tuple[float, float]:
-        """(ŝ_src at t, age of information t − t_sent in s) from the last delivered message."""
-        m = self.latest[src]
-        age = t - m.t
-        if self.spec.estimate == "hold":
-            return m.s, age
-        return m.s + nominal_rate(m.s) * age, age

@@ -56,13 +56,15 @@ def test_own_messages_are_ignored() -> None:
     assert 1 not in box.latest and box.stats.received == 0
 
 
-@pytest.mark.parametrize(("mode", "expected"), [("extrapolate", 5.0 + 0.2 * 0.3), ("hold", 5.0)])
-def test_estimate_extrapolates_with_the_nominal_rate_or_holds(mode: str, expected: float) -> None:
-    box = Inbox(1, RATE, ChannelSpec(estimate=mode), prior={0: 0.0})  # type: ignore[arg-type]
-    box.on_payload(encode(PathParam(0, 0, 1.0, 5.0)))
-    step(box, 1001)
-    s_hat, age = box.estimate(0, 1.3, lambda s: 0.2)
-    assert s_hat == pytest.approx(expected) and age == pytest.approx(0.3)
+def test_deliver_reports_each_newest_message_at_the_step_it_arrives() -> None:
+    """``deliver(k0, k1)`` = ``advance`` at every arrival step: the (step, src, t, s) the vehicle
+    holds from then on, in order of arrival (ideal channel: one step after sending)."""
+    box = Inbox(2, RATE, ChannelSpec(), prior={0: 0.0, 1: 0.0})
+    for m in (PathParam(0, 1, 0.01, 1.5), PathParam(1, 0, 0.005, 0.7), PathParam(0, 0, 0.0, 1.0)):
+        box.on_payload(encode(m))
+    box.decide(20, (0.0, 0.0, 0.0))
+    assert box.deliver(0, 20) == [(1, 0, 0.0, 1.0), (6, 1, 0.005, 0.7), (11, 0, 0.01, 1.5)]
+    assert box.stats.delivered == 3 and box.latest[0].seq == 1
 
 
 def test_period_must_be_whole_steps() -> None:
