@@ -9,6 +9,7 @@ $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	$(BIN)/shoal compile
 	touch $@
 
 run: $(BIN)/.installed          ## the paper's Case 2, one OS process per AUV over Zenoh, figures in runs/

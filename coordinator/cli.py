@@ -213,6 +213,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return sweep_command(args.sweep, args.output, args.jobs, args.engine)
 
 
+def cmd_compile(args: argparse.Namespace) -> int:
+    """Compile the vehicle kernels into the disk cache now (a run would do it at its first start)."""
+    from coordinator.engine import prepare_kernels
+    from vehicle import compiled
+
+    if not compiled.JIT:
+        print("shoal compile: SHOAL_JIT=0: the kernels run interpreted, there is nothing to compile")
+        return 0
+    warm = compiled.cache_is_warm()
+    seconds = prepare_kernels()
+    done = "loaded from" if warm else "compiled into"
+    print(f"shoal compile: vehicle kernels {done} {compiled.cache_dir()} in {seconds:.1f} s")
+    return 0
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     sc = load(resolve_scenario_path(args.scenario), args.set or [])
     print(to_toml(sc), end="")
@@ -280,6 +295,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--engine", choices=["inprocess", "distributed"], help="override analysis.engine (default inprocess)"
     )
     swp.set_defaults(func=cmd_sweep)
+    comp = sub.add_parser("compile", help="compile the vehicle kernels into the disk cache (done once)")
+    comp.set_defaults(func=cmd_compile)
     val = sub.add_parser("validate", help="check a scenario and print it fully resolved")
     val.add_argument("scenario")
     val.add_argument("--set", action="append", metavar="KEY=VALUE")

@@ -58,7 +58,7 @@ def cache_dir() -> Path:
 def cache_is_warm() -> bool:
     """Whether compiled kernels of this version of the sources are on disk (else the next call compiles)."""
     d = cache_dir()
-    return JIT and d.is_dir() and any(d.glob("*.nbi"))
+    return JIT and d.is_dir() and any(d.rglob("*.nbi"))
 
 
 if JIT:
