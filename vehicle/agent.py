@@ -18,6 +18,7 @@ from vehicle.observers import Observer, observer_update
 from vehicle.paths import Geometry
 
 PackedAgent = tuple[Any, ...]  # see AgentConfig.packed
+StepResult = tuple[State, float, float, float, Vec5, Vec5, Vec5, IsmcState, GuidanceOut, Vec3, Vec5, Vec5]
 
 
 @dataclass(frozen=True)
@@ -57,26 +58,32 @@ class AgentConfig:
 def agent_step(
     k: int, x: State, s: float, alpha_hat: float, beta_hat: float,
     v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, frac: Any, ctrl: IsmcState,
-    geom: Geometry, u_d: float, cfg: PackedAgent,
-) -> tuple[State, float, float, float, Vec5, Vec5, Vec5, IsmcState, GuidanceOut, Vec3, Vec5]:  # fmt: skip
+    geom: Geometry, u_d: float, tau_d: Vec5, cfg: PackedAgent,
+) -> StepResult:  # fmt: skip
     """Advance one vehicle from step k to k + 1 with surge reference ``u_d`` (m/s).
+
+    ``tau_d`` is the disturbance at t_k (the previous step's value at its end, or
+    ``disturbance_at(dist, k / rate)``). The RK4 stages take it at t_k + dt/2 = (2k + 1)/(2 rate)
+    and t_k + dt = (k + 1)/rate, instants of the half-step grid, so the value at the end of a
+    step is the one at the start of the next: two evaluations per step.
 
     ``geom`` is the geometry of the vehicle's path at s (docs/math.md §6.1 step 1); the
     observer's fractional memory ``frac`` holds k samples and is advanced in place. Returns the
-    next (x, s, α̂, β̂, v̂_r, Ĝ, ω̂, controller state) and what the step computed at t_k: the
-    guidance output, τ and G_meas.
+    next (x, s, α̂, β̂, v̂_r, Ĝ, ω̂, controller state), what the step computed at t_k (the
+    guidance output, τ and G_meas) and τ_d at t_{k+1}.
     """
     rate, p, current, dist, guidance, ismc_gains, obs_code, obs_gains, soe, tau_max = cfg
     dt = 1.0 / rate
-    t = k / rate
     m = p[0]
     guid = ilos(x, geom, alpha_hat, beta_hat, current, guidance)
-    G_meas = lumped(x, disturbance_at(dist, t), p)
+    G_meas = lumped(x, tau_d, p)
     tau, ctrl_next, _ = ismc(
         ctrl, (x[5], x[8], x[9]), (u_d, guid.q_d, guid.r_d), (G_hat[0], G_hat[3], G_hat[4]),
         (m[0], m[3], m[4]), ismc_gains, dt, tau_max,
     )  # fmt: skip
-    x_next = rk4_step(t, x, tau, dt, p, current, dist, G_meas)
+    d_mid = disturbance_at(dist, (2 * k + 1) / (2 * rate))
+    d_end = disturbance_at(dist, (k + 1) / rate)
+    x_next = rk4_step(x, tau, dt, p, current, G_meas, d_mid, d_end)
     minv_tau = (tau[0] / m[0], 0.0, 0.0, tau[1] / m[3], tau[2] / m[4])
     v_r = (x[5], x[6], x[7], x[8], x[9])
     vh, gh, om = observer_update(
@@ -84,5 +91,5 @@ def agent_step(
     )
     return (
         x_next, s + dt * guid.s_dot, alpha_hat + dt * guid.alpha_dot, beta_hat + dt * guid.beta_dot,
-        vh, gh, om, ctrl_next, guid, tau, G_meas,
+        vh, gh, om, ctrl_next, guid, tau, G_meas, d_end,
     )  # fmt: skip

@@ -22,7 +22,7 @@ from vehicle.agent import AgentConfig, agent_step
 from vehicle.compiled import kernel
 from vehicle.control import IsmcState
 from vehicle.formation import FormationGains, PathPlan, coordination_error, follower_speed
-from vehicle.model import State, Vec3
+from vehicle.model import State, Vec3, disturbance_at
 from vehicle.paths import Packed, path_geometry, tangent_circle, with_offset
 
 Array = np.ndarray
@@ -176,6 +176,7 @@ def run_window(
     path, nominal = _t11(z, _PATH), _t11(z, _NOMINAL)
     lead_t, lead_s = float(z[_LEAD_T]), float(z[_LEAD_S])
     law_b = formation[0]
+    tau_d = disturbance_at(agent[3], k / rate)  # then carried from the end of each step
     n_deliv = deliveries.shape[0]
     d = 0
     n_sent = 0
@@ -201,8 +202,8 @@ def run_window(
             s_tilde = coordination_error(s_hat, s)
             rho_0 = path_geometry(nominal, s).rho if law_b else 1.0
             u_d = follower_speed(s_tilde, u_lead, geom.rho, rho_0, formation)
-        x_next, s_next, a_next, b_next, vh, gh, om, ctrl_next, guid, tau, G_meas = agent_step(
-            k, x, s, alpha_hat, beta_hat, v_hat, G_hat, omega_hat, frac, ctrl, geom, u_d, agent
+        x_next, s_next, a_next, b_next, vh, gh, om, ctrl_next, guid, tau, G_meas, tau_d = agent_step(
+            k, x, s, alpha_hat, beta_hat, v_hat, G_hat, omega_hat, frac, ctrl, geom, u_d, tau_d, agent
         )
         for i in range(3):
             a = abs(tau[i])

@@ -219,22 +219,21 @@ def _axpy(x: State, h: float, k: State) -> State:
 
 @kernel
 def rk4_step(
-    t: float, x: State, tau: Vec3, dt: float, p: PackedParams, current: Vec3, dist: Program, g0: Vec5
+    x: State, tau: Vec3, dt: float, p: PackedParams, current: Vec3, g0: Vec5, d_mid: Vec5, d_end: Vec5
 ) -> State:
     """One classical RK4 step over [t, t + dt] with τ held (zero-order hold, docs/math.md §6.1 step 6).
 
-    The disturbance is evaluated at the stage times t + dt/2 and t + dt; ``g0`` = G(x, t), which
-    the caller has already (it is the observer's G_meas).
+    ``g0`` = G(x, t), which the caller has already (it is the observer's G_meas); ``d_mid`` and
+    ``d_end`` are τ_d at the stage times t + dt/2 and t + dt.
     """
     h2 = 0.5 * dt
-    d_mid = disturbance_at(dist, t + h2)
     k1 = deriv(x, g0, tau, p, current)
     x2 = _axpy(x, h2, k1)
     k2 = deriv(x2, lumped(x2, d_mid, p), tau, p, current)
     x3 = _axpy(x, h2, k2)
     k3 = deriv(x3, lumped(x3, d_mid, p), tau, p, current)
     x4 = _axpy(x, dt, k3)
-    k4 = deriv(x4, lumped(x4, disturbance_at(dist, t + dt), p), tau, p, current)
+    k4 = deriv(x4, lumped(x4, d_end, p), tau, p, current)
     h6 = dt / 6.0
     return (
         x[0] + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),

@@ -111,7 +111,7 @@ def test_rk4_is_fourth_order() -> None:
         x, dt = x0, t_end / n
         for k in range(n):
             g0 = lumped(x, dist(k * dt), PP)
-            x = rk4_step(k * dt, x, tau, dt, PP, (0.2, 0.2, 0.15), dist.program, g0)
+            x = rk4_step(x, tau, dt, PP, (0.2, 0.2, 0.15), g0, dist((k + 0.5) * dt), dist((k + 1) * dt))
         errs.append(np.max(np.abs(np.array(x) - ref)))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(np.abs(orders - 4.0) < 0.3), (errs, orders)
@@ -121,10 +121,10 @@ def test_rk4_first_stage_is_the_given_lumped_term() -> None:
     """k1 comes from g0 = G(x, t) as given (the observer's G_meas): a different g0 moves the step."""
     dist = Disturbance([DisturbancePhase(0.0, tau_u="15*sin(0.5*t)")])
     x = (0.0, 0.0, 0.0, 0.1, 0.2, 2.0, 0.1, 0.0, 0.01, 0.02)
-    g0 = lumped(x, dist(0.3), PP)
-    a = rk4_step(0.3, x, (10.0, 1.0, 1.0), 0.001, PP, (0.2, 0.2, 0.15), dist.program, g0)
+    g0, d_mid, d_end = lumped(x, dist(0.3), PP), dist(0.3005), dist(0.301)
+    a = rk4_step(x, (10.0, 1.0, 1.0), 0.001, PP, (0.2, 0.2, 0.15), g0, d_mid, d_end)
     shifted = (g0[0] + 1.0, *g0[1:])
-    b = rk4_step(0.3, x, (10.0, 1.0, 1.0), 0.001, PP, (0.2, 0.2, 0.15), dist.program, shifted)
+    b = rk4_step(x, (10.0, 1.0, 1.0), 0.001, PP, (0.2, 0.2, 0.15), shifted, d_mid, d_end)
     assert b[5] - a[5] == pytest.approx(0.001 / 6.0, rel=1e-3)  # k1 enters u with weight dt/6 (+ O(dt²))
 
 
