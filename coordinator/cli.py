@@ -53,10 +53,17 @@ def _version(pkg: str) -> str:
 
 
 def with_provenance(sc: Scenario) -> Scenario:
+    """``sc`` with the versions and machine that produced its run (docs/numerics.md §3)."""
+    from vehicle import compiled
+
     prov = (
         ("shoal", _version("shoal")),
         ("python", platform.python_version()),
         ("numpy", np.__version__),
+        ("numba", _version("numba")),
+        ("zenoh", _version("eclipse-zenoh")),
+        ("kernels", "compiled" if compiled.JIT else "interpreted"),
+        ("machine", platform.machine()),
         ("created", time.strftime("%Y-%m-%dT%H:%M:%S%z")),
     )
     return replace(sc, provenance=prov)
