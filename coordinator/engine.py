@@ -68,7 +68,7 @@ def prepare_kernels() -> float:
     on stderr, since it takes a while once), else load them; returns the seconds it took."""
     if compiled.JIT and not compiled.cache_is_warm():
         print(f"shoal: compiling the vehicle kernels into {compiled.cache_dir()} (once per version, "
-              "about 10-20 s)", file=sys.stderr, flush=True)  # fmt: skip
+              "about 30 s on two cores)", file=sys.stderr, flush=True)  # fmt: skip
     return warm_up()
 
 

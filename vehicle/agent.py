@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from vehicle.compiled import kernel
+from vehicle.compiled import inlined
 from vehicle.control import NO_LIMIT, IsmcState, ismc
 from vehicle.guidance import GuidanceGains, GuidanceOut, ilos
 from vehicle.model import Disturbance, State, Vec3, Vec5, VehicleParams, disturbance_at, lumped, rk4_step
@@ -54,11 +54,11 @@ class AgentConfig:
         )  # fmt: skip
 
 
-@kernel
+@inlined
 def agent_step(
     k: int, x: State, s: float, alpha_hat: float, beta_hat: float,
     v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, frac: Any, ctrl: IsmcState,
-    geom: Geometry, u_d: float, tau_d: Vec5, cfg: PackedAgent,
+    geom: Geometry, u_d: float, tau_d: Vec5, cfg: PackedAgent, scratch: Any,
 ) -> StepResult:  # fmt: skip
     """Advance one vehicle from step k to k + 1 with surge reference ``u_d`` (m/s).
 
@@ -68,7 +68,8 @@ def agent_step(
     step is the one at the start of the next: two evaluations per step.
 
     ``geom`` is the geometry of the vehicle's path at s (docs/math.md §6.1 step 1); the
-    observer's fractional memory ``frac`` holds k samples and is advanced in place. Returns the
+    observer's fractional memory ``frac`` holds k samples and is advanced in place; ``scratch``
+    is the observer's 3 × 5 work array. Returns the
     next (x, s, α̂, β̂, v̂_r, Ĝ, ω̂, controller state), what the step computed at t_k (the
     guidance output, τ and G_meas) and τ_d at t_{k+1}.
     """
@@ -87,7 +88,7 @@ def agent_step(
     minv_tau = (tau[0] / m[0], 0.0, 0.0, tau[1] / m[3], tau[2] / m[4])
     v_r = (x[5], x[6], x[7], x[8], x[9])
     vh, gh, om = observer_update(
-        obs_code, v_hat, G_hat, omega_hat, frac, k, v_r, G_meas, minv_tau, dt, obs_gains, soe
+        obs_code, v_hat, G_hat, omega_hat, frac, k, v_r, G_meas, minv_tau, dt, obs_gains, soe, scratch
     )
     return (
         x_next, s + dt * guid.s_dot, alpha_hat + dt * guid.alpha_dot, beta_hat + dt * guid.beta_dot,

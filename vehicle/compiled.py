@@ -27,7 +27,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
-__all__ = ["JIT", "cache_dir", "cache_is_warm", "kernel"]
+__all__ = ["JIT", "cache_dir", "cache_is_warm", "inlined", "kernel"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -42,7 +42,7 @@ def _source_hash() -> str:
     h = hashlib.sha256()
     for path in sorted(_SOURCES.glob("*.py")):
         text = path.read_bytes()
-        if b"@kernel" in text or b"@compiled.kernel" in text:
+        if b"@kernel" in text or b"@compiled.kernel" in text or b"@inlined" in text:
             h.update(path.name.encode())
             h.update(text)
     return h.hexdigest()[:16]
@@ -71,8 +71,15 @@ if JIT:
         """Compile ``fn`` with numba (nopython, cached on disk, IEEE float errors, no fastmath)."""
         return cast(F, numba.njit(cache=True, error_model="numpy", nogil=True)(fn))
 
+    def inlined(fn: F) -> F:
+        """:func:`kernel`, inlined into its callers by numba itself: for small kernels that take
+        arrays, whose calls would otherwise pay numba's reference counting of every array."""
+        return cast(F, numba.njit(cache=True, error_model="numpy", nogil=True, inline="always")(fn))
+
 else:
 
     def kernel(fn: F) -> F:
         """``SHOAL_JIT=0``: leave ``fn`` as it is, to run in the interpreter."""
         return fn
+
+    inlined = kernel

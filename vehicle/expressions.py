@@ -20,7 +20,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from vehicle.compiled import kernel
+from vehicle.compiled import inlined
 
 __all__ = ["FUNCTIONS", "check_expression", "compile_expression", "evaluate"]
 
@@ -133,7 +133,7 @@ def compile_expression(text: str, where: str) -> tuple[list[tuple[int, int]], li
     return code, consts, depth
 
 
-@kernel
+@inlined
 def evaluate(code: IntArray, consts: FloatArray, first: int, end: int, t: float, stack: FloatArray) -> float:
     """Run the program ``code[first:end]`` (rows of (opcode, argument)) at time ``t``.
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from vehicle.agent import AgentConfig, agent_step
-from vehicle.compiled import kernel
+from vehicle.compiled import inlined, kernel
 from vehicle.control import IsmcState
 from vehicle.formation import FormationGains, PathPlan, coordination_error, follower_speed
 from vehicle.model import State, Vec3, disturbance_at
@@ -113,29 +113,29 @@ def frac_init(cfg: MemberConfig) -> Array:
 
 # Tuples of floats read from a state array (float() is free when compiled; interpreted, it keeps the
 # arithmetic on Python floats).
-@kernel
+@inlined
 def _t3(z: Array, i: int) -> tuple[float, float, float]:
     return (float(z[i]), float(z[i + 1]), float(z[i + 2]))
 
 
-@kernel
+@inlined
 def _t5(z: Array, i: int) -> tuple[float, float, float, float, float]:
     return (float(z[i]), float(z[i + 1]), float(z[i + 2]), float(z[i + 3]), float(z[i + 4]))
 
 
-@kernel
+@inlined
 def _t10(z: Array, i: int) -> State:
     a, b = _t5(z, i), _t5(z, i + 5)
     return (a[0], a[1], a[2], a[3], a[4], b[0], b[1], b[2], b[3], b[4])
 
 
-@kernel
+@inlined
 def _t11(z: Array, i: int) -> Packed:
     a, b = _t5(z, i), _t5(z, i + 5)
     return (a[0], a[1], a[2], a[3], a[4], b[0], b[1], b[2], b[3], b[4], float(z[i + 10]))
 
 
-@kernel
+@inlined
 def _put(z: Array, i: int, values: Any) -> None:
     for j in range(len(values)):
         z[i + j] = values[j]
@@ -177,6 +177,7 @@ def run_window(
     lead_t, lead_s = float(z[_LEAD_T]), float(z[_LEAD_S])
     law_b = formation[0]
     tau_d = disturbance_at(agent[3], k / rate)  # then carried from the end of each step
+    scratch = np.empty((3, 5))
     n_deliv = deliveries.shape[0]
     d = 0
     n_sent = 0
@@ -203,7 +204,21 @@ def run_window(
             rho_0 = path_geometry(nominal, s).rho if law_b else 1.0
             u_d = follower_speed(s_tilde, u_lead, geom.rho, rho_0, formation)
         x_next, s_next, a_next, b_next, vh, gh, om, ctrl_next, guid, tau, G_meas, tau_d = agent_step(
-            k, x, s, alpha_hat, beta_hat, v_hat, G_hat, omega_hat, frac, ctrl, geom, u_d, tau_d, agent
+            k,
+            x,
+            s,
+            alpha_hat,
+            beta_hat,
+            v_hat,
+            G_hat,
+            omega_hat,
+            frac,
+            ctrl,
+            geom,
+            u_d,
+            tau_d,
+            agent,
+            scratch,
         )
         for i in range(3):
             a = abs(tau[i])

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from vehicle.compiled import kernel
+from vehicle.compiled import inlined, kernel
 from vehicle.expressions import check_expression, compile_expression, evaluate
 
 State = tuple[float, float, float, float, float, float, float, float, float, float]
@@ -118,7 +118,7 @@ class Disturbance:
         return disturbance_at(self.program, float(t))
 
 
-@kernel
+@inlined
 def disturbance_at(prog: Program, t: float) -> Vec5:
     """τ_d(t) of the phase that holds at t (N, N·m)."""
     starts, spans, code, consts, stack = prog

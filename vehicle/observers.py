@@ -21,7 +21,7 @@ from typing import Any, ClassVar, NamedTuple, Protocol
 
 import numpy as np
 
-from vehicle.compiled import kernel
+from vehicle.compiled import inlined, kernel
 from vehicle.fractional import PackedKernel, SOEKernel, SOEState, soe_advance
 from vehicle.model import Vec5, sgn
 
@@ -61,39 +61,83 @@ class Observer(Protocol):
 
 
 @kernel
+def fosmo_channel(
+    v_hat: float, G_hat: float, omega_hat: float, vt: float, dm: float, dm1: float,
+    G_meas: float, minv_tau: float, dt: float, gains: PackedGains,
+) -> tuple[float, float, float]:  # fmt: skip
+    """One channel of the FOSMO step (docs/math.md §4, eqs. 17, 19–21): the next (v̂_r, Ĝ, ω̂).
+
+    Ω = k_s ṽ + D^m ṽ + ṽ̇,  Ĝ̇ = D^{m+1} ṽ + k_s ṽ̇ + ω̂ sgnΩ + μ_1 sig^{e_1}Ω + μ_2 sig^{e_2}Ω + μ_3 Ω,
+    ω̂̇ = λ|Ω|, v̂̇_r = Ĝ + M⁻¹τ, with ``vt`` = ṽ = v_r − v̂_r, ṽ̇ = G_meas − Ĝ, and ``dm``, ``dm1``
+    = D^m ṽ, D^{m+1} ṽ at t_k. ``gains`` = (k_s, μ_1, μ_2, μ_3, e_1, e_2, λ).
+    """
+    k_s, mu1, mu2, mu3, e1, e2, lam = gains
+    vtd = G_meas - G_hat  # ṽ̇ = G_meas − Ĝ
+    om = k_s * vt + dm + vtd  # Ω, eq. 17
+    a = abs(om)
+    reach = (omega_hat + mu1 * a**e1 + mu2 * a**e2) * sgn(om) + mu3 * om  # eq. 19 terms
+    return (
+        v_hat + dt * (G_hat + minv_tau),  # observer model v̂̇_r = Ĝ + M⁻¹τ
+        G_hat + dt * (dm1 + k_s * vtd + reach),  # eq. 20
+        omega_hat + lam * dt * a,  # eq. 21
+    )
+
+
+@kernel
+def smo_channel(
+    v_hat: float, G_hat: float, omega_hat: float, v_r: float, G_meas: float, minv_tau: float, dt: float,
+    gains: PackedGains,
+) -> tuple[float, float, float]:  # fmt: skip
+    """One channel of Method 1, the FOSMO without its fractional and power terms (docs/math.md §5.1).
+
+    Ω = k_s ṽ + ṽ̇,  Ĝ̇ = k_s ṽ̇ + ω̂ sgnΩ + μ_3 Ω,  ω̂̇ = λ|Ω|.  ``gains`` = (k_s, μ_3, λ, …).
+    """
+    k_s, mu3, lam = gains[0], gains[1], gains[2]
+    vtd = G_meas - G_hat
+    om = k_s * (v_r - v_hat) + vtd
+    return (
+        v_hat + dt * (G_hat + minv_tau),
+        G_hat + dt * (k_s * vtd + omega_hat * sgn(om) + mu3 * om),
+        omega_hat + lam * dt * abs(om),
+    )
+
+
+Triple = tuple[float, float, float]
+
+
+@kernel
+def _columns(c0: Triple, c1: Triple, c2: Triple, c3: Triple, c4: Triple) -> tuple[Vec5, Vec5, Vec5]:
+    """Five channels' (v̂_r, Ĝ, ω̂) as the three 5-tuples."""
+    return (
+        (c0[0], c1[0], c2[0], c3[0], c4[0]),
+        (c0[1], c1[1], c2[1], c3[1], c4[1]),
+        (c0[2], c1[2], c2[2], c3[2], c4[2]),
+    )
+
+
+@inlined
 def fosmo_update(
     v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, frac: Array, n: int,
     v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float, gains: PackedGains, soe: PackedKernel,
+    scratch: Array,
 ) -> tuple[Vec5, Vec5, Vec5]:  # fmt: skip
-    """One FOSMO step (docs/math.md §4, eqs. 17, 19–21); advances ``frac`` in place.
+    """One FOSMO step on the five channels (:func:`fosmo_channel`); advances ``frac`` in place.
 
-    Ω = k_s ṽ + D^m ṽ + ṽ̇,  Ĝ̇ = D^{m+1} ṽ + k_s ṽ̇ + ω̂ sgnΩ + μ_1 sig^{e_1}Ω + μ_2 sig^{e_2}Ω + μ_3 Ω,
-    ω̂̇ = λ|Ω|, v̂̇_r = Ĝ + M⁻¹τ, with ṽ = v_r − v̂_r and ṽ̇ = G_meas − Ĝ. D^m and D^{m+1} are the
-    RL operators of ``vehicle.fractional`` on ṽ (``frac`` holds n samples of it).
-    ``gains`` = (k_s, μ_1, μ_2, μ_3, e_1, e_2, λ).
+    D^m and D^{m+1} are the RL operators of ``vehicle.fractional`` on ṽ (``frac`` holds n samples
+    of it); ``scratch`` is a 3 × 5 array for ṽ and the two operators.
     """
-    k_s, mu1, mu2, mu3, e1, e2, lam = gains
-    vt = np.empty(5)
+    vt, dm, dm1 = scratch[0], scratch[1], scratch[2]
     for i in range(5):
         vt[i] = v_r[i] - v_hat[i]
-    dm, dm1 = np.empty(5), np.empty(5)
     soe_advance(frac, n, vt, soe, dm, dm1)
-    G, om_, vh = np.empty(5), np.empty(5), np.empty(5)
-    for i in range(5):
-        gh = G_hat[i]
-        vtd = G_meas[i] - gh  # ṽ̇ = G_meas − Ĝ
-        om = k_s * vt[i] + float(dm[i]) + vtd  # Ω, eq. 17
-        a = abs(om)
-        sg = sgn(om)
-        reach = (omega_hat[i] + mu1 * a**e1 + mu2 * a**e2) * sg + mu3 * om  # eq. 19 terms
-        G[i] = gh + dt * (float(dm1[i]) + k_s * vtd + reach)  # eq. 20
-        om_[i] = omega_hat[i] + lam * dt * a  # eq. 21
-        vh[i] = v_hat[i] + dt * (gh + minv_tau[i])  # observer model v̂̇_r = Ĝ + M⁻¹τ
-    return (
-        (vh[0], vh[1], vh[2], vh[3], vh[4]),
-        (G[0], G[1], G[2], G[3], G[4]),
-        (om_[0], om_[1], om_[2], om_[3], om_[4]),
-    )
+
+    def channel(i: int) -> Triple:
+        return fosmo_channel(
+            v_hat[i], G_hat[i], omega_hat[i], float(vt[i]), float(dm[i]), float(dm1[i]),
+            G_meas[i], minv_tau[i], dt, gains,
+        )  # fmt: skip
+
+    return _columns(channel(0), channel(1), channel(2), channel(3), channel(4))
 
 
 @kernel
@@ -101,25 +145,12 @@ def smo_update(
     v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float,
     gains: PackedGains,
 ) -> tuple[Vec5, Vec5, Vec5]:  # fmt: skip
-    """Method 1, the FOSMO without its fractional and power terms (docs/math.md §5.1).
+    """One SMO step on the five channels (:func:`smo_channel`)."""
 
-    Ω = k_s ṽ + ṽ̇,  Ĝ̇ = k_s ṽ̇ + ω̂ sgnΩ + μ_3 Ω,  ω̂̇ = λ|Ω|.  ``gains`` = (k_s, μ_3, λ, …).
-    """
-    k_s, mu3, lam = gains[0], gains[1], gains[2]
-    G, om_, vh = np.empty(5), np.empty(5), np.empty(5)
-    for i in range(5):
-        gh = G_hat[i]
-        vtd = G_meas[i] - gh
-        om = k_s * (v_r[i] - v_hat[i]) + vtd
-        sg = sgn(om)
-        G[i] = gh + dt * (k_s * vtd + omega_hat[i] * sg + mu3 * om)
-        om_[i] = omega_hat[i] + lam * dt * abs(om)
-        vh[i] = v_hat[i] + dt * (gh + minv_tau[i])
-    return (
-        (vh[0], vh[1], vh[2], vh[3], vh[4]),
-        (G[0], G[1], G[2], G[3], G[4]),
-        (om_[0], om_[1], om_[2], om_[3], om_[4]),
-    )
+    def channel(i: int) -> Triple:
+        return smo_channel(v_hat[i], G_hat[i], omega_hat[i], v_r[i], G_meas[i], minv_tau[i], dt, gains)
+
+    return _columns(channel(0), channel(1), channel(2), channel(3), channel(4))
 
 
 @kernel
@@ -135,14 +166,15 @@ def ndo_update(G_hat: Vec5, G_meas: Vec5, dt: float, gain: float) -> Vec5:
     )
 
 
-@kernel
+@inlined
 def observer_update(
     code: int, v_hat: Vec5, G_hat: Vec5, omega_hat: Vec5, frac: Array, n: int,
     v_r: Vec5, G_meas: Vec5, minv_tau: Vec5, dt: float, gains: PackedGains, soe: PackedKernel,
+    scratch: Array,
 ) -> tuple[Vec5, Vec5, Vec5]:  # fmt: skip
     """The update of observer ``code`` (FOSMO, SMO or NDO) on the common state."""
     if code == FOSMO:
-        return fosmo_update(v_hat, G_hat, omega_hat, frac, n, v_r, G_meas, minv_tau, dt, gains, soe)
+        return fosmo_update(v_hat, G_hat, omega_hat, frac, n, v_r, G_meas, minv_tau, dt, gains, soe, scratch)
     if code == SMO:
         return smo_update(v_hat, G_hat, omega_hat, v_r, G_meas, minv_tau, dt, gains)
     return v_hat, ndo_update(G_hat, G_meas, dt, gains[0]), omega_hat
@@ -190,7 +222,7 @@ class _Methods:
         v, g, mt = (_floats5(a) for a in (v_r, G_meas, minv_tau))
         v_hat, G_hat, omega_hat = observer_update(
             self.code, state.v_hat, state.G_hat, state.omega_hat, frac, state.frac.n,
-            v, g, mt, float(dt), self.packed(), self.soe(),
+            v, g, mt, float(dt), self.packed(), self.soe(), np.empty((3, 5)),
         )  # fmt: skip
         frac.setflags(write=False)
         return ObserverState(v_hat, G_hat, omega_hat, SOEState(state.frac.n + 1, frac))
