@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-Figure = tuple[Callable[..., Path], tuple[Any, ...]]  # (plot function of (trajs, *args) -> PNG path, args)
+Figure = tuple[Callable[..., Path], tuple[Any, ...]]  # (plot function -> PNG path, its arguments)
 
 
 def _warm() -> None:
@@ -75,6 +75,11 @@ class FigureWorkers:
             files[name] = d / f"{i}.npz"
             np.savez(files[name], **traj)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
         return [self._pool.submit(_draw, fn, files, args) for fn, args in figures]
+
+    def submit(self, figures: Sequence[Figure]) -> list[Future[Path]]:
+        """Draw every figure of ``figures`` (plot functions and all their arguments, pickled to the
+        workers: for figures made from small data); the futures give the PNG paths."""
+        return [self._pool.submit(fn, *args) for fn, args in figures]
 
     def close(self) -> None:
         """Wait for the figures submitted, then stop the workers."""

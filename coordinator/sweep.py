@@ -55,6 +55,7 @@ import numpy as np
 from channel.emulation import DELIVERED, DROP_RANGE, SUPERSEDED
 from coordinator.analysis import T_EPS
 from coordinator.engine import FormationResult, run_formation
+from coordinator.figure_workers import FigureWorkers
 from coordinator.formation_analysis import pair_label, path_error, phase_at, target_distances
 from coordinator.parallel import run_parallel
 from coordinator.scenario import Scenario, ScenarioError, _toml_value, apply_override, from_dict
@@ -565,13 +566,15 @@ def sweep_command(
         file=err,
     )
     t0 = time.perf_counter()
-    results = run_sweep(spec, pts, out, n_jobs, SweepProgress([p.label for p in pts], err))
-    wall = time.perf_counter() - t0
-    rows = rows_of(pts, results)
-    cols = write_csv(rows, out / "results.csv")
-    np.savez(out / "aoi_samples.npz", **{p.label: results[p.label].aoi for p in pts})  # type: ignore[arg-type]
-    figures = sweep_plots.plot_sweep(rows, spec.grid, {p.label: results[p.label].aoi for p in pts},
-                                     out / "figures", SEED_KEY)  # fmt: skip
+    with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs
+        results = run_sweep(spec, pts, out, n_jobs, SweepProgress([p.label for p in pts], err))
+        wall = time.perf_counter() - t0
+        rows = rows_of(pts, results)
+        cols = write_csv(rows, out / "results.csv")
+        aoi = {p.label: results[p.label].aoi for p in pts}
+        np.savez(out / "aoi_samples.npz", **aoi)  # type: ignore[arg-type]
+        drawing = workers.submit(sweep_plots.sweep_figures(rows, spec.grid, aoi, out / "figures", SEED_KEY))
+        figures = [f.result() for f in drawing]
     failed = {r["run"]: r["error"] for r in rows if r["error"]}
     for label, msg in failed.items():
         print(f"shoal: run {label} failed: {msg}", file=err)

@@ -249,11 +249,21 @@ def plot_sweep(
     rows: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out_dir: Path, seed_key: str = "run.seed"
 ) -> list[Path]:
     """Every sweep figure (see the module docstring) into ``out_dir``; returns the paths written."""
+    return [fn(*args) for fn, args in sweep_figures(rows, grid, aoi, out_dir, seed_key)]
+
+
+def sweep_figures(
+    rows: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out_dir: Path, seed_key: str = "run.seed"
+) -> list[tuple[Any, tuple[Any, ...]]]:
+    """The figures of :func:`plot_sweep` as (function, arguments), for drawing one by one or in
+    parallel (``coordinator.figure_workers``)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     keys = [k for k, _ in grid if k != seed_key]
-    paths = [plot_error_vs_key(rows, grid, k, out_dir, seed_key) for k in keys]
+    figures: list[tuple[Any, tuple[Any, ...]]] = [
+        (plot_error_vs_key, (rows, grid, k, out_dir, seed_key)) for k in keys
+    ]
     if len(keys) >= 2:
-        paths.append(plot_heatmap(rows, grid, keys[0], keys[1], out_dir))
-    paths.append(plot_delivery(rows, grid, keys, out_dir, seed_key))
-    paths.append(plot_aoi_hist(rows, grid, aoi, out_dir, seed_key))
-    return paths
+        figures.append((plot_heatmap, (rows, grid, keys[0], keys[1], out_dir)))
+    figures.append((plot_delivery, (rows, grid, keys, out_dir, seed_key)))
+    figures.append((plot_aoi_hist, (rows, grid, aoi, out_dir, seed_key)))
+    return figures

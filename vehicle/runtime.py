@@ -209,7 +209,7 @@ class VehicleRuntime:
         if status == S_NOT_FINITE:
             s = float(self.state[LAYOUT["s"]][0])
             raise SimulationDiverged(f"{self.who}: diverged at t = {t:.3f} s (path parameter {s})")
-        if not all(map(math.isfinite, self.state_vector())):  # the state a window boundary publishes
+        if not np.isfinite(self.state).all():  # the state a window boundary publishes, and the rest
             raise SimulationDiverged(
                 f"{self.who}: diverged by t = {k1 / self._rate:.3f} s (state not finite)"
             )
