@@ -198,13 +198,16 @@ class _Known(NamedTuple):
     s: float
 
 
-@dataclass(order=True)
-class _Pending:
+class _Pending(NamedTuple):
+    """A message the channel will deliver, ordered by (step, src, seq) on the heap (``order``, a
+    running count, breaks ties so the message itself is never compared)."""
+
     step: int
     src: int
     seq: int
-    msg: PathParam = field(compare=False)
-    delay: float = field(compare=False, default=0.0)
+    order: int
+    msg: PathParam
+    delay: float
 
 
 _GOOD = links.LinkState()
@@ -243,6 +246,7 @@ class Inbox:
         self.stats = ChannelStats()
         self._raw: list[_Raw] = []
         self._pending: list[_Pending] = []
+        self._order = 0
         self._events: list[ChannelEvent] = []
         self._acoustic = spec.model == "acoustic"
         self._models: dict[int, tuple[links.LinkModel, tuple[links.Outage, ...]]] = {}
@@ -294,7 +298,10 @@ class Inbox:
         step = 1.0 / self.rate
         for r in ready:
             if not self._acoustic:  # ideal: one step, no draws
-                heapq.heappush(self._pending, _Pending(r.sent_step + 1, r.src, r.seq, r.msg, step))
+                heapq.heappush(
+                    self._pending, _Pending(r.sent_step + 1, r.src, r.seq, self._order, r.msg, step)
+                )
+                self._order += 1
                 continue
             rng = self._rngs.get(r.src)
             if rng is None:
@@ -312,7 +319,8 @@ class Inbox:
                 self._events.append(ChannelEvent(r.src, r.seq, r.msg.t, k0, code, d.delay_s))
             else:
                 arrive = max(r.sent_step + 1, math.ceil(d.t_arrive_s * self.rate - 1e-9))
-                heapq.heappush(self._pending, _Pending(arrive, r.src, r.seq, r.msg, d.delay_s))
+                heapq.heappush(self._pending, _Pending(arrive, r.src, r.seq, self._order, r.msg, d.delay_s))
+                self._order += 1
 
     def _link(self, src: int) -> tuple[links.LinkModel, tuple[links.Outage, ...]]:
         got = self._models.get(src)

@@ -10,6 +10,7 @@ calls subscribers on Zenoh's threads: a callback must only enqueue (ZENOH.md §9
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable
 from typing import Any, Protocol
@@ -29,6 +30,7 @@ class Transport(Protocol):
     def close(self) -> None: ...
 
 
+@functools.lru_cache(maxsize=4096)
 def key_matches(key_expr: str, key: str) -> bool:
     """Zenoh-style matching for the subset shoal uses: ``*`` is one chunk, a trailing ``**`` any rest."""
     exp, parts = key_expr.split("/"), key.split("/")

@@ -8,6 +8,7 @@ pinned by golden-byte tests; decoding rejects anything unexpected with ``WireErr
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -68,13 +69,22 @@ _KEYS = ("v", "k", "src", "seq", "t", "s")
 
 
 def decode(data: bytes) -> PathParam:
-    """Strict inverse of ``encode``: size, map shape, version, kind, types, ranges, finiteness."""
+    """Strict inverse of ``encode``: size, map shape, version, kind, types, ranges, finiteness.
+
+    Memoised on the bytes (a pure function: every receiver of one message decodes the same
+    bytes, which in the in-process engine are all in one process); errors are not memoised.
+    """
     if not isinstance(data, bytes | bytearray | memoryview):
         raise WireError(f"payload must be bytes, got {type(data).__name__}")
     if len(data) > MAX_MESSAGE_BYTES:
         raise WireError(f"payload too large: {len(data)} > {MAX_MESSAGE_BYTES} bytes")
+    return _decode(bytes(data))
+
+
+@functools.lru_cache(maxsize=1024)
+def _decode(data: bytes) -> PathParam:
     try:
-        obj = msgpack.unpackb(bytes(data), raw=False, strict_map_key=True, use_list=False)
+        obj = msgpack.unpackb(data, raw=False, strict_map_key=True, use_list=False)
     except Exception as exc:  # msgpack raises several exception types on garbage
         raise WireError(f"not msgpack: {exc}") from None
     if not isinstance(obj, dict):
@@ -85,8 +95,7 @@ def decode(data: bytes) -> PathParam:
         raise WireError(f"schema version {obj['v']!r} not supported (this shoal speaks {SCHEMA_VERSION})")
     if obj["k"] != KIND_PATH_PARAM:
         raise WireError(f"unknown message kind {obj['k']!r}")
-    _check(obj["src"], obj["seq"], obj["t"], obj["s"])
-    return PathParam(obj["src"], obj["seq"], obj["t"], obj["s"])
+    return PathParam(obj["src"], obj["seq"], obj["t"], obj["s"])  # checks types, ranges, finiteness
 
 
 def encode_position(p: tuple[float, float, float]) -> bytes:
@@ -97,8 +106,14 @@ def encode_position(p: tuple[float, float, float]) -> bytes:
 
 
 def decode_position(data: bytes) -> tuple[float, float, float]:
+    """The sender's position from its attachment (memoised on the bytes, like ``decode``)."""
+    return _decode_position(bytes(data))
+
+
+@functools.lru_cache(maxsize=1024)
+def _decode_position(data: bytes) -> tuple[float, float, float]:
     try:
-        obj = msgpack.unpackb(bytes(data), raw=False)
+        obj = msgpack.unpackb(data, raw=False)
     except Exception as exc:
         raise WireError(f"position attachment: not msgpack: {exc}") from None
     if not (
