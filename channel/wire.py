@@ -222,6 +222,15 @@ def encode_runtime(m: RuntimeMessage) -> bytes:
     return out
 
 
+_RUNTIME_KEYS = {
+    "clock": frozenset({"v", "k", "w", "k0", "k1", "front"}),
+    "ack": frozenset({"v", "k", "src", "w", "sent", "dl", "sup", "inv"}),
+    "tel": frozenset({"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax", "st", "rej"}),
+    "ctl": frozenset({"v", "k", "cmd", "why"}),
+    "ev": frozenset({"v", "k", "dst", "w", "rows"}),
+}
+
+
 def decode_runtime(data: bytes) -> RuntimeMessage:
     """Strict inverse of ``encode_runtime``; raises ``WireError`` naming what is wrong."""
     if len(data) > MAX_RUNTIME_BYTES:
@@ -233,13 +242,7 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
     if not isinstance(obj, dict) or obj.get("v") != SCHEMA_VERSION or isinstance(obj.get("v"), bool):
         raise WireError(f"expected a schema-{SCHEMA_VERSION} map, got {str(obj)[:60]}")
     kind = obj.get("k")
-    expected = {
-        "clock": {"v", "k", "w", "k0", "k1", "front"},
-        "ack": {"v", "k", "src", "w", "sent", "dl", "sup", "inv"},
-        "tel": {"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax", "st", "rej"},
-        "ctl": {"v", "k", "cmd", "why"},
-        "ev": {"v", "k", "dst", "w", "rows"},
-    }
+    expected = _RUNTIME_KEYS
     if kind not in expected:
         raise WireError(f"unknown message kind {kind!r}")
     if set(obj) != expected[kind]:

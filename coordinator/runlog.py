@@ -273,6 +273,7 @@ class RunLog:
     _entries: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
     _zattach: dict[str, dict[int, bytes]] = field(default_factory=dict, repr=False)
     _rejected: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
+    _chosen_cache: dict[int, list[tuple[int, Entry]]] = field(default_factory=dict, repr=False)
 
     @property
     def run_id(self) -> str:
@@ -305,14 +306,18 @@ class RunLog:
     def _chosen(self, vehicle: int, until_window: int | None = None) -> list[tuple[int, Entry]]:
         """(window, entry) of the telemetry blocks that count, in window order: the first copy of
         each window that decodes (a resent grant repeats a block), up to ``until_window`` (excluded).
-        Decoded one at a time and dropped, so a long run is never held twice."""
+        Decoded one at a time and dropped, so a long run is never held twice; the choice (entries
+        only) is kept per vehicle."""
         self._vehicle(vehicle)
-        first: dict[int, Entry] = {}
-        for e in self._entries.get(keys.telemetry(self.run_id, vehicle), ()):
-            m = _telemetry(e)
-            if m is not None and m.src == vehicle and m.w not in first:
-                first[m.w] = e
-        return [(w, first[w]) for w in sorted(first) if until_window is None or w < until_window]
+        chosen = self._chosen_cache.get(vehicle)
+        if chosen is None:
+            first: dict[int, Entry] = {}
+            for e in self._entries.get(keys.telemetry(self.run_id, vehicle), ()):
+                m = _telemetry(e)
+                if m is not None and m.src == vehicle and m.w not in first:
+                    first[m.w] = e
+            chosen = self._chosen_cache[vehicle] = [(w, first[w]) for w in sorted(first)]
+        return [(w, e) for w, e in chosen if until_window is None or w < until_window]
 
     def _blocks(self, vehicle: int, until_window: int | None = None) -> list[wire.Telemetry]:
         return [b for _, e in self._chosen(vehicle, until_window) if (b := _telemetry(e)) is not None]
