@@ -72,7 +72,9 @@ def run_case1(
         )
         summary = _write_metrics(sc, results, run_dir, opts)
         figures = [f.result() for f in drawing]
-    print(f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr)
+        print(
+            f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr
+        )
     return {**summary, "figures": [str(f) for f in figures]}
 
 

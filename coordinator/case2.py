@@ -154,7 +154,9 @@ def run_case2(
         metrics, drawing, errors = _analyse(sc, results, run_dir, opts, workers)
         _write_metrics(metrics, run_dir)
         figures = [f.result() for f in drawing]
-    print(f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr)
+        print(
+            f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr
+        )
     return {"run_dir": str(run_dir), "variants": list(results), "figures": [str(f) for f in figures],
             "errors": errors}  # fmt: skip
 

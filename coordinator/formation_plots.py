@@ -544,16 +544,17 @@ def plot_case2(
 def case2_figures(
     iotas: Mapping[str, Sequence[Vec3]], switch_time: float | None, out_dir: Path
 ) -> list[tuple[Any, tuple[Any, ...]]]:
-    """The figures of :func:`plot_case2` as (function, arguments after the trajectories), for
-    drawing one by one or in parallel (``coordinator.figure_workers``)."""
+    """The figures of :func:`plot_case2` as (function, arguments after the trajectories), the
+    longest to draw first (1.5, 1.2, 0.7, 0.6 s, then about 0.3 s each for Case 2), so that
+    workers drawing them in parallel finish together (``coordinator.figure_workers``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     return [
-        (plot_formation_3d, (switch_time, out_dir)),
-        (plot_formation_snapshots, (iotas, switch_time, out_dir)),
-        (plot_position_errors, (switch_time, out_dir)),
-        (plot_speeds, (switch_time, out_dir)),
         (plot_disturbance_estimates, (switch_time, out_dir)),
+        (plot_formation_snapshots, (iotas, switch_time, out_dir)),
+        (plot_formation_3d, (switch_time, out_dir)),
+        (plot_position_errors, (switch_time, out_dir)),
         (plot_s_tilde, (switch_time, out_dir)),
+        (plot_speeds, (switch_time, out_dir)),
         (plot_distances, (iotas, switch_time, out_dir)),
     ]

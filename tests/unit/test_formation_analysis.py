@@ -354,16 +354,18 @@ def test_plot_case2_writes_pngs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch)
     monkeypatch.setattr(coordinator.plots, "DPI", 30)  # a smoke test: small files, fast
     trajs = make_formation(t_end=200.0, dt=0.5)
     paths = plot_case2(trajs, IOTAS, SW, tmp_path / "fig")
-    names = [p.name for p in paths]
-    assert names == [
-        "formation_3d.png",
-        "formation_xy.png",
-        "position_errors.png",
-        "speeds.png",
-        "disturbance_estimates.png",
-        "s_tilde.png",
-        "distances.png",
-    ]
+    names = sorted(p.name for p in paths)
+    assert names == sorted(
+        [
+            "formation_3d.png",
+            "formation_xy.png",
+            "position_errors.png",
+            "speeds.png",
+            "disturbance_estimates.png",
+            "s_tilde.png",
+            "distances.png",
+        ]
+    )
     for p in paths:
         assert p.read_bytes()[:8] == PNG_MAGIC
     import matplotlib.pyplot as plt
