@@ -36,7 +36,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import brentq
 from scipy.special import gamma as gamma_fn
 from scipy.special import gammainccinv, gammaln, loggamma
 
@@ -139,9 +138,12 @@ def _readonly(a: FloatArray) -> FloatArray:
 def _solve_h_u(gamma: float, eps: float) -> float:
     """Quadrature step h_u in u from the Poisson bound (FRACTIONAL.md §3.2).
 
-    Solves 2|Γ(γ + 2πi/h_u)|/Γ(γ) = ε/3 for h_u on [0.05, 5] with Brent's method on the
-    logarithm (``scipy.special.loggamma`` of the complex argument). If even h_u = 5 already meets
-    the bound (only for ε close to 1 or γ close to 0), h_u = 5 is returned.
+    Solves 2|Γ(γ + 2πi/h_u)|/Γ(γ) = ε/3 for h_u on [0.05, 5] on the logarithm
+    (``scipy.special.loggamma`` of the complex argument), by bisection to the last bit: the left
+    side grows monotonically with h_u (|Γ(γ + iy)| falls with |y|), so 64 halvings pin the root
+    at no cost, and every vehicle process is spared importing ``scipy.optimize`` for Brent's
+    method (0.2 s). If even h_u = 5 already meets the bound (only for ε close to 1 or γ close to
+    0), h_u = 5 is returned.
 
     Parameters
     ----------
@@ -166,7 +168,16 @@ def _solve_h_u(gamma: float, eps: float) -> float:
         return _HU_MAX
     if g_lo > 0.0:
         raise ValueError(f"eps={eps!r} is too small: h_u would fall below {_HU_MIN}")
-    return float(brentq(g, _HU_MIN, _HU_MAX, xtol=1e-14, rtol=1e-14))
+    lo, hi = _HU_MIN, _HU_MAX  # g(lo) <= 0 < g(hi)
+    for _ in range(64):
+        mid = 0.5 * (lo + hi)
+        if mid in (lo, hi):
+            break
+        if g(mid) > 0.0:
+            hi = mid
+        else:
+            lo = mid
+    return hi
 
 
 @dataclass(frozen=True, slots=True, eq=False)
