@@ -220,8 +220,8 @@ def warm_up() -> float:
     """Compile the kernels a run calls (or load them from the disk cache); returns the seconds taken.
 
     One two-step window of a FOSMO vehicle on a helix compiles the whole loop: the three observers
-    share its types, so it serves every scenario. Then the path and disturbance kernels that the
-    scenario checks call directly.
+    share its types, so it serves every scenario. Then the path and disturbance kernels that
+    Python code calls directly (the scenario checks, the path plan, a member's initial state).
     """
     import time
 
@@ -231,7 +231,7 @@ def warm_up() -> float:
     from vehicle.guidance import GuidanceGains
     from vehicle.model import Disturbance, DisturbancePhase, VehicleParams
     from vehicle.observers import Fosmo, FosmoGains
-    from vehicle.paths import Helix, path_point, tangent_circle
+    from vehicle.paths import Helix, path_geometry, path_point, tangent_circle, with_offset
 
     t0 = time.perf_counter()
     rate = 1000
@@ -248,5 +248,6 @@ def warm_up() -> float:
     path = Helix().packed()
     dist(0.5)
     path_point(path, 1.0)
-    tangent_circle(path, 1.0, 60.0)
+    path_geometry(path, 1.0)
+    with_offset(tangent_circle(path, 1.0, 60.0), (0.0, 1.0, 0.0))
     return time.perf_counter() - t0
