@@ -1,4 +1,4 @@
-"""Benchmark of the online fractional operators (vehicle/fractional.py; FRACTIONAL.md §6 "Cost").
+"""Benchmark of the online fractional operators (vehicle/fractional.py; docs/fractional.md §6 "Cost").
 
 Not a test: prints a Markdown table of µs per step of ``soe_step`` and ``SOEOperator.step`` for
 5 channels at dt = 1 ms and 10 ms (ε = 1e-9, horizon 300 s), with the number of SOE terms P, and

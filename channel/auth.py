@@ -1,6 +1,6 @@
 """Message authentication of a distributed run: an HMAC under a per-run key, in the Zenoh attachment.
 
-DESIGN.md §4 and §10. The router keeps out processes without the run's credentials; this layer
+docs/design.md §4 and §10. The router keeps out processes without the run's credentials; this layer
 keeps out messages that no process of the run wrote, from whoever reached the bus anyway. Every
 message a shoal process publishes on ``shoal/<run>/**`` carries, in its attachment::
 
@@ -14,7 +14,7 @@ messages of one publisher in order (ZENOH.md §12). The key is 32 random bytes p
 the children in the environment (``SHOAL_RUN_KEY``, hex) like the Zenoh credentials, never on a
 command line (ZENOH.md §13).
 
-A rejected message is counted by reason and dropped; it never stops a process (DESIGN.md §4).
+A rejected message is counted by reason and dropped; it never stops a process (docs/design.md §4).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The receive-side channel layer: between a vehicle's subscriber and its controller's inbox.
 
-DESIGN.md §6. Every received payload is decoded (an invalid one is counted and dropped), given a
+docs/design.md §6. Every received payload is decoded (an invalid one is counted and dropped), given a
 delivery step in simulated time by the channel model, and queued; ``advance(k)`` delivers what has
 arrived by step k, the newest sequence number of each sender winning over late arrivals. The
 follower's estimate of a neighbour's parameter is the last delivered value extrapolated with a
@@ -8,7 +8,7 @@ nominal rate (or held), and its age of information is reported.
 
 Time is counted in integer control steps (t_k = k / rate), so delivery decisions never depend on
 floating-point rounding and are identical in every engine. This issue ships the ``ideal`` model
-(every message delivered one step after sending); delay and loss models come with CHANNELS.md.
+(every message delivered one step after sending); delay and loss models come with docs/channels.md.
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ class LinkOverride:
 
 @dataclass(frozen=True, slots=True)
 class ChannelSpec:
-    """Channel parameters (DESIGN.md §6, CHANNELS.md §10).
+    """Channel parameters (docs/design.md §6, docs/channels.md §10).
 
     ``ideal``: every message delivered one step after sending (the paper's exchange, at 10 Hz).
     ``acoustic``: the link model ``preset`` of ``channel.links.PRESETS`` with the overrides given
@@ -95,7 +95,7 @@ class ChannelSpec:
     drop_prob: float | None = None  # replaces the preset's loss model by Bernoulli(drop_prob)
     p_good_to_bad: float | None = None  # with p_bad_to_good: a Gilbert–Elliott loss instead (lossless
     p_bad_to_good: float | None = None  # good state, every packet lost in bad: mean burst 1/p_bad_to_good)
-    three_state: links.ThreeState | None = None  # a good/medium/bad chain instead (CHANNELS.md §7.3)
+    three_state: links.ThreeState | None = None  # a good/medium/bad chain instead (docs/channels.md §7.3)
     outages: tuple[tuple[float, float], ...] = ()  # [t1, t2) in s: every link down for messages sent then
     topology: tuple[tuple[int, int], ...] = ()  # directed (src, dst) links that exist; empty: all
     per_link: tuple[LinkOverride, ...] = ()  # per-link overrides of any of the values above
@@ -182,7 +182,7 @@ DROP_CODES = {"range": DROP_RANGE, "loss": DROP_LOSS, "outage": DROP_OUTAGE}
 
 
 class ChannelEvent(NamedTuple):
-    """One decision of the channel layer about one message (DESIGN.md §6: logged for the recorder)."""
+    """One decision of the channel layer about one message (docs/design.md §6: logged for the recorder)."""
 
     src: int
     seq: int

@@ -1,4 +1,4 @@
-"""Zenoh key expressions of a run (DESIGN.md §4). Every key lives under ``shoal/<run_id>/``."""
+"""Zenoh key expressions of a run (docs/design.md §4). Every key lives under ``shoal/<run_id>/``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Per-link delay and loss models: pure functions over explicit state (CHANNELS.md §1–§4, §7, §8, §10, §12).
+"""Per-link delay and loss models, pure functions over explicit state (docs/channels.md §1–4, 7, 8, 10, 12).
 
 One directed link src → dst is described by a frozen ``LinkModel`` (timing, range cut-off and a
 ``LossModel``), the Markov state it carries between messages (``LinkState``), an optional schedule of
@@ -6,18 +6,18 @@ One directed link src → dst is described by a frozen ``LinkModel`` (timing, ra
 ``decide(model, state, draws, t_send_s, distance_m, payload_bytes, outages)`` returns a ``Decision``
 and the next ``LinkState``. Nothing else is remembered between messages, and nothing is mutated.
 
-Symbols and units (CHANNELS.md §1):
+Symbols and units (docs/channels.md §1):
 
 * ``T_fix = latency_s`` (s), ``T_pre = preamble_s`` (s),
   ``T_ser = 8·(header_bytes + payload_bytes) / bitrate_bps`` (s), ``tau = distance_m / sound_speed_mps``
-  (s, send-time distance: the caller chooses the distance, CHANNELS.md §3), jitter
+  (s, send-time distance: the caller chooses the distance, docs/channels.md §3), jitter
   ``J = jitter_s · u_jitter``, i.e. **uniform on [0, jitter_s)** (never negative, so ``min_delay_s``
   stays a lower bound).
 * ``delay = T_fix + T_pre + T_ser + tau + J`` and ``t_arrive_s = t_send_s + delay``. No MAC wait: the
   MAC (TDMA slots, minimum intervals), half-duplex and collisions are **not** part of this module; a
   MAC layer adds ``w_mac`` to the send time before calling ``decide`` and a collision layer works on
   the on-air interval ``[t_arrive_s − T_pre − T_ser, t_arrive_s]``. The presets below therefore leave
-  out the TDMA slots, half-duplex and collision parts of CHANNELS.md §10, and ``desert_hmm_demo_v1``
+  out the TDMA slots, half-duplex and collision parts of docs/channels.md §10, and ``desert_hmm_demo_v1``
   (a chain stepped every 5 s, not per packet) is not shipped.
 * ``bitrate_bps = inf`` means unlimited (no serialization time), ``sound_speed_mps = inf`` means
   instantaneous propagation (``ideal_v1``), ``range_m = inf`` means no cut-off.
@@ -35,24 +35,24 @@ parameter in a sweep never shifts the stream of later messages (common random nu
   but still consumed, by the stateless models. From state s the other states come first on [0, 1),
   then "stay": from good ``[0, p_gb)`` → bad, ``[p_gb, p_gb + p_gm)`` → medium, else good (likewise from
   medium: good, bad, stay; from bad: good, medium, stay). With no medium state this is exactly the
-  two-state rule of CHANNELS.md §7.2 (``ge_packet``), so a ``ThreeState`` with zero medium
+  two-state rule of docs/channels.md §7.2 (``ge_packet``), so a ``ThreeState`` with zero medium
   probabilities and a ``GilbertElliott`` with the same p, r give the same decisions draw for draw.
 
-Order inside ``decide`` (documented choices; CHANNELS.md leaves the first two open):
+Order inside ``decide`` (documented choices; docs/channels.md leaves the first two open):
 
 1. The delay and arrival time are computed (also for dropped messages: ``t_arrive_s`` is then the
    time the frame would have arrived, for logs and for a collision layer).
 2. **Outage** (``t_start_s ≤ t_send_s < t_end_s``, checked at the *send* time) → reason ``"outage"``,
-   before the range and loss checks (CHANNELS.md §12).
+   before the range and loss checks (docs/channels.md §12).
 3. **Hard range cut-off** ``distance_m > range_m`` (or beyond the tier ``comm_range_m`` of a
    ``RangeLoss``) → ``"range"``; the soft edge can also give ``"range"`` (above).
-4. **Loss** with the *current* Markov state; **then** the state moves (CHANNELS.md §7.2, "Loss uses the
+4. **Loss** with the *current* Markov state; **then** the state moves (docs/channels.md §7.2, "Loss uses the
    current state, then the state moves"). ``Decision.state`` is the state used for the loss draw,
    the returned ``LinkState`` the state for the next message. The chain advances once per message
    sent on the link, also for messages dropped by an outage or by range, so an outage leaves the
    rest of the realisation unchanged.
 
-Names users know from other tools (CHANNELS.md §11):
+Names users know from other tools (docs/channels.md §11):
 
 * MOOS ``comms_range`` and gz-sim ``<max_range>`` → ``LinkModel.range_m``; MOOS ``drop_percentage``
   (a **percent**) → ``Bernoulli(drop_prob=drop_percentage / 100)``.
@@ -87,7 +87,7 @@ DecisionState = Literal["none", "good", "medium", "bad"]  # "none": a stateless 
 DRAWS_PER_MESSAGE = 3
 DRAW_JITTER, DRAW_LOSS, DRAW_TRANSITION = 0, 1, 2
 
-MIN_WATER_SOUND_SPEED_MPS = 1400.0  # CHANNELS.md §11: below this, assume a forgotten air default
+MIN_WATER_SOUND_SPEED_MPS = 1400.0  # docs/channels.md §11: below this, assume a forgotten air default
 MAX_SOUND_SPEED_MPS = 1700.0  # above any sea water (Mackenzie gives ≈ 1590 m/s at 2 °C, 8000 m)
 
 
@@ -126,7 +126,7 @@ def _count(owner: str, name: str, x: int) -> int:
 
 
 # --------------------------------------------------------------------------------------------------
-# loss models (CHANNELS.md §7, §8)
+# loss models (docs/channels.md §7, §8)
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,7 +136,7 @@ class NoLoss:
 
 @dataclass(frozen=True, slots=True)
 class Bernoulli:
-    """Each packet lost independently with ``drop_prob`` (CHANNELS.md §7.1; MOOS drop_percentage / 100)."""
+    """Each packet lost independently with ``drop_prob`` (docs/channels.md §7.1; MOOS drop_percentage/100)."""
 
     drop_prob: float  # probability, [0, 1]
 
@@ -146,7 +146,7 @@ class Bernoulli:
 
 @dataclass(frozen=True, slots=True)
 class GilbertElliott:
-    """Two-state chain G/B moved once per packet (CHANNELS.md §7.2: p, r, h_G, h_B).
+    """Two-state chain G/B moved once per packet (docs/channels.md §7.2: p, r, h_G, h_B).
 
     Gilbert's special case is ``loss_in_good = 0``, ``loss_in_bad = 1``.
     """
@@ -168,7 +168,7 @@ class GilbertElliott:
 
 @dataclass(frozen=True, slots=True)
 class ThreeState:
-    """Good/medium/bad chain moved once per packet (CHANNELS.md §7.3, DESERT ``MCLinkExtended`` names).
+    """Good/medium/bad chain moved once per packet (docs/channels.md §7.3, DESERT ``MCLinkExtended`` names).
 
     The probability of staying is what is left of each row: ``P_gg = 1 − p_gm − p_gb`` and so on.
     """
@@ -222,7 +222,7 @@ StateLoss: TypeAlias = NoLoss | Bernoulli | GilbertElliott | ThreeState
 
 @dataclass(frozen=True, slots=True)
 class RangeLoss:
-    """Range-dependent packet error (CHANNELS.md §8 levels 1–3), on top of a ``base`` state loss.
+    """Range-dependent packet error (docs/channels.md §8 levels 1–3), on top of a ``base`` state loss.
 
     * Soft edge: ``PER_range(d) = 1 / (1 + exp(−(d − d50_m) / width_m))``; ``d50_m = inf`` turns it off.
     * Tiers (UnetStack): beyond ``comm_range_m`` (Rc) nothing is decoded → reason ``"range"``.
@@ -274,7 +274,7 @@ LossModel: TypeAlias = NoLoss | Bernoulli | GilbertElliott | ThreeState | RangeL
 
 
 def per_from_ber(ber: float, frame_bytes: int) -> float:
-    """Packet error of a frame from independent bit errors: ``1 − (1 − BER)^(8·L)`` (CHANNELS.md §7.3)."""
+    """Packet error of a frame from bit errors: ``1 − (1 − BER)^(8·L)`` (docs/channels.md §7.3)."""
     _prob("per_from_ber", "ber", ber)
     n = _count("per_from_ber", "frame_bytes", frame_bytes)
     return -math.expm1(8 * n * math.log1p(-ber)) if ber < 1.0 else (1.0 if n else 0.0)
@@ -363,7 +363,7 @@ def delay_s(model: LinkModel, distance_m: float, payload_bytes: int, jitter_draw
 def min_delay_s(model: LinkModel, payload_bytes_min: int) -> float:
     """Lower bound of ``delay_s`` for frames of at least ``payload_bytes_min`` (distance 0, jitter 0).
 
-    This is the link's contribution to the lockstep lookahead (DESIGN.md §5, CHANNELS.md §12).
+    This is the link's contribution to the lockstep lookahead (docs/design.md §5, docs/channels.md §12).
     """
     return model.latency_s + model.preamble_s + _frame_bits(model, payload_bytes_min) / model.bitrate_bps
 
@@ -460,7 +460,7 @@ def decide(
     """Decide one message's fate on one directed link; pure (see the module docstring for the order).
 
     ``draws``: exactly ``DRAWS_PER_MESSAGE`` uniforms on [0, 1) (``draws(rng)``), all consumed.
-    ``distance_m``: the src–dst distance the caller chose (send-time distance, CHANNELS.md §3).
+    ``distance_m``: the src–dst distance the caller chose (send-time distance, docs/channels.md §3).
     """
     if len(draws) != DRAWS_PER_MESSAGE:
         raise ValueError(f"draws must hold exactly {DRAWS_PER_MESSAGE} uniforms, got {len(draws)}")
@@ -496,14 +496,14 @@ def decide(
 
 
 # --------------------------------------------------------------------------------------------------
-# randomness (CHANNELS.md §12, STYLE.md §10)
+# randomness (docs/channels.md §12, STYLE.md §10)
 
 
 def link_rng(seed: int, src: int, dst: int) -> np.random.Generator:
     """The directed link src → dst's own stream, from ``SeedSequence(seed, spawn_key=(src, dst))``.
 
     It depends on (seed, src, dst) only, never on how many links exist; it equals
-    ``SeedSequence(seed).spawn(src + 1)[src].spawn(dst + 1)[dst]`` (DESIGN.md §6, "spawned by (src, dst)").
+    ``SeedSequence(seed).spawn(src + 1)[src].spawn(dst + 1)[dst]`` (docs/design.md §6: spawned by (src, dst)).
     """
     for name, v in (("seed", seed), ("src", src), ("dst", dst)):
         n = _count("link_rng", name, v)
@@ -518,7 +518,7 @@ def draws(rng: np.random.Generator) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------------
-# closed forms (CHANNELS.md §7)
+# closed forms (docs/channels.md §7)
 
 
 def _tree_weights(m: ThreeState) -> tuple[float, float, float]:
@@ -587,7 +587,7 @@ def mean_burst_length(model: LinkModel | LossModel, distance_m: float = 0.0) -> 
 
 
 # --------------------------------------------------------------------------------------------------
-# presets (CHANNELS.md §10; timing and loss only: the MAC, half-duplex and collision columns are not
+# presets (docs/channels.md §10; timing and loss only: the MAC, half-duplex and collision columns are not
 # part of this module)
 
 PRESETS: Mapping[str, LinkModel] = MappingProxyType(
@@ -622,11 +622,11 @@ PRESET_BASIS: Mapping[str, str] = MappingProxyType(
         ),
         "micromodem_fsk_v1": (
             "80 bps [L] WHOI FH-FSK; soft edge d50 5000 m, w 250 m and Bernoulli 10 % [E]; 8 B header, "
-            "32 B max on air (header included) [E]; no preamble given in CHANNELS.md §10 (0 here)"
+            "32 B max on air (header included) [E]; no preamble given in docs/channels.md §10 (0 here)"
         ),
         "bursty_shallow_v1": (
             "tiers 2000/2500/3000 m and 2400 bps [S] UnetStack; preamble 5 ms [S] UnetStack (as in the "
-            "CHANNELS.md §4 and §6 examples at 2400 bps); GE p = 1/12, r = 1/3, h_G = 0.01, h_B = 1 [E] "
+            "docs/channels.md §4 and §6 examples at 2400 bps); GE p = 1/12, r = 1/3, h_G = 0.01, h_B = 1 [E] "
             "(loss ≈ 0.208, mean burst ≈ 2.84); 8 B header [E]"
         ),
     }

@@ -1,4 +1,4 @@
-"""The Transport interface with its in-memory and Zenoh implementations (DESIGN.md §2, STYLE.md §8).
+"""The Transport interface with its in-memory and Zenoh implementations (docs/design.md §2, STYLE.md §8).
 
 A transport moves opaque payloads (bytes) between publishers and subscribers by key; it knows
 nothing of simulated time, delays or loss, which the receive-side channel layer

@@ -1,6 +1,6 @@
 """The coordination message on the wire: msgpack, a schema version, strict validation.
 
-The only module of shoal that imports msgpack (DESIGN.md §4, STYLE.md §7). A coordination message
+The only module of shoal that imports msgpack (docs/design.md §4, STYLE.md §7). A coordination message
 carries **only** the sender's path parameter s_i plus a header: sender index, sequence number and
 the simulated time of sending (s). Encoding uses a fixed key order, so the bytes are stable and
 pinned by golden-byte tests; decoding rejects anything unexpected with ``WireError``.
@@ -22,7 +22,7 @@ MAX_SEQ = 2**53
 
 
 class WireError(ValueError):
-    """A message failed validation; it is counted and dropped, never fatal (DESIGN.md §4)."""
+    """A message failed validation; it is counted and dropped, never fatal (docs/design.md §4)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,7 +100,7 @@ def _decode(data: bytes) -> PathParam:
 
 def encode_position(p: tuple[float, float, float]) -> bytes:
     """The sender's true position at sending (m, NED), for the receiver's channel layer only: it
-    travels in the Zenoh attachment, never in the payload the controller reads (DESIGN.md §4)."""
+    travels in the Zenoh attachment, never in the payload the controller reads (docs/design.md §4)."""
     out: bytes = msgpack.packb([float(p[0]), float(p[1]), float(p[2])], use_single_float=False)
     return out
 
@@ -125,7 +125,7 @@ def _decode_position(data: bytes) -> tuple[float, float, float]:
     return (obj[0], obj[1], obj[2])
 
 
-# --- runtime messages of a distributed run (DESIGN.md §4, §5) ------------------------------
+# --- runtime messages of a distributed run (docs/design.md §4, §5) ------------------------------
 
 MAX_RUNTIME_BYTES = 4 * 2**20  # a telemetry or events block
 MAX_COMMAND_BYTES = 2**16  # a grant, an ack or a control command (a grant's frontier: ~9 B per vehicle)

@@ -1,4 +1,4 @@
-"""Metrics of Case 1 runs and the check of the paper's claims (PAPER.md §8, §10, §13.1).
+"""Metrics of Case 1 runs and the check of the paper's claims (docs/math.md §8, §10, §13.1).
 
 Pure functions on numpy arrays: no files, no clock, no plotting.
 
@@ -8,11 +8,11 @@ step). The keys used here and their units:
 
 ========================  =====================================================================
 ``t``                     time, s
-``xe, ye, ze``            path-frame position error e = (x_e, y_e, z_e), m (PAPER.md §2.3)
+``xe, ye, ze``            path-frame position error e = (x_e, y_e, z_e), m (docs/math.md §2.3)
 ``u, u_d``                surge speed and its reference, m/s
-``alpha_hat, beta_hat``   adaptive attack and drift angle estimates, rad (PAPER.md §3.3)
+``alpha_hat, beta_hat``   adaptive attack and drift angle estimates, rad (docs/math.md §3.3)
 ``G_c, Gh_c``             true lumped term G = v̇_r − M⁻¹τ and its estimate Ĝ for channel
-                          c ∈ {u, q, r}: m/s² (u), rad/s² (q, r) (PAPER.md §1.3, §4)
+                          c ∈ {u, q, r}: m/s² (u), rad/s² (q, r) (docs/math.md §1.3, §4)
 ========================  =====================================================================
 
 Conventions
@@ -23,7 +23,7 @@ Conventions
 * A window that holds no sample (it starts after the last sample) is **omitted** from the output,
   never filled with NaN. A window the run covers only partly is kept, under its nominal label.
 * The estimation error is G − Ĝ. Its statistics use t > 5 s (the start-up transient is excluded,
-  PAPER.md §13.1). The disturbance schedule of PAPER.md §8 jumps at 50 s and 100 s, which puts an
+  docs/math.md §13.1). The disturbance schedule of docs/math.md §8 jumps at 50 s and 100 s, which puts an
   unavoidable error, equal to the jump of G, into the first samples after each jump; the seconds
   [50, 51) and [100, 101) are therefore reported both included (``all``) and excluded
   (``excluding_jumps``). Every key says which.
@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-#: Case 1 path-error windows, s (PAPER.md §13.1).
+#: Case 1 path-error windows, s (docs/math.md §13.1).
 CASE1_WINDOWS: tuple[tuple[float, float], ...] = (
     (0.0, 20.0),
     (20.0, 50.0),
@@ -47,7 +47,7 @@ CASE1_WINDOWS: tuple[tuple[float, float], ...] = (
     (100.0, 150.0),
     (150.0, 200.0),
 )
-#: Times of the disturbance jumps of Case 1, s (PAPER.md §8).
+#: Times of the disturbance jumps of Case 1, s (docs/math.md §8).
 CASE1_JUMPS: tuple[float, ...] = (50.0, 100.0)
 #: Observer channels the paper compares (u, q, r).
 OBSERVER_CHANNELS: tuple[str, ...] = ("u", "q", "r")
@@ -91,7 +91,7 @@ def window_stats(t: np.ndarray, x: np.ndarray, windows: Sequence[Window]) -> dic
     -------
     dict
         ``{window_label(a, b): {"max": max|x|, "rms": sqrt(mean(x²))}}`` in the units of x, in the
-        order of ``windows``. Windows that hold no sample are omitted (PAPER.md §13.1 tables use
+        order of ``windows``. Windows that hold no sample are omitted (docs/math.md §13.1 tables use
         the same per-window statistics).
     """
     t = np.asarray(t, dtype=float)
@@ -152,7 +152,7 @@ def check_traj(traj: Mapping[str, np.ndarray], keys: Sequence[str], who: str = "
 def surge_settling_time(t: np.ndarray, u: np.ndarray, u_d: np.ndarray, tol: float = 0.02) -> float | None:
     """First sample time after which |u − u_d| ≤ tol·|u_d| for the rest of the run.
 
-    PAPER.md §13.1 ("Surge: within 2 % of 2.55 m/s after 5.5 s").
+    docs/math.md §13.1 ("Surge: within 2 % of 2.55 m/s after 5.5 s").
 
     Parameters
     ----------
@@ -188,7 +188,7 @@ def case1_metrics(
     settle_tol: float = 0.02,
     channels: Sequence[str] = OBSERVER_CHANNELS,
 ) -> Metrics:
-    """Metrics of one Case 1 observer run (PAPER.md §8 scenario, §13.1 magnitudes).
+    """Metrics of one Case 1 observer run (docs/math.md §8 scenario, §13.1 magnitudes).
 
     Parameters
     ----------
@@ -295,7 +295,7 @@ def case1_metrics(
 
 
 # ----------------------------------------------------------------------------------------------
-# The paper's claims (PAPER.md §10, §13.1), checked from the metrics
+# The paper's claims (docs/math.md §10, §13.1), checked from the metrics
 
 
 def _fmt(x: float | None) -> str:
@@ -330,7 +330,7 @@ def paper_claims(
     agree_rel: float = 0.10,
     converged_m: float = 1.0,
 ) -> list[dict[str, str]]:
-    """Check the paper's qualitative Case 1 claims (PAPER.md §10, §13.1) against the metrics.
+    """Check the paper's qualitative Case 1 claims (docs/math.md §10, §13.1) against the metrics.
 
     Each verdict is computed from the numbers; nothing is hard-coded. Claims that need an
     observer that is absent are reported as ``"skipped"``.
@@ -550,13 +550,13 @@ def comparison_markdown(metrics_by_observer: Mapping[str, Metrics]) -> str:
     path error y_e and z_e (max / RMS per window, m), estimation error G − Ĝ (RMS with and without
     the jump seconds, max without them, RMS per inter-jump segment; m/s² for u, rad/s² for q, r),
     surge settling time, τ maxima and final α̂, β̂, u. Then "Paper claims" from ``paper_claims``
-    (PAPER.md §10, §13.1), each with its verdict computed from the metrics.
+    (docs/math.md §10, §13.1), each with its verdict computed from the metrics.
     """
     names = list(metrics_by_observer)
     if not names:
         return "# Case 1: observer comparison\n\nNo runs.\n"
     ms = [metrics_by_observer[k] for k in names]
-    lines = ["# Case 1: observer comparison (PAPER.md §8, §13.1)", ""]
+    lines = ["# Case 1: observer comparison (docs/math.md §8, §13.1)", ""]
 
     windows: list[str] = []
     for m in ms:
@@ -621,7 +621,7 @@ def comparison_markdown(metrics_by_observer: Mapping[str, Metrics]) -> str:
         )
     lines.append("")
 
-    lines += ["## Paper claims (PAPER.md §10, §13.1), checked from the metrics above", ""]
+    lines += ["## Paper claims (docs/math.md §10, §13.1), checked from the metrics above", ""]
     for c in paper_claims(metrics_by_observer):
         detail = c["detail"][:1].upper() + c["detail"][1:]
         lines.append(f"- **({c['id']}) {c['claim']}** → **{c['verdict']}**. {detail}")

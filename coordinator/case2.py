@@ -1,6 +1,6 @@
 """Formation runs (the paper's Case 2): the scenario as given plus optional speed-law variants.
 
-A variant is named ``LAW-SHAPE`` (``B-tanh``, ``A-tanh``, ``B-arctan``, …, PAPER.md §7.3); the
+A variant is named ``LAW-SHAPE`` (``B-tanh``, ``A-tanh``, ``B-arctan``, …, docs/math.md §7.3); the
 scenario's own law is always run first. Variants run in parallel processes. RUN_DIR gets
 ``trajectories/<variant>/<vehicle>.npz``, ``metrics.json`` (``variants.<name>``: formation
 metrics, ``channel``: delivery counts), ``comparison.md`` and ``figures/`` (the first variant at the

@@ -1,4 +1,4 @@
-"""Lockstep windows of simulated time (DESIGN.md §5), and the real-time pacing of their grants.
+"""Lockstep windows of simulated time (docs/design.md §5), and the real-time pacing of their grants.
 
 The window length is the lookahead of conservative parallel simulation: no message sent inside a
 window can be delivered inside it. With every vehicle sending at steps that are multiples of

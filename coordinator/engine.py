@@ -1,4 +1,4 @@
-"""The in-process engine: every vehicle in one process (DESIGN.md §7), and the scenario → vehicle
+"""The in-process engine: every vehicle in one process (docs/design.md §7), and the scenario → vehicle
 configuration that every engine shares.
 
 A run returns ``Trajectory`` dicts (``vehicle.runtime.FIELDS``, sampled every

@@ -1,4 +1,4 @@
-"""Export a run log for other tools (DESIGN.md §8: ``shoal export RUN_DIR --format csv``).
+"""Export a run log for other tools (docs/design.md §8: ``shoal export RUN_DIR --format csv``).
 
 CSV: one file per vehicle, ``RUN_DIR/export/<vehicle name>.csv``. The header row holds the
 telemetry field names of the run header (``header["fields"]``), then one row per recorded

@@ -1,4 +1,4 @@
-"""Metrics of Case 2 formation runs and the check of the paper's claims (PAPER.md §7, §9, §10, §13.2).
+"""Metrics of Case 2 formation runs and the check of the paper's claims (docs/math.md §7, §9, §10, §13.2).
 
 Pure functions on numpy arrays: no files, no clock, no plotting.
 
@@ -11,25 +11,25 @@ times t_k (values before the step), with the Case 1 keys (``coordinator.analysis
 ``t``                     time, s (the same samples for every vehicle)
 ``x, y, z``               position in the inertial NED frame, m
 ``xe, ye, ze``            path-frame position error of the vehicle on its own reference path, m
-                          (PAPER.md §2.3, §7.4)
+                          (docs/math.md §2.3, §7.4)
 ``u``                     surge speed, m/s
-``s_tilde``               coordination error s̃ = ŝ_l − s_f, rad of path parameter (PAPER.md
+``s_tilde``               coordination error s̃ = ŝ_l − s_f, rad of path parameter (docs/math.md
                           §7.2); 0 for the leader
 ``aoi``                   age of the follower's information on s_l, s
 ``G_c, Gh_c``             lumped term and its estimate, channel c ∈ {u, q, r}: m/s² (u), rad/s²
-                          (q, r) (PAPER.md §1.3, §4)
+                          (q, r) (docs/math.md §1.3, §4)
 ========================  =====================================================================
 
 The formation vectors ``iotas`` are ``{vehicle name: (ι phase 0, ι phase 1, ...)}``, each ι a
-3-vector in the path frame, m (PAPER.md §2.6, §9); phase 0 applies up to the switch time, phase 1
+3-vector in the path frame, m (docs/math.md §2.6, §9); phase 0 applies up to the switch time, phase 1
 after it.
 
 Conventions (as ``coordinator.analysis``)
 -----------------------------------------
 * Every window is half-open, [a, b) in s, edges snapped by ``T_EPS``. A window that holds no sample
   is **omitted**; a window the run covers only partly is kept under its nominal label.
-* The path error of a vehicle is max(|x_e|, |y_e|, |z_e|) per sample, m (PAPER.md §13.2).
-* The switch applies from the first step with t > switch_time (PAPER.md §9), so a sample at
+* The path error of a vehicle is max(|x_e|, |y_e|, |z_e|) per sample, m (docs/math.md §13.2).
+* The switch applies from the first step with t > switch_time (docs/math.md §9), so a sample at
   exactly the switch time still has the phase-0 targets.
 * All returned numbers are plain Python floats, so the metrics dict can be written with
   ``json.dumps``. A diverged run gives NaN/inf values, which are reported, not hidden.
@@ -47,19 +47,19 @@ import numpy as np
 from coordinator.analysis import OBSERVER_CHANNELS, PATH_ERROR_KEYS, T_EPS, check_traj, window_label
 from coordinator.analysis import _fmt as case1_fmt
 
-#: Windows of the s̃ statistics, s (PAPER.md §13.2).
+#: Windows of the s̃ statistics, s (docs/math.md §13.2).
 S_TILDE_WINDOWS: tuple[tuple[float, float], ...] = ((20.0, 75.0), (75.0, 150.0), (230.0, 300.0))
-#: Path-error windows, s: the initial transient and the settled circle (PAPER.md §13.2). The
+#: Path-error windows, s: the initial transient and the settled circle (docs/math.md §13.2). The
 #: switch window [switch, switch + SWITCH_WINDOW_S) and the one before it are added by
 #: ``formation_metrics``.
 PATH_ERROR_WINDOWS: tuple[tuple[float, float], ...] = ((0.0, 20.0), (230.0, 300.0))
-#: Length, s, of the path-error window starting at the switch (150-170 s in PAPER.md §13.2).
+#: Length, s, of the path-error window starting at the switch (150-170 s in docs/math.md §13.2).
 SWITCH_WINDOW_S = 20.0
 #: Length, s, of the window after the switch in which the observer-error peak is taken.
 SWITCH_OBSERVER_S = 1.0
-#: Windows of the inter-vehicle distances: one per formation phase, s (PAPER.md §13.2).
+#: Windows of the inter-vehicle distances: one per formation phase, s (docs/math.md §13.2).
 DISTANCE_WINDOWS: tuple[tuple[float, float], ...] = ((100.0, 150.0), (230.0, 300.0))
-#: Windows of the mean surge speed, s (PAPER.md §13.2).
+#: Windows of the mean surge speed, s (docs/math.md §13.2).
 SURGE_WINDOWS: tuple[tuple[float, float], ...] = ((20.0, 75.0), (75.0, 150.0), (230.0, 300.0))
 #: Window of the followers' surge range on the S-bends, s.
 SURGE_RANGE_WINDOW: tuple[float, float] = (75.0, 150.0)
@@ -91,13 +91,13 @@ def pair_label(a: str, b: str) -> str:
 
 
 def path_error(traj: Traj) -> np.ndarray:
-    """Path error max(|x_e|, |y_e|, |z_e|) per sample, m (PAPER.md §13.2)."""
+    """Path error max(|x_e|, |y_e|, |z_e|) per sample, m (docs/math.md §13.2)."""
     e = np.abs(np.stack([np.asarray(traj[k], float) for k in ("xe", "ye", "ze")]))
     return np.asarray(np.max(e, axis=0))
 
 
 def phase_at(t: np.ndarray | float, switch_time: float | None) -> np.ndarray:
-    """Formation phase (0 or 1) at time(s) t, s: 1 for t > switch_time (PAPER.md §9)."""
+    """Formation phase (0 or 1) at time(s) t, s: 1 for t > switch_time (docs/math.md §9)."""
     tt = np.asarray(t, dtype=float)
     if switch_time is None:
         return np.zeros(tt.shape, dtype=int)
@@ -109,7 +109,7 @@ def target_distances(
     phase: int,
     names: Sequence[str] | None = None,
 ) -> dict[str, float]:
-    """Target distance of every vehicle pair in one formation phase, m (PAPER.md §2.6, §9).
+    """Target distance of every vehicle pair in one formation phase, m (docs/math.md §2.6, §9).
 
     The reference point of vehicle i is p_f(s) + R_2 ι_i with one rotation R_2 (the leader's path
     frame) for all vehicles, so at equal s the distance between i and j is |R_2 (ι_i − ι_j)| =
@@ -187,7 +187,7 @@ def formation_metrics(
     channels: Sequence[str] = OBSERVER_CHANNELS,
     sample_period: float | None = None,
 ) -> Metrics:
-    """Metrics of one Case 2 formation run (PAPER.md §9 scenario, §13.2 magnitudes).
+    """Metrics of one Case 2 formation run (docs/math.md §9 scenario, §13.2 magnitudes).
 
     Parameters
     ----------
@@ -204,7 +204,7 @@ def formation_metrics(
         Observer channels (G_c / Gh_c keys).
     sample_period : float or None
         If given, s: use only the samples at multiples of this period (0.1 reproduces the
-        sampling of PAPER.md §13). The default uses every sample. The peaks right after the
+        sampling of docs/math.md §13). The default uses every sample. The peaks right after the
         switch depend on it: x_e of a follower steps by about 5 m when its formation vector changes
         and decays by a third within 0.1 s, and the q-channel observer error peaks in the first
         10 ms.
@@ -394,7 +394,7 @@ def formation_metrics(
 
 
 # ----------------------------------------------------------------------------------------------
-# The paper's claims (PAPER.md §10 Case 2, §13.2), checked from the metrics
+# The paper's claims (docs/math.md §10 Case 2, §13.2), checked from the metrics
 
 
 def _fmt(x: float | None) -> str:
@@ -464,7 +464,7 @@ def formation_claims(
     observer_loss_ratio: float = 3.0,
     steady_ratio: float = 3.0,
 ) -> list[dict[str, str]]:
-    """Check the paper's qualitative Case 2 claims (PAPER.md §10, §13.2) against the metrics.
+    """Check the paper's qualitative Case 2 claims (docs/math.md §10, §13.2) against the metrics.
 
     Every verdict is computed from the numbers; nothing is hard-coded. Claims (a)-(f) are judged
     per variant; claim (g) compares a law-B with a law-A variant. A claim whose windows the run
@@ -477,7 +477,7 @@ def formation_claims(
     distance_tol : float
         (a), (g): the formation is held in a window if every distance stays within this fraction
         of its target (0.25 = 25 %; a 7.07 m side may then vary by ±1.8 m, about the arc that an
-        s̃ of 0.03 rad gives on the 60 m circle, PAPER.md §13.2).
+        s̃ of 0.03 rad gives on the 60 m circle, docs/math.md §13.2).
     initial_ratio : float
         (b): a follower's initial path error is "clearly larger" if it exceeds the leader's by
         this factor (0-20 s maxima).
@@ -687,7 +687,7 @@ def formation_claims(
         )
 
     # (g) law B keeps the triangle, law A leaves a steady s̃
-    claim = "Law (B) keeps the triangle where law (A) leaves a steady s̃ (PAPER.md §7.3, §13.2)"
+    claim = "Law (B) keeps the triangle where law (A) leaves a steady s̃ (docs/math.md §7.3, §13.2)"
     pair = _pair_variants(list(metrics_by_variant))
     if pair is None:
         add("g", claim, "", None, "needs a law-B and a law-A variant")
@@ -749,11 +749,11 @@ def formation_comparison_markdown(metrics_by_variant: Mapping[str, Metrics], **c
     """Markdown comparison of Case 2 variants and the check of the paper's claims.
 
     One column per variant (in the order of ``metrics_by_variant``, e.g. ``B-tanh``, ``A-tanh``,
-    ``B-arctan``), rows as PAPER.md §13.2: max |s̃| per window (rad), path error at the start, at
+    ``B-arctan``), rows as docs/math.md §13.2: max |s̃| per window (rad), path error at the start, at
     the switch and on the settled circle (m), inter-vehicle distances against their targets (m),
     mean surge per window and the followers' surge range (m/s), track radius on the circle (m),
     observer errors (m/s², rad/s²) and the age of information (s). Then "Paper claims" from
-    ``formation_claims`` (PAPER.md §10, §13.2), each with its verdict computed from the metrics;
+    ``formation_claims`` (docs/math.md §10, §13.2), each with its verdict computed from the metrics;
     ``claim_options`` are passed on to it.
     """
     variants = list(metrics_by_variant)
@@ -859,7 +859,7 @@ def formation_comparison_markdown(metrics_by_variant: Mapping[str, Metrics], **c
         ),
     )
 
-    lines = ["# Case 2: formation comparison (PAPER.md §9, §13.2)", ""]
+    lines = ["# Case 2: formation comparison (docs/math.md §9, §13.2)", ""]
     lines += [
         "Path error = max(\\|x_e\\|, \\|y_e\\|, \\|z_e\\|) per sample; windows [a, b) in s; observer "
         "errors in m/s² (u) and rad/s² (q, r). Windows the runs do not cover are left out.",
@@ -869,7 +869,7 @@ def formation_comparison_markdown(metrics_by_variant: Mapping[str, Metrics], **c
     lines += [f"| {label} | " + " | ".join(cells) + " |" for label, cells in rows]
     lines.append("")
 
-    lines += ["## Paper claims (PAPER.md §10 Case 2, §13.2), checked from the metrics above", ""]
+    lines += ["## Paper claims (docs/math.md §10 Case 2, §13.2), checked from the metrics above", ""]
     claims = formation_claims(metrics_by_variant, **claim_options)
     seen: list[str] = []
     for c in claims:

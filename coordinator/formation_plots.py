@@ -1,10 +1,10 @@
-"""Figures of Case 2 formation runs, the equivalents of the paper's Figs. 9-12 (PAPER.md §9, §10).
+"""Figures of Case 2 formation runs, the equivalents of the paper's Figs. 9-12 (docs/math.md §9, §10).
 
 ``plot_case2`` takes one trajectory per vehicle, ``{vehicle name: traj}`` ordered leader first (the
 ``dict[str, np.ndarray]`` of ``coordinator.engine.run_formation``; keys and units in
 ``coordinator.formation_analysis``), the formation vectors per phase and the switch time, writes
 PNG files into a directory and returns the paths written. The paper's figures were not available
-(PAPER.md §10); the figure numbers follow the order in which its text describes them.
+(docs/math.md §10); the figure numbers follow the order in which its text describes them.
 
 matplotlib runs with the non-interactive Agg backend (no display needed); each figure is closed
 after saving. Lines are decimated to at most ``MAX_POINTS`` points; statistics quoted on the
@@ -37,7 +37,7 @@ Vec3 = Sequence[float]
 VEHICLE_COLOURS = {"leader": "tab:blue", "f1": "tab:red", "f2": "tab:green"}
 #: Period of the formation snapshots in the path figures, s.
 SNAPSHOT_EVERY = 30.0
-#: Start of the zoomed panels, s (after the initial transient, PAPER.md §13.2).
+#: Start of the zoomed panels, s (after the initial transient, docs/math.md §13.2).
 ZOOM_T = 20.0
 #: Seconds after the switch whose peaks may be clipped in the zoomed panels.
 SWITCH_CLIP_S = 2.0
@@ -79,7 +79,7 @@ def _label(name: str) -> str:
 
 
 def _switch_line(ax: Axes, switch_time: float | None, t_max: float, label: bool = False) -> None:
-    """Vertical line at the path/formation switch (PAPER.md §9), if within the run."""
+    """Vertical line at the path/formation switch (docs/math.md §9), if within the run."""
     if switch_time is not None and switch_time <= t_max:
         ax.axvline(switch_time, color="0.35", lw=1.0, ls="--", zorder=1, label="switch" if label else None)
 
@@ -125,7 +125,7 @@ def _clip_outside(
 
 
 def _path_heading(tr: Traj) -> np.ndarray:
-    """Horizontal heading of the reference path (xf, yf) at each sample, rad (PAPER.md §2.1)."""
+    """Horizontal heading of the reference path (xf, yf) at each sample, rad (docs/math.md §2.1)."""
     xf, yf = np.asarray(tr["xf"], float), np.asarray(tr["yf"], float)
     if xf.size < 2:
         return np.zeros_like(xf)
@@ -209,7 +209,7 @@ def plot_formation_snapshots(
     One panel per snapshot (every ``every`` s). Origin: the leader's reference point p_f(s_l);
     axes: starboard (right) and forward along the path (up), m, horizontal only. Filled dots joined
     by grey lines are the vehicles, hollow squares joined by a dotted line the target shape ι of
-    the phase (PAPER.md §9), so a follower's offset from its square is its formation error.
+    the phase (docs/math.md §9), so a follower's offset from its square is its formation error.
     """
     names = list(trajs)
     col = _colours(names)
@@ -323,7 +323,7 @@ def plot_speeds(
     """``speeds.png``: surge u (solid) and its reference u_d (dashed) per vehicle, m/s (cf. Fig. 11).
 
     Top: the whole run; bottom: t ≥ ``zoom_t`` s, where the followers' speeds swing about the
-    leader's on the S-bends and settle ordered by radius on the circle (PAPER.md §10, §13.2).
+    leader's on the S-bends and settle ordered by radius on the circle (docs/math.md §10, §13.2).
     """
     names = list(trajs)
     col = _colours(names)
@@ -368,7 +368,7 @@ def plot_disturbance_estimates(
     One row per vehicle: its true lumped term G (black) and its FOSMO estimate Ĝ (colour), whole
     run, y-range from t ≥ ``t_err_min`` s. Bottom row: running RMS over ``rms_window_s`` s of
     G − Ĝ of every vehicle for t ≥ ``t_err_min`` s, log scale, so that the steady level (≈ 0.003)
-    and the brief loss at the switch (PAPER.md §10) are both readable; the largest single sample
+    and the brief loss at the switch (docs/math.md §10) are both readable; the largest single sample
     is quoted. Units m/s² (u), rad/s² (q, r).
     """
     names = list(trajs)
@@ -436,7 +436,7 @@ def plot_disturbance_estimates(
 def plot_s_tilde(
     trajs: Mapping[str, Traj], switch_time: float | None, out_dir: Path, zoom_t: float = ZOOM_T
 ) -> Path:
-    """``s_tilde.png``: coordination error s̃ = ŝ_l − s_f per follower, rad (PAPER.md §7.2).
+    """``s_tilde.png``: coordination error s̃ = ŝ_l − s_f per follower, rad (docs/math.md §7.2).
 
     Top: the whole run; bottom: t ≥ ``zoom_t`` s, y-range set outside the first ``SWITCH_CLIP_S``
     s after the switch.
@@ -466,7 +466,7 @@ def plot_s_tilde(
         ax.set_ylabel("s̃ = ŝ_l − s_f [rad]")
         ax.set_xlabel("t [s]")
         ax.grid(True, lw=0.3)
-    axs[0].set_title("Coordination error s̃ of the followers (PAPER.md §7.2)")
+    axs[0].set_title("Coordination error s̃ of the followers (docs/math.md §7.2)")
     axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
     if len(names) > 1:
         axs[0].legend(loc="upper right")
@@ -481,7 +481,7 @@ def plot_distances(
 ) -> Path:
     """``distances.png``: distance of every vehicle pair vs t and its target |ι_i − ι_j|, m.
 
-    One axis per pair; the target (black, dashed) steps at the switch (PAPER.md §9: 5/5/10 m line
+    One axis per pair; the target (black, dashed) steps at the switch (docs/math.md §9: 5/5/10 m line
     abreast, 7.07/7.07/10 m triangle).
     """
     names = list(trajs)

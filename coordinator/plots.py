@@ -1,10 +1,10 @@
-"""Figures of Case 1 runs, the equivalents of the paper's Figs. 4-8 (PAPER.md §8, §10).
+"""Figures of Case 1 runs, the equivalents of the paper's Figs. 4-8 (docs/math.md §8, §10).
 
 Every function takes trajectories ``{observer name: trajectory}`` (the ``dict[str, np.ndarray]`` of
 ``coordinator.engine``, keys and units in ``coordinator.analysis``), writes PNG files into a
-directory and returns the paths written. The paper's figures were not available (PAPER.md §10);
+directory and returns the paths written. The paper's figures were not available (docs/math.md §10);
 figure numbers follow the order in which its text describes them, and Fig. 8 (α̂, β̂) is the one
-PAPER.md names explicitly.
+docs/math.md names explicitly.
 
 matplotlib runs with the non-interactive Agg backend (no display needed); each figure is closed
 after saving. Lines are decimated to at most ``MAX_POINTS`` points.
@@ -32,9 +32,9 @@ Traj = Mapping[str, np.ndarray]
 MAX_POINTS = 5000
 #: Fixed colours of the paper's three methods; other names take the default cycle.
 OBSERVER_COLOURS = {"fosmo": "tab:blue", "smo": "tab:orange", "ndo": "tab:green"}
-#: Units of the lumped term G per channel (PAPER.md §1.3).
+#: Units of the lumped term G per channel (docs/math.md §1.3).
 G_UNITS = {"u": "m/s²", "v": "m/s²", "w": "m/s²", "q": "rad/s²", "r": "rad/s²"}
-#: Start of the zoomed panels, s (after the initial transient, PAPER.md §13.1).
+#: Start of the zoomed panels, s (after the initial transient, docs/math.md §13.1).
 ZOOM_T = 20.0
 DPI = 110
 
@@ -94,7 +94,7 @@ def _zorder(i: int, n: int) -> float:
 
 
 def _jump_lines(ax: Axes, jumps: Sequence[float], t_max: float) -> None:
-    """Dotted vertical lines at the disturbance jumps (PAPER.md §8) within the run."""
+    """Dotted vertical lines at the disturbance jumps (docs/math.md §8) within the run."""
     for j in jumps:
         if j <= t_max:
             ax.axvline(j, color="0.6", lw=0.8, ls=":", zorder=0)
@@ -216,7 +216,7 @@ def _error_axis(
     """Draw G − Ĝ of channel c for t ≥ t_min, linear scale.
 
     The y-range is set by the samples outside the jump seconds [j, j + jump_excl), where the error
-    necessarily equals the jump of G (PAPER.md §13.1); taller jump spikes are clipped and their
+    necessarily equals the jump of G (docs/math.md §13.1); taller jump spikes are clipped and their
     peak is written in the corner.
     """
     lim, peak, t_max = 0.0, 0.0, 0.0
@@ -267,7 +267,7 @@ def plot_disturbance_estimates(
     Top row: G of the first run (black; G depends slightly on each run's state) and every Ĝ over
     the whole run, y-range from t ≥ ``t_err_min`` s (the start-up transient is clipped). Bottom
     row: each run's G − Ĝ for t ≥ ``t_err_min`` s, y-range from the samples outside the jump
-    seconds, with the disturbance jumps (PAPER.md §8) dotted.
+    seconds, with the disturbance jumps (docs/math.md §8) dotted.
     """
     names = list(trajs)
     col, n = _colours(names), len(names)
@@ -341,7 +341,7 @@ def plot_observer_errors(
     """Running RMS of the estimation error G − Ĝ per channel, log scale, all observers overlaid.
 
     One stacked axis per channel, t ≥ ``t_min`` s, centred box window of ``window_s`` s, the
-    disturbance jumps (PAPER.md §8) dotted; units m/s² (u, v, w), rad/s² (q, r). On a log scale
+    disturbance jumps (docs/math.md §8) dotted; units m/s² (u, v, w), rad/s² (q, r). On a log scale
     the steady levels (≈ 0.005) and the jump transients (≈ 0.3) are both readable, which is the
     comparison the paper's discussion of Fig. 7 is about.
     """
@@ -379,7 +379,7 @@ def plot_observer_errors(
 
 
 def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
-    """``adaptive_angles.png``: α̂ and β̂ vs t, rad (cf. paper Fig. 8; PAPER.md §3.3)."""
+    """``adaptive_angles.png``: α̂ and β̂ vs t, rad (cf. paper Fig. 8; docs/math.md §3.3)."""
     col, n = _colours(list(trajs)), len(trajs)
     fig, axs = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True, layout="constrained")
     for i, (name, tr) in enumerate(trajs.items()):

@@ -1,11 +1,11 @@
-"""Scenario files: strict TOML → frozen dataclasses (DESIGN.md §9).
+"""Scenario files: strict TOML → frozen dataclasses (docs/design.md §9).
 
 An unknown key, a wrong type or an out-of-range value is a ``ScenarioError`` that names the key
 path (e.g. ``case1.toml: run.duration: must be > 0, got -1``) and what is allowed; nothing runs.
 ``--set section.key=value`` overrides are applied to the raw table before validation, so they
 are checked exactly like the file.
 
-Defaults follow PAPER.md §11. The resolved scenario (every default filled in) is written back as
+Defaults follow docs/math.md §11. The resolved scenario (every default filled in) is written back as
 TOML by ``to_toml`` and reads back to an equal ``Scenario``.
 """
 
@@ -53,11 +53,11 @@ class RunSpec:
     """
 
     duration: float = 200.0  # s, simulated length
-    rate: int = 1000  # control steps per second: dt = 1/rate (PAPER.md §11 row 13)
+    rate: int = 1000  # control steps per second: dt = 1/rate (docs/math.md §11 row 13)
     record_rate: int = 100  # Hz, telemetry samples kept for figures and metrics
     seed: int = 0
     observers: tuple[str, ...] = ("fosmo",)  # one run per observer, compared in one invocation
-    engine: Literal["distributed", "inprocess"] = "distributed"  # DESIGN.md §7
+    engine: Literal["distributed", "inprocess"] = "distributed"  # docs/design.md §7
     on_vehicle_loss: Literal["continue", "abort"] = "continue"  # see above
 
     def __post_init__(self) -> None:
@@ -107,7 +107,7 @@ class VehicleSpec:
         0.0,
     )  # x, y, z (m), θ, ψ (rad)
     initial_velocity: tuple[float, float, float, float, float] = (0.15, 0.0, 0.0, 0.0, 0.0)  # u, v, w, q, r
-    initial_s: float = 0.0  # path parameter at t = 0 (PAPER.md §11 row 16)
+    initial_s: float = 0.0  # path parameter at t = 0 (docs/math.md §11 row 16)
     speed: float = 2.5  # m/s, desired surge (Case 1: u_d; Case 2 leader: U_l,d; unused by followers)
     iota: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),)  # formation vector per path phase, m
     comm_period: float | None = None  # s, this vehicle's send period; None: the channel's comm_period
@@ -127,7 +127,7 @@ class VehicleSpec:
 
 @dataclass(frozen=True, slots=True)
 class SwitchSpec:
-    """The time switch of path and formation vectors (PAPER.md §9)."""
+    """The time switch of path and formation vectors (docs/math.md §9)."""
 
     time: float = 150.0  # s; phase 2 from the first step with t > time
     circle_radius: float = 60.0  # m, circle tangent to the phase-1 path at the leader's s
@@ -144,7 +144,7 @@ class ActuatorLimits:
     """Actuator limits ``[actuators]``: |τ_X| ≤ tau_max[0] N, |τ_M| ≤ tau_max[1] N·m, |τ_N| ≤ tau_max[2] N·m.
 
     The ISMC output is clipped to these after the control law (``vehicle.control.ismc``). Off by
-    default (``None``, unlimited): the paper applies no saturation (PAPER.md §6, §11 row 33).
+    default (``None``, unlimited): the paper applies no saturation (docs/math.md §6, §11 row 33).
     """
 
     tau_max: tuple[float, float, float] | None = None
@@ -180,7 +180,7 @@ class Scenario:
     vehicles: tuple[VehicleSpec, ...]
     schema: int = SCHEMA_VERSION
     description: str = ""
-    current: tuple[float, float, float] = (0.2, 0.2, 0.15)  # m/s in I (PAPER.md §8)
+    current: tuple[float, float, float] = (0.2, 0.2, 0.15)  # m/s in I (docs/math.md §8)
     disturbance: tuple[DisturbancePhase, ...] = (DisturbancePhase(start=0.0),)
     vehicle: VehicleParams = field(default_factory=VehicleParams)
     guidance: GuidanceGains = field(default_factory=GuidanceGains)
@@ -324,8 +324,8 @@ class _Range:
 # Ranges the parameter classes of vehicle/ check without naming the key precisely (or at all);
 # the builder checks them first, so the error names the key and the allowed range.
 _RANGES: dict[type, dict[str, _Range]] = {
-    FosmoGains: {"e1": _Range(0.0, 1.0), "e2": _Range(1.0)},  # PAPER.md §4, eq. 19: 0 < e1 (p) < 1 < e2 (q)
-    FormationGains: {"k_delta": _Range(0.0), "delta_s": _Range(0.0)},  # PAPER.md §7.3
+    FosmoGains: {"e1": _Range(0.0, 1.0), "e2": _Range(1.0)},  # docs/math.md §4, eq. 19: 0 < e1 < 1 < e2
+    FormationGains: {"k_delta": _Range(0.0), "delta_s": _Range(0.0)},  # docs/math.md §7.3
     VehicleParams: {"m": _Range(0.0), "d": _Range(0.0, lo_closed=True), "w_bg": _Range(0.0, lo_closed=True)},
 }
 
@@ -449,7 +449,7 @@ def _build_path(raw: Any, where: str) -> PathSpec:
 
 
 def _check_path(path: Helix | SCurve | Circle, where: str) -> None:
-    """The path angles need a horizontal tangent (PAPER.md §2.1): refuse a vertical or point path.
+    """The path angles need a horizontal tangent (docs/math.md §2.1): refuse a vertical or point path.
 
     Sampled at s = 0, 0.5, …, 100; the paths of ``vehicle.paths`` are periodic or linear in s.
     """

@@ -46,7 +46,7 @@ def _shoal_children() -> set[int]:
 
 @pytest.fixture(autouse=True, scope="session")
 def no_process_left_behind() -> Iterator[None]:
-    """Fail the session if a test left a vehicle or recorder process running (DESIGN.md §10)."""
+    """Fail the session if a test left a vehicle or recorder process running (docs/design.md §10)."""
     yield
     left = _shoal_children()
     for pid in left:

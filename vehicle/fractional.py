@@ -1,4 +1,4 @@
-"""Online Riemann–Liouville fractional operators for the FOSMO (FRACTIONAL.md §3–§4, PAPER.md §4.2).
+"""Online Riemann–Liouville fractional operators for the FOSMO (docs/fractional.md §3–§4, docs/math.md §4.2).
 
 For an order m ∈ (−1, 0) the observer needs, at every control step t_n = n·dt (s), two operators
 of a signal x (any unit, one value per channel):
@@ -9,13 +9,13 @@ of a signal x (any unit, one value per channel):
   (unit of x times s^−a).
 
 Both share the kernel τ^{ν−1} = τ^{−a}. It is approximated by a sum of exponentials (SOE) to a
-uniform relative error ε on [dt, horizon] (FRACTIONAL.md §3; Jiang, Zhang, Zhang & Zhang 2017,
+uniform relative error ε on [dt, horizon] (docs/fractional.md §3; Jiang, Zhang, Zhang & Zhang 2017,
 Commun. Comput. Phys. 21:650–678; McLean 2018). I^ν is the product-trapezoid rule of Diethelm,
 Ford & Freed (2002, Nonlinear Dyn. 29:3–22) with the history carried by P first-order recursions
 (§4.1); D^a is BDF2 of J = I^ν(x − x_0) plus the exact singular term x_0 t^{−a}/Γ(1−a) (§4.2).
 Both are second order on smooth signals; cost and memory per step do not depend on the run length.
 
-Names keep the sign of the order explicit (FRACTIONAL.md §10 pitfall 10): ``m`` is the paper's
+Names keep the sign of the order explicit (docs/fractional.md §10 pitfall 10): ``m`` is the paper's
 negative order, ``integral_order`` = ν = −m > 0 and ``derivative_order`` = a = m + 1 > 0.
 
 Public API
@@ -26,7 +26,7 @@ Public API
 * Checks and references for tests: :func:`kernel_relative_error`, :func:`gl_full_memory`
   (Grünwald–Letnikov, §5), :func:`trapezoid_full_memory` (full-memory product trapezoid, §4.1).
 
-This module imports only numpy and scipy (no zenoh, no msgpack: DESIGN.md §2).
+This module imports only numpy and scipy (no zenoh, no msgpack: docs/design.md §2).
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ _D = -2  # BDF2 of I at the last step (an output; not read by the next step)
 _X0 = -1  # x_0, the first sample
 _EXTRA = 6
 
-# Bracket for the quadrature step h_u in u = ln s (FRACTIONAL.md §3.2).
+# Bracket for the quadrature step h_u in u = ln s (docs/fractional.md §3.2).
 _HU_MIN = 0.05
 _HU_MAX = 5.0
 
@@ -87,12 +87,12 @@ def _check_args(m: float, dt: float, horizon: float, eps: float) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# Local integrals f0, f1 (FRACTIONAL.md §4)
+# Local integrals f0, f1 (docs/fractional.md §4)
 # --------------------------------------------------------------------------------------------
 
 
 def _f0(y: FloatArray) -> FloatArray:
-    """f0(y) = (1 − e^{−y})/y = ∫_0^1 e^{−yφ} dφ, with its series for y < 1e-4 (FRACTIONAL.md §4).
+    """f0(y) = (1 − e^{−y})/y = ∫_0^1 e^{−yφ} dφ, with its series for y < 1e-4 (docs/fractional.md §4).
 
     Parameters
     ----------
@@ -109,7 +109,7 @@ def _f0(y: FloatArray) -> FloatArray:
 
 
 def _f1(y: FloatArray) -> FloatArray:
-    """f1(y) = (1 − e^{−y}(1 + y))/y² = ∫_0^1 φ e^{−yφ} dφ, series for y < 1e-3 (FRACTIONAL.md §4).
+    """f1(y) = (1 − e^{−y}(1 + y))/y² = ∫_0^1 φ e^{−yφ} dφ, series for y < 1e-3 (docs/fractional.md §4).
 
     Parameters
     ----------
@@ -136,7 +136,7 @@ def _readonly(a: FloatArray) -> FloatArray:
 
 
 def _solve_h_u(gamma: float, eps: float) -> float:
-    """Quadrature step h_u in u from the Poisson bound (FRACTIONAL.md §3.2).
+    """Quadrature step h_u in u from the Poisson bound (docs/fractional.md §3.2).
 
     Solves 2|Γ(γ + 2πi/h_u)|/Γ(γ) = ε/3 for h_u on [0.05, 5] on the logarithm
     (``scipy.special.loggamma`` of the complex argument), by bisection to the last bit: the left
@@ -184,7 +184,7 @@ def _solve_h_u(gamma: float, eps: float) -> float:
 class SOEKernel:
     """SOE approximation of the kernel of D^m, m ∈ (−1, 0), and the per-step coefficients.
 
-    Build it with :meth:`SOEKernel.build`; the arrays are read-only. Implements FRACTIONAL.md §3
+    Build it with :meth:`SOEKernel.build`; the arrays are read-only. Implements docs/fractional.md §3
     (SOE, Jiang et al. 2017; McLean 2018) and the coefficients of §4–§4.5.
 
     With γ = a = m + 1 = 1 − ν:
@@ -242,11 +242,11 @@ class SOEKernel:
     def __post_init__(self) -> None:
         _check_args(self.m, self.dt, self.horizon, self.eps)
 
-    # -- derived orders (explicit signs, FRACTIONAL.md §10 pitfall 10) --------------------------------
+    # -- derived orders (explicit signs, docs/fractional.md §10 pitfall 10) --------------------------------
 
     @property
     def P(self) -> int:
-        """Number of SOE terms, including the s = 0 node (FRACTIONAL.md §3.4–§3.5)."""
+        """Number of SOE terms, including the s = 0 node (docs/fractional.md §3.4–§3.5)."""
         return int(self.s.shape[0])
 
     @property
@@ -261,14 +261,14 @@ class SOEKernel:
 
     @property
     def gamma(self) -> float:
-        """Exponent γ = 1 − ν = a of the approximated kernel τ^{−γ} (FRACTIONAL.md §3)."""
+        """Exponent γ = 1 − ν = a of the approximated kernel τ^{−γ} (docs/fractional.md §3)."""
         return 1.0 + self.m
 
     # -- construction -------------------------------------------------------------------------
 
     @classmethod
     def build(cls, m: float, dt: float, horizon: float, eps: float = 1e-9) -> SOEKernel:
-        """Build the SOE of τ^{m} on [dt, horizon] and the step coefficients (FRACTIONAL.md §3–§4).
+        """Build the SOE of τ^{m} on [dt, horizon] and the step coefficients (docs/fractional.md §3–§4).
 
         Parameters
         ----------
@@ -346,10 +346,10 @@ class SOEKernel:
             sigma_coef=h ** (-(1.0 - nu)) / float(gamma_fn(nu)),
         )
 
-    # -- scalar start-value corrections (FRACTIONAL.md §4.2) ----------------------------------
+    # -- scalar start-value corrections (docs/fractional.md §4.2) ----------------------------------
 
     def singular_coef(self, n: int) -> float:
-        """Coefficient κ_n with RL_n = BDF2(I)_n + κ_n x_0, for n ≥ 2 (FRACTIONAL.md §4.2).
+        """Coefficient κ_n with RL_n = BDF2(I)_n + κ_n x_0, for n ≥ 2 (docs/fractional.md §4.2).
 
         BDF2 is linear, so BDF2 of J = I − x_0 τ plus the singular term x_0 σ_n equals BDF2(I)
         plus κ_n x_0 with κ_n = σ_n − BDF2(τ)_n, τ_k = t_k^ν/Γ(ν+1), σ_k = t_k^{−a}/Γ(1−a).
@@ -393,7 +393,7 @@ def _singular_coef(n: int, nu: float, tau_coef: float, sigma_coef: float, dt: fl
 def soe_advance(
     Z: FloatArray, n: int, x: FloatArray, k: PackedKernel, dm: FloatArray, dm1: FloatArray
 ) -> None:
-    """Consume the samples x_n (one per channel) into the memory ``Z`` **in place** (FRACTIONAL.md §4).
+    """Consume the samples x_n (one per channel) into the memory ``Z`` **in place** (docs/fractional.md §4).
 
     ``Z`` (channels × P + 6) holds the memory after n samples; afterwards it holds the memory
     after n + 1. ``dm`` and ``dm1`` receive D^m x(t_n) and RL D^(m+1) x(t_n) (see :func:`soe_step`).
@@ -454,7 +454,7 @@ def soe_advance(
 
 @dataclass(frozen=True, slots=True, eq=False)
 class SOEState:
-    """Memory of the online operators after n samples (FRACTIONAL.md §4.5). Read-only array.
+    """Memory of the online operators after n samples (docs/fractional.md §4.5). Read-only array.
 
     Attributes
     ----------
@@ -467,7 +467,7 @@ class SOEState:
 
     Notes
     -----
-    FRACTIONAL.md §4.5 lists J_{n−1}, J_{n−2} with J = I^ν(x − x_0). The state holds I_{n−1},
+    docs/fractional.md §4.5 lists J_{n−1}, J_{n−2} with J = I^ν(x − x_0). The state holds I_{n−1},
     I_{n−2} instead, an equivalent parametrisation: J_k = I_k − x_0 t_k^ν/Γ(ν+1), and BDF2 is
     linear, so the x_0 part enters the derivative as one scalar (:meth:`SOEKernel.singular_coef`).
     """
@@ -492,7 +492,7 @@ class SOEState:
 
     @property
     def H(self) -> FloatArray:
-        """History modes H_j, shape (channels, P) (FRACTIONAL.md §4.1), for the next step."""
+        """History modes H_j, shape (channels, P) (docs/fractional.md §4.1), for the next step."""
         return self.Z[:, :_XA]
 
     @property
@@ -517,7 +517,7 @@ class SOEState:
 
 
 def soe_init(kernel: SOEKernel, channels: int) -> SOEState:
-    """Empty memory for ``channels`` signals; the next :func:`soe_step` is t = 0 (FRACTIONAL.md §4.4).
+    """Empty memory for ``channels`` signals; the next :func:`soe_step` is t = 0 (docs/fractional.md §4.4).
 
     Parameters
     ----------
@@ -536,7 +536,7 @@ def soe_init(kernel: SOEKernel, channels: int) -> SOEState:
 
 
 def soe_step(kernel: SOEKernel, state: SOEState, x: npt.ArrayLike) -> tuple[FloatArray, FloatArray, SOEState]:
-    """One step of the online operators: (D^m x, D^(m+1) x) at t_n, RL sense (FRACTIONAL.md §4).
+    """One step of the online operators: (D^m x, D^(m+1) x) at t_n, RL sense (docs/fractional.md §4).
 
     Pure: ``state`` is not modified; the returned arrays are fresh. Cost and memory per step are
     independent of n (a recursion over the P modes per channel, :func:`soe_advance`).
@@ -583,7 +583,7 @@ def soe_step(kernel: SOEKernel, state: SOEState, x: npt.ArrayLike) -> tuple[Floa
 class SOEOperator:
     """Streaming RL operators D^m and D^(m+1), −1 < m < 0, for a vector of channels.
 
-    A thin stateful wrapper around :func:`soe_step` (FRACTIONAL.md §4; PAPER.md §4.2): it holds a
+    A thin stateful wrapper around :func:`soe_step` (docs/fractional.md §4; docs/math.md §4.2): it holds a
     :class:`SOEKernel` and the current :class:`SOEState`.
 
     Parameters
@@ -669,7 +669,7 @@ class SOEOperator:
 
 
 def kernel_relative_error(kernel: SOEKernel, tau: npt.ArrayLike) -> FloatArray:
-    """Relative error |Σ_j w_j e^{−s_j τ}·τ^γ − 1| of the SOE at lags τ (FRACTIONAL.md §3, §8).
+    """Relative error |Σ_j w_j e^{−s_j τ}·τ^γ − 1| of the SOE at lags τ (docs/fractional.md §3, §8).
 
     Parameters
     ----------
@@ -705,7 +705,7 @@ def _causal_convolve(c: FloatArray, x: FloatArray) -> FloatArray:
 
 
 def gl_full_memory(x: npt.ArrayLike, order: float, dt: float) -> FloatArray:
-    """Full-memory Grünwald–Letnikov D^order x at every sample (FRACTIONAL.md §5; Podlubny 1999).
+    """Full-memory Grünwald–Letnikov D^order x at every sample (docs/fractional.md §5; Podlubny 1999).
 
     D^α x(t_n) ≈ h^{−α} Σ_{j=0}^{n} g_j x_{n−j}, g_0 = 1, g_j = g_{j−1}(1 − (α+1)/j). First order;
     RL sense. A negative ``order`` gives the integral of order −order. O(N²): a test reference only.
@@ -747,7 +747,7 @@ def _binom_tail(p: float, u: FloatArray, start: int, step: int, terms: int) -> F
 
 
 def trapezoid_full_memory(x: npt.ArrayLike, nu: float, dt: float) -> FloatArray:
-    """Full-memory product-trapezoid I^ν x (Diethelm, Ford & Freed 2002; FRACTIONAL.md §4.1).
+    """Full-memory product-trapezoid I^ν x (Diethelm, Ford & Freed 2002; docs/fractional.md §4.1).
 
     I_n = h^ν/Γ(ν+2)·[a_{0,n} x_0 + Σ_{k=0}^{n−1} c_k x_{n−k}], c_0 = 1,
     c_k = (k+1)^{ν+1} − 2k^{ν+1} + (k−1)^{ν+1}, a_{0,n} = (n−1)^{ν+1} − (n−ν−1) n^ν, I_0 = 0.

@@ -1,10 +1,10 @@
-"""One AUV as an OS process on Zenoh: the thin shell around ``vehicle.runtime`` (DESIGN.md §3–§5).
+"""One AUV as an OS process on Zenoh: the thin shell around ``vehicle.runtime`` (docs/design.md §3–§5).
 
 The process connects as a client, declares its subscribers and publishers, then its liveliness
 token (which means "ready"), and serves lockstep grants from the coordinator:
 
 * a grant (w, k0, k1, frontier) is simulated once the inbox holds ``frontier[j]`` messages of
-  every other sender j (DESIGN.md §5), so no result depends on Zenoh's timing;
+  every other sender j (docs/design.md §5), so no result depends on Zenoh's timing;
 * during the window every coordination message is published on ``auv/<i>/s`` as it is produced;
 * at the end of the window the recorded rows go out on ``auv/<i>/telemetry`` and an ack on
   ``auv/<i>/ack``; a repeated grant is answered with the same ack.

@@ -1,4 +1,4 @@
-"""DESIGN.md §6: the receive-side channel layer in simulated time (ideal model), and the transport."""
+"""docs/design.md §6: the receive-side channel layer in simulated time (ideal model), and the transport."""
 
 from __future__ import annotations
 
@@ -143,7 +143,7 @@ def test_acoustic_delay_from_distance_and_serialization() -> None:
     box = Inbox(1, RATE, ACOUSTIC, prior={0: 0.0})
     _send(box, 0, 1.0, (500.0, 0.0, 0.0))  # 500 m away from the receiver at the origin
     size = len(encode(PathParam(0, 0, 1.0, 1.0)))
-    delay = 0.005 + (8 + size) * 8 / 4800 + 500 / 1500  # preamble + serialization + flight (CHANNELS.md §1)
+    delay = 0.005 + (8 + size) * 8 / 4800 + 500 / 1500  # preamble, bits, flight (docs/channels.md §1)
     assert links.delay_s(ACOUSTIC.link_model(), 500.0, size, 0.0) == pytest.approx(delay)
     arrive = 1000 + int(-(-delay * RATE // 1))  # first step at or after the arrival
     box.decide(1001, ORIGIN)

@@ -1,4 +1,4 @@
-"""channel.links: delay formula, range and loss models, outages, per-link streams and presets (CHANNELS.md).
+"""channel.links: delay formula, range and loss models, outages, per-link streams, presets (docs/channels.md).
 
 Statistical checks run on fixed seeds, with tolerances of 4 standard errors computed from the sample
 size and, for the Markov models, from the chain's asymptotic variance (fundamental matrix).
@@ -39,7 +39,7 @@ from channel.links import (
     stationary_loss,
 )
 
-# DESERT MCLinkExtended "dummy data" per 5 s step (CHANNELS.md §7.3)
+# DESERT MCLinkExtended "dummy data" per 5 s step (docs/channels.md §7.3)
 DESERT3 = ThreeState(
     p_good_to_medium=0.1, p_good_to_bad=0.3, p_medium_to_good=0.2, p_medium_to_bad=0.3,
     p_bad_to_good=0.24, p_bad_to_medium=0.4,
@@ -89,7 +89,7 @@ def test_delay_matches_hand_computation() -> None:
         expected = 1000.0 / 1500.0 + (8 + n) * 8 / 4800.0  # 0.667 s + serialization of 8 + N bytes
         assert delay_s(m, 1000.0, n, 0.0) == pytest.approx(expected, rel=1e-15, abs=0)
     assert delay_s(m, 1000.0, 24, 0.0) == pytest.approx(0.72, abs=1e-12)
-    # CHANNELS.md §4 worked example: 24 B at 2400 bps over 1 km with a 5 ms preamble ≈ 0.75 s
+    # docs/channels.md §4 worked example: 24 B at 2400 bps over 1 km with a 5 ms preamble ≈ 0.75 s
     ex = LinkModel(preamble_s=0.005, bitrate_bps=2400.0)
     assert delay_s(ex, 1000.0, 24, 0.0) == pytest.approx(0.005 + 0.080 + 2 / 3, abs=1e-12)
     # every term, jitter uniform on [0, jitter_s)
@@ -240,7 +240,7 @@ def test_bernoulli_loss_rate_and_bursts() -> None:
     lost = np.array([not d.delivered for d in _run(LinkModel(loss=Bernoulli(p)), n, 1)])
     assert abs(lost.mean() - p) < 4 * math.sqrt(p * (1 - p) / n)
     b = _bursts(lost)
-    assert mean_burst_length(Bernoulli(p)) == pytest.approx(1 / (1 - p))  # 1.25 (CHANNELS.md §7.1)
+    assert mean_burst_length(Bernoulli(p)) == pytest.approx(1 / (1 - p))  # 1.25 (docs/channels.md §7.1)
     assert abs(b.mean() - 1 / (1 - p)) < 4 * math.sqrt(p) / (1 - p) / math.sqrt(len(b))  # geometric sd
 
 
@@ -279,7 +279,7 @@ def test_three_state_stationary_distribution_and_loss() -> None:
     np.testing.assert_allclose(P.sum(axis=1), 1.0, atol=1e-15)
     pi = stationary_distribution(DESERT3)
     np.testing.assert_allclose(pi, _left_eigvec(P), atol=1e-12)
-    np.testing.assert_allclose(pi, [0.355, 0.326, 0.319], atol=5e-4)  # CHANNELS.md §7.3
+    np.testing.assert_allclose(pi, [0.355, 0.326, 0.319], atol=5e-4)  # docs/channels.md §7.3
     np.testing.assert_allclose(1 / (1 - np.diag(P)), [2.5, 2.0, 1.5625])  # mean sojourns, steps
 
     n = 100_000
@@ -417,7 +417,7 @@ def test_air_and_ideal_sound_speeds_only_when_asked() -> None:
 
 
 # --------------------------------------------------------------------------------------------------
-# presets (CHANNELS.md §10)
+# presets (docs/channels.md §10)
 
 
 def test_presets_match_channels_md() -> None:

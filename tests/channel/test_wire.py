@@ -1,4 +1,4 @@
-"""DESIGN.md §4: the coordination message on the wire — golden bytes and strict decoding."""
+"""docs/design.md §4: the coordination message on the wire — golden bytes and strict decoding."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The formation engine: N = 1 reproduces the single-vehicle run exactly; coordination converges on
 the ideal channel; law (B) holds the triangle on a circle where law (A) keeps the steady s̃ that
-PAPER.md §7.3 predicts in closed form; same seed, same arrays."""
+docs/math.md §7.3 predicts in closed form; same seed, same arrays."""
 
 from __future__ import annotations
 
@@ -86,7 +86,7 @@ def _circle_scenario(scenarios_dir: Path, law: str, k_delta: float, s_f: dict[in
 
 @pytest.mark.parametrize("law", ["A", "B"])
 def test_law_b_holds_the_triangle_where_law_a_keeps_a_steady_s_tilde(scenarios_dir: Path, law: str) -> None:
-    """PAPER.md §7.3: under (A) a follower holds ṡ_f = ṡ_l only with k_Δ tanh(s̃) = U_l,d (ρ_f/ρ_0 − 1).
+    """docs/math.md §7.3: under (A) a follower holds ṡ_f = ṡ_l only with k_Δ tanh(s̃) = U_l,d (ρ_f/ρ_0 − 1).
 
     With k_Δ = 5 (time constant ρ_0/k_Δ = 12 s instead of 60 s, so the test is short) that is
     s̃ = atanh(0.0432) for the outer follower and atanh(−0.0398) for the inner one. The followers

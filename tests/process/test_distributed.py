@@ -1,4 +1,4 @@
-"""The distributed engine over real localhost Zenoh (DESIGN.md §3, §5, §7).
+"""The distributed engine over real localhost Zenoh (docs/design.md §3, §5, §7).
 
 * a lockstep distributed run and an in-process run of the same scenario give bit-identical
   trajectories;

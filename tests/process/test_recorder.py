@@ -1,4 +1,4 @@
-"""The recorder process and its run log (DESIGN.md §3, §8; STYLE.md §12; coordinator/runlog.py).
+"""The recorder process and its run log (docs/design.md §3, §8; STYLE.md §12; coordinator/runlog.py).
 
 Over a real in-process Zenoh router on ``tcp/127.0.0.1:0`` (ZENOH.md §14), with the recorder as a
 separate OS process:

@@ -238,7 +238,7 @@ def _verdict(claims: list[dict[str, str]], cid: str) -> str:
 
 
 def test_claim_ndo_improves_after_100s_is_not_reproduced() -> None:
-    claims = paper_claims(_runs(ndo_err=(0.03, 0.02, 0.005)))  # like PAPER.md §13.1
+    claims = paper_claims(_runs(ndo_err=(0.03, 0.02, 0.005)))  # like docs/math.md §13.1
     assert _verdict(claims, "c") == "not reproduced"
     md = comparison_markdown(_runs(ndo_err=(0.03, 0.02, 0.005)))
     line = next(x for x in md.splitlines() if x.startswith("- **(c)"))

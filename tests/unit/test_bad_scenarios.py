@@ -1,4 +1,4 @@
-"""DESIGN.md §9–10: a malformed scenario is refused with one clear line, and nothing runs.
+"""docs/design.md §9–10: a malformed scenario is refused with one clear line, and nothing runs.
 
 Every file of ``tests/bad_scenarios/`` starts with ``# expect: <text>``, a part of the error it must
 produce (usually the key path). ``shoal run`` on it must exit with status 2, print exactly one line

@@ -1,4 +1,4 @@
-"""PAPER.md §6: ISMC signs (eq. 27), V̇_d by backward difference, adaptive Φ̂, closed loop."""
+"""docs/math.md §6: ISMC signs (eq. 27), V̇_d by backward difference, adaptive Φ̂, closed loop."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""PAPER.md §7.2–§7.3 and §9: the coordination error, the follower speed laws and the path plan."""
+"""docs/math.md §7.2–§7.3 and §9: the coordination error, the follower speed laws and the path plan."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def test_follower_behind_speeds_up_ahead_slows_down() -> None:
 def test_law_a_is_eq34_and_law_b_scales_by_the_path_speed_ratio() -> None:
     assert follower_speed(0.3, 2.5, 65.19, 60.0, A) == pytest.approx(2.5 + math.tanh(0.3))
     assert follower_speed(0.3, 2.5, 65.19, 60.0, B) == pytest.approx((2.5 + math.tanh(0.3)) * 65.19 / 60.0)
-    # at s̃ = 0, law (B) asks the radius-proportional speeds of PAPER.md §9: 2.716 and 2.301 m/s
+    # at s̃ = 0, law (B) asks the radius-proportional speeds of docs/math.md §9: 2.716 and 2.301 m/s
     assert follower_speed(0.0, 2.5, math.hypot(65, 5), 60.0, B) == pytest.approx(2.716, abs=5e-4)
     assert follower_speed(0.0, 2.5, math.hypot(55, 5), 60.0, B) == pytest.approx(2.301, abs=5e-4)
 

@@ -1,6 +1,6 @@
-"""Tests of the online fractional operators (vehicle/fractional.py) against FRACTIONAL.md §3–§9.
+"""Tests of the online fractional operators (vehicle/fractional.py) against docs/fractional.md §3–§9.
 
-Tolerances are about 3× the error measured for the scheme (FRACTIONAL.md §8), on t ∈ [1, T] with
+Tolerances are about 3× the error measured for the scheme (docs/fractional.md §8), on t ∈ [1, T] with
 the §6 metric: pointwise relative error for t², max|error|/max|reference| for the other channels,
 absolute error where the reference is identically zero. Measured values are quoted beside each
 tolerance (h = 0.01 unless stated).
@@ -34,7 +34,7 @@ from vehicle.fractional import (
 
 SQPI = math.sqrt(math.pi)
 H = 0.01  # s, step of the closed-form tests
-T_END = 100.0  # s, window [1, T_END]; FRACTIONAL.md §6 uses 300 s, the maxima sit near t = 1
+T_END = 100.0  # s, window [1, T_END]; docs/fractional.md §6 uses 300 s, the maxima sit near t = 1
 CHANNELS = ("t^2", "sin", "cos", "exp(-t)", "1")
 
 
@@ -59,7 +59,7 @@ def run_soe(x: np.ndarray, m: float, h: float, t_end: float) -> tuple[np.ndarray
 
 
 def bdf2_rl_full_memory(x: np.ndarray, nu: float, h: float) -> np.ndarray:
-    """FRACTIONAL.md §4.2 with the full-memory trapezoid: BDF2 of I^ν(x − x_0) + singular term."""
+    """docs/fractional.md §4.2 with the full-memory trapezoid: BDF2 of I^ν(x − x_0) + singular term."""
     t = np.arange(x.shape[0]) * h
     j = trapezoid_full_memory(x - x[0], nu, h)
     c = np.zeros_like(j)
@@ -77,7 +77,7 @@ def signals(t: np.ndarray) -> np.ndarray:
 
 
 def closed_forms(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """I^{1/2}, RL D^{1/2} and Caputo D^{1/2} of ``signals`` (FRACTIONAL.md §7), t > 0."""
+    """I^{1/2}, RL D^{1/2} and Caputo D^{1/2} of ``signals`` (docs/fractional.md §7), t > 0."""
     z = np.sqrt(2 * t / np.pi)
     S, C = fresnel(z)  # scipy returns (S, C) in that order
     r2 = math.sqrt(2.0)
@@ -108,7 +108,7 @@ def closed_forms(t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def metric(value: np.ndarray, ref: np.ndarray, relative_cols: tuple[int, ...] = (0,)) -> np.ndarray:
-    """FRACTIONAL.md §6 error per channel: pointwise relative for ``relative_cols``, else
+    """docs/fractional.md §6 error per channel: pointwise relative for ``relative_cols``, else
     max|err|/max|ref|, or the absolute error where the reference is identically zero."""
     err = np.abs(value - ref)
     out = np.empty(ref.shape[1])
@@ -140,7 +140,7 @@ def base_run() -> dict[str, np.ndarray]:
 
 
 def test_worked_example_parameters() -> None:
-    """FRACTIONAL.md §3.5 worked example: γ = 0.5, ε = 1e-9, δ = 0.001, T = 300.001."""
+    """docs/fractional.md §3.5 worked example: γ = 0.5, ε = 1e-9, δ = 0.001, T = 300.001."""
     k = SOEKernel.build(-0.5, 0.001, 300.001, 1e-9)
     assert k.h_u == pytest.approx(0.43171, abs=5e-6)
     assert k.u_hi == pytest.approx(9.8901, abs=5e-5)
@@ -163,7 +163,7 @@ def test_step_and_upper_cut(eps: float, h_u: float, q_inv: float) -> None:
     assert k.u_hi == pytest.approx(math.log(q_inv / 0.01), abs=1e-4)
 
 
-P_TABLE = {  # FRACTIONAL.md §3.5: (δ, T) → P for ε = 1e-6, 1e-9, 1e-12
+P_TABLE = {  # docs/fractional.md §3.5: (δ, T) → P for ε = 1e-6, 1e-9, 1e-12
     (0.01, 300.0): (37, 64, 98),
     (0.01, 3000.0): (41, 70, 105),
     (0.001, 300.0): (41, 70, 105),
@@ -443,7 +443,7 @@ def observed_orders(errors: np.ndarray) -> np.ndarray:
     return np.log2(errors[:-1] / errors[1:])
 
 
-# expected orders per channel (t², sin, cos, e^{−t}, √t), FRACTIONAL.md §9
+# expected orders per channel (t², sin, cos, e^{−t}, √t), docs/fractional.md §9
 EXPECTED = {
     "trap": (2.0, 2.0, 2.0, 2.0, 1.5),
     "bdf2": (2.0, 2.0, 2.0, 2.0, 1.5),
@@ -644,7 +644,7 @@ def test_bad_shapes() -> None:
 
 
 def test_no_transport_imports() -> None:
-    """The numerics import neither zenoh nor msgpack (DESIGN.md §2); fresh interpreter."""
+    """The numerics import neither zenoh nor msgpack (docs/design.md §2); fresh interpreter."""
     code = "import sys, vehicle.fractional; print(sorted({'zenoh', 'msgpack'} & set(sys.modules)))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

@@ -1,4 +1,4 @@
-"""PAPER.md §2.3–§3.4: path-frame error, its exact dynamics, ILOS signs, analytic nav-angle rates."""
+"""docs/math.md §2.3–§3.4: path-frame error, its exact dynamics, ILOS signs, analytic nav-angle rates."""
 
 from __future__ import annotations
 

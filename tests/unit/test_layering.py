@@ -1,4 +1,4 @@
-"""DESIGN.md §2: the numerics import no transport, and imports point channel ← vehicle ← coordinator."""
+"""docs/design.md §2: the numerics import no transport, and imports point channel ← vehicle ← coordinator."""
 
 from __future__ import annotations
 

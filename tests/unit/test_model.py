@@ -1,4 +1,4 @@
-"""PAPER.md §1: kinematics, dynamics signs (against Kirchhoff's equations), lumped term, RK4."""
+"""docs/math.md §1: kinematics, dynamics signs (against Kirchhoff's equations), lumped term, RK4."""
 
 from __future__ import annotations
 
@@ -137,7 +137,7 @@ def test_disturbance_phases_switch_at_start_times() -> None:
         ]
     )
     assert d(49.999)[0] == 1.0
-    assert d(50.0)[0] == 2.0  # "t < 50" belongs to phase 1, t = 50 to phase 2 (PAPER.md §12.5)
+    assert d(50.0)[0] == 2.0  # "t < 50" belongs to phase 1, t = 50 to phase 2 (docs/math.md §12.5)
     assert d(100.0) == (0.0, 0.0, 0.0, 100.0, 0.0)
 
 

@@ -1,4 +1,4 @@
-"""PAPER.md §2.1, §2.2, §2.6, §8, §9: path geometry against closed forms and finite differences."""
+"""docs/math.md §2.1, §2.2, §2.6, §8, §9: path geometry against closed forms and finite differences."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def test_scurve_ranges() -> None:
     assert min(rho) == pytest.approx(math.sqrt(9.25), rel=1e-6) and max(rho) == pytest.approx(
         math.sqrt(18.25)
     )
-    assert -0.166 < min(theta) < -0.164 and -0.118 < max(theta) < -0.116  # PAPER.md §9
+    assert -0.166 < min(theta) < -0.164 and -0.118 < max(theta) < -0.116  # docs/math.md §9
 
 
 @pytest.mark.parametrize("path", PATHS, ids=lambda p: type(p).__name__)
@@ -114,7 +114,7 @@ def test_offset_on_circle_gives_paper_radii() -> None:
     circle = Circle(radius=60.0, anchor=(0.0, 0.0, 0.0))
     outer = OffsetPath(circle, (-5.0, -5.0, 0.0))  # F1: port of a starboard turn = outside
     inner = OffsetPath(circle, (-5.0, 5.0, 0.0))
-    assert outer.geometry(1.0).rho == pytest.approx(math.hypot(65.0, 5.0), rel=1e-9)  # 65.19, PAPER.md §9
+    assert outer.geometry(1.0).rho == pytest.approx(math.hypot(65.0, 5.0), rel=1e-9)  # 65.19, docs/math.md §9
     assert inner.geometry(1.0).rho == pytest.approx(math.hypot(55.0, 5.0), rel=1e-9)  # 55.23
     assert outer.geometry(1.0).dpsi_ds == pytest.approx(1.0, abs=1e-6)
 

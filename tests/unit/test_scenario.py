@@ -1,4 +1,4 @@
-"""DESIGN.md §9: strict scenarios. Bad input names the key path and what is allowed."""
+"""docs/design.md §9: strict scenarios. Bad input names the key path and what is allowed."""
 
 from __future__ import annotations
 
@@ -155,7 +155,7 @@ def test_the_paper_scenarios_have_no_actuator_limits(scenarios_dir: Path, name: 
     from coordinator.engine import make_agent_config, member_configs
 
     sc = load(scenarios_dir / f"{name}.toml")
-    assert sc.actuators.tau_max is None  # PAPER.md §11 row 33: no saturation
+    assert sc.actuators.tau_max is None  # docs/math.md §11 row 33: no saturation
     assert make_agent_config(sc, "fosmo").tau_max is None
     assert all(m.agent.tau_max is None for m in member_configs(sc, "fosmo"))
     assert "actuators" not in to_toml(sc)  # the resolved scenario of a paper run is unchanged
@@ -176,7 +176,7 @@ def test_actuator_limits_bound_the_applied_torque(scenarios_dir: Path) -> None:
     """A 2 s formation start-up: unlimited, |τ| exceeds the limits; limited, it never does."""
     from coordinator.engine import run_formation
 
-    limits = (800.0, 300.0, 600.0)  # N, N·m, N·m: below the start-up peaks (PAPER.md §12.5)
+    limits = (800.0, 300.0, 600.0)  # N, N·m, N·m: below the start-up peaks (docs/math.md §12.5)
     base = ["run.duration=2", "run.observers=['ndo']"]
     free = run_formation(load(scenarios_dir / "case2.toml", base))
     held = run_formation(load(scenarios_dir / "case2.toml", [*base, f"actuators.tau_max={list(limits)}"]))
