@@ -1,4 +1,4 @@
-"""Benchmark: how fast a distributed run notices and survives faults (issue 6; not a test).
+"""Benchmark: how fast a distributed run notices and survives faults (not a test).
 
     .venv/bin/python bench/bench_faults.py [--trials 5] [--duration 12] [--out DIR]
 

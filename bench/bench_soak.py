@@ -1,4 +1,4 @@
-"""Soak benchmark: resident memory of every process of a long distributed run (issue 6; not a test).
+"""Soak benchmark: resident memory of every process of a long distributed run (not a test).
 
     .venv/bin/python bench/bench_soak.py [--duration 3600] [--scenario case2] [--out DIR]
                                          [--interval 2] [--flat-mib 5] [--flat-pct 5]

@@ -7,8 +7,9 @@ follower's estimate of a neighbour's parameter is the last delivered value extra
 nominal rate (or held), and its age of information is reported.
 
 Time is counted in integer control steps (t_k = k / rate), so delivery decisions never depend on
-floating-point rounding and are identical in every engine. This issue ships the ``ideal`` model
-(every message delivered one step after sending); delay and loss models come with docs/channels.md.
+floating-point rounding and are identical in every engine. The ``ideal`` model delivers every
+message one step after sending; the ``acoustic`` one applies the link models of ``channel.links``
+(delay, loss, range, outages, topology; docs/channels.md).
 """
 
 from __future__ import annotations

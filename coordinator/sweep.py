@@ -1,4 +1,4 @@
-"""Parameter sweeps: ``shoal sweep SWEEP.toml`` (docs/design.md §7, issue 5 item 5).
+"""Parameter sweeps: ``shoal sweep SWEEP.toml`` (docs/design.md §7).
 
 A sweep is a grid over any scenario keys (loss probability × delay × burst length × comm period ×
 seeds, …). Every grid point is one formation run of the base scenario with the ``[set]`` overrides

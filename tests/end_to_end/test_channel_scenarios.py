@@ -1,5 +1,6 @@
-"""Issue 5 on the in-process engine: the ideal_v1 preset reproduces the ideal channel, the channel's
-realisation is the same for every controller variant, per-link metrics add up, bad specs are refused."""
+"""The acoustic channel on the in-process engine: the ideal_v1 preset reproduces the ideal channel,
+the channel's realisation is the same for every controller variant, per-link metrics add up, bad
+specs are refused."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Faults and intruders in a real distributed run (issue 6; docs/design.md §3, §4, §10; RELIABILITY.md).
+"""Faults and intruders in a real distributed run (docs/design.md §3, §4, §10; RELIABILITY.md).
 
 Every test starts ``shoal run`` as an OS process with its router on 127.0.0.1, and acts on it
 from outside: it kills a vehicle, the leader or the recorder with SIGKILL, or it joins the bus as
