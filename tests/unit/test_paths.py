@@ -20,6 +20,11 @@ from vehicle.paths import (
 )
 
 PATHS = [Helix(), SCurve(), Circle(radius=60.0, anchor=(10.0, -5.0, 75.0), s0=150.0, heading0=0.4)]
+OFFSETS = [  # the analytic η'' of docs/math.md §2.6 against finite differences of η' (and its angles)
+    OffsetPath(SCurve(), (-5.0, -5.0, 1.0)),
+    OffsetPath(Helix(), (2.0, 3.0, -4.0)),
+    OffsetPath(Circle(radius=60.0, anchor=(0.0, 0.0, 10.0)), (-5.0, 5.0, 0.0)),
+]
 
 
 def test_helix_derived_values() -> None:
@@ -42,7 +47,11 @@ def test_scurve_ranges() -> None:
     assert -0.166 < min(theta) < -0.164 and -0.118 < max(theta) < -0.116  # docs/math.md §9
 
 
-@pytest.mark.parametrize("path", PATHS, ids=lambda p: type(p).__name__)
+@pytest.mark.parametrize(
+    "path",
+    PATHS + OFFSETS,
+    ids=lambda p: type(p).__name__ + getattr(p, "base", type("", (), {})).__class__.__name__,
+)
 def test_derivatives_match_finite_differences(path) -> None:
     h = 1e-5
     for s in (0.3, 7.0, 160.0):
