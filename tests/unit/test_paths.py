@@ -50,7 +50,7 @@ def test_scurve_ranges() -> None:
 @pytest.mark.parametrize(
     "path",
     PATHS + OFFSETS,
-    ids=lambda p: type(p).__name__ + getattr(p, "base", type("", (), {})).__class__.__name__,
+    ids=["helix", "scurve", "circle", "offset-scurve", "offset-helix", "offset-circle"],
 )
 def test_derivatives_match_finite_differences(path) -> None:
     h = 1e-5
