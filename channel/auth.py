@@ -10,9 +10,9 @@ message a shoal process publishes on ``shoal/<run>/**`` carries, in its attachme
 the extra bytes and the payload, each length-prefixed, so no byte can move between fields. The
 counter counts the messages of one publisher on one key from 1, so a receiver refuses a replayed
 copy of an authentic message: each key has exactly one publisher in a run, and Zenoh delivers the
-messages of one publisher in order (ZENOH.md §12). The key is 32 random bytes per run, handed to
+messages of one publisher in order (docs/zenoh.md §12). The key is 32 random bytes per run, handed to
 the children in the environment (``SHOAL_RUN_KEY``, hex) like the Zenoh credentials, never on a
-command line (ZENOH.md §13).
+command line (docs/zenoh.md §13).
 
 A rejected message is counted by reason and dropped; it never stops a process (docs/design.md §4).
 """

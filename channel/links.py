@@ -496,7 +496,7 @@ def decide(
 
 
 # --------------------------------------------------------------------------------------------------
-# randomness (docs/channels.md §12, STYLE.md §10)
+# randomness (docs/channels.md §12)
 
 
 def link_rng(seed: int, src: int, dst: int) -> np.random.Generator:

@@ -1,11 +1,11 @@
-"""The Transport interface with its in-memory and Zenoh implementations (docs/design.md §2, STYLE.md §8).
+"""The Transport interface with its in-memory and Zenoh implementations (docs/design.md §2).
 
 A transport moves opaque payloads (bytes) between publishers and subscribers by key; it knows
 nothing of simulated time, delays or loss, which the receive-side channel layer
 (``channel.emulation``) applies. The in-memory transport delivers synchronously, in publication
 order, to subscribers in subscription order, which makes the in-process engine deterministic.
-The Zenoh transport publishes reliably with blocking congestion control (ZENOH.md rule 2) and
-calls subscribers on Zenoh's threads: a callback must only enqueue (ZENOH.md §9).
+The Zenoh transport publishes reliably with blocking congestion control (docs/zenoh.md rule 2) and
+calls subscribers on Zenoh's threads: a callback must only enqueue (docs/zenoh.md §9).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ class Transport(Protocol):
     def subscribe(self, key_expr: str, callback: Callback) -> None: ...
 
     def wait_subscribed(self, key: str, timeout: float) -> bool:
-        """True once at least one subscriber would receive ``key`` (no startup loss, ZENOH.md §8)."""
+        """True once at least one subscriber would receive ``key`` (no startup loss, docs/zenoh.md §8)."""
         ...
 
     def close(self) -> None: ...

@@ -1,6 +1,6 @@
 """The coordination message on the wire: msgpack, a schema version, strict validation.
 
-The only module of shoal that imports msgpack (docs/design.md §4, STYLE.md §7). A coordination message
+The only module of shoal that imports msgpack (docs/design.md §4). A coordination message
 carries **only** the sender's path parameter s_i plus a header: sender index, sequence number and
 the simulated time of sending (s). Encoding uses a fixed key order, so the bytes are stable and
 pinned by golden-byte tests; decoding rejects anything unexpected with ``WireError``.

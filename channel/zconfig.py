@@ -1,9 +1,9 @@
-"""Zenoh session configurations for shoal (ZENOH.md §1–§3, §6, §13).
+"""Zenoh session configurations for shoal (docs/zenoh.md §1–§3, §6, §13).
 
 Loopback only, multicast and gossip scouting off, no scouting delay; the coordinator's session is
 the router (on ``tcp/127.0.0.1:0``, port read back from the admin space) and every other process
 is a client of it. Clients get a 1 s lease so that a dead or hung process is noticed within about a
-second. Everything that matters is published reliably with blocking congestion control (ZENOH.md
+second. Everything that matters is published reliably with blocking congestion control (docs/zenoh.md
 rule 2): only the channel model may lose messages.
 """
 
@@ -72,7 +72,7 @@ def listen_locators(session: zenoh.Session) -> list[str]:
 
 
 def reliable_publisher(session: zenoh.Session, key: str, bulk: bool = False) -> zenoh.Publisher:
-    """A publisher that blocks rather than drops (ZENOH.md §4): REAL_TIME priority for clock,
+    """A publisher that blocks rather than drops (docs/zenoh.md §4): REAL_TIME priority for clock,
     control and coordination; DATA for bulk telemetry and for what must not overtake it (a
     vehicle's ack follows its window's telemetry: one priority keeps them in order)."""
     return session.declare_publisher(
@@ -84,7 +84,7 @@ def reliable_publisher(session: zenoh.Session, key: str, bulk: bool = False) -> 
 
 def is_matched(pub: zenoh.Publisher) -> bool:
     """Whether at least one subscriber matches: ``matching_status.matching``, never ``bool(...)``
-    (ZENOH.md §7; the type stub wrongly says ``bool``)."""
+    (docs/zenoh.md §7; the type stub wrongly says ``bool``)."""
     return bool(pub.matching_status.matching)  # type: ignore[attr-defined]
 
 

@@ -1,6 +1,6 @@
 """The distributed engine: one OS process per AUV over Zenoh, a recorder, and this coordinator.
 
-docs/design.md §3–§5, ZENOH.md §2, §8, §10–§12. The coordinator opens the router (or joins one with
+docs/design.md §3–§5, docs/zenoh.md §2, §8, §10–§12. The coordinator opens the router (or joins one with
 ``connect``), starts the recorder and the vehicles with ``subprocess`` (never fork), waits for
 their liveliness tokens, drives the lockstep clock, supervises, stops everyone and reads the
 trajectories back from the run log. Children's output goes to ``RUN_DIR/logs/<role>.log``.
@@ -9,7 +9,7 @@ A lockstep run gives the same trajectories as the in-process engine bit for bit:
 same ``VehicleRuntime`` over the same windows, and a vehicle simulates a window only once it holds
 every message of the window's frontier.
 
-Security (docs/design.md §10, ZENOH.md §13): the embedded router listens on 127.0.0.1 only and admits
+Security (docs/design.md §10, docs/zenoh.md §13): the embedded router listens on 127.0.0.1 only and admits
 only clients with the run's credentials, a random user and password made at launch; every message
 carries an HMAC under a random per-run key (``channel.auth``). Both reach the children in their
 environment (``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``, ``SHOAL_RUN_KEY``), never on a command
@@ -120,7 +120,7 @@ class Credentials:
 
 
 def _router_config(creds: Credentials, secret_dir: Path) -> zenoh.Config:
-    """The embedded router: loopback, and only ``creds.user`` may connect (usrpwd, ZENOH.md §13)."""
+    """The embedded router: loopback, and only ``creds.user`` may connect (usrpwd, docs/zenoh.md §13)."""
     dictionary = secret_dir / "credentials"
     fd = os.open(dictionary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w", encoding="utf-8") as f:

@@ -6,11 +6,11 @@
 hold a JSON object, at least run_id, scenario_toml, fields, vehicles, rate and versions. The
 recorder stores it and checks only that its run_id matches. Credentials come from the environment
 (``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``, and the run's message key ``SHOAL_RUN_KEY``),
-never from the command line (ZENOH.md §13). A sample without a valid authentication tag
+never from the command line (docs/zenoh.md §13). A sample without a valid authentication tag
 (``channel.auth``) is kept apart in the log, with the reason (``runlog``), and never read as data.
 ``--out`` must not exist yet: a run log is never overwritten.
 
-The recorder only listens (STYLE.md §12). It opens a client session, subscribes to
+The recorder only listens. It opens a client session, subscribes to
 ``shoal/<run>/**`` and to the run's liveliness tokens (with history). It declares its own token
 ``alive/recorder`` last, once the log's header is on disk, so the token means "ready". Zenoh
 callbacks only put (wall time, key, payload, attachment) on a ``queue.SimpleQueue``. The main
@@ -32,7 +32,7 @@ It ends:
   the same, without the wait, when the router has been unreachable for 1 s or when no
   coordinator token has appeared 30 s after startup;
 * on SIGTERM or SIGINT: within 50 ms it closes the session, finishes the file and exits 0. The
-  signal handler only sets a flag (``_Signals``), unlike ZENOH.md §10: an interrupt raised inside
+  signal handler only sets a flag (``_Signals``), unlike docs/zenoh.md §10: an interrupt raised inside
   the MCAP writer would corrupt the file.
 
 Any other failure prints its traceback, finishes the file if it can, and exits 1. The file is

@@ -17,8 +17,8 @@ prints why, reports it on ``auv/<i>/status`` and exits 5; the coordinator decide
 others go on (``run.on_vehicle_loss``).
 
 It exits when the coordinator says stop or abort, when the coordinator's liveliness token goes
-away or the router disappears (within about 2 s, ZENOH.md §11), and on SIGTERM/SIGINT. Zenoh
-callbacks only enqueue; all work happens on the main thread (ZENOH.md §9).
+away or the router disappears (within about 2 s, docs/zenoh.md §11), and on SIGTERM/SIGINT. Zenoh
+callbacks only enqueue; all work happens on the main thread (docs/zenoh.md §9).
 """
 
 from __future__ import annotations

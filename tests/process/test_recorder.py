@@ -1,6 +1,6 @@
-"""The recorder process and its run log (docs/design.md §3, §8; STYLE.md §12; coordinator/runlog.py).
+"""The recorder process and its run log (docs/design.md §3, §8; coordinator/runlog.py).
 
-Over a real in-process Zenoh router on ``tcp/127.0.0.1:0`` (ZENOH.md §14), with the recorder as a
+Over a real in-process Zenoh router on ``tcp/127.0.0.1:0`` (docs/zenoh.md §14), with the recorder as a
 separate OS process:
 
 * it records exactly what was published (byte-equal telemetry, counts per key, attachments,
@@ -140,7 +140,7 @@ def _assert_telemetry_equal(got: dict[str, np.ndarray], want: np.ndarray) -> Non
 
 @pytest.fixture
 def router() -> Iterator[tuple[zenoh.Session, str]]:
-    """An in-process router on an OS-assigned loopback port (ZENOH.md §14), always closed."""
+    """An in-process router on an OS-assigned loopback port (docs/zenoh.md §14), always closed."""
     s = zenoh.open(local_config("router", listen=["tcp/127.0.0.1:0"], adminspace=True, lease_ms=None))
     try:
         yield s, listen_locators(s)[0]

@@ -1,4 +1,4 @@
-"""One test suite, both Transport implementations (STYLE.md §8): in-memory and real localhost Zenoh."""
+"""One test suite, both Transport implementations: in-memory and real localhost Zenoh."""
 
 from __future__ import annotations
 
