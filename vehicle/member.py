@@ -204,22 +204,9 @@ def run_window(
             rho_0 = path_geometry(nominal, s).rho if law_b else 1.0
             u_d = follower_speed(s_tilde, u_lead, geom.rho, rho_0, formation)
         x_next, s_next, a_next, b_next, vh, gh, om, ctrl_next, guid, tau, G_meas, tau_d = agent_step(
-            k,
-            x,
-            s,
-            alpha_hat,
-            beta_hat,
-            v_hat,
-            G_hat,
-            omega_hat,
-            frac,
-            ctrl,
-            geom,
-            u_d,
-            tau_d,
-            agent,
-            scratch,
-        )
+            k, x, s, alpha_hat, beta_hat, v_hat, G_hat, omega_hat, frac, ctrl, geom, u_d, tau_d,
+            agent, scratch,
+        )  # fmt: skip
         for i in range(3):
             a = abs(tau[i])
             if a > tmax[i]:

@@ -14,6 +14,7 @@ import pytest
 
 from coordinator.engine import RunFailed, run_formation
 from coordinator.scenario import load
+from vehicle import compiled
 
 DIVERGE = "vehicles.2.initial_velocity=[1000.0, 0.0, 0.0, 0.0, 0.0]"
 
@@ -41,8 +42,9 @@ def test_with_abort_divergence_fails_the_run(scenarios_dir: Path) -> None:
 
 
 def test_overflow_in_the_arithmetic_is_divergence_too(scenarios_dir: Path) -> None:
-    """An overflow gives inf in the compiled IEEE arithmetic (Python would raise OverflowError):
-    the state stops being finite and the vehicle is stopped at the first recorded step after it."""
+    """An overflow gives inf in the compiled IEEE arithmetic, and the vehicle is stopped at the first
+    recorded step after it; interpreted (``SHOAL_JIT=0``), Python raises OverflowError at once."""
     sc = load(scenarios_dir / "case2.toml", ["run.duration=1", DIVERGE.replace("1000.0", "1e10")])
     (loss,) = run_formation(sc).lost
-    assert loss.vehicle == "f2" and "state not finite" in loss.reason and loss.t_s < 0.02
+    why = "state not finite" if compiled.JIT else "OverflowError"
+    assert loss.vehicle == "f2" and why in loss.reason and loss.t_s < 0.02
