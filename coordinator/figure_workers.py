@@ -6,22 +6,23 @@ a run. :class:`FigureWorkers` starts its processes when a run starts, so that th
 matplotlib overlaps the simulation, and draws each figure in whichever worker is free. The
 trajectories go to the workers through ``.npz`` files in a private temporary directory, written
 once per figure set: nothing large is pickled. Processes are spawned, never forked (the
-coordinator may hold Zenoh's threads).
+coordinator may hold Zenoh's threads), and end with their parent (``coordinator.parallel``).
 """
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import os
 import shutil
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Future
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 import numpy as np
+
+from coordinator.parallel import spawn_pool
 
 Figure = tuple[Callable[..., Path], tuple[Any, ...]]  # (plot function -> PNG path, its arguments)
 
@@ -57,8 +58,7 @@ class FigureWorkers:
 
     def __init__(self, jobs: int | None = None) -> None:
         self.jobs = max(1, jobs or os.cpu_count() or 1)
-        ctx = mp.get_context("spawn")
-        self._pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=ctx)
+        self._pool = spawn_pool(self.jobs)  # spawned, and they end with this process
         self._tmp = Path(tempfile.mkdtemp(prefix="shoal-figures-"))
         self._sets = 0
         for _ in range(self.jobs):

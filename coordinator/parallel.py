@@ -1,7 +1,9 @@
 """Independent runs in parallel processes, with their progress merged into one callback.
 
-Processes are spawned (never forked), so nothing of the parent (open sessions, threads) leaks in.
-A worker's exception is re-raised in the parent as soon as that worker ends.
+Processes are spawned (never forked), so nothing of the parent (open sessions, threads) leaks in,
+and they end with their parent: an idle worker of a ``ProcessPoolExecutor`` waits on a pipe whose
+write end it holds itself, so a parent killed with SIGKILL would otherwise leave it waiting
+forever. A worker's exception is re-raised in the parent as soon as that worker ends.
 """
 
 from __future__ import annotations
@@ -9,6 +11,8 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue
+import threading
+import time
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, TypeVar
@@ -22,7 +26,11 @@ def bind(progress: NamedProgress | None, name: str) -> Callable[[float, float], 
     return None if progress is None else (lambda done, total: progress(name, done, total))
 
 
-def _call(fn: Callable[..., R], args: tuple[Any, ...], name: str, q: Any) -> R:
+_progress: Any = None  # a worker's queue of (name, done, total) to the parent, set by _start
+
+
+def _call(fn: Callable[..., R], args: tuple[Any, ...], name: str) -> R:
+    q = _progress
     return fn(*args, progress=lambda done, total: q.put((name, done, total)))
 
 
@@ -34,6 +42,28 @@ def _drain(q: Any, progress: NamedProgress | None) -> None:
             return
         if progress is not None:
             progress(name, done, total)
+
+
+def _start(parent: int, progress: Any) -> None:
+    """Worker initializer: keep the progress queue, and end this process once ``parent`` is gone
+    (a daemon thread watching the parent id)."""
+    global _progress
+    _progress = progress
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="end-with-parent", daemon=True).start()
+
+
+def spawn_pool(jobs: int, progress: Any = None) -> ProcessPoolExecutor:
+    """A pool of ``jobs`` spawned worker processes that end with this one (see the module
+    docstring); ``progress``, a queue of the spawn context, is handed to every worker at its start
+    (a queue can only reach a process that way, not as a task's argument)."""
+    ctx = mp.get_context("spawn")
+    return ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_start, initargs=(os.getpid(), progress))
 
 
 def run_parallel(
@@ -49,11 +79,10 @@ def run_parallel(
     jobs = min(jobs or os.cpu_count() or 1, len(tasks))
     if jobs <= 1:
         return {name: fn(*args, progress=bind(progress, name)) for name, args in tasks.items()}
-    ctx = mp.get_context("spawn")
-    with ctx.Manager() as manager, ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-        q = manager.Queue()
+    q = mp.get_context("spawn").Queue()  # no manager process: nothing outlives a killed parent
+    with spawn_pool(jobs, q) as pool:
         futs: dict[Future[R], str] = {
-            pool.submit(_call, fn, args, name, q): name for name, args in tasks.items()
+            pool.submit(_call, fn, args, name): name for name, args in tasks.items()
         }
         pending = set(futs)
         while pending:

@@ -4,7 +4,8 @@
   trajectories;
 * run.json names every process; none is left behind;
 * SIGTERM of ``shoal run`` stops every child within 5 s and leaves a readable partial log;
-* kill -9 of the coordinator: every vehicle and the recorder exit within 2 s.
+* kill -9 of the coordinator: every vehicle and the recorder exit within 2 s, and so does every
+  other process it started (the figure workers).
 """
 
 from __future__ import annotations
@@ -46,6 +47,22 @@ def _wait_gone(pids: list[int], timeout: float) -> list[int]:
             return []
         time.sleep(0.02)
     return [p for p in pids if _alive(p)]
+
+
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc/<pid>/task/*/children), children first."""
+    out: list[int] = []
+    todo = [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                kids = [int(c) for c in (task / "children").read_text().split()]
+            except (FileNotFoundError, ProcessLookupError):
+                continue
+            out += kids
+            todo += kids
+    return out
 
 
 def test_distributed_lockstep_equals_inprocess_bit_for_bit(scenarios_dir: Path, tmp_path: Path) -> None:
@@ -121,7 +138,8 @@ def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path, sig
     p, out = _start_run(tmp_path, 300)
     try:
         run = _wait_running(p, out)
-        pids = [c["pid"] for c in run["processes"]]
+        pids = sorted({c["pid"] for c in run["processes"]} | set(_descendants(p.pid)))
+        assert len(pids) > len(run["processes"])  # the figure workers too
         p.send_signal(sig)
         p.wait(timeout=10)
         assert _wait_gone(pids, 5.0) == []
@@ -144,7 +162,8 @@ def test_vehicles_and_recorder_exit_when_the_coordinator_is_killed(tmp_path: Pat
     p, out = _start_run(tmp_path, 300)
     try:
         run = _wait_running(p, out)
-        pids = [c["pid"] for c in run["processes"]]
+        pids = sorted({c["pid"] for c in run["processes"]} | set(_descendants(p.pid)))
+        assert len(pids) > len(run["processes"])  # the figure workers too
         p.kill()
         p.wait(timeout=5)
         left = _wait_gone(pids, 2.0)
@@ -175,3 +194,27 @@ def test_acoustic_channel_with_loss_is_identical_in_both_engines(scenarios_dir: 
         assert dist.events[name].tobytes() == ev.tobytes(), name
         for key, arr in ref.vehicles[name].traj.items():
             assert dist.vehicles[name].traj[key].tobytes() == arr.tobytes(), (name, key)
+
+
+def test_inprocess_worker_processes_end_with_a_killed_coordinator(tmp_path: Path) -> None:
+    """An in-process Case 1 runs its observers and draws its figures in worker processes; a
+    SIGKILL of ``shoal run`` leaves none of them behind (they watch their parent)."""
+    out = tmp_path / "c1"
+    cmd = [sys.executable, "-m", "coordinator.cli", "run", "case1", "--engine", "inprocess", "-o", str(out)]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60.0
+        while len(_descendants(p.pid)) < 4 and time.monotonic() < deadline:  # 2 run + 2 figure workers
+            assert p.poll() is None
+            time.sleep(0.05)
+        pids = _descendants(p.pid)
+        assert len(pids) >= 4, pids
+        p.kill()
+        p.wait(timeout=5)
+        left = _wait_gone(pids, 2.0)
+        for pid in left:
+            os.kill(pid, signal.SIGKILL)
+        assert left == [], "worker processes outlived the coordinator by more than 2 s"
+    finally:
+        if p.poll() is None:
+            p.kill()
