@@ -20,13 +20,16 @@ from collections.abc import Sequence
 from dataclasses import replace
 from importlib import metadata
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
-import numpy as np
+from coordinator.errors import ScenarioError
 
-from channel import auth
-from coordinator.launcher import HANG_TIMEOUT_S, EngineOptions, RunFailed
-from coordinator.scenario import Scenario, ScenarioError, load, to_toml
+if TYPE_CHECKING:
+    from coordinator.scenario import Scenario
+
+# Only the standard library and coordinator.errors at import: the worker processes a run spawns
+# import this module (it is the main module of ``shoal``), and need none of the numerics, Zenoh or
+# matplotlib. The commands import what they use.
 
 BUILTIN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -54,6 +57,8 @@ def _version(pkg: str) -> str:
 
 def with_provenance(sc: Scenario) -> Scenario:
     """``sc`` with the versions and machine that produced its run (docs/numerics.md §3)."""
+    import numpy as np
+
     from vehicle import compiled
 
     prov = (
@@ -116,6 +121,8 @@ def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
 def cmd_run(args: argparse.Namespace) -> int:
     from coordinator.case1 import run_case1
     from coordinator.case2 import run_case2, scenario_variants
+    from coordinator.launcher import EngineOptions, RunFailed
+    from coordinator.scenario import load, to_toml
 
     overrides = list(args.set or [])
     if args.engine:
@@ -178,7 +185,9 @@ def add_realtime_figures(run_dir: Path, names: Sequence[str]) -> None:
 
 def cmd_vehicle(args: argparse.Namespace) -> int:
     """One AUV as an OS process (started by ``shoal run``, or by hand to span hosts)."""
+    from channel import auth
     from coordinator.engine import make_runtime, member_configs
+    from coordinator.scenario import load
     from vehicle.process import serve
     from vehicle.runtime import warm_up
 
@@ -236,6 +245,8 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    from coordinator.scenario import load, to_toml
+
     sc = load(resolve_scenario_path(args.scenario), args.set or [])
     print(to_toml(sc), end="")
     return 0
@@ -245,6 +256,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="shoal", description="Formation control of underactuated AUVs (He et al. 2025)"
     )
+    from coordinator.launcher import HANG_TIMEOUT_S
+
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")
     run.add_argument("scenario", help="scenario TOML file or built-in name (case1, case2)")

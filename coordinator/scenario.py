@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, Literal, Union
 
 from channel.emulation import ChannelSpec, LinkOverride
+from coordinator.errors import ScenarioError
 from vehicle.control import IsmcGains
 from vehicle.formation import FormationGains
 from vehicle.guidance import GuidanceGains
@@ -31,10 +32,6 @@ from vehicle.paths import Circle, Helix, SCurve
 
 SCHEMA_VERSION = 1
 PATH_TYPES: dict[str, type] = {"helix": Helix, "scurve": SCurve, "circle": Circle}
-
-
-class ScenarioError(ValueError):
-    """A scenario file or override is invalid; the message names the key path."""
 
 
 @dataclass(frozen=True, slots=True)
