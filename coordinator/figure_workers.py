@@ -58,7 +58,7 @@ class FigureWorkers:
 
     def __init__(self, jobs: int | None = None) -> None:
         self.jobs = max(1, jobs or os.cpu_count() or 1)
-        self._pool = spawn_pool(self.jobs)  # spawned, and they end with this process
+        self._pool = spawn_pool(self.jobs, nice=10)  # they end with this process, and yield to the run
         self._tmp = Path(tempfile.mkdtemp(prefix="shoal-figures-"))
         self._sets = 0
         for _ in range(self.jobs):

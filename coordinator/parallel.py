@@ -44,11 +44,13 @@ def _drain(q: Any, progress: NamedProgress | None) -> None:
             progress(name, done, total)
 
 
-def _start(parent: int, progress: Any) -> None:
-    """Worker initializer: keep the progress queue, and end this process once ``parent`` is gone
-    (a daemon thread watching the parent id)."""
+def _start(parent: int, progress: Any, nice: int) -> None:
+    """Worker initializer: keep the progress queue, lower the priority by ``nice``, and end this
+    process once ``parent`` is gone (a daemon thread watching the parent id)."""
     global _progress
     _progress = progress
+    if nice:
+        os.nice(nice)
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -58,12 +60,15 @@ def _start(parent: int, progress: Any) -> None:
     threading.Thread(target=watch, name="end-with-parent", daemon=True).start()
 
 
-def spawn_pool(jobs: int, progress: Any = None) -> ProcessPoolExecutor:
+def spawn_pool(jobs: int, progress: Any = None, nice: int = 0) -> ProcessPoolExecutor:
     """A pool of ``jobs`` spawned worker processes that end with this one (see the module
     docstring); ``progress``, a queue of the spawn context, is handed to every worker at its start
-    (a queue can only reach a process that way, not as a task's argument)."""
+    (a queue can only reach a process that way, not as a task's argument); ``nice`` lowers their
+    priority (for work that must not slow a run down)."""
     ctx = mp.get_context("spawn")
-    return ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_start, initargs=(os.getpid(), progress))
+    return ProcessPoolExecutor(
+        jobs, mp_context=ctx, initializer=_start, initargs=(os.getpid(), progress, nice)
+    )
 
 
 def run_parallel(
