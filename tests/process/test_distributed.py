@@ -65,6 +65,16 @@ def _descendants(pid: int) -> list[int]:
     return out
 
 
+def _kill_and_wait_gone(p: subprocess.Popen[bytes], pids: list[int], timeout: float) -> list[int]:
+    """SIGKILL ``p``; the processes of ``pids`` still alive ``timeout`` s later (then killed too)."""
+    p.kill()
+    p.wait(timeout=5)
+    left = _wait_gone(pids, timeout)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    return left
+
+
 def test_distributed_lockstep_equals_inprocess_bit_for_bit(scenarios_dir: Path, tmp_path: Path) -> None:
     sc = load(scenarios_dir / "case2.toml", ["run.duration=3", "run.observers=['fosmo']"])
     ref = run_formation(sc, "fosmo")
@@ -164,12 +174,7 @@ def test_vehicles_and_recorder_exit_when_the_coordinator_is_killed(tmp_path: Pat
         run = _wait_running(p, out)
         pids = sorted({c["pid"] for c in run["processes"]} | set(_descendants(p.pid)))
         assert len(pids) > len(run["processes"])  # the figure workers too
-        p.kill()
-        p.wait(timeout=5)
-        left = _wait_gone(pids, 2.0)
-        for pid in left:
-            os.kill(pid, signal.SIGKILL)
-        assert left == [], "children outlived the coordinator by more than 2 s"
+        assert _kill_and_wait_gone(p, pids, 2.0) == [], "children outlived the coordinator by more than 2 s"
     finally:
         if p.poll() is None:
             p.kill()
@@ -209,12 +214,7 @@ def test_inprocess_worker_processes_end_with_a_killed_coordinator(tmp_path: Path
             time.sleep(0.05)
         pids = _descendants(p.pid)
         assert len(pids) >= 4, pids
-        p.kill()
-        p.wait(timeout=5)
-        left = _wait_gone(pids, 2.0)
-        for pid in left:
-            os.kill(pid, signal.SIGKILL)
-        assert left == [], "worker processes outlived the coordinator by more than 2 s"
+        assert _kill_and_wait_gone(p, pids, 2.0) == [], "worker processes outlived the coordinator by 2 s"
     finally:
         if p.poll() is None:
             p.kill()
