@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -41,3 +42,27 @@ def test_imports_point_down() -> None:
                 assert RANK.get(top, -1) <= rank, f"{f.relative_to(ROOT)} imports {top}"
             checked += 1
     assert checked >= 10
+
+
+EXTERNAL = re.compile(
+    r"\.\./shared|\b(?:PAPER|DESIGN|FRACTIONAL|CHANNELS|ZENOH|STYLE)\.md\b|\b[Ii]ssues? #?\d+"
+)
+
+
+def test_the_repository_stands_alone() -> None:
+    """No tracked file cites a specification outside the repository or a planning issue number:
+    the mathematics, design, channel and Zenoh notes are in docs/."""
+    files = subprocess.run(
+        ["git", "ls-files"], capture_output=True, text=True, check=True, cwd=ROOT, timeout=60
+    ).stdout.split()
+    offenders = []
+    for name in files:
+        path = ROOT / name
+        if path.suffix not in (".py", ".md", ".toml", ".cfg", ".txt") and path.name not in (
+            "Makefile",
+            "run",
+        ):
+            continue
+        text = path.read_bytes().decode("utf-8", errors="replace")
+        offenders += [f"{name}:{i}" for i, line in enumerate(text.splitlines(), 1) if EXTERNAL.search(line)]
+    assert len(files) > 50 and offenders == [], offenders
