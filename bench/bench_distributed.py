@@ -19,9 +19,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from coordinator.engine import lockstep_windows, run_formation
-from coordinator.launcher import run_distributed
-from coordinator.scenario import Scenario, VehicleSpec, load
+from coordinator.engines.distributed import run_distributed
+from coordinator.engines.inprocess import run_formation
+from coordinator.scenario.spec import Scenario, VehicleSpec, load
+from coordinator.scenario.vehicles import lockstep_windows
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -40,7 +40,7 @@ import zenoh
 
 from channel import keys
 from channel.zconfig import local_config
-from coordinator.runlog import read_log
+from coordinator.recording.runlog import read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 KINDS = ("follower", "hung", "leader", "recorder", "coordinator", "sigterm", "no-credentials")

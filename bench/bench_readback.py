@@ -16,7 +16,7 @@ import threading
 import time
 from pathlib import Path
 
-from coordinator.runlog import read_log
+from coordinator.recording.runlog import read_log
 
 
 def rss_anon_mib() -> float:

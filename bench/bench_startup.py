@@ -25,8 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = """
 import json, resource, sys, time
 t0 = time.perf_counter()
-from coordinator.engine import make_runtime, member_configs
-from coordinator.scenario import load
+from coordinator.scenario.vehicles import make_runtime, member_configs
+from coordinator.scenario.spec import load
 import vehicle.process  # the process shell: zenoh
 from vehicle.runtime import warm_up
 sc = load(sys.argv[1], [])

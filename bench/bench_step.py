@@ -17,8 +17,8 @@ import platform
 import time
 from pathlib import Path
 
-from coordinator.engine import run_formation, run_single
-from coordinator.scenario import load
+from coordinator.engines.inprocess import run_formation, run_single
+from coordinator.scenario.spec import load
 from vehicle import compiled
 from vehicle.runtime import warm_up
 

@@ -20,9 +20,9 @@ import math
 import time
 from pathlib import Path
 
-from coordinator.analysis import case1_metrics
-from coordinator.engine import run_single
-from coordinator.scenario import load
+from coordinator.engines.inprocess import run_single
+from coordinator.reports.observers import case1_metrics
+from coordinator.scenario.spec import load
 from vehicle.runtime import warm_up
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -305,7 +305,7 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
     return Control(cmd, why)
 
 
-# --- a message the recorder refused, as it keeps it for the post-mortem (coordinator/runlog.py) ----
+# --- a message the recorder refused, as kept for the post-mortem (coordinator/recording/runlog.py) ---
 
 
 REJECTED_KEEP_BYTES = 256  # of a refused payload and attachment: enough to tell what it was

@@ -12,98 +12,21 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import signal
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import replace
-from importlib import metadata
 from pathlib import Path
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING
 
 from coordinator.errors import ScenarioError
 
 if TYPE_CHECKING:
-    from coordinator.scenario import Scenario
+    from coordinator.scenario.spec import Scenario
 
 # Only the standard library and coordinator.errors at import: the worker processes a run spawns
 # import this module (it is the main module of ``shoal``), and need none of the numerics, Zenoh or
 # matplotlib. The commands import what they use.
-
-BUILTIN_DIR = Path(__file__).resolve().parents[1] / "scenarios"
-
-
-def resolve_scenario_path(arg: str) -> Path:
-    """A file path as given, else ``scenarios/<arg>.toml`` next to the package."""
-    p = Path(arg)
-    if p.is_file():
-        return p
-    builtin = BUILTIN_DIR / f"{arg.removesuffix('.toml')}.toml"
-    if builtin.is_file():
-        return builtin
-    names = sorted(f.stem for f in BUILTIN_DIR.glob("*.toml")) if BUILTIN_DIR.is_dir() else []
-    raise ScenarioError(
-        f"{arg}: no such scenario file, and no built-in scenario of that name (built-in: {names})"
-    )
-
-
-def _version(pkg: str) -> str:
-    try:
-        return metadata.version(pkg)
-    except metadata.PackageNotFoundError:
-        return "unknown"
-
-
-def with_provenance(sc: Scenario) -> Scenario:
-    """``sc`` with the versions and machine that produced its run (docs/numerics.md §3)."""
-    import numpy as np
-
-    from vehicle import compiled
-
-    prov = (
-        ("shoal", _version("shoal")),
-        ("python", platform.python_version()),
-        ("numpy", np.__version__),
-        ("numba", _version("numba")),
-        ("zenoh", _version("eclipse-zenoh")),
-        ("kernels", "compiled" if compiled.JIT else "interpreted"),
-        ("machine", platform.machine()),
-        ("created", time.strftime("%Y-%m-%dT%H:%M:%S%z")),
-    )
-    return replace(sc, provenance=prov)
-
-
-class Progress:
-    """One status line on stderr for one or more concurrent runs: simulated time and real-time factor.
-
-    Called as ``progress(name, done, total)`` (simulated seconds). On a terminal the line is
-    redrawn in place; in a log one line is written per 10 % of the slowest run.
-    """
-
-    def __init__(self, names: Sequence[str], stream: TextIO | None = None) -> None:
-        self.stream = stream if stream is not None else sys.stderr
-        self.done = dict.fromkeys(names, 0.0)
-        self.total = dict.fromkeys(names, 1.0)
-        self.t0 = time.perf_counter()
-        self.tty = self.stream.isatty()
-        self._last_decile = -1
-
-    def __call__(self, name: str, done: float, total: float) -> None:
-        self.done[name], self.total[name] = done, total
-        frac = min(self.done[n] / self.total[n] for n in self.done)
-        finished = all(self.done[n] >= self.total[n] for n in self.done)
-        decile = int(10 * frac)
-        if not self.tty and decile == self._last_decile and not finished:
-            return
-        self._last_decile = decile
-        wall = time.perf_counter() - self.t0
-        sim = sum(self.done.values())
-        parts = "  ".join(f"{n} {100 * self.done[n] / self.total[n]:3.0f}%" for n in self.done)
-        bar = "#" * int(25 * frac) + "." * (25 - int(25 * frac))
-        line = f"[{bar}] {parts}  {sim / wall if wall > 0 else 0.0:6.1f} sim-s per wall-s  {wall:5.1f} s"
-        end = "\n" if finished or not self.tty else "\r"
-        print(line, end=end, file=self.stream, flush=True)
 
 
 def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
@@ -119,10 +42,13 @@ def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from coordinator.case1 import run_case1
-    from coordinator.case2 import run_case2, scenario_variants
-    from coordinator.launcher import EngineOptions, RunFailed
-    from coordinator.scenario import load, to_toml
+    from coordinator.engines.distributed import EngineOptions, RunFailed
+    from coordinator.runs.formation import run_case2, scenario_variants
+    from coordinator.runs.observers import run_case1
+    from coordinator.runs.progress import ProgressLine
+    from coordinator.scenario.builtin import resolve_scenario_path
+    from coordinator.scenario.provenance import with_provenance
+    from coordinator.scenario.spec import load, to_toml
 
     overrides = list(args.set or [])
     if args.engine:
@@ -147,7 +73,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"{opts.engine} engine, runs {names} -> {run_dir}",
         file=sys.stderr,
     )
-    progress = Progress(names)
+    progress = ProgressLine(names)
     try:
         if formation:
             summary = run_case2(sc, run_dir, args.compare or [], progress, opts)
@@ -186,8 +112,8 @@ def add_realtime_figures(run_dir: Path, names: Sequence[str]) -> None:
 def cmd_vehicle(args: argparse.Namespace) -> int:
     """One AUV as an OS process (started by ``shoal run``, or by hand to span hosts)."""
     from channel import auth
-    from coordinator.engine import make_runtime, member_configs
-    from coordinator.scenario import load
+    from coordinator.scenario.spec import load
+    from coordinator.scenario.vehicles import make_runtime, member_configs
     from vehicle.process import serve
     from vehicle.runtime import warm_up
 
@@ -206,7 +132,7 @@ def cmd_vehicle(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """One CSV per vehicle from each run log of RUN_DIR (``run.mcap``, or ``run-<name>.mcap`` per run)."""
-    from coordinator.export import export_csv
+    from coordinator.recording.export import export_csv
 
     logs = sorted(p.name for p in args.run_dir.glob("*.mcap"))
     if not logs:
@@ -222,8 +148,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """A grid of runs over scenario keys: results.csv and figures (``coordinator.sweep``)."""
-    from coordinator.sweep import sweep_command
+    """A grid of runs over scenario keys: results.csv and figures (``coordinator.sweep.grid``)."""
+    from coordinator.sweep.grid import sweep_command
 
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the runs like Ctrl-C
     return sweep_command(args.sweep, args.output, args.jobs, args.engine)
@@ -231,7 +157,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_compile(args: argparse.Namespace) -> int:
     """Compile the vehicle kernels into the disk cache now (a run would do it at its first start)."""
-    from coordinator.engine import prepare_kernels
+    from coordinator.engines.inprocess import prepare_kernels
     from vehicle import compiled
 
     if not compiled.JIT:
@@ -245,7 +171,8 @@ def cmd_compile(args: argparse.Namespace) -> int:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    from coordinator.scenario import load, to_toml
+    from coordinator.scenario.builtin import resolve_scenario_path
+    from coordinator.scenario.spec import load, to_toml
 
     sc = load(resolve_scenario_path(args.scenario), args.set or [])
     print(to_toml(sc), end="")
@@ -256,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="shoal", description="Formation control of underactuated AUVs (He et al. 2025)"
     )
-    from coordinator.launcher import HANG_TIMEOUT_S
+    from coordinator.engines.distributed import HANG_TIMEOUT_S
 
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")

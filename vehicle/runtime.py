@@ -78,7 +78,7 @@ class SimulationDiverged(RuntimeError):
     """A vehicle's state became NaN or infinite; the message names the vehicle and the time."""
 
 
-class Recorder:
+class SampleBuffer:
     """The row buffer the compiled window writes into, and the per-step maxima of |τ|.
 
     ``keep="all"`` preallocates the whole run (the in-process engine returns it as the
@@ -140,7 +140,7 @@ class VehicleRuntime:
         self.inbox = inbox
         self.state = member_init(cfg, x0, s0, inbox.latest[0].s if 0 in inbox.latest else 0.0)
         self.frac = frac_init(cfg)
-        self.rec = Recorder(steps, record_every, keep)
+        self.rec = SampleBuffer(steps, record_every, keep)
         self.who = who
         self.sent = 0  # messages handed to ``send``
         self._packed = cfg.packed()
@@ -242,7 +242,7 @@ def warm_up() -> float:
     )  # fmt: skip
     cfg = MemberConfig(1, agent, PathPlan(Helix()), ((0.0, -1.0, 0.0),), 2.0, FormationGains(), 1)
     x0 = (45.0, 0.0, 0.0, 0.0, 1.6, 1.0, 0.0, 0.0, 0.0, 0.0)
-    z, frac, rec = member_init(cfg, x0), frac_init(cfg), Recorder(2, 1)
+    z, frac, rec = member_init(cfg, x0), frac_init(cfg), SampleBuffer(2, 1)
     arrivals = np.array([[1.0, 0.0, 0.1]])
     run_window(z, frac, 2, cfg.packed(), arrivals, rec.rows, 0, 1, rec.tmax, np.empty((2, SEND_FIELDS)))
     path = Helix().packed()

@@ -266,7 +266,7 @@ def test_per_link_overrides_apply_to_their_link_only() -> None:
 
 def test_three_state_loss_from_the_scenario(scenarios_dir) -> None:
     from channel import links
-    from coordinator.scenario import ScenarioError, load
+    from coordinator.scenario.spec import ScenarioError, load
 
     sets = [
         "channel.model='acoustic'",

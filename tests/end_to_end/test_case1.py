@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.engine import run_single
-from coordinator.scenario import load
+from coordinator.engines.inprocess import run_single
+from coordinator.scenario.spec import load
 from vehicle.runtime import FIELDS
 
 pytestmark = pytest.mark.slow

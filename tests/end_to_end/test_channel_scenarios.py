@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.case2 import link_metrics
-from coordinator.engine import run_formation
-from coordinator.scenario import ScenarioError, load
+from coordinator.engines.inprocess import run_formation
+from coordinator.runs.formation import link_metrics
+from coordinator.scenario.spec import ScenarioError, load
 
 pytestmark = pytest.mark.slow
 SHORT = ["run.duration=3", "run.observers=['ndo']"]

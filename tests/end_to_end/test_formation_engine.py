@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.engine import run_formation, run_single
-from coordinator.scenario import apply_override, from_dict, load, parse_override
+from coordinator.engines.inprocess import run_formation, run_single
+from coordinator.scenario.spec import apply_override, from_dict, load, parse_override
 from vehicle.paths import Circle, OffsetPath
 from vehicle.runtime import FIELDS
 

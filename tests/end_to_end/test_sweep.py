@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from coordinator.cli import main
-from coordinator.engine import run_formation
-from coordinator.scenario import load
-from coordinator.sweep import point_metrics
+from coordinator.engines.inprocess import run_formation
+from coordinator.scenario.spec import load
+from coordinator.sweep.grid import point_metrics
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 

@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.engine import RunFailed, run_formation
-from coordinator.scenario import load
+from coordinator.engines.inprocess import run_formation
+from coordinator.engines.results import RunFailed
+from coordinator.scenario.spec import load
 from vehicle import compiled
 
 DIVERGE = "vehicles.2.initial_velocity=[1000.0, 0.0, 0.0, 0.0, 0.0]"

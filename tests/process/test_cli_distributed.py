@@ -63,7 +63,7 @@ def grant_times(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """(simulated start of each window, wall time the recorder received its first grant), both in
     s from the first grant, from the run log (a grant resent after 2 s is counted once)."""
     from channel import keys
-    from coordinator.runlog import read_log
+    from coordinator.recording.runlog import read_log
 
     run_id = json.loads((run_dir / "run.json").read_text())["run_id"]
     first: dict[int, int] = {}

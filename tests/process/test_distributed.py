@@ -20,9 +20,10 @@ from pathlib import Path
 
 import pytest
 
-from coordinator.engine import lockstep_windows, make_runtime, member_configs, run_formation
-from coordinator.launcher import run_distributed
-from coordinator.scenario import load
+from coordinator.engines.distributed import run_distributed
+from coordinator.engines.inprocess import run_formation
+from coordinator.scenario.spec import load
+from coordinator.scenario.vehicles import lockstep_windows, make_runtime, member_configs
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(180)]
 
@@ -87,7 +88,7 @@ def test_distributed_lockstep_equals_inprocess_bit_for_bit(scenarios_dir: Path, 
             assert d.traj[key].tobytes() == arr.tobytes(), (name, key)
         assert d.tau_abs_max == r.tau_abs_max
     assert dist.channel == ref.channel
-    from coordinator.runlog import read_log
+    from coordinator.recording.runlog import read_log
 
     states = read_log(tmp_path / "run.mcap").states(2)  # the full state at every window boundary
     windows = [k1 for _, k1 in lockstep_windows(sc)]
@@ -142,8 +143,8 @@ def _wait_running(p: subprocess.Popen[bytes], out: Path, timeout: float = 60.0) 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path, sig: signal.Signals) -> None:
     """SIGTERM, or Ctrl-C (SIGINT): a valid partial run directory that ``shoal export`` reads."""
-    from coordinator.export import export_csv
-    from coordinator.runlog import read_log
+    from coordinator.recording.export import export_csv
+    from coordinator.recording.runlog import read_log
 
     p, out = _start_run(tmp_path, 300)
     try:

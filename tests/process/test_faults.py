@@ -37,9 +37,9 @@ import zenoh
 
 from channel import auth, keys, wire
 from channel.zconfig import listen_locators, local_config
-from coordinator.engine import run_formation
-from coordinator.runlog import read_log
-from coordinator.scenario import load
+from coordinator.engines.inprocess import run_formation
+from coordinator.recording.runlog import read_log
+from coordinator.scenario.spec import load
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(180)]
 

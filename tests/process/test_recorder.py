@@ -1,4 +1,4 @@
-"""The recorder process and its run log (docs/design.md §3, §8; coordinator/runlog.py).
+"""The recorder process and its run log (docs/design.md §3, §8; coordinator/recording/runlog.py).
 
 Over a real in-process Zenoh router on ``tcp/127.0.0.1:0`` (docs/zenoh.md §14), with the recorder as a
 separate OS process:
@@ -39,9 +39,9 @@ import zenoh
 
 from channel import auth, keys, wire
 from channel.zconfig import is_matched, listen_locators, local_config, reliable_publisher
-from coordinator.export import export_csv
-from coordinator.recorder import Recorder
-from coordinator.runlog import LogWriter, read_log
+from coordinator.recording.export import export_csv
+from coordinator.recording.recorder import Recorder
+from coordinator.recording.runlog import LogWriter, read_log
 from vehicle.runtime import FORMATION_FIELDS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -103,7 +103,7 @@ class Synth:
 
 
 def _sim_ns(run_id: str, key: str, payload: bytes, log_time: int) -> int:
-    """The publish time the run log promises (coordinator/runlog.py), computed independently."""
+    """The publish time the run log promises (coordinator/recording/runlog.py), computed independently."""
     try:
         if key.endswith("/s"):
             return round(wire.decode(payload).t * 1e9)
@@ -171,7 +171,7 @@ def _my_recorders() -> list[int]:
             cmd = (d / "cmdline").read_bytes()
         except OSError:
             continue
-        if stat[0] != "Z" and int(stat[1]) == os.getpid() and b"coordinator.recorder" in cmd:
+        if stat[0] != "Z" and int(stat[1]) == os.getpid() and b"coordinator.recording.recorder" in cmd:
             found.append(int(d.name))
     return found
 
@@ -212,7 +212,7 @@ def _start(
     hpath = tmp / "run.header.json"
     hpath.write_text(json.dumps(header, indent=2), encoding="utf-8")
     out, stdout = out or tmp / "run.mcap", tmp / "recorder.log"
-    cmd = [sys.executable, "-m", "coordinator.recorder", "--connect", locator, "--run-id", run_id,
+    cmd = [sys.executable, "-m", "coordinator.recording.recorder", "--connect", locator, "--run-id", run_id,
            "--out", str(out), "--header", str(hpath)]  # fmt: skip
     full_env = {k: v for k, v in os.environ.items() if not k.startswith("SHOAL_ZENOH_")}
     full_env[auth.KEY_ENV] = KEY.hex()
@@ -670,9 +670,9 @@ def test_export_of_a_crashed_log(tmp_path: Path) -> None:
 
 def test_a_missing_telemetry_window_is_an_error_not_a_silent_gap(tmp_path: Path) -> None:
     """``launcher._read_back``: a vehicle whose log lacks an acked window ends there, and says so."""
-    from coordinator.engine import lockstep_windows
-    from coordinator.launcher import _read_back
-    from coordinator.scenario import load
+    from coordinator.engines.distributed import _read_back
+    from coordinator.scenario.spec import load
+    from coordinator.scenario.vehicles import lockstep_windows
 
     sc = load(ROOT / "scenarios" / "case2.toml", ["run.duration=0.5"])
     windows = lockstep_windows(sc)

@@ -1,4 +1,4 @@
-"""Tests of coordinator.analysis (Case 1 metrics, claims) and a smoke test of coordinator.plots.
+"""Tests of coordinator.reports.observers (Case 1 metrics, claims) and a smoke test of its figures.
 
 Synthetic trajectories with closed-form answers; no simulation is run.
 """
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.analysis import (
+from coordinator.reports.observers import (
     CASE1_WINDOWS,
     case1_metrics,
     comparison_markdown,
@@ -293,7 +293,7 @@ def test_comparison_markdown_rows_in_given_order() -> None:
 
 
 def test_plot_case1_writes_pngs(tmp_path: Path) -> None:
-    from coordinator.plots import plot_case1
+    from coordinator.plots.observers import plot_case1
 
     trajs = {
         k: make_traj(t_end=20.0, err=(e, e, e)) for k, e in (("fosmo", 0.001), ("smo", 0.002), ("ndo", 0.004))

@@ -1,10 +1,10 @@
-"""Lockstep windows and the real-time pacer (``coordinator.clock``), on a simulated wall clock."""
+"""Lockstep windows and the real-time pacer (``coordinator.engines.clock``), on a simulated wall clock."""
 
 from __future__ import annotations
 
 import pytest
 
-from coordinator.clock import Pacer, windows
+from coordinator.engines.clock import Pacer, windows
 
 
 def test_windows_end_at_the_next_send_plus_the_minimum_delay() -> None:

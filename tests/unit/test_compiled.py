@@ -26,8 +26,8 @@ _RUN = """
 import json
 import sys
 import numpy as np
-from coordinator.engine import run_formation, run_single
-from coordinator.scenario import load
+from coordinator.engines.inprocess import run_formation, run_single
+from coordinator.scenario.spec import load
 
 out, scenarios, case1, case2 = sys.argv[1], sys.argv[2], json.loads(sys.argv[3]), json.loads(sys.argv[4])
 arrays = {}

@@ -1,5 +1,5 @@
-"""Tests of coordinator.formation_analysis (Case 2 metrics, claims) and a smoke test of
-coordinator.formation_plots.
+"""Tests of coordinator.reports.formation (Case 2 metrics, claims) and a smoke test of
+coordinator.plots.formation.
 
 Synthetic formations with closed-form answers: a leader on a straight line until the switch and
 on a 60 m starboard circle after it, followers placed exactly at p_l + R(ψ) ι of the phase; no
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.formation_analysis import (
+from coordinator.reports.formation import (
     fit_circle,
     formation_claims,
     formation_comparison_markdown,
@@ -348,10 +348,10 @@ def test_comparison_markdown(full_metrics: dict) -> None:
 
 
 def test_plot_case2_writes_pngs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import coordinator.plots
-    from coordinator.formation_plots import plot_case2
+    import coordinator.plots.observers
+    from coordinator.plots.formation import plot_case2
 
-    monkeypatch.setattr(coordinator.plots, "DPI", 30)  # a smoke test: small files, fast
+    monkeypatch.setattr(coordinator.plots.observers, "DPI", 30)  # a smoke test: small files, fast
     trajs = make_formation(t_end=200.0, dt=0.5)
     paths = plot_case2(trajs, IOTAS, SW, tmp_path / "fig")
     names = sorted(p.name for p in paths)

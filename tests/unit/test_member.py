@@ -22,7 +22,7 @@ from vehicle.member import LAYOUT, OK, SEND_FIELDS, MemberConfig, frac_init, mem
 from vehicle.model import Disturbance, DisturbancePhase, VehicleParams
 from vehicle.observers import Ndo
 from vehicle.paths import SCurve
-from vehicle.runtime import FORMATION_FIELDS, Recorder
+from vehicle.runtime import FORMATION_FIELDS, SampleBuffer
 
 RATE, U_LEAD = 1000, 2.5
 PATH = SCurve()
@@ -41,7 +41,7 @@ def member(hold: bool, send_every: int = 7) -> MemberConfig:
 
 
 def run(cfg: MemberConfig, arrivals: list[tuple[int, float, float]], k1: int = 30):
-    z, frac, rec = member_init(cfg, X0, 0.0, 0.0), frac_init(cfg), Recorder(k1, 1)
+    z, frac, rec = member_init(cfg, X0, 0.0, 0.0), frac_init(cfg), SampleBuffer(k1, 1)
     sends = np.empty((k1 // cfg.send_every + 1, SEND_FIELDS))
     deliveries = np.array(arrivals, dtype=np.float64).reshape(-1, 3)
     status, k, n = run_window(z, frac, k1, cfg.packed(), deliveries, rec.rows, 0, 1, rec.tmax, sends)
@@ -76,7 +76,7 @@ def test_a_window_boundary_is_exact() -> None:
     """Two windows [0, 13) and [13, 30) give what one window [0, 30) gives, bit for bit."""
     cfg = member(False)
     whole, _, z_whole = run(cfg, [(10, 0.004, 5.0), (20, 0.015, 7.0)])
-    z, frac, rec = member_init(cfg, X0, 0.0, 0.0), frac_init(cfg), Recorder(30, 1)
+    z, frac, rec = member_init(cfg, X0, 0.0, 0.0), frac_init(cfg), SampleBuffer(30, 1)
     sends = np.empty((10, SEND_FIELDS))
     first = np.array([[10.0, 0.004, 5.0]])
     run_window(z, frac, 13, cfg.packed(), first, rec.rows, 0, 1, rec.tmax, sends)

@@ -253,8 +253,8 @@ CASE1_SEGMENT = [
 def case1_inputs(scenarios_dir):
     """Per observer: what it consumed in a closed-loop run of Case 1 (v_r = u..r, G_meas = G_u..G_r,
     M⁻¹τ from τ and the vehicle's masses) and the estimates Ĝ_k it gave (Gh_u..Gh_r)."""
-    from coordinator.engine import run_single
-    from coordinator.scenario import load
+    from coordinator.engines.inprocess import run_single
+    from coordinator.scenario.spec import load
 
     sc = load(scenarios_dir / "case1.toml", CASE1_SEGMENT)
     assert sc.run.record_rate == sc.run.rate and sc.run.dt == DT

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from coordinator.scenario import ScenarioError, from_dict, load, to_toml
+from coordinator.scenario.spec import ScenarioError, from_dict, load, to_toml
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +114,7 @@ def test_required_sections(tmp_path: Path) -> None:
 
 
 def test_per_vehicle_comm_periods_shape_the_windows(scenarios_dir: Path) -> None:
-    from coordinator.engine import lockstep_windows
+    from coordinator.scenario.vehicles import lockstep_windows
 
     sc = load(scenarios_dir / "case2.toml", ["run.duration=1", "vehicles.1.comm_period=0.25"])
     assert [sc.send_every(i) for i in range(3)] == [100, 250, 100]
@@ -152,7 +152,7 @@ def test_on_vehicle_loss_defaults_to_continue(scenarios_dir: Path) -> None:
 
 @pytest.mark.parametrize("name", ["case1", "case2"])
 def test_the_paper_scenarios_have_no_actuator_limits(scenarios_dir: Path, name: str) -> None:
-    from coordinator.engine import make_agent_config, member_configs
+    from coordinator.scenario.vehicles import make_agent_config, member_configs
 
     sc = load(scenarios_dir / f"{name}.toml")
     assert sc.actuators.tau_max is None  # docs/math.md §11 row 33: no saturation
@@ -162,7 +162,7 @@ def test_the_paper_scenarios_have_no_actuator_limits(scenarios_dir: Path, name: 
 
 
 def test_actuator_limits_reach_every_vehicle_and_read_back(scenarios_dir: Path) -> None:
-    from coordinator.engine import member_configs
+    from coordinator.scenario.vehicles import member_configs
 
     sc = load(scenarios_dir / "case2_bursty.toml")
     assert sc.actuators.tau_max == (2000.0, 3000.0, 3000.0)
@@ -174,7 +174,7 @@ def test_actuator_limits_reach_every_vehicle_and_read_back(scenarios_dir: Path) 
 
 def test_actuator_limits_bound_the_applied_torque(scenarios_dir: Path) -> None:
     """A 2 s formation start-up: unlimited, |τ| exceeds the limits; limited, it never does."""
-    from coordinator.engine import run_formation
+    from coordinator.engines.inprocess import run_formation
 
     limits = (800.0, 300.0, 600.0)  # N, N·m, N·m: below the start-up peaks (docs/math.md §12.5)
     base = ["run.duration=2", "run.observers=['ndo']"]

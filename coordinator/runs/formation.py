@@ -23,11 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.engine import FormationResult, Loss, run_formation
-from coordinator.figure_workers import FigureWorkers
-from coordinator.launcher import EngineOptions, run_distributed
-from coordinator.parallel import NamedProgress, bind, run_parallel
-from coordinator.scenario import Scenario, ScenarioError
+from coordinator.engines.distributed import EngineOptions, run_distributed
+from coordinator.engines.inprocess import run_formation
+from coordinator.engines.pool import NamedProgress, bind, run_parallel
+from coordinator.engines.results import FormationResult, Loss
+from coordinator.plots.workers import FigureWorkers
+from coordinator.scenario.spec import Scenario, ScenarioError
 from vehicle.formation import FormationGains
 
 
@@ -170,7 +171,8 @@ def _analyse(
 ) -> tuple[dict[str, Any], list[Future[Path]], list[str]]:
     """Trajectories saved, metrics per variant, figures handed to ``workers``; returns (metrics,
     the figures' futures, the run's errors)."""
-    from coordinator import formation_analysis, formation_plots
+    from coordinator.plots import formation as formation_plots
+    from coordinator.reports import formation as formation_analysis
 
     names = [v.name for v in sc.vehicles]
     switch = None if sc.switch is None else sc.switch.time
@@ -220,7 +222,7 @@ def _analyse(
 
 def _write_metrics(metrics: dict[str, Any], run_dir: Path) -> None:
     """metrics.json and comparison.md of a Case 2 run."""
-    from coordinator import formation_analysis
+    from coordinator.reports import formation as formation_analysis
 
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     analysed = {n: m for n, m in metrics["variants"].items() if "distances" in m}

@@ -2,7 +2,7 @@
 
 A sweep is a grid over any scenario keys (loss probability × delay × burst length × comm period ×
 seeds, …). Every grid point is one formation run of the base scenario with the ``[set]`` overrides
-and that point's values; the runs go to a pool of spawned processes (``coordinator.parallel``),
+and that point's values; the runs go to a pool of spawned processes (``coordinator.engines.pool``),
 each returning one small row of metrics computed after ``settle_s`` (no trajectories).
 
 SWEEP.toml::
@@ -30,7 +30,7 @@ OUT (``-o``, refused if not empty): ``results.csv`` (one row per run: ``run``, t
 then the metrics of ``METRIC_DOC``), ``sweep.toml`` (the resolved sweep: ``base = "base.toml"``,
 every default filled in; ``shoal sweep OUT/sweep.toml`` repeats the sweep), ``base.toml`` (the
 base scenario file as read), ``aoi_samples.npz`` (per run, the followers' age of information after
-``settle_s``, at most ``AOI_SAMPLES_MAX`` samples), ``figures/`` (``coordinator.sweep_plots``) and,
+``settle_s``, at most ``AOI_SAMPLES_MAX`` samples), ``figures/`` (``coordinator.plots.sweep``) and,
 for the distributed engine, ``runs/<run>/`` with each run's log.
 """
 
@@ -53,12 +53,13 @@ from typing import Any, TextIO
 import numpy as np
 
 from channel.emulation import DELIVERED, DROP_RANGE, SUPERSEDED
-from coordinator.analysis import T_EPS
-from coordinator.engine import FormationResult, run_formation
-from coordinator.figure_workers import FigureWorkers
-from coordinator.formation_analysis import pair_label, path_error, phase_at, target_distances
-from coordinator.parallel import run_parallel
-from coordinator.scenario import Scenario, ScenarioError, _toml_value, apply_override, from_dict
+from coordinator.engines.inprocess import run_formation
+from coordinator.engines.pool import run_parallel
+from coordinator.engines.results import FormationResult
+from coordinator.plots.workers import FigureWorkers
+from coordinator.reports.formation import pair_label, path_error, phase_at, target_distances
+from coordinator.reports.observers import T_EPS
+from coordinator.scenario.spec import Scenario, ScenarioError, apply_override, from_dict, toml_value
 
 SEED_KEY = "run.seed"
 ENGINES = ("inprocess", "distributed")
@@ -163,7 +164,7 @@ def _same(a: Any, b: Any) -> bool:
 
 
 def _resolve_base(text: str, sweep_dir: Path) -> Path:
-    from coordinator.cli import resolve_scenario_path  # the cli imports this module lazily too
+    from coordinator.scenario.builtin import resolve_scenario_path
 
     local = sweep_dir / text
     if local.is_file():
@@ -229,7 +230,7 @@ def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate a sweep file (``path``, or the name of one in ``scenarios/``)."""
     p = Path(path)
     if not p.is_file():
-        from coordinator.cli import BUILTIN_DIR
+        from coordinator.scenario.builtin import BUILTIN_DIR
 
         builtin = BUILTIN_DIR / f"{str(path).removesuffix('.toml')}.toml"
         if not builtin.is_file():
@@ -251,7 +252,7 @@ def _apply(raw: dict[str, Any], key: str, value: Any, where: str) -> None:
 
 
 def _describe(values: Sequence[tuple[str, Any]]) -> str:
-    return ", ".join(f"{k} = {_toml_value(v)}" for k, v in values)
+    return ", ".join(f"{k} = {toml_value(v)}" for k, v in values)
 
 
 def points(spec: SweepSpec) -> list[Point]:
@@ -304,17 +305,17 @@ def sweep_toml(spec: SweepSpec, provenance: Mapping[str, str] = {}) -> str:  # n
     """The resolved sweep (base = "base.toml" next to it, defaults filled in) as TOML."""
 
     def q(key: str) -> str:
-        return _toml_value(key)
+        return toml_value(key)
 
     lines = ["# shoal sweep, resolved: `shoal sweep sweep.toml` in this directory repeats it", ""]
     lines.append('base = "base.toml"')
     if spec.description:
-        lines.append(f"description = {_toml_value(spec.description)}")
-    lines += ["", "[set]"] + [f"{q(k)} = {_toml_value(v)}" for k, v in spec.fixed]
-    lines += ["", "[grid]"] + [f"{q(k)} = {_toml_value(list(v))}" for k, v in spec.grid]
-    lines += ["", "[analysis]", f"settle_s = {spec.settle_s!r}", f"engine = {_toml_value(spec.engine)}"]
+        lines.append(f"description = {toml_value(spec.description)}")
+    lines += ["", "[set]"] + [f"{q(k)} = {toml_value(v)}" for k, v in spec.fixed]
+    lines += ["", "[grid]"] + [f"{q(k)} = {toml_value(list(v))}" for k, v in spec.grid]
+    lines += ["", "[analysis]", f"settle_s = {spec.settle_s!r}", f"engine = {toml_value(spec.engine)}"]
     if provenance:
-        lines += ["", "[provenance]"] + [f"{k} = {_toml_value(v)}" for k, v in provenance.items()]
+        lines += ["", "[provenance]"] + [f"{k} = {toml_value(v)}" for k, v in provenance.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -425,7 +426,7 @@ def run_point(
     observer = sc.run.observers[0]
     try:
         if engine == "distributed":
-            from coordinator.launcher import run_distributed
+            from coordinator.engines.distributed import run_distributed
 
             assert run_dir is not None
             res = run_distributed(sc, observer, Path(run_dir), "run", progress)
@@ -498,7 +499,7 @@ def _csv_value(v: Any) -> str:
         return v
     if isinstance(v, float):
         return repr(v)
-    return _toml_value(v)
+    return toml_value(v)
 
 
 def rows_of(pts: Sequence[Point], results: Mapping[str, PointResult]) -> list[dict[str, Any]]:
@@ -543,8 +544,8 @@ def sweep_command(
     """``shoal sweep``: validate everything, run, write OUT; 0 if every run succeeded, else 1."""
     from dataclasses import replace
 
-    from coordinator import sweep_plots
-    from coordinator.cli import with_provenance
+    from coordinator.plots import sweep as sweep_plots
+    from coordinator.scenario.provenance import with_provenance
 
     err = stream if stream is not None else sys.stderr
     spec = load_sweep(path)

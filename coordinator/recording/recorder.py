@@ -1,6 +1,6 @@
 """The recorder: one OS process per run that writes everything said on ``shoal/<run>/**`` to the run log.
 
-    python -m coordinator.recorder --connect LOCATOR --run-id RUN_ID --out PATH.mcap --header PATH.json
+    python -m coordinator.recording.recorder --connect LOCATOR --run-id RUN_ID --out LOG.mcap --header H.json
 
 ``--header`` names the JSON file the coordinator wrote before it started the recorder. It must
 hold a JSON object, at least run_id, scenario_toml, fields, vehicles, rate and versions. The
@@ -15,7 +15,7 @@ The recorder only listens. It opens a client session, subscribes to
 ``alive/recorder`` last, once the log's header is on disk, so the token means "ready". Zenoh
 callbacks only put (wall time, key, payload, attachment) on a ``queue.SimpleQueue``. The main
 thread writes, so a slow disk never stalls the Zenoh receive path. The layout of the log is in
-``coordinator/runlog.py``, which also holds the reader (``read_log``, re-exported here).
+``coordinator/recording/runlog.py``, which also holds the reader (``read_log``, re-exported here).
 
 Flush policy: the file is flushed to the OS after every ``clock`` grant (one per lockstep
 window) and at least every 0.5 s of wall time while anything is unflushed. It is fsynced about
@@ -59,7 +59,7 @@ import zenoh
 
 from channel import auth, keys, wire
 from channel.zconfig import local_config
-from coordinator.runlog import LogWriter, RunLog, read_log
+from coordinator.recording.runlog import LogWriter, RunLog, read_log
 
 __all__ = ["LogWriter", "RecorderConfig", "Recorder", "RunLog", "main", "read_log"]
 
@@ -312,7 +312,8 @@ def main(cfg: RecorderConfig) -> int:
 
 def parse_args(argv: list[str] | None = None) -> RecorderConfig:
     p = argparse.ArgumentParser(
-        prog="python -m coordinator.recorder", description="Record one shoal run into an MCAP run log."
+        prog="python -m coordinator.recording.recorder",
+        description="Record one shoal run into an MCAP run log.",
     )
     p.add_argument("--connect", required=True, action="append", metavar="LOCATOR",
                    help="router locator, e.g. tcp/127.0.0.1:7447 (repeat for several)")  # fmt: skip

@@ -2,7 +2,7 @@
 
 Pure functions on numpy arrays: no files, no clock, no plotting.
 
-Input is a Case 1 *trajectory* as produced by ``coordinator.engine``: a ``dict[str, np.ndarray]``
+Input is a Case 1 *trajectory* as produced by ``coordinator.engines.inprocess``: a ``dict[str, np.ndarray]``
 of 1-D float arrays of one length N, sampled every 10 ms at the step times t_k (values before the
 step). The keys used here and their units:
 
@@ -298,7 +298,7 @@ def case1_metrics(
 # The paper's claims (docs/math.md §10, §13.1), checked from the metrics
 
 
-def _fmt(x: float | None) -> str:
+def fmt(x: float | None) -> str:
     """Number for a Markdown cell: 3 significant digits, no exponent above 100."""
     if x is None:
         return "—"
@@ -374,8 +374,8 @@ def paper_claims(
             ok_all = None not in vall and vall[0] < vall[1] < vall[2]
             holds.append(ok)
             parts.append(
-                f"{c}: {' / '.join(_fmt(v) for v in vals)} ({'holds' if ok else 'fails'}; "
-                f"all samples {' / '.join(_fmt(v) for v in vall)}, {'holds' if ok_all else 'fails'})"
+                f"{c}: {' / '.join(fmt(v) for v in vals)} ({'holds' if ok else 'fails'}; "
+                f"all samples {' / '.join(fmt(v) for v in vall)}, {'holds' if ok_all else 'fails'})"
             )
         verdict = "reproduced" if all(holds) else "not reproduced" if not any(holds) else "partly reproduced"
         add(
@@ -411,7 +411,7 @@ def paper_claims(
                     order_ok.append(all(a < b for a, b in zip(vals, vals[1:], strict=False)))
         names = " / ".join(o.upper() for o in ordered)
         spread_txt = (
-            f"largest spread between {names}: {_fmt(worst[0])} m ({100 * worst[2]:.1f} %), at {worst[1]}"
+            f"largest spread between {names}: {fmt(worst[0])} m ({100 * worst[2]:.1f} %), at {worst[1]}"
             if worst[1]
             else "no common windows"
         )
@@ -451,8 +451,8 @@ def paper_claims(
             degraded.append(worse)
             cmp = "larger than" if worse else "smaller than" if after < min(before) else "between"
             parts.append(
-                f"{c}: {labels[-1]} s {_fmt(after)}, {cmp} "
-                + ", ".join(f"{lab} s {_fmt(rms[lab])}" for lab in labels[:-1])
+                f"{c}: {labels[-1]} s {fmt(after)}, {cmp} "
+                + ", ".join(f"{lab} s {fmt(rms[lab])}" for lab in labels[:-1])
             )
         if judged == 0:
             add("c", claim, "skipped", "the run does not cover a segment before and after the last jump")
@@ -481,7 +481,7 @@ def paper_claims(
             last = list(pe)[-1]
             worst_m = max(v["max"] for v in pe[last].values())
             ok.append(worst_m < converged_m)
-            parts.append(f"{k.upper()} {_fmt(worst_m)} m ({last} s)")
+            parts.append(f"{k.upper()} {fmt(worst_m)} m ({last} s)")
         verdict = "reproduced" if all(ok) else "not reproduced" if not any(ok) else "partly reproduced"
         add(
             "d",
@@ -505,7 +505,7 @@ def paper_claims(
             "e",
             claim,
             "reproduced" if ok_e else "not reproduced",
-            "settling time: " + ", ".join(f"{k.upper()} {_fmt(v)} s" for k, v in ts.items()) + ".",
+            "settling time: " + ", ".join(f"{k.upper()} {fmt(v)} s" for k, v in ts.items()) + ".",
         )
 
     # (f) the FOSMO's speed fluctuates least; SMO and NDO oscillate most after the last jump.
@@ -535,7 +535,7 @@ def paper_claims(
                 claim,
                 verdict,
                 f"largest window max of |u − u_d| after {after_s:g} s: "
-                + ", ".join(f"{k.upper()} {_fmt(v[0])} m/s (in {v[1]} s)" for k, v in peak.items())
+                + ", ".join(f"{k.upper()} {fmt(v[0])} m/s (in {v[1]} s)" for k, v in peak.items())
                 + f"; FOSMO least: {'yes' if least else 'no'}; the others peak after {t_last_jump:g} s: "
                 + ("yes" if all(late) else "no")
                 + ".",
@@ -569,7 +569,7 @@ def comparison_markdown(metrics_by_observer: Mapping[str, Metrics]) -> str:
             cells = []
             for w in windows:
                 st = m["path_error"].get(w, {}).get(comp)
-                cells.append("—" if st is None else f"{_fmt(st['max'])} / {_fmt(st['rms'])}")
+                cells.append("—" if st is None else f"{fmt(st['max'])} / {fmt(st['rms'])}")
             lines.append(f"| {k.upper()} | " + " | ".join(cells) + " |")
         lines.append("")
 
@@ -598,11 +598,11 @@ def comparison_markdown(metrics_by_observer: Mapping[str, Metrics]) -> str:
             m["observer_error_rms_segments"],
         )
         row = [
-            " / ".join(_fmt(rms[c]["excluding_jumps"]) for c in chans),
-            " / ".join(_fmt(rms[c]["all"]) for c in chans),
-            " / ".join(_fmt(mx[c]) for c in chans),
+            " / ".join(fmt(rms[c]["excluding_jumps"]) for c in chans),
+            " / ".join(fmt(rms[c]["all"]) for c in chans),
+            " / ".join(fmt(mx[c]) for c in chans),
         ]
-        row += [" / ".join(_fmt(sg.get(c, {}).get(s)) for c in chans) for s in segs]
+        row += [" / ".join(fmt(sg.get(c, {}).get(s)) for c in chans) for s in segs]
         lines.append(f"| {k.upper()} | " + " | ".join(row) + " |")
     lines.append("")
 
@@ -616,8 +616,8 @@ def comparison_markdown(metrics_by_observer: Mapping[str, Metrics]) -> str:
     for k, m in zip(names, ms, strict=True):
         tm, fin = m["tau_max"], m["final"]
         lines.append(
-            f"| {k.upper()} | {_fmt(m['surge_settling_s'])} | {_fmt(tm['tau_X'])} | {_fmt(tm['tau_M'])} "
-            f"| {_fmt(tm['tau_N'])} | {_fmt(fin['alpha_hat'])} | {_fmt(fin['beta_hat'])} | {_fmt(fin['u'])} |"
+            f"| {k.upper()} | {fmt(m['surge_settling_s'])} | {fmt(tm['tau_X'])} | {fmt(tm['tau_M'])} "
+            f"| {fmt(tm['tau_N'])} | {fmt(fin['alpha_hat'])} | {fmt(fin['beta_hat'])} | {fmt(fin['u'])} |"
         )
     lines.append("")
 

@@ -6,7 +6,7 @@ a run. :class:`FigureWorkers` starts its processes when a run starts, so that th
 matplotlib overlaps the simulation, and draws each figure in whichever worker is free. The
 trajectories go to the workers through ``.npz`` files in a private temporary directory, written
 once per figure set: nothing large is pickled. Processes are spawned, never forked (the
-coordinator may hold Zenoh's threads), and end with their parent (``coordinator.parallel``).
+coordinator may hold Zenoh's threads), and end with their parent (``coordinator.engines.pool``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.parallel import spawn_pool
+from coordinator.engines.pool import spawn_pool
 
 Figure = tuple[Callable[..., Path], tuple[Any, ...]]  # (plot function -> PNG path, its arguments)
 

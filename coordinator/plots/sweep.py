@@ -1,7 +1,7 @@
-"""Figures of a parameter sweep (``coordinator.sweep``): formation error, delivery, age of information.
+"""Figures of a parameter sweep (``coordinator.sweep.grid``): formation error, delivery, age of information.
 
 ``plot_sweep(rows, grid, aoi, out_dir)`` takes the result rows (one dict per run: the swept values
-under their keys, the metrics of ``coordinator.sweep.METRIC_DOC``), the grid (``(key, values)`` in
+under their keys, the metrics of ``coordinator.sweep.grid.METRIC_DOC``), the grid (``(key, values)`` in
 file order) and each run's age-of-information samples, and writes:
 
 * ``error_vs_<key>.png`` for every swept key but the seed: RMS s̃ (rad) and RMS inter-vehicle
@@ -256,7 +256,7 @@ def sweep_figures(
     rows: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out_dir: Path, seed_key: str = "run.seed"
 ) -> list[tuple[Any, tuple[Any, ...]]]:
     """The figures of :func:`plot_sweep` as (function, arguments), for drawing one by one or in
-    parallel (``coordinator.figure_workers``)."""
+    parallel (``coordinator.plots.workers``)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     keys = [k for k, _ in grid if k != seed_key]
     figures: list[tuple[Any, tuple[Any, ...]]] = [

@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from coordinator.runlog import read_log
+from coordinator.recording.runlog import read_log
 
 
 def export_csv(run_dir: Path, log_name: str = "run.mcap", subdir: str | None = None) -> list[Path]:

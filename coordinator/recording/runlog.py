@@ -1,6 +1,6 @@
 """The run log of a distributed run: an append-only MCAP file, its writer and its reader.
 
-The recorder (``coordinator/recorder.py``) writes everything it hears on ``shoal/<run>/**`` with
+The recorder (``coordinator/recording/recorder.py``) writes everything it hears on ``shoal/<run>/**`` with
 ``LogWriter``; ``read_log`` reads it back, whole or cut short by a crash, and turns the telemetry
 and coordination messages into numpy arrays with ``channel.wire``. This module imports no Zenoh.
 

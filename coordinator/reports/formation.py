@@ -2,10 +2,10 @@
 
 Pure functions on numpy arrays: no files, no clock, no plotting.
 
-Input is one *trajectory* per vehicle, as produced by ``coordinator.engine.run_formation``:
+Input is one *trajectory* per vehicle, as produced by ``coordinator.engines.inprocess.run_formation``:
 ``{vehicle name: traj}`` ordered leader first, then the followers. Each ``traj`` is a
 ``dict[str, np.ndarray]`` of 1-D float arrays of one length N, sampled every 10 ms at the step
-times t_k (values before the step), with the Case 1 keys (``coordinator.analysis``) plus:
+times t_k (values before the step), with the Case 1 keys (``coordinator.reports.observers``) plus:
 
 ========================  =====================================================================
 ``t``                     time, s (the same samples for every vehicle)
@@ -24,7 +24,7 @@ The formation vectors ``iotas`` are ``{vehicle name: (ι phase 0, ι phase 1, ..
 3-vector in the path frame, m (docs/math.md §2.6, §9); phase 0 applies up to the switch time, phase 1
 after it.
 
-Conventions (as ``coordinator.analysis``)
+Conventions (as ``coordinator.reports.observers``)
 -----------------------------------------
 * Every window is half-open, [a, b) in s, edges snapped by ``T_EPS``. A window that holds no sample
   is **omitted**; a window the run covers only partly is kept under its nominal label.
@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.analysis import OBSERVER_CHANNELS, PATH_ERROR_KEYS, T_EPS, check_traj, window_label
-from coordinator.analysis import _fmt as case1_fmt
+from coordinator.reports.observers import OBSERVER_CHANNELS, PATH_ERROR_KEYS, T_EPS, check_traj, window_label
+from coordinator.reports.observers import fmt as case1_fmt
 
 #: Windows of the s̃ statistics, s (docs/math.md §13.2).
 S_TILDE_WINDOWS: tuple[tuple[float, float], ...] = ((20.0, 75.0), (75.0, 150.0), (230.0, 300.0))

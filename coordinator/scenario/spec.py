@@ -592,7 +592,7 @@ def to_dict(sc: Scenario) -> dict[str, Any]:
     return d
 
 
-def _toml_value(v: Any) -> str:
+def toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int | float):
@@ -600,9 +600,9 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
     if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if isinstance(v, dict):  # an inline table (e.g. one [[channel.links]] entry)
-        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items() if x is not None) + "}"
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items() if x is not None) + "}"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
@@ -620,12 +620,12 @@ def to_toml(sc: Scenario) -> str:
         elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
             arrays.append((k, v))
         else:
-            lines.append(f"{k} = {_toml_value(v)}")
+            lines.append(f"{k} = {toml_value(v)}")
     for k, t in tables:
-        lines += ["", f"[{k}]"] + [f"{kk} = {_toml_value(vv)}" for kk, vv in t.items() if vv is not None]
+        lines += ["", f"[{k}]"] + [f"{kk} = {toml_value(vv)}" for kk, vv in t.items() if vv is not None]
     for k, arr in arrays:
         for item in arr:
             lines += ["", f"[[{k}]]"] + [
-                f"{kk} = {_toml_value(vv)}" for kk, vv in item.items() if vv is not None
+                f"{kk} = {toml_value(vv)}" for kk, vv in item.items() if vv is not None
             ]
     return "\n".join(lines) + "\n"

@@ -1,8 +1,8 @@
 """Figures of Case 1 runs, the equivalents of the paper's Figs. 4-8 (docs/math.md §8, §10).
 
-Every function takes trajectories ``{observer name: trajectory}`` (the ``dict[str, np.ndarray]`` of
-``coordinator.engine``, keys and units in ``coordinator.analysis``), writes PNG files into a
-directory and returns the paths written. The paper's figures were not available (docs/math.md §10);
+Every function takes trajectories ``{observer name: trajectory}`` (``dict[str, np.ndarray]``, keys
+and units in ``coordinator.reports.observers``), writes PNG files into a directory and returns the
+paths written. The paper's figures were not available (docs/math.md §10);
 figure numbers follow the order in which its text describes them, and Fig. 8 (α̂, β̂) is the one
 docs/math.md names explicitly.
 
@@ -39,12 +39,12 @@ ZOOM_T = 20.0
 DPI = 110
 
 
-def _stride(n: int, max_points: int = MAX_POINTS) -> int:
+def stride_for(n: int, max_points: int = MAX_POINTS) -> int:
     """Step of a plain decimation keeping at most ``max_points`` of ``n`` samples."""
     return max(1, math.ceil(n / max_points))
 
 
-def _dec(x: np.ndarray, stride: int) -> np.ndarray:
+def decimate(x: np.ndarray, stride: int) -> np.ndarray:
     """Every ``stride``-th sample of x."""
     return np.asarray(x, dtype=float)[::stride]
 
@@ -81,7 +81,7 @@ def _colours(names: Sequence[str]) -> dict[str, str]:
     return colour_map(names, OBSERVER_COLOURS)
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
     """Write the figure as PNG and close it."""
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
@@ -113,13 +113,13 @@ def plot_path_3d(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     fig = plt.figure(figsize=(13, 6), layout="constrained")
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
-    k = _stride(len(ref["t"]))
-    xr, yr, zr = _dec(ref["xf"], k), _dec(ref["yf"], k), _dec(ref["zf"], k)
+    k = stride_for(len(ref["t"]))
+    xr, yr, zr = decimate(ref["xf"], k), decimate(ref["yf"], k), decimate(ref["zf"], k)
     ax3.plot(xr, yr, zr, "k--", lw=1.2, label="reference p_f(s)", zorder=10)
     ax2.plot(xr, yr, "k--", lw=1.2, label="reference p_f(s)", zorder=10)
     for i, (name, tr) in enumerate(trajs.items()):
-        k = _stride(len(tr["t"]))
-        x, y, z = _dec(tr["x"], k), _dec(tr["y"], k), _dec(tr["z"], k)
+        k = stride_for(len(tr["t"]))
+        x, y, z = decimate(tr["x"], k), decimate(tr["y"], k), decimate(tr["z"], k)
         ax3.plot(x, y, z, color=col[name], lw=1.0, label=name.upper(), zorder=_zorder(i, n))
         ax2.plot(x, y, color=col[name], lw=1.0, label=name.upper(), zorder=_zorder(i, n))
         ax3.scatter([x[0]], [y[0]], [z[0]], color=col[name], marker="o", s=18)
@@ -136,7 +136,7 @@ def plot_path_3d(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     ax2.set_title("Plan view (o = start)")
     ax2.grid(True, lw=0.3)
     ax2.legend(loc="best")
-    return _save(fig, out_dir / "path_3d.png")
+    return save_figure(fig, out_dir / "path_3d.png")
 
 
 def plot_position_errors(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float = ZOOM_T) -> Path:
@@ -151,13 +151,15 @@ def plot_position_errors(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float
         for i, (name, tr) in enumerate(trajs.items()):
             t = np.asarray(tr["t"], float)
             x = np.asarray(tr[key], float)
-            k = _stride(len(t))
+            k = stride_for(len(t))
             z = _zorder(i, n)
-            axs[row, 0].plot(_dec(t, k), _dec(x, k), color=col[name], lw=1.0, label=name.upper(), zorder=z)
+            axs[row, 0].plot(
+                decimate(t, k), decimate(x, k), color=col[name], lw=1.0, label=name.upper(), zorder=z
+            )
             m = t >= zoom_t
             if m.any():
-                kz = _stride(int(m.sum()))
-                axs[row, 1].plot(_dec(t[m], kz), _dec(x[m], kz), color=col[name], lw=1.0, zorder=z)
+                kz = stride_for(int(m.sum()))
+                axs[row, 1].plot(decimate(t[m], kz), decimate(x[m], kz), color=col[name], lw=1.0, zorder=z)
         for c in (0, 1):
             axs[row, c].set_ylabel(f"{lab} [m]")
             axs[row, c].grid(True, lw=0.3)
@@ -166,7 +168,7 @@ def plot_position_errors(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float
     axs[2, 0].set_xlabel("t [s]")
     axs[2, 1].set_xlabel("t [s]")
     axs[0, 0].legend(loc="upper right")
-    return _save(fig, out_dir / "position_errors.png")
+    return save_figure(fig, out_dir / "position_errors.png")
 
 
 def plot_speed(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float = ZOOM_T) -> Path:
@@ -179,16 +181,16 @@ def plot_speed(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float = ZOOM_T)
         t = np.asarray(first["t"], float)
         m = t >= t_min
         if m.any():
-            k = _stride(int(m.sum()))
-            ax.plot(_dec(t[m], k), _dec(first["u_d"][m], k), "k--", lw=1.2, label="u_d", zorder=10)
+            k = stride_for(int(m.sum()))
+            ax.plot(decimate(t[m], k), decimate(first["u_d"][m], k), "k--", lw=1.2, label="u_d", zorder=10)
         for i, (name, tr) in enumerate(trajs.items()):
             t = np.asarray(tr["t"], float)
             m = t >= t_min
             if m.any():
-                k = _stride(int(m.sum()))
+                k = stride_for(int(m.sum()))
                 ax.plot(
-                    _dec(t[m], k),
-                    _dec(tr["u"][m], k),
+                    decimate(t[m], k),
+                    decimate(tr["u"][m], k),
                     color=col[name],
                     lw=1.0,
                     label=name.upper(),
@@ -201,7 +203,7 @@ def plot_speed(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float = ZOOM_T)
     axs[0].set_title("Surge speed (cf. paper Fig. 6)")
     axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
     axs[0].legend(loc="lower right")
-    return _save(fig, out_dir / "speed.png")
+    return save_figure(fig, out_dir / "speed.png")
 
 
 def _error_axis(
@@ -228,8 +230,10 @@ def _error_axis(
             continue
         tm = t[m]
         e = np.asarray(tr[f"G_{c}"], float)[m] - np.asarray(tr[f"Gh_{c}"], float)[m]
-        k = _stride(int(m.sum()))
-        ax.plot(_dec(tm, k), _dec(e, k), color=col[name], lw=0.8, label=name.upper(), zorder=_zorder(i, n))
+        k = stride_for(int(m.sum()))
+        ax.plot(
+            decimate(tm, k), decimate(e, k), color=col[name], lw=0.8, label=name.upper(), zorder=_zorder(i, n)
+        )
         keep = np.isfinite(e)
         for j in jumps:
             keep &= ~((tm >= j - 1e-9) & (tm < j + jump_excl - 1e-9))
@@ -277,10 +281,10 @@ def plot_disturbance_estimates(
     for j, c in enumerate(channels):
         ax = axs[0, j]
         tr0 = trajs[first_name]
-        k = _stride(len(tr0["t"]))
+        k = stride_for(len(tr0["t"]))
         ax.plot(
-            _dec(tr0["t"], k),
-            _dec(tr0[f"G_{c}"], k),
+            decimate(tr0["t"], k),
+            decimate(tr0[f"G_{c}"], k),
             color="k",
             lw=2.4,
             label=f"G ({first_name.upper()} run)",
@@ -289,10 +293,10 @@ def plot_disturbance_estimates(
         for i, (name, tr) in enumerate(trajs.items()):
             t = np.asarray(tr["t"], float)
             gh = np.asarray(tr[f"Gh_{c}"], float)
-            k = _stride(len(t))
+            k = stride_for(len(t))
             ax.plot(
-                _dec(t, k),
-                _dec(gh, k),
+                decimate(t, k),
+                decimate(gh, k),
                 color=col[name],
                 lw=0.8,
                 label=f"Ĝ {name.upper()}",
@@ -317,7 +321,7 @@ def plot_disturbance_estimates(
         "Lumped term G and estimates Ĝ (cf. paper Fig. 7); bottom: error G − Ĝ; "
         f"y-ranges from t ≥ {t_err_min:g} s"
     )
-    return _save(fig, out_dir / "disturbance_estimates.png")
+    return save_figure(fig, out_dir / "disturbance_estimates.png")
 
 
 def running_rms(t: np.ndarray, e: np.ndarray, window_s: float) -> np.ndarray:
@@ -363,9 +367,14 @@ def plot_observer_errors(
                 continue
             e = np.asarray(tr[f"G_{c}"], float)[m] - np.asarray(tr[f"Gh_{c}"], float)[m]
             rr = running_rms(t[m], e, window_s)
-            k = _stride(int(m.sum()))
+            k = stride_for(int(m.sum()))
             ax.plot(
-                _dec(t[m], k), _dec(rr, k), color=col[name], lw=1.0, label=name.upper(), zorder=_zorder(i, n)
+                decimate(t[m], k),
+                decimate(rr, k),
+                color=col[name],
+                lw=1.0,
+                label=name.upper(),
+                zorder=_zorder(i, n),
             )
             t_max = max(t_max, float(t[-1]))
         ax.set_yscale("log")
@@ -375,7 +384,7 @@ def plot_observer_errors(
     axs[0, 0].legend(loc="upper right")
     axs[0, 0].set_title(f"Estimation error G − Ĝ: running RMS over {window_s:g} s, t ≥ {t_min:g} s")
     axs[-1, 0].set_xlabel("t [s]")
-    return _save(fig, out_dir / filename)
+    return save_figure(fig, out_dir / filename)
 
 
 def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
@@ -383,11 +392,11 @@ def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     col, n = _colours(list(trajs)), len(trajs)
     fig, axs = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True, layout="constrained")
     for i, (name, tr) in enumerate(trajs.items()):
-        k = _stride(len(tr["t"]))
+        k = stride_for(len(tr["t"]))
         for ax, key in zip(axs, ("alpha_hat", "beta_hat"), strict=True):
             ax.plot(
-                _dec(tr["t"], k),
-                _dec(tr[key], k),
+                decimate(tr["t"], k),
+                decimate(tr[key], k),
                 color=col[name],
                 lw=1.0,
                 label=name.upper(),
@@ -400,7 +409,7 @@ def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
         ax.grid(True, lw=0.3)
     axs[0].set_title("Adaptive attack angle α̂ and drift angle β̂ (cf. paper Fig. 8)")
     axs[0].legend(loc="upper right")
-    return _save(fig, out_dir / "adaptive_angles.png")
+    return save_figure(fig, out_dir / "adaptive_angles.png")
 
 
 def plot_case1(trajs: dict[str, dict[str, np.ndarray]], out_dir: Path) -> list[Path]:
@@ -427,7 +436,7 @@ def plot_case1(trajs: dict[str, dict[str, np.ndarray]], out_dir: Path) -> list[P
 
 def case1_figures(out_dir: Path) -> list[tuple[Any, tuple[Any, ...]]]:
     """The figures of :func:`plot_case1` as (function, arguments after the trajectories), for
-    drawing one by one or in parallel (``coordinator.figure_workers``)."""
+    drawing one by one or in parallel (``coordinator.plots.workers``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     return [

@@ -14,12 +14,13 @@ from typing import Any
 
 import numpy as np
 
-from coordinator import analysis
-from coordinator.engine import RunResult, run_single
-from coordinator.figure_workers import FigureWorkers
-from coordinator.launcher import EngineOptions, RunFailed, run_distributed
-from coordinator.parallel import NamedProgress, bind, run_parallel
-from coordinator.scenario import Scenario
+from coordinator.engines.distributed import EngineOptions, RunFailed, run_distributed
+from coordinator.engines.inprocess import run_single
+from coordinator.engines.pool import NamedProgress, bind, run_parallel
+from coordinator.engines.results import RunResult
+from coordinator.plots.workers import FigureWorkers
+from coordinator.reports import observers as analysis
+from coordinator.scenario.spec import Scenario
 from vehicle.runtime import FIELDS
 
 
@@ -61,7 +62,7 @@ def run_case1(
     sc: Scenario, run_dir: Path, progress: NamedProgress | None = None, opts: EngineOptions | None = None
 ) -> dict[str, Any]:
     """Run, save, analyse and plot; returns a short summary (also in metrics.json)."""
-    from coordinator import plots
+    from coordinator.plots import observers as plots
 
     opts = opts or EngineOptions(engine=sc.run.engine)
     with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs

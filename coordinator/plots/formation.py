@@ -1,8 +1,8 @@
 """Figures of Case 2 formation runs, the equivalents of the paper's Figs. 9-12 (docs/math.md §9, §10).
 
 ``plot_case2`` takes one trajectory per vehicle, ``{vehicle name: traj}`` ordered leader first (the
-``dict[str, np.ndarray]`` of ``coordinator.engine.run_formation``; keys and units in
-``coordinator.formation_analysis``), the formation vectors per phase and the switch time, writes
+``dict[str, np.ndarray]`` of ``coordinator.engines.inprocess.run_formation``; keys and units in
+``coordinator.reports.formation``), the formation vectors per phase and the switch time, writes
 PNG files into a directory and returns the paths written. The paper's figures were not available
 (docs/math.md §10); the figure numbers follow the order in which its text describes them.
 
@@ -27,8 +27,16 @@ matplotlib.use("Agg")  # before pyplot: no display, works in workers and CI
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen before pyplot loads)
 from matplotlib.axes import Axes  # noqa: E402  (same reason)
 
-from coordinator.formation_analysis import pair_label, phase_at, target_distances  # noqa: E402
-from coordinator.plots import G_UNITS, MAX_POINTS, _dec, _save, _stride, colour_map, running_rms  # noqa: E402
+from coordinator.plots.observers import (  # noqa: E402
+    G_UNITS,
+    MAX_POINTS,
+    colour_map,
+    decimate,
+    running_rms,
+    save_figure,
+    stride_for,
+)
+from coordinator.reports.formation import pair_label, phase_at, target_distances  # noqa: E402
 
 Traj = Mapping[str, np.ndarray]
 Vec3 = Sequence[float]
@@ -155,14 +163,19 @@ def plot_formation_3d(
     gs = fig.add_gridspec(2, 1, height_ratios=(1.35, 1.0))
     ax3 = fig.add_subplot(gs[0], projection="3d")
     ax2 = fig.add_subplot(gs[1])
-    k = _stride(len(t))
+    k = stride_for(len(t))
     ax3.plot(
-        _dec(lead["xf"], k), _dec(lead["yf"], k), _dec(lead["zf"], k), "k--", lw=0.8, label="leader path"
+        decimate(lead["xf"], k),
+        decimate(lead["yf"], k),
+        decimate(lead["zf"], k),
+        "k--",
+        lw=0.8,
+        label="leader path",
     )
-    ax2.plot(_dec(lead["xf"], k), _dec(lead["yf"], k), "k--", lw=0.8, label="leader path")
+    ax2.plot(decimate(lead["xf"], k), decimate(lead["yf"], k), "k--", lw=0.8, label="leader path")
     for name, tr in trajs.items():
-        k = _stride(len(tr["t"]))
-        x, y, z = _dec(tr["x"], k), _dec(tr["y"], k), _dec(tr["z"], k)
+        k = stride_for(len(tr["t"]))
+        x, y, z = decimate(tr["x"], k), decimate(tr["y"], k), decimate(tr["z"], k)
         ax3.plot(x, y, z, color=col[name], lw=1.0, label=_label(name))
         ax2.plot(x, y, color=col[name], lw=1.0, label=_label(name))
     for i in snaps:
@@ -194,7 +207,7 @@ def plot_formation_3d(
     ax2.set_title(f"Plan view; grey: vehicles joined every {every:g} s")
     ax2.grid(True, lw=0.3)
     ax2.legend(loc="upper center", ncol=len(names) + 1)
-    return _save(fig, out_dir / "formation_3d.png")
+    return save_figure(fig, out_dir / "formation_3d.png")
 
 
 def plot_formation_snapshots(
@@ -270,7 +283,7 @@ def plot_formation_snapshots(
         "Formation in the leader's path frame (origin: leader's reference point); "
         "dots: vehicles, squares: target ι of the phase"
     )
-    return _save(fig, out_dir / "formation_xy.png")
+    return save_figure(fig, out_dir / "formation_xy.png")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -314,7 +327,7 @@ def plot_position_errors(
     axs[2, 0].set_xlabel("t [s]")
     axs[2, 1].set_xlabel("t [s]")
     axs[0, 0].legend(loc="upper right")
-    return _save(fig, out_dir / "position_errors.png")
+    return save_figure(fig, out_dir / "position_errors.png")
 
 
 def plot_speeds(
@@ -352,7 +365,7 @@ def plot_speeds(
     axs[0].set_title("Surge speed u (solid) and reference u_d (dashed) (cf. paper Fig. 11)")
     axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
     axs[0].legend(loc="lower right", ncol=len(names), fontsize="small")
-    return _save(fig, out_dir / "speeds.png")
+    return save_figure(fig, out_dir / "speeds.png")
 
 
 def plot_disturbance_estimates(
@@ -430,7 +443,7 @@ def plot_disturbance_estimates(
         "Lumped term G (black) and FOSMO estimate Ĝ per vehicle (cf. paper Fig. 12); bottom: running RMS "
         f"of G − Ĝ over {rms_window_s:g} s, t ≥ {t_err_min:g} s"
     )
-    return _save(fig, out_dir / "disturbance_estimates.png")
+    return save_figure(fig, out_dir / "disturbance_estimates.png")
 
 
 def plot_s_tilde(
@@ -470,7 +483,7 @@ def plot_s_tilde(
     axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
     if len(names) > 1:
         axs[0].legend(loc="upper right")
-    return _save(fig, out_dir / "s_tilde.png")
+    return save_figure(fig, out_dir / "s_tilde.png")
 
 
 def plot_distances(
@@ -508,7 +521,7 @@ def plot_distances(
     axs[0, 0].legend(loc="upper right", ncol=3)
     axs[0, 0].set_title("Inter-vehicle distances and their targets")
     axs[-1, 0].set_xlabel("t [s]")
-    return _save(fig, out_dir / "distances.png")
+    return save_figure(fig, out_dir / "distances.png")
 
 
 def plot_case2(
@@ -546,7 +559,7 @@ def case2_figures(
 ) -> list[tuple[Any, tuple[Any, ...]]]:
     """The figures of :func:`plot_case2` as (function, arguments after the trajectories), the
     longest to draw first (1.5, 1.2, 0.7, 0.6 s, then about 0.3 s each for Case 2), so that
-    workers drawing them in parallel finish together (``coordinator.figure_workers``)."""
+    workers drawing them in parallel finish together (``coordinator.plots.workers``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     return [

@@ -50,17 +50,11 @@ import zenoh
 
 from channel import auth, keys, wire
 from channel.zconfig import SealedPublisher, is_matched, listen_locators, local_config
-from coordinator.clock import Pacer
-from coordinator.engine import (
-    FormationResult,
-    Loss,
-    RunFailed,
-    RunResult,
-    events_array,
-    lockstep_windows,
-    prepare_kernels,
-)
-from coordinator.scenario import Scenario, to_toml
+from coordinator.engines.clock import Pacer
+from coordinator.engines.inprocess import prepare_kernels
+from coordinator.engines.results import FormationResult, Loss, RunFailed, RunResult, events_array
+from coordinator.scenario.spec import Scenario, to_toml
+from coordinator.scenario.vehicles import lockstep_windows
 from vehicle.runtime import FORMATION_FIELDS, STATE_FIELDS, TAU_NAMES
 
 READY_TIMEOUT_S = 60.0
@@ -297,7 +291,7 @@ def _drive(
     ok = False
     try:
         children.append(_spawn(
-            [sys.executable, "-m", "coordinator.recorder", "--connect", locator, "--run-id", run_id,
+            [sys.executable, "-m", "coordinator.recording.recorder", "--connect", locator, "--run-id", run_id,
              "--out", str(log_path), "--header", str(header_path)],
             "recorder", -1, f"{log_path.stem}-recorder", log_dir, env,
         ))  # fmt: skip
@@ -526,7 +520,7 @@ def _stop_children(children: list[Child]) -> None:
 
 
 def _read_back(sc: Scenario, observer: str, log_path: Path, result: dict[str, Any]) -> FormationResult:
-    from coordinator.runlog import read_log
+    from coordinator.recording.runlog import read_log
 
     log = read_log(log_path)
     acks: dict[int, wire.Ack] = result["acks"]

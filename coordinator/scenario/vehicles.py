@@ -1,0 +1,84 @@
+"""A scenario as the vehicles see it: their configurations, runtimes and lockstep windows.
+
+Every engine builds its vehicles here, so the in-process and the distributed engine start from
+the same configuration (docs/design.md §7).
+"""
+
+from __future__ import annotations
+
+from channel.emulation import Inbox
+from coordinator.engines.clock import windows
+from coordinator.scenario.spec import Scenario, VehicleSpec
+from vehicle.agent import AgentConfig
+from vehicle.formation import PathPlan
+from vehicle.member import MemberConfig
+from vehicle.model import Disturbance, State
+from vehicle.observers import Fosmo, Observer
+from vehicle.runtime import VehicleRuntime
+
+
+def make_observer(sc: Scenario, name: str) -> Observer:
+    """The observer named ``name`` with the scenario's gains (FOSMO horizon = run length + dt)."""
+    if name == "fosmo":
+        return Fosmo(sc.fosmo, sc.run.dt, sc.run.duration + sc.run.dt)
+    if name == "smo":
+        return sc.smo
+    if name == "ndo":
+        return sc.ndo
+    raise ValueError(f"unknown observer {name!r}")
+
+
+def make_agent_config(sc: Scenario, observer: str) -> AgentConfig:
+    return AgentConfig(
+        rate=sc.run.rate,
+        vehicle=sc.vehicle,
+        current=sc.current,
+        disturbance=Disturbance(sc.disturbance),
+        guidance=sc.guidance,
+        ismc=sc.ismc,
+        observer=make_observer(sc, observer),
+        tau_max=sc.actuators.tau_max,
+    )
+
+
+def initial_state(v: VehicleSpec) -> State:
+    return (*v.initial_pose, *v.initial_velocity)
+
+
+def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
+    plan = PathPlan(
+        sc.path.build(),
+        None if sc.switch is None else sc.switch.time,
+        60.0 if sc.switch is None else sc.switch.circle_radius,
+    )
+    return [
+        MemberConfig(
+            i,
+            make_agent_config(sc, observer),
+            plan,
+            v.iota,
+            sc.vehicles[0].speed,
+            sc.formation,
+            sc.send_every(i),
+            sc.channel.estimate == "hold",
+        )
+        for i, v in enumerate(sc.vehicles)
+    ]
+
+
+def make_runtime(sc: Scenario, cfg: MemberConfig, observer: str, keep: str = "all") -> VehicleRuntime:
+    """Vehicle ``cfg.index`` of ``sc`` with its inbox; every vehicle knows the others' s(0) (§11 row 16).
+    ``keep``: the recorder's rows, ``"all"`` or only the current ``"window"`` (``Recorder``)."""
+    prior = {i: v.initial_s for i, v in enumerate(sc.vehicles)}
+    v = sc.vehicles[cfg.index]
+    inbox = Inbox(cfg.index, sc.run.rate, sc.channel, prior, seed=sc.run.seed)
+    every = sc.run.rate // sc.run.record_rate
+    return VehicleRuntime(
+        cfg, initial_state(v), v.initial_s, inbox, sc.run.steps, every, f"vehicle {v.name} ({observer})", keep
+    )
+
+
+def lockstep_windows(sc: Scenario) -> list[tuple[int, int]]:
+    rate = sc.run.rate
+    periods = [sc.send_every(i) for i in range(len(sc.vehicles))]
+    return list(windows(sc.run.steps, periods, sc.channel.min_delay_steps(rate)))
