@@ -6,9 +6,9 @@
 PNG files into a directory and returns the paths written. The paper's figures were not available
 (docs/math.md §10); the figure numbers follow the order in which its text describes them.
 
-matplotlib runs with the non-interactive Agg backend (no display needed); each figure is closed
-after saving. Lines are decimated to at most ``MAX_POINTS`` points; statistics quoted on the
-figures (clipped peaks) come from every sample.
+Figures are ``matplotlib.figure.Figure`` objects saved with ``savefig``, without pyplot: no
+backend is chosen (none is needed) and no global state changes. Lines are decimated to at most
+``MAX_POINTS`` points; statistics quoted on the figures (clipped peaks) come from every sample.
 """
 
 from __future__ import annotations
@@ -19,15 +19,11 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")  # before pyplot: no display, works in workers and CI
-
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen before pyplot loads)
-from matplotlib.axes import Axes  # noqa: E402  (same reason)
-
-from coordinator.plots.observers import (  # noqa: E402
+from coordinator.plots.observers import (
     G_UNITS,
     MAX_POINTS,
     colour_map,
@@ -36,7 +32,7 @@ from coordinator.plots.observers import (  # noqa: E402
     save_figure,
     stride_for,
 )
-from coordinator.reports.formation import pair_label, phase_at, target_distances  # noqa: E402
+from coordinator.reports.formation import pair_label, phase_at, target_distances
 
 Traj = Mapping[str, np.ndarray]
 Vec3 = Sequence[float]
@@ -159,7 +155,7 @@ def plot_formation_3d(
     lead = trajs[names[0]]
     t = np.asarray(lead["t"], float)
     snaps = _snapshot_indices(t, every)
-    fig = plt.figure(figsize=(13, 12), layout="constrained")
+    fig = Figure(figsize=(13, 12), layout="constrained")
     gs = fig.add_gridspec(2, 1, height_ratios=(1.35, 1.0))
     ax3 = fig.add_subplot(gs[0], projection="3d")
     ax2 = fig.add_subplot(gs[1])
@@ -232,9 +228,8 @@ def plot_formation_snapshots(
     psi = _path_heading(lead)
     ncol = min(6, len(snaps))
     nrow = math.ceil(len(snaps) / ncol)
-    fig, axs = plt.subplots(
-        nrow, ncol, figsize=(2.6 * ncol + 0.6, 2.9 * nrow + 0.8), layout="constrained", squeeze=False
-    )
+    fig = Figure(figsize=(2.6 * ncol + 0.6, 2.9 * nrow + 0.8), layout="constrained")
+    axs = fig.subplots(nrow, ncol, squeeze=False)
     phase = phase_at(t, switch_time)
     rel: dict[int, dict[str, tuple[float, float]]] = {}
     lim = 6.0
@@ -301,7 +296,8 @@ def plot_position_errors(
     """
     names = list(trajs)
     col = _colours(names)
-    fig, axs = plt.subplots(3, 2, figsize=(13, 8.5), sharex="col", layout="constrained")
+    fig = Figure(figsize=(13, 8.5), layout="constrained")
+    axs = fig.subplots(3, 2, sharex="col")
     excl = None if switch_time is None else (switch_time, switch_time + SWITCH_CLIP_S)
     t_max = max(float(np.asarray(tr["t"])[-1]) for tr in trajs.values())
     for row, (key, lab) in enumerate((("xe", "x_e"), ("ye", "y_e"), ("ze", "z_e"))):
@@ -340,7 +336,8 @@ def plot_speeds(
     """
     names = list(trajs)
     col = _colours(names)
-    fig, axs = plt.subplots(2, 1, figsize=(12, 7.5), layout="constrained")
+    fig = Figure(figsize=(12, 7.5), layout="constrained")
+    axs = fig.subplots(2, 1)
     t_max = max(float(np.asarray(tr["t"])[-1]) for tr in trajs.values())
     for ax, t_min in ((axs[0], -math.inf), (axs[1], zoom_t)):
         for name, tr in trajs.items():
@@ -387,9 +384,8 @@ def plot_disturbance_estimates(
     names = list(trajs)
     col = _colours(names)
     nc, nr = len(channels), len(names) + 1
-    fig, axs = plt.subplots(
-        nr, nc, figsize=(5.2 * nc, 2.3 * nr + 0.8), sharex=True, layout="constrained", squeeze=False
-    )
+    fig = Figure(figsize=(5.2 * nc, 2.3 * nr + 0.8), layout="constrained")
+    axs = fig.subplots(nr, nc, sharex=True, squeeze=False)
     t_max = max(float(np.asarray(tr["t"])[-1]) for tr in trajs.values())
     for j, c in enumerate(channels):
         peak: tuple[float, float, str] = (0.0, 0.0, "")  # (t, G − Ĝ, vehicle) of the largest sample
@@ -456,7 +452,8 @@ def plot_s_tilde(
     """
     names = list(trajs)
     col = _colours(names)
-    fig, axs = plt.subplots(2, 1, figsize=(12, 7), layout="constrained")
+    fig = Figure(figsize=(12, 7), layout="constrained")
+    axs = fig.subplots(2, 1)
     t_max = max(float(np.asarray(tr["t"])[-1]) for tr in trajs.values())
     excl = None if switch_time is None else (switch_time, switch_time + SWITCH_CLIP_S)
     for ax, t_min in ((axs[0], -math.inf), (axs[1], zoom_t)):
@@ -504,9 +501,8 @@ def plot_distances(
     targets = [target_distances({n: iotas[n] for n in names}, p) for p in range(n_phases)]
     phase = phase_at(t, switch_time)
     spare = ["tab:purple", "tab:brown", "tab:olive", "tab:cyan", "tab:pink", "tab:gray"]
-    fig, axs = plt.subplots(
-        len(pairs), 1, figsize=(12, 2.4 * len(pairs) + 0.8), sharex=True, layout="constrained", squeeze=False
-    )
+    fig = Figure(figsize=(12, 2.4 * len(pairs) + 0.8), layout="constrained")
+    axs = fig.subplots(len(pairs), 1, sharex=True, squeeze=False)
     for j, ((a, b), ax) in enumerate(zip(pairs, axs[:, 0], strict=True)):
         pa = np.stack([np.asarray(trajs[a][c], float) for c in ("x", "y", "z")])
         pb = np.stack([np.asarray(trajs[b][c], float) for c in ("x", "y", "z")])

@@ -6,8 +6,9 @@ paths written. The paper's figures were not available (docs/math.md §10);
 figure numbers follow the order in which its text describes them, and Fig. 8 (α̂, β̂) is the one
 docs/math.md names explicitly.
 
-matplotlib runs with the non-interactive Agg backend (no display needed); each figure is closed
-after saving. Lines are decimated to at most ``MAX_POINTS`` points.
+Figures are ``matplotlib.figure.Figure`` objects saved with ``savefig``, without pyplot: no
+backend is chosen (none is needed) and no global state changes. Lines are decimated to at most
+``MAX_POINTS`` points.
 """
 
 from __future__ import annotations
@@ -17,14 +18,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
 import numpy as np
-
-matplotlib.use("Agg")  # before pyplot: no display, works in workers and CI
-
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen before pyplot loads)
-from matplotlib.axes import Axes  # noqa: E402  (same reason)
-from matplotlib.figure import Figure  # noqa: E402  (same reason)
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 Traj = Mapping[str, np.ndarray]
 
@@ -82,9 +78,8 @@ def _colours(names: Sequence[str]) -> dict[str, str]:
 
 
 def save_figure(fig: Figure, path: Path) -> Path:
-    """Write the figure as PNG and close it."""
+    """Write the figure as PNG (it belongs to no pyplot figure manager: nothing to close)."""
     fig.savefig(path, dpi=DPI)
-    plt.close(fig)
     return path
 
 
@@ -110,7 +105,7 @@ def plot_path_3d(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     names = list(trajs)
     col, n = _colours(names), len(names)
     ref = max(trajs.values(), key=lambda tr: float(np.ptp(tr["s"])) if "s" in tr else 0.0)
-    fig = plt.figure(figsize=(13, 6), layout="constrained")
+    fig = Figure(figsize=(13, 6), layout="constrained")
     ax3 = fig.add_subplot(1, 2, 1, projection="3d")
     ax2 = fig.add_subplot(1, 2, 2)
     k = stride_for(len(ref["t"]))
@@ -146,7 +141,8 @@ def plot_position_errors(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float
     """
     names = list(trajs)
     col, n = _colours(names), len(names)
-    fig, axs = plt.subplots(3, 2, figsize=(13, 8.5), sharex="col", layout="constrained")
+    fig = Figure(figsize=(13, 8.5), layout="constrained")
+    axs = fig.subplots(3, 2, sharex="col")
     for row, (key, lab) in enumerate((("xe", "x_e"), ("ye", "y_e"), ("ze", "z_e"))):
         for i, (name, tr) in enumerate(trajs.items()):
             t = np.asarray(tr["t"], float)
@@ -175,7 +171,8 @@ def plot_speed(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float = ZOOM_T)
     """``speed.png``: surge u and its reference u_d vs t, m/s (cf. paper Fig. 6); zoom t ≥ zoom_t."""
     names = list(trajs)
     col, n = _colours(names), len(names)
-    fig, axs = plt.subplots(2, 1, figsize=(11, 7), layout="constrained")
+    fig = Figure(figsize=(11, 7), layout="constrained")
+    axs = fig.subplots(2, 1)
     first = next(iter(trajs.values()))
     for ax, t_min in ((axs[0], -math.inf), (axs[1], zoom_t)):
         t = np.asarray(first["t"], float)
@@ -277,7 +274,8 @@ def plot_disturbance_estimates(
     col, n = _colours(names), len(names)
     first_name = names[0]
     nc = len(channels)
-    fig, axs = plt.subplots(2, nc, figsize=(5.2 * nc, 7.5), sharex=True, layout="constrained", squeeze=False)
+    fig = Figure(figsize=(5.2 * nc, 7.5), layout="constrained")
+    axs = fig.subplots(2, nc, sharex=True, squeeze=False)
     for j, c in enumerate(channels):
         ax = axs[0, j]
         tr0 = trajs[first_name]
@@ -350,14 +348,8 @@ def plot_observer_errors(
     comparison the paper's discussion of Fig. 7 is about.
     """
     col, n = _colours(list(trajs)), len(trajs)
-    fig, axs = plt.subplots(
-        len(channels),
-        1,
-        figsize=(11, 2.6 * len(channels) + 0.8),
-        sharex=True,
-        layout="constrained",
-        squeeze=False,
-    )
+    fig = Figure(figsize=(11, 2.6 * len(channels) + 0.8), layout="constrained")
+    axs = fig.subplots(len(channels), 1, sharex=True, squeeze=False)
     t_max = 0.0
     for ax, c in zip(axs[:, 0], channels, strict=True):
         for i, (name, tr) in enumerate(trajs.items()):
@@ -390,7 +382,8 @@ def plot_observer_errors(
 def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     """``adaptive_angles.png``: α̂ and β̂ vs t, rad (cf. paper Fig. 8; docs/math.md §3.3)."""
     col, n = _colours(list(trajs)), len(trajs)
-    fig, axs = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True, layout="constrained")
+    fig = Figure(figsize=(11, 6.5), layout="constrained")
+    axs = fig.subplots(2, 1, sharex=True)
     for i, (name, tr) in enumerate(trajs.items()):
         k = stride_for(len(tr["t"]))
         for ax, key in zip(axs, ("alpha_hat", "beta_hat"), strict=True):

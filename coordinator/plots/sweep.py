@@ -15,7 +15,8 @@ file order) and each run's age-of-information samples, and writes:
   seeds), or per value of the first non-seed key when there are more than ``MAX_AOI_PANELS`` points.
 
 Non-numeric values (strings, arrays) are placed at equal spacing and labelled. A failed run (no
-metrics) is left out of means and bands. matplotlib runs with the Agg backend.
+metrics) is left out of means and bands. Figures are ``matplotlib.figure.Figure`` objects, without
+pyplot (no backend is chosen).
 """
 
 from __future__ import annotations
@@ -27,15 +28,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
 import numpy as np
-
-matplotlib.use("Agg")  # before pyplot: no display, works in workers and CI
-
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen before pyplot loads)
-from matplotlib.axes import Axes  # noqa: E402  (same reason)
-from matplotlib.figure import Figure  # noqa: E402  (same reason)
-from matplotlib.ticker import NullFormatter  # noqa: E402  (same reason)
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 Row = Mapping[str, Any]
 Grid = Sequence[tuple[str, Sequence[Any]]]
@@ -95,7 +91,6 @@ def _positions(values: Sequence[Any]) -> tuple[np.ndarray, list[str] | None]:
 
 def _save(fig: Figure, path: Path) -> Path:
     fig.savefig(path, dpi=DPI)
-    plt.close(fig)
     return path
 
 
@@ -133,7 +128,8 @@ def _seeds_note(grid: Grid, seed_key: str) -> str:
 
 
 def plot_error_vs_key(rows: Sequence[Row], grid: Grid, xkey: str, out: Path, seed_key: str) -> Path:
-    fig, axes = plt.subplots(1, len(ERROR_METRICS), figsize=(6 * len(ERROR_METRICS), 4.2), squeeze=False)
+    fig = Figure(figsize=(6 * len(ERROR_METRICS), 4.2))
+    axes = fig.subplots(1, len(ERROR_METRICS), squeeze=False)
     for ax, (metric, ylabel) in zip(axes[0], ERROR_METRICS, strict=True):
         _lines(ax, rows, grid, xkey, metric, seed_key)
         ax.set_ylabel(ylabel)
@@ -149,7 +145,8 @@ def plot_heatmap(rows: Sequence[Row], grid: Grid, k1: str, k2: str, out: Path) -
     """Both errors over (k1 rows, k2 columns), mean over every other key (seeds included)."""
     g = dict(grid)
     v1, v2 = list(g[k1]), list(g[k2])
-    fig, axes = plt.subplots(1, len(ERROR_METRICS), figsize=(5.5 * len(ERROR_METRICS), 4.4), squeeze=False)
+    fig = Figure(figsize=(5.5 * len(ERROR_METRICS), 4.4))
+    axes = fig.subplots(1, len(ERROR_METRICS), squeeze=False)
     for ax, (metric, label) in zip(axes[0], ERROR_METRICS, strict=True):
         m = np.full((len(v1), len(v2)), math.nan)
         for i, a in enumerate(v1):
@@ -178,7 +175,8 @@ def plot_heatmap(rows: Sequence[Row], grid: Grid, k1: str, k2: str, out: Path) -
 
 def plot_delivery(rows: Sequence[Row], grid: Grid, keys: Sequence[str], out: Path, seed_key: str) -> Path:
     n = max(1, len(keys))
-    fig, axes = plt.subplots(1, n, figsize=(5.5 * n, 4.2), squeeze=False)
+    fig = Figure(figsize=(5.5 * n, 4.2))
+    axes = fig.subplots(1, n, squeeze=False)
     for ax, key in zip(axes[0], keys, strict=False):
         _lines(ax, rows, grid, key, "delivery", seed_key)
         ax.set_ylabel("delivery ratio (delivered / (delivered + dropped))")
@@ -219,7 +217,8 @@ def plot_aoi_hist(
     second = len(dict(grid)[keys[1]]) if len(keys) == 2 else 0
     cols = second if 2 <= second <= 4 else min(n, 3)  # two keys: one row per value of the first
     nrows = math.ceil(n / cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.0 * nrows), squeeze=False, sharex=True)
+    fig = Figure(figsize=(4.2 * cols, 3.0 * nrows))
+    axes = fig.subplots(nrows, cols, squeeze=False, sharex=True)
     for ax, (label, s) in zip(axes.flat, groups, strict=False):
         if s.size:
             ax.hist(s, bins=bins, density=True, color="tab:blue", alpha=0.75)

@@ -31,15 +31,11 @@ def _warm() -> None:
     """Import matplotlib and draw one text, so the first real figure pays no start-up."""
     import io
 
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(1, 1), layout="constrained")
+    fig = Figure(figsize=(1, 1), layout="constrained")
     fig.text(0.5, 0.5, "Ĝ [m/s²]")
     fig.savefig(io.BytesIO(), format="png")
-    plt.close(fig)
 
 
 def _draw(fn: Callable[..., Path], traj_files: Mapping[str, Path], args: tuple[Any, ...]) -> Path:
