@@ -22,7 +22,7 @@ from coordinator.reports.statistics import (
     Window,
     check_traj,
     in_window,
-    sample_period,
+    median_spacing,
     window_label,
     window_max_rms,
 )
@@ -236,7 +236,7 @@ def _channel_errors(
     The last inter-jump segment is labelled with the nominal run end ``last_window_end`` if the
     data end within it (200 s for the helix run), else with the time just after the last sample.
     """
-    t_end_label = last_window_end if t[-1] < last_window_end else round(float(t[-1]) + sample_period(t), 6)
+    t_end_label = last_window_end if t[-1] < last_window_end else round(float(t[-1]) + median_spacing(t), 6)
     obs = t > t_obs_start + T_EPS
     in_jump = np.zeros(t.shape, dtype=bool)
     for j in jumps:
@@ -300,7 +300,7 @@ def observer_metrics(
             t_first=float(t[0]),
             t_last=float(t[-1]),
             n_samples=int(t.size),
-            dt=sample_period(t),
+            dt=median_spacing(t),
             jumps=tuple(float(j) for j in jumps),
             jump_excl_s=float(jump_excl),
             observer_t_start=float(t_obs_start),

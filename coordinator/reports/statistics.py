@@ -57,7 +57,7 @@ def covered_windows(t: np.ndarray, windows: Sequence[Window]) -> list[tuple[str,
     return out
 
 
-def sample_period(t: np.ndarray) -> float:
+def median_spacing(t: np.ndarray) -> float:
     """Median spacing of the sample times t, s; 0 for a single sample."""
     return float(np.median(np.diff(t))) if t.size > 1 else 0.0
 
