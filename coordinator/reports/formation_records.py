@@ -295,9 +295,9 @@ def _path_errors(
     pe_all = {n: path_error(s.trajs[n])[s.keep] for n in names}
     path_err: dict[str, dict[str, MaxRms]] = {}
     path_comp: dict[str, dict[str, dict[str, float]]] = {}
+    covered = covered_windows(s.t, pe_windows)
     for n in names:
         comps = {name: s.arr(n, key) for name, key in PATH_ERROR_KEYS.items()}
-        covered = covered_windows(s.t, pe_windows)
         path_err[n] = {w: MaxRms.of(pe_all[n][m]) for w, m in covered}
         path_comp[n] = {w: {c: float(np.max(np.abs(x[m]))) for c, x in comps.items()} for w, m in covered}
     m_sw = s.covered(sw, sw + SWITCH_WINDOW_S) if sw is not None else None

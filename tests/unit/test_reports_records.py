@@ -1,0 +1,39 @@
+"""The typed metrics records read back what they write, and the claims use one set of verdict words."""
+
+from __future__ import annotations
+
+from test_analysis import TAU, make_traj
+from test_formation_analysis import IOTAS, SW, make_formation
+
+from coordinator.reports.claims import Outcome, Verdict
+from coordinator.reports.formation import formation_claims, formation_metrics
+from coordinator.reports.formation_records import FormationMetrics
+from coordinator.reports.observer_records import ObserverMetrics
+from coordinator.reports.observers import case1_metrics, paper_claims
+
+
+def test_observer_metrics_round_trip() -> None:
+    d = case1_metrics(make_traj(t_end=120.0), TAU)
+    assert ObserverMetrics.from_dict(d).as_dict() == d
+
+
+def test_formation_metrics_round_trip_ignores_the_runs_keys() -> None:
+    d = formation_metrics(make_formation(t_end=240.0), IOTAS, SW)
+    assert FormationMetrics.from_dict({**d, "tau_max": {}, "engine": "inprocess"}).as_dict() == d
+
+
+def test_both_checkers_use_the_shared_verdict_words() -> None:
+    words = {o.value for o in Outcome}
+    runs = {
+        "fosmo": case1_metrics(make_traj(t_end=60.0), TAU),
+        "ndo": case1_metrics(make_traj(t_end=60.0), TAU),
+    }
+    assert {c["verdict"] for c in paper_claims(runs)} <= words
+    m = formation_metrics(make_formation(t_end=160.0), IOTAS, SW)
+    assert {c["verdict"] for c in formation_claims({"B": m, "A": m})} <= words
+
+
+def test_verdict_of_parts() -> None:
+    assert Verdict.of_parts([True, True], "").outcome is Outcome.REPRODUCED
+    assert Verdict.of_parts([True, False], "").outcome is Outcome.PARTLY
+    assert Verdict.of_parts([False, False], "").outcome is Outcome.NOT_REPRODUCED
