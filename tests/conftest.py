@@ -1,4 +1,5 @@
-"""Shared fixtures: the Case 1 scenario, loaded from the repository's scenarios/ folder."""
+"""Shared fixtures: the directory of the built-in scenarios (coordinator/scenarios/), and a check
+that no test leaves a shoal process behind."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="session")
 def scenarios_dir() -> Path:
-    return ROOT / "scenarios"
+    return ROOT / "coordinator" / "scenarios"
 
 
 SESSION_MARK = f"SHOAL_TEST_SESSION={uuid.uuid4().hex}"

@@ -227,12 +227,12 @@ def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path =
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep file (``path``, or the name of one in ``scenarios/``)."""
+    """Read and validate a sweep file (``path``, or the name of a built-in one)."""
     p = Path(path)
     if not p.is_file():
-        from coordinator.scenario.builtin import BUILTIN_DIR
+        from coordinator.scenario.builtin import builtin_dir
 
-        builtin = BUILTIN_DIR / f"{str(path).removesuffix('.toml')}.toml"
+        builtin = builtin_dir() / f"{str(path).removesuffix('.toml')}.toml"
         if not builtin.is_file():
             raise SweepError(f"{path}: no such sweep file")
         p = builtin

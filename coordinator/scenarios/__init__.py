@@ -1,0 +1,1 @@
+"""The built-in scenario files (``*.toml``), package data read by ``coordinator.scenario.builtin``."""
