@@ -70,7 +70,7 @@ def main() -> None:
         return
     cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
-        sc = load(ROOT / "scenarios" / "case2.toml", [f"run.duration={args.duration}"])
+        sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", [f"run.duration={args.duration}"])
         r = one(sc, "fosmo", Path(tmp))
         print(f"# Case 2, 3 AUVs, FOSMO, {args.duration:g} s; {cores} cores")
         print("| engine | wall (s) | ratio to in-process | start-up to first window (s) | bit-identical |")
@@ -89,7 +89,7 @@ def main() -> None:
         )
         print("|---|---|---|---|---|---|---|---|")
         base = load(
-            ROOT / "scenarios" / "case2.toml",
+            ROOT / "coordinator" / "scenarios" / "case2.toml",
             [f"run.duration={args.scale_duration}", "run.observers=['ndo']"],
         )
         for n in (int(x) for x in args.scale.split(",")):
@@ -121,7 +121,7 @@ def latency_table(duration: float) -> None:
                 ["channel.model='acoustic'", "channel.preset='ideal_v1'", "channel.latency_s=1.0"],
             ),
         ):
-            sc = load(ROOT / "scenarios" / "case2.toml", [f"run.duration={duration}", *sets])
+            sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", [f"run.duration={duration}", *sets])
             nw = len(lockstep_windows(sc))
             res = run_distributed(sc, "fosmo", Path(tmp) / str(nw))
             base = base or res.wall_s
