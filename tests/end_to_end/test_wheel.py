@@ -128,17 +128,20 @@ def test_installed_wheel_runs_case1_outside_the_repository(tmp_path: Path) -> No
     import setuptools
 
     major, minor = (int(x) for x in setuptools.__version__.split(".")[:2])
-    assert (major, minor) >= (70, 1), (
-        f"setuptools {setuptools.__version__} cannot build a wheel by itself: install the test extras "
-        "(pip install -e '.[test]')"
+    assert (major, minor) >= (77, 0), (
+        f"setuptools {setuptools.__version__} is older than the build needs (pyproject.toml): "
+        "install the test extras (pip install -e '.[test]')"
     )
+    # no PYTHONPATH or the like: nothing but the environments themselves decides what is imported
+    clean = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON") and k != "MPLBACKEND"}
+    clean["PYTHONNOUSERSITE"] = "1"
+
     # 1. the wheel, from a copy of the sources
     src = _copy_sources(tmp_path / "src")
     dist = tmp_path / "dist"
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check"]
-    _run(
-        [*pip, "wheel", "--no-deps", "--no-build-isolation", "--no-index", "-q", "-w", dist, src], timeout=300
-    )
+    build = [*pip, "wheel", "--no-deps", "--no-build-isolation", "--no-index", "-q", "-w", dist, src]
+    _run(build, cwd=tmp_path, env=clean, timeout=300)
     (wheel,) = dist.glob("shoal-*.whl")
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
@@ -149,18 +152,18 @@ def test_installed_wheel_runs_case1_outside_the_repository(tmp_path: Path) -> No
 
     # 2. a new environment with the wheel, and this environment's dependencies behind it
     venv = tmp_path / "venv"
-    _run([sys.executable, "-m", "venv", "--without-pip", venv], timeout=120)
+    _run([sys.executable, "-m", "venv", "--without-pip", venv], cwd=tmp_path, env=clean, timeout=120)
     py = venv / "bin" / "python"
-    _run([*pip, "--python", py, "install", "--no-deps", "--no-index", "-q", wheel], timeout=300)
-    site = Path(_run([py, "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"]).stdout.strip())
-    assert _inside(site, venv)
+    install = [*pip, "--python", py, "install", "--no-deps", "--no-index", "-q", wheel]
+    _run(install, cwd=tmp_path, env=clean, timeout=300)
+    purelib = "import sysconfig; print(sysconfig.get_path('purelib'))"
+    site = Path(_run([py, "-c", purelib], cwd=tmp_path, env=clean).stdout.strip())
+    assert _inside(site, venv) and (site / "coordinator" / "scenarios" / "case1.toml").is_file()
     (site / "shoal_test_dependencies.pth").write_text("\n".join(_dependency_dirs()) + "\n")
 
-    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON") and k != "MPLBACKEND"}
-    env |= {
-        "PATH": f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}",
+    env = clean | {
+        "PATH": f"{venv / 'bin'}{os.pathsep}{clean.get('PATH', '')}",
         "VIRTUAL_ENV": str(venv),
-        "PYTHONNOUSERSITE": "1",
         "SHOAL_CACHE_DIR": str(tmp_path / "kernels"),
     }
     elsewhere = tmp_path / "elsewhere"
