@@ -19,10 +19,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from coordinator.engines.clock import lockstep_windows
 from coordinator.engines.distributed import run_distributed
 from coordinator.engines.inprocess import run_formation
 from coordinator.scenario.spec import Scenario, VehicleSpec, load
-from coordinator.scenario.vehicles import lockstep_windows
 
 ROOT = Path(__file__).resolve().parents[1]
 

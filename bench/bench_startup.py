@@ -25,12 +25,12 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = """
 import json, resource, sys, time
 t0 = time.perf_counter()
-from coordinator.scenario.vehicles import make_runtime, member_configs
+from coordinator.scenario.vehicles import vehicle_setups
 from coordinator.scenario.spec import load
 import vehicle.process  # the process shell: zenoh
 from vehicle.runtime import warm_up
 sc = load(sys.argv[1], [])
-rt = make_runtime(sc, member_configs(sc, "fosmo")[1], "fosmo", keep="window")
+rt = vehicle_setups(sc, "fosmo")[1].runtime()
 warm_up()
 rt.run(0, 1, lambda m, p: None)
 u = resource.getrusage(resource.RUSAGE_SELF)

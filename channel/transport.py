@@ -1,11 +1,16 @@
-"""The Transport interface with its in-memory and Zenoh implementations (docs/design.md §2).
+"""The bus of a run: the Transport interface with its in-memory and Zenoh implementations (docs/design.md §2).
 
-A transport moves opaque payloads (bytes) between publishers and subscribers by key; it knows
-nothing of simulated time, delays or loss, which the receive-side channel layer
-(``channel.emulation``) applies. The in-memory transport delivers synchronously, in publication
-order, to subscribers in subscription order, which makes the in-process engine deterministic.
-The Zenoh transport publishes reliably with blocking congestion control (docs/zenoh.md rule 2) and
-calls subscribers on Zenoh's threads: a callback must only enqueue (docs/zenoh.md §9).
+Every message of a run goes through a transport: the vehicles' path parameters, the clock's
+grants, acks, telemetry, channel events, status and control, and the liveliness tokens that say
+who is there. A transport moves opaque payloads (bytes) between publishers and subscribers by key;
+it knows nothing of simulated time, delays or loss, which the receive-side channel layer
+(``channel.emulation``) applies, nor of authentication, which the ends apply (``Sealed`` on the
+way out, ``channel.auth.Verifier`` on the way in), so both implementations carry the same bytes.
+
+The in-memory transport delivers synchronously, in publication order, to subscribers in
+subscription order, which makes the in-process engine deterministic. The Zenoh transport publishes
+reliably with blocking congestion control (docs/zenoh.md rule 2) and calls subscribers on Zenoh's
+threads: a callback must only enqueue (docs/zenoh.md §9).
 """
 
 from __future__ import annotations
@@ -15,19 +20,56 @@ import time
 from collections.abc import Callable
 from typing import Any, Protocol
 
+from channel.auth import Signer
+
 Callback = Callable[[str, bytes, bytes | None], None]  # (key, payload, attachment)
+PresenceCallback = Callable[[str, bool], None]  # (token key, appeared?)
+
+
+class Declared(Protocol):
+    """A subscription or a liveliness token; ``undeclare`` ends it (idempotent)."""
+
+    def undeclare(self) -> None: ...
 
 
 class Transport(Protocol):
-    def publish(self, key: str, payload: bytes, attachment: bytes | None = None) -> None: ...
+    def publish(self, key: str, payload: bytes, attachment: bytes | None = None, bulk: bool = False) -> None:
+        """Publish reliably. ``bulk``: telemetry-class traffic, at a lower priority than the clock and
+        the coordination messages (and everything a sender must keep in order with it)."""
+        ...
 
-    def subscribe(self, key_expr: str, callback: Callback) -> None: ...
+    def subscribe(self, key_expr: str, callback: Callback) -> Declared: ...
+
+    def declare_token(self, key: str) -> Declared:
+        """A liveliness token: present while declared and while its process lives."""
+        ...
+
+    def subscribe_presence(self, key_expr: str, callback: PresenceCallback) -> Declared:
+        """Calls ``callback(key, True)`` for every token present now and every one that appears,
+        ``callback(key, False)`` for every one that goes."""
+        ...
 
     def wait_subscribed(self, key: str, timeout: float) -> bool:
         """True once at least one subscriber would receive ``key`` (no startup loss, docs/zenoh.md §8)."""
         ...
 
+    def connected(self) -> bool:
+        """False once the router this end reaches the run through is gone."""
+        ...
+
     def close(self) -> None: ...
+
+
+class Sealed:
+    """Publishes on a transport with the run's authentication tag (``channel.auth``) in every
+    attachment, after which ``extra`` bytes may follow."""
+
+    def __init__(self, bus: Transport, signer: Signer) -> None:
+        self.bus = bus
+        self._signer = signer
+
+    def put(self, key: str, payload: bytes, extra: bytes = b"", bulk: bool = False) -> None:
+        self.bus.publish(key, payload, self._signer.seal(key, payload, extra), bulk)
 
 
 @functools.lru_cache(maxsize=4096)
@@ -42,31 +84,75 @@ def key_matches(key_expr: str, key: str) -> bool:
     return len(exp) == len(parts)
 
 
+class _Entry:
+    """One subscription, token or presence subscription of a ``MemoryTransport``."""
+
+    def __init__(self, owner: list[Any], item: Any, on_end: Callable[[], None] | None = None) -> None:
+        self._owner, self.item, self._on_end = owner, item, on_end
+        owner.append(self)
+
+    def undeclare(self) -> None:
+        if self in self._owner:
+            self._owner.remove(self)
+            if self._on_end is not None:
+                self._on_end()
+
+
 class MemoryTransport:
-    """All participants in one process; ``publish`` calls every matching subscriber at once."""
+    """All participants in one process; ``publish`` calls every matching subscriber at once.
+
+    A subscriber may publish, subscribe or undeclare from inside its callback: each delivery goes
+    to the subscribers present when it started, except those undeclared meanwhile.
+    """
 
     def __init__(self) -> None:
-        self._subs: list[tuple[str, Callback]] = []
+        self._subs: list[_Entry] = []
+        self._tokens: list[_Entry] = []
+        self._watchers: list[_Entry] = []
         self._closed = False
         self.published = 0
 
-    def publish(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
+    def publish(self, key: str, payload: bytes, attachment: bytes | None = None, bulk: bool = False) -> None:
         if self._closed:
             raise RuntimeError("publish on a closed MemoryTransport")
         self.published += 1
-        for expr, cb in self._subs:
-            if key_matches(expr, key):
+        for e in tuple(self._subs):
+            expr, cb = e.item
+            if key_matches(expr, key) and e in self._subs:
                 cb(key, payload, attachment)
 
-    def subscribe(self, key_expr: str, callback: Callback) -> None:
-        self._subs.append((key_expr, callback))
+    def subscribe(self, key_expr: str, callback: Callback) -> Declared:
+        return _Entry(self._subs, (key_expr, callback))
+
+    def declare_token(self, key: str) -> Declared:
+        entry = _Entry(self._tokens, key, lambda: self._presence(key, False))
+        self._presence(key, True)
+        return entry
+
+    def subscribe_presence(self, key_expr: str, callback: PresenceCallback) -> Declared:
+        entry = _Entry(self._watchers, (key_expr, callback))
+        for t in tuple(self._tokens):
+            if key_matches(key_expr, t.item):
+                callback(t.item, True)
+        return entry
+
+    def _presence(self, key: str, alive: bool) -> None:
+        for e in tuple(self._watchers):
+            expr, cb = e.item
+            if key_matches(expr, key) and e in self._watchers:
+                cb(key, alive)
 
     def wait_subscribed(self, key: str, timeout: float) -> bool:
-        return any(key_matches(expr, key) for expr, _ in self._subs)
+        return any(key_matches(e.item[0], key) for e in self._subs)
+
+    def connected(self) -> bool:
+        return not self._closed
 
     def close(self) -> None:
         self._closed = True
         self._subs.clear()
+        self._watchers.clear()
+        self._tokens.clear()
 
 
 class ZenohTransport:
@@ -78,25 +164,40 @@ class ZenohTransport:
         self._zc = zconfig
         self._session = session
         self._pubs: dict[str, Any] = {}
-        self._subs: list[Any] = []
+        self._declared: list[Any] = []
         self.published = 0
 
-    def _publisher(self, key: str) -> Any:
+    def _publisher(self, key: str, bulk: bool = False) -> Any:
         pub = self._pubs.get(key)
         if pub is None:
-            pub = self._zc.reliable_publisher(self._session, key)
-            self._pubs[key] = pub
+            pub = self._pubs[key] = self._zc.reliable_publisher(self._session, key, bulk)
         return pub
 
-    def publish(self, key: str, payload: bytes, attachment: bytes | None = None) -> None:
+    def publish(self, key: str, payload: bytes, attachment: bytes | None = None, bulk: bool = False) -> None:
         if attachment is None:
-            self._publisher(key).put(payload)
+            self._publisher(key, bulk).put(payload)
         else:
-            self._publisher(key).put(payload, attachment=attachment)
+            self._publisher(key, bulk).put(payload, attachment=attachment)
         self.published += 1
 
-    def subscribe(self, key_expr: str, callback: Callback) -> None:
-        self._subs.append(self._session.declare_subscriber(key_expr, lambda smp: callback(*_sample(smp))))
+    def subscribe(self, key_expr: str, callback: Callback) -> Declared:
+        return self._keep(self._session.declare_subscriber(key_expr, lambda smp: callback(*_sample(smp))))
+
+    def declare_token(self, key: str) -> Declared:
+        return self._keep(self._session.liveliness().declare_token(key))
+
+    def subscribe_presence(self, key_expr: str, callback: PresenceCallback) -> Declared:
+        put = self._zc.zenoh.SampleKind.PUT
+        return self._keep(
+            self._session.liveliness().declare_subscriber(
+                key_expr, lambda smp: callback(str(smp.key_expr), smp.kind == put), history=True
+            )
+        )
+
+    def _keep(self, entity: Any) -> _Once:
+        once = _Once(entity)
+        self._declared.append(once)
+        return once
 
     def wait_subscribed(self, key: str, timeout: float) -> bool:
         pub = self._publisher(key)
@@ -104,16 +205,31 @@ class ZenohTransport:
         while not self._zc.is_matched(pub):
             if time.monotonic() > deadline:
                 return False
-            time.sleep(0.001)
+            time.sleep(0.001)  # Zenoh offers no matching-status wait in Python that times out
         return True
 
+    def connected(self) -> bool:
+        return bool(list(self._session.info.routers_zid()))
+
     def close(self) -> None:
-        for sub in self._subs:
-            sub.undeclare()
+        for d in reversed(self._declared):
+            d.undeclare()
         for pub in self._pubs.values():
             pub.undeclare()
-        self._subs.clear()
+        self._declared.clear()
         self._pubs.clear()
+
+
+class _Once:
+    """A Zenoh entity that may be undeclared by its user and again by the transport's ``close``."""
+
+    def __init__(self, entity: Any) -> None:
+        self._entity: Any = entity
+
+    def undeclare(self) -> None:
+        if self._entity is not None:
+            entity, self._entity = self._entity, None
+            entity.undeclare()
 
 
 def _sample(smp: Any) -> tuple[str, bytes, bytes | None]:

@@ -14,8 +14,6 @@ from typing import Any
 
 import zenoh
 
-from channel.auth import Signer
-
 LEASE_MS = 1000
 
 
@@ -86,19 +84,3 @@ def is_matched(pub: zenoh.Publisher) -> bool:
     """Whether at least one subscriber matches: ``matching_status.matching``, never ``bool(...)``
     (docs/zenoh.md §7; the type stub wrongly says ``bool``)."""
     return bool(pub.matching_status.matching)  # type: ignore[attr-defined]
-
-
-class SealedPublisher:
-    """A ``reliable_publisher`` whose every message carries the run's authentication tag
-    (``channel.auth``) in its attachment, after which ``extra`` bytes may follow."""
-
-    def __init__(self, session: zenoh.Session, key: str, signer: Signer, bulk: bool = False) -> None:
-        self.key = key
-        self.pub = reliable_publisher(session, key, bulk)
-        self._signer = signer
-
-    def put(self, payload: bytes, extra: bytes = b"") -> None:
-        self.pub.put(payload, attachment=self._signer.seal(self.key, payload, extra))
-
-    def undeclare(self) -> None:
-        self.pub.undeclare()

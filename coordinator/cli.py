@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 from coordinator.errors import ScenarioError
 
 if TYPE_CHECKING:
+    from coordinator.engines.options import EngineOptions
     from coordinator.scenario.spec import Scenario
 
 # Only the standard library and coordinator.errors at import: the worker processes a run spawns
@@ -42,9 +43,9 @@ def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from coordinator.engines.distributed import EngineOptions, RunFailed
-    from coordinator.runs.formation import run_case2, scenario_variants
-    from coordinator.runs.observers import run_case1
+    from coordinator.engines.results import RunFailed
+    from coordinator.runs.formation import run_formation_variants, scenario_variants
+    from coordinator.runs.observers import run_observer_comparison
     from coordinator.runs.progress import ProgressLine
     from coordinator.scenario.builtin import resolve_scenario_path
     from coordinator.scenario.provenance import with_provenance
@@ -54,10 +55,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.engine:
         overrides.append(f"run.engine='{args.engine}'")
     sc = with_provenance(load(resolve_scenario_path(args.scenario), overrides))
-    try:
-        opts = EngineOptions(sc.run.engine, args.connect, args.clock, args.speed, args.hang_timeout)
-    except ValueError as exc:
-        raise ScenarioError(f"shoal run: {exc}") from None
+    opts = engine_options(args, sc.run.engine)
     formation = len(sc.vehicles) > 1  # a formation scenario has exactly one observer (Scenario checks)
     if formation:
         names = list(scenario_variants(sc, args.compare or []))  # validates --compare before anything runs
@@ -76,9 +74,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     progress = ProgressLine(names)
     try:
         if formation:
-            summary = run_case2(sc, run_dir, args.compare or [], progress, opts)
+            summary = run_formation_variants(sc, run_dir, args.compare or [], progress, opts)
         else:
-            summary = run_case1(sc, run_dir, progress, opts)
+            summary = run_observer_comparison(sc, run_dir, progress, opts)
     except RunFailed as exc:
         print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
         return 1
@@ -109,27 +107,6 @@ def add_realtime_figures(run_dir: Path, names: Sequence[str]) -> None:
     path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
 
 
-def cmd_vehicle(args: argparse.Namespace) -> int:
-    """One AUV as an OS process (started by ``shoal run``, or by hand to span hosts)."""
-    from channel import auth
-    from coordinator.scenario.spec import load
-    from coordinator.scenario.vehicles import make_runtime, member_configs
-    from vehicle.process import serve
-    from vehicle.runtime import warm_up
-
-    sc = load(args.scenario)
-    if not 0 <= args.index < len(sc.vehicles):
-        raise ScenarioError(f"--index {args.index}: the scenario has vehicles 0..{len(sc.vehicles) - 1}")
-    try:
-        key = auth.key_from_env()
-    except ValueError as exc:
-        raise ScenarioError(f"shoal vehicle: {exc}") from None
-    rt = make_runtime(sc, member_configs(sc, args.observer)[args.index], args.observer, keep="window")
-    user, password = os.environ.get("SHOAL_ZENOH_USER"), os.environ.get("SHOAL_ZENOH_PASSWORD")
-    warm_up()  # compile the kernels (or load them from the disk cache) before joining: window 0 runs at speed
-    return serve(rt, args.index, args.run_id, [args.connect], user, password, key)
-
-
 def cmd_export(args: argparse.Namespace) -> int:
     """One CSV per vehicle from each run log of RUN_DIR (``run.mcap``, or ``run-<name>.mcap`` per run)."""
     from coordinator.recording.export import export_csv
@@ -152,7 +129,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from coordinator.sweep.grid import sweep_command
 
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the runs like Ctrl-C
-    return sweep_command(args.sweep, args.output, args.jobs, args.engine)
+    opts = engine_options(args, "distributed")  # its engine is replaced: the sweep file's, or --engine
+    return sweep_command(args.sweep, args.output, args.jobs, args.engine, options=opts)
 
 
 def cmd_compile(args: argparse.Namespace) -> int:
@@ -179,12 +157,39 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def add_engine_arguments(p: argparse.ArgumentParser, engine_help: str) -> None:
+    """The engine options, the same for every command that runs simulations (``EngineOptions``)."""
+    from coordinator.engines.options import CLOCKS, ENGINES, HANG_TIMEOUT_S
+
+    p.add_argument("--engine", choices=ENGINES, help=engine_help)
+    p.add_argument(
+        "--connect", metavar="ENDPOINT", help="join an external Zenoh router, e.g. tcp/127.0.0.1:7447"
+    )
+    p.add_argument("--clock", choices=CLOCKS, default="lockstep", help="distributed clock")
+    p.add_argument(
+        "--speed", type=float, default=1.0, help="real-time clock: simulated seconds per wall second"
+    )
+    p.add_argument(
+        "--hang-timeout", type=float, default=HANG_TIMEOUT_S, metavar="S",
+        help=f"a vehicle that has not acked a window S s after its grant is lost as hung "
+        f"(default {HANG_TIMEOUT_S:g})",
+    )  # fmt: skip
+
+
+def engine_options(args: argparse.Namespace, engine: str) -> EngineOptions:
+    """The ``EngineOptions`` of the command line, for ``engine``; a bad one is a one-line error."""
+    from coordinator.engines.options import EngineOptions
+
+    try:
+        return EngineOptions(engine, args.connect, args.clock, args.speed, args.hang_timeout)
+    except ValueError as exc:
+        raise ScenarioError(f"shoal {args.command}: {exc}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="shoal", description="Formation control of underactuated AUVs (He et al. 2025)"
     )
-    from coordinator.engines.distributed import HANG_TIMEOUT_S
-
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")
     run.add_argument("scenario", help="scenario TOML file or built-in name (case1, case2)")
@@ -198,33 +203,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--compare", action="append", metavar="LAW-SHAPE",
         help="formation scenarios: also run a speed-law variant, e.g. A-tanh or B-arctan (repeatable)",
     )  # fmt: skip
-    run.add_argument(
-        "--engine", choices=["distributed", "inprocess"], help="override run.engine (default distributed)"
-    )
-    run.add_argument(
-        "--connect", metavar="ENDPOINT", help="join an external Zenoh router, e.g. tcp/127.0.0.1:7447"
-    )
-    run.add_argument(
-        "--clock", choices=["lockstep", "realtime"], default="lockstep", help="distributed clock"
-    )
-    run.add_argument(
-        "--speed", type=float, default=1.0, help="real-time clock: simulated seconds per wall second"
-    )
-    run.add_argument(
-        "--hang-timeout", type=float, default=HANG_TIMEOUT_S, metavar="S",
-        help=f"distributed: a vehicle that has not acked a window S s after its grant is lost as hung "
-        f"(default {HANG_TIMEOUT_S:g})",
-    )  # fmt: skip
+    add_engine_arguments(run, "override run.engine (default distributed)")
     run.set_defaults(func=cmd_run)
-    veh = sub.add_parser(
-        "vehicle", help="run one vehicle process of a distributed run (started by shoal run)"
-    )
-    veh.add_argument("--connect", required=True, metavar="ENDPOINT")
-    veh.add_argument("--run-id", required=True)
-    veh.add_argument("--index", type=int, required=True)
-    veh.add_argument("--scenario", type=Path, required=True, help="the run's resolved scenario.toml")
-    veh.add_argument("--observer", default="fosmo", choices=["fosmo", "smo", "ndo"])
-    veh.set_defaults(func=cmd_vehicle)
     exp = sub.add_parser("export", help="write the recorded telemetry of a distributed run for other tools")
     exp.add_argument("run_dir", type=Path)
     exp.add_argument("--format", choices=["csv"], default="csv")
@@ -238,9 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
         "-j", "--jobs", type=int, default=None,
         help="parallel runs (default: every core in-process, one at a time distributed)",
     )  # fmt: skip
-    swp.add_argument(
-        "--engine", choices=["inprocess", "distributed"], help="override analysis.engine (default inprocess)"
-    )
+    add_engine_arguments(swp, "override analysis.engine (default inprocess)")
     swp.set_defaults(func=cmd_sweep)
     comp = sub.add_parser("compile", help="compile the vehicle kernels into the disk cache (done once)")
     comp.set_defaults(func=cmd_compile)

@@ -20,10 +20,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from channel.emulation import ChannelEvent, Inbox
+from channel.emulation import ChannelEvent, ChannelSpec, Inbox
 from channel.wire import PathParam
 from vehicle.member import (
     LAYOUT,
@@ -214,6 +215,40 @@ class VehicleRuntime:
                 f"{self.who}: diverged by t = {k1 / self._rate:.3f} s (state not finite)"
             )
         return box.drain_events()
+
+
+@dataclass(frozen=True)
+class VehicleSetup:
+    """Everything one vehicle needs to take part in a run, resolved from the scenario by the
+    coordinator: the engines build their runtimes from it, and a vehicle process receives it
+    from the coordinator (``vehicle.process``).
+
+    ``prior``: every vehicle's s(0), which every vehicle knows before any message (docs/math.md
+    §11); ``record_every``: steps between recorded rows; ``name``: how messages name the vehicle.
+    """
+
+    member: MemberConfig
+    x0: State
+    s0: float
+    channel: ChannelSpec
+    prior: tuple[float, ...]
+    seed: int
+    steps: int
+    record_every: int
+    name: str
+
+    @property
+    def index(self) -> int:
+        return self.member.index
+
+    def runtime(self, keep: str = "window") -> VehicleRuntime:
+        """A fresh runtime; ``keep``: the rows of the whole run (``"all"``) or of one window."""
+        inbox = Inbox(
+            self.index, self.member.agent.rate, self.channel, dict(enumerate(self.prior)), seed=self.seed
+        )
+        return VehicleRuntime(
+            self.member, self.x0, self.s0, inbox, self.steps, self.record_every, self.name, keep
+        )
 
 
 def warm_up() -> float:

@@ -17,7 +17,10 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
+
+if TYPE_CHECKING:
+    from coordinator.scenario.spec import Scenario
 
 LAG_WARN_S = 0.25  # a real-time run more than this behind its wall-clock schedule is reported
 
@@ -37,6 +40,43 @@ def windows(steps: int, send_every: int | Sequence[int], min_delay: int = 1) -> 
         k1 = min(max(next_send + min_delay, k0 + 1), steps)
         yield k0, k1
         k0 = k1
+
+
+def lockstep_windows(sc: Scenario) -> list[tuple[int, int]]:
+    """The lockstep windows of a run of ``sc``: its send periods and its channel's smallest delay."""
+    rate = sc.run.rate
+    periods = [sc.send_every(i) for i in range(len(sc.vehicles))]
+    return list(windows(sc.run.steps, periods, sc.channel.min_delay_steps(rate)))
+
+
+class Clock(Protocol):
+    """When the lockstep loop may grant a window: ``start()`` at the first grant, ``wait(k0)``
+    before the grant of the window starting at step k0, ``finish(steps)`` at the end;
+    ``figures()`` for run.json (None if there is nothing to report)."""
+
+    def start(self) -> None: ...
+
+    def wait(self, k0: int) -> float: ...
+
+    def finish(self, steps: int) -> float: ...
+
+    def figures(self) -> dict[str, Any] | None: ...
+
+
+class Lockstep:
+    """The lockstep clock: a window is granted as soon as the one before it is complete."""
+
+    def start(self) -> None:
+        pass
+
+    def wait(self, k0: int) -> float:
+        return 0.0
+
+    def finish(self, steps: int) -> float:
+        return 0.0
+
+    def figures(self) -> dict[str, Any] | None:
+        return None
 
 
 def _warn_stderr(line: str) -> None:

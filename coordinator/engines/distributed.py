@@ -31,9 +31,8 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import os
-import queue
+import pickle
 import secrets
 import shutil
 import signal
@@ -41,57 +40,29 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import zenoh
 
-from channel import auth, keys, wire
-from channel.zconfig import SealedPublisher, is_matched, listen_locators, local_config
-from coordinator.engines.clock import Pacer
+from channel import auth, keys
+from channel.transport import ZenohTransport
+from channel.zconfig import listen_locators, local_config
+from coordinator.engines.clock import Clock, Lockstep, Pacer
 from coordinator.engines.inprocess import prepare_kernels
-from coordinator.engines.results import FormationResult, Loss, RunFailed, RunResult, events_array
-from coordinator.scenario.spec import Scenario, to_toml
-from coordinator.scenario.vehicles import lockstep_windows
-from vehicle.runtime import FORMATION_FIELDS, STATE_FIELDS, TAU_NAMES
+from coordinator.engines.lockstep import READY_TIMEOUT_S, ControlPlane, LockstepOutcome, Supervision
+from coordinator.engines.options import EngineOptions
+from coordinator.engines.readback import read_back
+from coordinator.engines.results import FormationResult, Progress, RunFailed
+from coordinator.recording.header import run_header
+from coordinator.recording.runlog import read_log
+from coordinator.scenario.spec import Scenario
+from coordinator.scenario.vehicles import vehicle_setups
 
-READY_TIMEOUT_S = 60.0
-RESEND_AFTER_S = 2.0
 STOP_TIMEOUT_S = 5.0
-HANG_TIMEOUT_S = 60.0  # no ack this long after a grant: the vehicle is hung (a window takes ~0.01–1 s)
-Progress = Callable[[float, float], None]
 
-
-@dataclass(frozen=True, slots=True)
-class EngineOptions:
-    """How to run: ``engine`` distributed (default) or inprocess; for distributed runs an external
-    router (``connect``), the clock: ``lockstep`` (deterministic) or ``realtime`` at ``speed``×,
-    and how long a vehicle may take to ack a window before it counts as hung (``hang_timeout`` s)."""
-
-    engine: str = "distributed"
-    connect: str | None = None
-    clock: str = "lockstep"
-    speed: float = 1.0
-    hang_timeout: float = HANG_TIMEOUT_S
-
-    def __post_init__(self) -> None:
-        if self.engine not in ("distributed", "inprocess"):
-            raise ValueError(f"engine must be 'distributed' or 'inprocess', got {self.engine!r}")
-        if self.clock not in ("lockstep", "realtime"):
-            raise ValueError(f"clock must be 'lockstep' or 'realtime', got {self.clock!r}")
-        if not self.speed > 0:
-            raise ValueError(f"speed must be > 0, got {self.speed}")
-        if not (self.hang_timeout > 0 and math.isfinite(self.hang_timeout)):
-            raise ValueError(
-                f"--hang-timeout must be a finite number of seconds > 0, got {self.hang_timeout}"
-            )
-        if self.engine == "inprocess" and (self.connect or self.clock != "lockstep"):
-            raise ValueError("--connect and --clock realtime need the distributed engine")
-
-
-__all__ = ["Credentials", "EngineOptions", "RunFailed", "run_distributed"]
+__all__ = ["Credentials", "run_distributed"]
 
 
 @dataclass(frozen=True, repr=False)
@@ -168,64 +139,79 @@ def _tail(path: Path, n: int = 12) -> str:
     return "\n".join("    " + line for line in lines[-n:])
 
 
+class Processes:
+    """The members of a distributed run (``lockstep.Members``): the recorder's and the vehicles'
+    OS processes."""
+
+    def __init__(self, children: list[Child]) -> None:
+        self.children = children
+
+    def _vehicle(self, i: int) -> Child | None:
+        return next((c for c in self.children if c.role == "auv" and c.index == i), None)
+
+    def exited(self, i: int) -> int | None:
+        c = self._vehicle(i)
+        return None if c is None else c.popen.poll()
+
+    def recorder_exited(self) -> int | None:
+        c = next((c for c in self.children if c.role == "recorder"), None)
+        return None if c is None else c.popen.poll()
+
+    def last_words(self, i: int) -> str:
+        c = self._vehicle(i)
+        return "" if c is None else _stopped_reason(c)
+
+    def remove(self, i: int) -> None:
+        c = self._vehicle(i)
+        if c is not None and c.popen.poll() is None:  # lost but there (hung: its lease ran out)
+            c.popen.kill()  # out of the run; a stopped or hung process ignores SIGTERM
+
+    def check_started(self) -> None:
+        """Raise ``RunFailed`` with the end of its log if a process exited before it was ready."""
+        for c in self.children:
+            if c.popen.poll() is not None:
+                raise RunFailed(
+                    f"{c.name} exited with status {c.popen.returncode} before it was ready:\n"
+                    + _tail(c.log_path)
+                )
+
+
 def run_distributed(
     sc: Scenario,
     observer: str,
     run_dir: Path,
+    opts: EngineOptions | None = None,
     log_name: str = "run",
     progress: Progress | None = None,
-    connect: str | None = None,
-    clock: str = "lockstep",
-    speed: float = 1.0,
-    hang_timeout: float = HANG_TIMEOUT_S,
 ) -> FormationResult:
-    """Run ``sc`` with one process per vehicle; returns what the recorder logged, like ``run_formation``.
-    A vehicle that has not acked a window ``hang_timeout`` s after its grant is lost as hung."""
-    if clock not in ("lockstep", "realtime"):
-        raise ValueError(f"clock must be 'lockstep' or 'realtime', got {clock!r}")
-    if not speed > 0:
-        raise ValueError(f"speed must be > 0, got {speed}")
+    """Run ``sc`` with one process per vehicle; returns what the recorder logged, read back like
+    every engine's run (``coordinator.engines.readback``). ``opts``: router, clock and hang
+    timeout (default: the embedded router and the lockstep clock)."""
+    opts = opts or EngineOptions()
     run_id = secrets.token_hex(6)
     run_dir.mkdir(parents=True, exist_ok=True)
-    scenario_path = run_dir / f"{log_name}.scenario.toml"
-    scenario_path.write_text(to_toml(sc), encoding="utf-8")
     header_path = run_dir / f"{log_name}.header.json"
+    header_path.write_text(
+        json.dumps(run_header(sc, observer, run_id, "distributed"), indent=2), encoding="utf-8"
+    )
     log_path = run_dir / f"{log_name}.mcap"
-    header = {
-        "run_id": run_id, "scenario_toml": to_toml(sc), "fields": list(FORMATION_FIELDS),
-        "state_fields": list(STATE_FIELDS),
-        "vehicles": [v.name for v in sc.vehicles], "rate": sc.run.rate, "observer": observer,
-        "versions": dict(sc.provenance),
-    }  # fmt: skip
-    header_path.write_text(json.dumps(header, indent=2), encoding="utf-8")
     record = RunRecord(run_dir / ("run.json" if log_name == "run" else f"{log_name}.run.json"))
     children: list[Child] = []
     t_start = time.time()
     status = "failed"
     secret_dir = Path(tempfile.mkdtemp(prefix="shoal-"))  # 0700: the router's credential file
     try:
-        if connect:
-            user = os.environ.get("SHOAL_ZENOH_USER") or None
-            try:  # a shared key if one is given, else this run's
-                key = auth.key_from_env() if auth.KEY_ENV in os.environ else auth.new_key()
-            except ValueError as exc:
-                raise RunFailed(str(exc)) from None
-            creds = Credentials(user, os.environ.get("SHOAL_ZENOH_PASSWORD"), key)
-            cfg = local_config("client", connect=[connect], lease_ms=None, user=user, password=creds.password)
-        else:
-            creds = Credentials.generate()
-            cfg = _router_config(creds, secret_dir)
+        creds, cfg = _session_config(opts.connect, secret_dir)
         try:
             session = zenoh.open(cfg)
         except zenoh.ZError as exc:
-            where = f"the router at {connect}" if connect else "a router on 127.0.0.1"
+            where = f"the router at {opts.connect}" if opts.connect else "a router on 127.0.0.1"
             raise RunFailed(f"cannot open a Zenoh session with {where}: {exc}") from None
         shutil.rmtree(secret_dir, ignore_errors=True)  # read at open: gone before any child starts
         with session:
-            locator = connect or listen_locators(session)[0]
-            result = _drive(sc, observer, session, locator, run_id, run_dir, scenario_path, header_path,
-                            log_path, record, children, progress, clock, speed, creds,
-                            hang_timeout)  # fmt: skip
+            locator = opts.connect or listen_locators(session)[0]
+            launch = _Launch(sc, observer, run_id, run_dir, log_path, header_path, locator, creds)
+            outcome, rejected = launch.drive(session, record, children, progress, opts)
             status = "ok"
     except KeyboardInterrupt:
         status = "interrupted"
@@ -238,253 +224,107 @@ def run_distributed(
         )
         record.data.setdefault("start", t_start)
         record.write()
-    return _read_back(sc, observer, log_path, result)
+    return read_back(sc, observer, read_log(log_path), outcome, rejected)
 
 
-def _drive(
-    sc: Scenario,
-    observer: str,
-    session: zenoh.Session,
-    locator: str,
-    run_id: str,
-    run_dir: Path,
-    scenario_path: Path,
-    header_path: Path,
-    log_path: Path,
-    record: RunRecord,
-    children: list[Child],
-    progress: Progress | None,
-    clock: str,
-    speed: float,
-    creds: Credentials,
-    hang_timeout: float,
-) -> dict[str, Any]:
-    n = len(sc.vehicles)
-    events: queue.SimpleQueue[tuple[str, str, Any]] = queue.SimpleQueue()
-    prefix = keys.alive(run_id, "")
+def _session_config(connect: str | None, secret_dir: Path) -> tuple[Credentials, zenoh.Config]:
+    """The credentials of the run and the coordinator's session: the embedded router, or a client
+    of the router at ``connect`` with the credentials (and, if set, the message key) of the
+    coordinator's environment."""
+    if not connect:
+        creds = Credentials.generate()
+        return creds, _router_config(creds, secret_dir)
+    user = os.environ.get("SHOAL_ZENOH_USER") or None
+    try:  # a shared key if one is given, else this run's
+        key = auth.key_from_env() if auth.KEY_ENV in os.environ else auth.new_key()
+    except ValueError as exc:
+        raise RunFailed(str(exc)) from None
+    creds = Credentials(user, os.environ.get("SHOAL_ZENOH_PASSWORD"), key)
+    return creds, local_config("client", connect=[connect], lease_ms=None, user=user, password=creds.password)
 
-    def on_message(smp: zenoh.Sample) -> None:
-        att = smp.attachment
-        events.put(
-            ("msg", str(smp.key_expr), (smp.payload.to_bytes(), None if att is None else att.to_bytes()))
-        )
 
-    def on_alive(smp: zenoh.Sample) -> None:
-        events.put(("alive", str(smp.key_expr), smp.kind == zenoh.SampleKind.PUT))
+@dataclass(frozen=True)
+class _Launch:
+    """One distributed run's processes: how to start them and drive them."""
 
-    root = keys.root(run_id)
-    subs = [
-        session.declare_subscriber(f"{root}/auv/*/ack", on_message),
-        session.declare_subscriber(f"{root}/auv/*/status", on_message),
-        session.liveliness().declare_subscriber(f"{prefix}**", on_alive, history=True),
-    ]
-    signer = auth.Signer(creds.key)
-    bus = _Bus(auth.Verifier(creds.key), SealedPublisher(session, keys.clock(run_id), signer))
-    control_pub = SealedPublisher(session, keys.control(run_id), signer)
-    token = session.liveliness().declare_token(keys.alive(run_id, "coordinator"))
-    env = {**os.environ, **creds.env()}
-    env.setdefault("MPLBACKEND", "Agg")
-    log_dir = run_dir / "logs"
-    alive: set[str] = set()
-    prepare_kernels()  # compile the vehicles' kernels once, into the disk cache they load them from
-    t_launch = time.perf_counter()
-    ok = False
-    try:
-        children.append(_spawn(
-            [sys.executable, "-m", "coordinator.recording.recorder", "--connect", locator, "--run-id", run_id,
-             "--out", str(log_path), "--header", str(header_path)],
-            "recorder", -1, f"{log_path.stem}-recorder", log_dir, env,
-        ))  # fmt: skip
-        _await_tokens(events, alive, {keys.alive(run_id, "recorder")}, children)
-        for i, v in enumerate(sc.vehicles):
-            children.append(_spawn(
-                [sys.executable, "-m", "coordinator.cli", "vehicle", "--connect", locator, "--run-id", run_id,
-                 "--index", str(i), "--scenario", str(scenario_path), "--observer", observer],
-                "auv", i, f"{log_path.stem}-{v.name}", log_dir, env,
-            ))  # fmt: skip
-        _await_tokens(events, alive, {keys.alive(run_id, "auv", i) for i in range(n)}, children)
-        record.data.update({
-            "run_id": run_id, "router": locator, "start": time.time(), "clock": clock, "speed": speed,
-            "log": str(log_path), "processes": [c.describe() for c in children], "status": "running",
-        })  # fmt: skip
-        record.write()
-        deadline = time.monotonic() + READY_TIMEOUT_S
-        while not is_matched(bus.clock.pub):
-            if time.monotonic() > deadline:
+    sc: Scenario
+    observer: str
+    run_id: str
+    run_dir: Path
+    log_path: Path
+    header_path: Path
+    locator: str
+    creds: Credentials
+
+    def drive(
+        self,
+        session: zenoh.Session,
+        record: RunRecord,
+        children: list[Child],
+        progress: Progress | None,
+        opts: EngineOptions,
+    ) -> tuple[LockstepOutcome, dict[str, int]]:
+        """Start the recorder and the vehicles, run the lockstep loop, stop everyone; returns the
+        loop's outcome and what the coordinator refused."""
+        bus = ZenohTransport(session)
+        plane = ControlPlane(bus, self.run_id, self.creds.key)
+        members = Processes(children)
+        prepare_kernels()  # compile the vehicles' kernels once, into the disk cache they load them from
+        t_launch = time.perf_counter()
+        ok = False
+        try:
+            self._start(plane, children, members)
+            record.data.update({
+                "run_id": self.run_id, "router": self.locator, "start": time.time(), "clock": opts.clock,
+                "speed": opts.speed, "log": str(self.log_path), "processes": [c.describe() for c in children],
+                "status": "running",
+            })  # fmt: skip
+            record.write()
+            if not bus.wait_subscribed(keys.clock(self.run_id), READY_TIMEOUT_S):
                 raise RunFailed("no vehicle subscribed to the clock")
-            time.sleep(0.001)
-        t0 = time.perf_counter()
-        pacer = Pacer(sc.run.rate, speed) if clock == "realtime" else None
-        acks, lost, t_first = _lockstep(sc, events, alive, run_id, bus, children, progress, pacer,
-                                        log_path, hang_timeout)  # fmt: skip
-        wall = time.perf_counter() - t0
-        if pacer is not None:
-            record.data["realtime"] = pacer.figures()
-        record.data["startup_to_first_window_s"] = round(t_first - t_launch, 3)
-        record.data["lost"] = [x.as_dict() for x in lost]
-        control_pub.put(wire.encode_runtime(wire.Control("stop", "run complete")))
-        ok = True
-        _await_exit(children)
-        return {"acks": acks, "lost": lost, "run_id": run_id, "wall_s": wall, "startup_s": t_first - t_launch,
-                "rejected": bus.verifier.counts()}  # fmt: skip
-    finally:
-        if not ok:
-            control_pub.put(wire.encode_runtime(wire.Control("abort", "coordinator stopping")))
-        token.undeclare()
-        for sub in subs:
-            sub.undeclare()
+            clock: Clock = Pacer(self.sc.run.rate, opts.speed) if opts.clock == "realtime" else Lockstep()
+            policy = Supervision(self.sc.run.on_vehicle_loss, opts.hang_timeout)
+            outcome = plane.run(self.sc, clock, members, policy, progress, str(self.log_path))
+            if (figures := clock.figures()) is not None:
+                record.data["realtime"] = figures
+            record.data["startup_to_first_window_s"] = round(outcome.t_first - t_launch, 3)
+            record.data["lost"] = [x.as_dict() for x in outcome.lost]
+            plane.stop("run complete")
+            ok = True
+            _await_exit(children)
+            return outcome, plane.verifier.counts()
+        finally:
+            if not ok:
+                plane.abort("coordinator stopping")
+            plane.close()
+            bus.close()
 
-
-@dataclass
-class _Bus:
-    """The coordinator's end of the run's messages: it checks what it reads and seals the clock."""
-
-    verifier: auth.Verifier
-    clock: SealedPublisher
-
-    def read(self, key: str, data: tuple[bytes, bytes | None]) -> wire.RuntimeMessage | None:
-        """The message on ``key`` if it is authentic and decodes, else None (counted by reason)."""
-        try:
-            self.verifier.open(key, data[0], data[1], wire.MAX_COMMAND_BYTES)
-            return wire.decode_runtime(data[0])
-        except auth.Rejected:
-            return None
-        except wire.WireError:
-            self.verifier.count(auth.MALFORMED)
-            return None
-
-
-def _await_tokens(
-    events: queue.SimpleQueue[tuple[str, str, Any]], alive: set[str], want: set[str], children: list[Child]
-) -> None:
-    deadline = time.monotonic() + READY_TIMEOUT_S
-    while not want <= alive:
-        for c in children:
-            if c.popen.poll() is not None:
-                raise RunFailed(
-                    f"{c.name} exited with status {c.popen.returncode} before it was ready:\n"
-                    + _tail(c.log_path)
-                )
-        if time.monotonic() > deadline:
-            raise RunFailed(f"not ready after {READY_TIMEOUT_S:.0f} s: missing {sorted(want - alive)}")
-        try:
-            kind, key, data = events.get(timeout=0.05)
-        except queue.Empty:
-            continue
-        if kind == "alive":
-            (alive.add if data else alive.discard)(key)
-
-
-def _lockstep(
-    sc: Scenario,
-    events: queue.SimpleQueue[tuple[str, str, Any]],
-    alive: set[str],
-    run_id: str,
-    bus: _Bus,
-    children: list[Child],
-    progress: Progress | None,
-    pacer: Pacer | None,
-    log_path: Path,
-    hang_timeout: float = HANG_TIMEOUT_S,
-) -> tuple[dict[int, wire.Ack], list[Loss], float]:
-    """Grant every window and collect its acks; returns every vehicle's last ack, the vehicles
-    lost on the way, and when window 0 completed. With a ``pacer`` (the real-time clock) each
-    grant waits until its window is due, and the pacer measures how far behind the run falls."""
-    n = len(sc.vehicles)
-    index_of = {keys.alive(run_id, "auv", i): i for i in range(n)}
-    index_of.update({keys.ack(run_id, i): i for i in range(n)})
-    index_of.update({keys.status(run_id, i): i for i in range(n)})
-    recorder_key = keys.alive(run_id, "recorder")
-    procs = {c.index: c for c in children if c.role == "auv"}
-    recorder = next(c for c in children if c.role == "recorder")
-    frontier = [0] * n
-    last: dict[int, wire.Ack] = {}
-    lost: dict[int, Loss] = {}
-    t_first = math.nan
-    rate = sc.run.rate
-    if pacer is not None:
-        pacer.start()
-    next_report = 0
-    for w, (k0, k1) in enumerate(lockstep_windows(sc)):
-        if pacer is not None:
-            pacer.wait(k0)
-        grant = wire.encode_runtime(wire.Grant(w, k0, k1, tuple(frontier)))
-        bus.clock.put(grant)
-        got: dict[int, wire.Ack] = {}
-
-        def lose(
-            i: int, why: str, w: int = w, k0: int = k0, k1: int = k1, got: dict[int, wire.Ack] = got
-        ) -> None:
-            if i in lost:
-                return
-            if i in procs:
-                why = _stopped_reason(procs[i]) or why  # its own words, if it left any
-            name = sc.vehicles[i].name
-            done = i in got  # it acked this window: it is lost from the next one
-            t = (k1 if done else k0) / rate
-            if sc.run.on_vehicle_loss == "abort":
-                raise RunFailed(f"vehicle {name} lost at t = {t:.3f} s ({why}); "
-                                "run.on_vehicle_loss = 'abort' stops the run")  # fmt: skip
-            lost[i] = Loss(name, i, w + done, t, why, time.time())
-            if i in procs and procs[i].popen.poll() is None:  # lost but there (hung: its lease ran out)
-                procs[i].popen.kill()  # out of the run; a stopped or hung process ignores SIGTERM
-            print(f"shoal: vehicle {name} lost at t = {t:.3f} s ({why}); the others go on "
-                  "(run.on_vehicle_loss = 'continue')", file=sys.stderr, flush=True)  # fmt: skip
-            if len(lost) == n:
-                raise RunFailed(f"every vehicle was lost, the last one at t = {t:.3f} s ({why})")
-
-        sent_at = granted_at = time.monotonic()
-        while any(i not in got for i in range(n) if i not in lost):
-            try:
-                kind, key, data = events.get(timeout=0.05)
-            except queue.Empty:
-                kind = ""
-            if kind == "msg":
-                i = index_of.get(key)
-                msg = bus.read(key, data)
-                if i is None or msg is None:
-                    pass
-                elif isinstance(msg, wire.Ack) and msg.src == i:
-                    if msg.w == w and i not in lost:  # a lost vehicle's late ack moves nothing
-                        if time.monotonic() - granted_at > hang_timeout:  # it had not acked in time
-                            lose(i, f"no ack {hang_timeout:g} s after its grant: hung")
-                        else:
-                            got[i] = msg
-                elif isinstance(msg, wire.Control) and key == keys.status(run_id, i):
-                    lose(i, msg.why)
-                else:
-                    bus.verifier.count(auth.WRONG_SENDER)
-            elif kind == "alive":
-                (alive.add if data else alive.discard)(key)
-                if not data and key in index_of:
-                    lose(index_of[key], "its liveliness token went")
-                elif not data and key == recorder_key:
-                    raise RunFailed(f"the recorder died at t = {k0 / rate:.3f} s; the vehicles were stopped, "
-                                    f"and the run log up to then is {log_path}")  # fmt: skip
-            for i, c in procs.items():
-                if i not in lost and c.popen.poll() is not None:
-                    lose(i, f"its process exited with status {c.popen.returncode}")
-            if recorder.popen.poll() is not None:
-                raise RunFailed(f"the recorder exited with status {recorder.popen.returncode} at t = "
-                                f"{k0 / rate:.3f} s; the vehicles were stopped, and the run log up to then "
-                                f"is {log_path}")  # fmt: skip
-            if time.monotonic() - granted_at > hang_timeout:  # alive, but its main loop answers no more
-                for i in [i for i in range(n) if i not in got and i not in lost]:
-                    lose(i, f"no ack {hang_timeout:g} s after its grant: hung")
-            if time.monotonic() - sent_at > RESEND_AFTER_S:
-                bus.clock.put(grant)  # idempotent: vehicles answer a repeated grant with the same ack
-                sent_at = time.monotonic()
-        for i, a in got.items():
-            frontier[i] = a.sent
-            last[i] = a
-        if w == 0:
-            t_first = time.perf_counter()
-        if progress is not None and (k1 >= next_report or k1 == sc.run.steps):
-            progress(k1 / rate, sc.run.duration)
-            next_report = k1 + rate
-    if pacer is not None:
-        pacer.finish(sc.run.steps)
-    return last, list(lost.values()), t_first
+    def _start(self, plane: ControlPlane, children: list[Child], members: Processes) -> None:
+        """The recorder, then (once it is ready) every vehicle with its setup file; returns once
+        every one of them has declared its liveliness token."""
+        env = {**os.environ, **self.creds.env()}
+        env.setdefault("MPLBACKEND", "Agg")
+        log_dir, stem, run_id = self.run_dir / "logs", self.log_path.stem, self.run_id
+        children.append(_spawn(
+            [sys.executable, "-m", "coordinator.recording.recorder", "--connect", self.locator,
+             "--run-id", run_id, "--out", str(self.log_path), "--header", str(self.header_path)],
+            "recorder", -1, f"{stem}-recorder", log_dir, env,
+        ))  # fmt: skip
+        plane.await_presence({keys.alive(run_id, "recorder")}, members.check_started)
+        setup_dir = self.run_dir / "vehicles"
+        setup_dir.mkdir(mode=0o700, exist_ok=True)
+        for setup, v in zip(vehicle_setups(self.sc, self.observer), self.sc.vehicles, strict=True):
+            path = setup_dir / f"{stem}-{v.name}.setup"
+            fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+            with os.fdopen(fd, "wb") as f:
+                pickle.dump(setup, f, protocol=pickle.HIGHEST_PROTOCOL)
+            children.append(_spawn(
+                [sys.executable, "-m", "vehicle", "--connect", self.locator, "--run-id", run_id,
+                 "--setup", str(path)],
+                "auv", setup.index, f"{stem}-{v.name}", log_dir, env,
+            ))  # fmt: skip
+        want = {keys.alive(run_id, "auv", i) for i in range(len(self.sc.vehicles))}
+        plane.await_presence(want, members.check_started)
 
 
 def _stopped_reason(c: Child) -> str:
@@ -517,50 +357,3 @@ def _stop_children(children: list[Child]) -> None:
             c.popen.kill()
             c.popen.wait()
         c.log_file.close()
-
-
-def _read_back(sc: Scenario, observer: str, log_path: Path, result: dict[str, Any]) -> FormationResult:
-    from coordinator.recording.runlog import read_log
-
-    log = read_log(log_path)
-    acks: dict[int, wire.Ack] = result["acks"]
-    lost: dict[int, Loss] = {x.index: x for x in result["lost"]}
-    vehicles: dict[str, RunResult] = {}
-    problems: list[str] = []
-    rate, every = sc.run.rate, sc.run.rate // sc.run.record_rate
-    n_windows = len(lockstep_windows(sc))
-    for i, v in enumerate(sc.vehicles):
-        until = lost[i].window if i in lost else n_windows  # a lost vehicle: the windows it completed
-        have = log.windows(i).tolist()
-        whole = next((w for w, got in enumerate(have) if w != got), len(have))  # up to the first gap
-        if whole < until:
-            problems.append(f"vehicle {v.name}: the log lacks its telemetry from window {whole} on, "
-                            f"which it acked; its trajectory ends there")  # fmt: skip
-            until = whole
-        tel = log.telemetry(i, until)
-        traj = {k: tel[k] for k in FORMATION_FIELDS}
-        if i in lost:
-            rows = -(-round(lost[i].t_s * rate) // every)
-            traj = {k: col[:rows] for k, col in traj.items()}
-        tmax = {name: float(x) for name, x in zip(TAU_NAMES, tel["tau_abs_max"], strict=True)}
-        vehicles[v.name] = RunResult(v.name, observer, traj, tmax, result["wall_s"])
-        recorded = log.counts.get(keys.path_param(result["run_id"], i), 0)
-        sent = acks[i].sent if i in acks else 0
-        if recorded != sent and not (i in lost and recorded > sent):  # a lost one may have sent more
-            problems.append(
-                f"vehicle {v.name}: published {sent} coordination messages, the log holds {recorded}"
-            )
-    none = wire.Ack(0, 0, 0)
-    channel = {
-        v.name: {"delivered": a.delivered, "superseded": a.superseded, "invalid": a.invalid}
-        for i, v in enumerate(sc.vehicles)
-        for a in [acks.get(i, none)]
-    }
-    events = {
-        v.name: events_array(log.events(i, lost[i].window if i in lost else None))
-        for i, v in enumerate(sc.vehicles)
-    }
-    rejected = {"coordinator": result["rejected"], "recorder": log.rejected_counts()}
-    rejected.update({v.name: log.rejections(i) for i, v in enumerate(sc.vehicles)})
-    return FormationResult(observer, vehicles, channel, result["wall_s"], events, tuple(problems),
-                           tuple(result["lost"]), rejected)  # fmt: skip

@@ -1,36 +1,43 @@
-"""The in-process engine: every vehicle in one process (docs/design.md §7), and the scenario → vehicle
-configuration that every engine shares.
+"""The in-process engine: every vehicle and the recorder in one process, on the in-memory bus
+(docs/design.md §7).
 
-A run returns ``Trajectory`` dicts (``vehicle.runtime.FIELDS``, sampled every
-``rate // record_rate`` steps with the values at t_k before the step) plus the exact per-step
-maxima of |τ|.
+The vehicles are the ``vehicle.service.VehicleService`` a vehicle process runs, the recorder is
+the recorder process's ``Recorder``, and the lockstep loop is ``coordinator.engines.lockstep``:
+only the transport differs from the distributed engine. On the in-memory bus a grant is served
+by every vehicle before its ``publish`` returns, in vehicle order, which is one of the orders the
+distributed engine may see; no message sent inside a window is delivered inside it, so the
+order does not matter (docs/design.md §5). The run log goes to ``log_path`` when one is given,
+else it stays in memory; the result is read back from it like a distributed run's.
 """
 
 from __future__ import annotations
 
+import json
+import secrets
 import sys
 import time
-from collections.abc import Callable
-from dataclasses import replace
+from io import BytesIO
+from pathlib import Path
+from typing import IO
 
 import numpy as np
 
-from channel import keys, wire
-from channel.emulation import ChannelEvent, Inbox
+from channel import auth
 from channel.transport import MemoryTransport
-from coordinator.engines.results import FormationResult, Loss, Progress, RunFailed, RunResult, events_array
+from coordinator.engines.clock import Lockstep
+from coordinator.engines.lockstep import ControlPlane, Supervision
+from coordinator.engines.readback import read_back
+from coordinator.engines.results import FormationResult, Progress, RunResult
+from coordinator.recording.header import run_header
+from coordinator.recording.recorder import Recorder
+from coordinator.recording.runlog import LogWriter, parse_log, read_log
 from coordinator.scenario.spec import Scenario
-from coordinator.scenario.vehicles import (
-    initial_state,
-    lockstep_windows,
-    make_agent_config,
-    make_runtime,
-    member_configs,
-)
+from coordinator.scenario.vehicles import initial_state, make_agent_config, vehicle_setups
 from vehicle import compiled
 from vehicle.formation import PathPlan
 from vehicle.member import SEND_FIELDS, MemberConfig, frac_init, member_init, run_window
-from vehicle.runtime import FIELDS, SampleBuffer, Sender, SimulationDiverged, warm_up
+from vehicle.runtime import FIELDS, SampleBuffer, SimulationDiverged, warm_up
+from vehicle.service import VehicleService
 
 
 def prepare_kernels() -> float:
@@ -45,8 +52,9 @@ def prepare_kernels() -> float:
 def run_single(sc: Scenario, observer: str, progress: Progress | None = None, vehicle: int = 0) -> RunResult:
     """Simulate one vehicle of ``sc`` alone on the scenario path with the named observer.
 
-    The vehicle alone, in one-second pieces of the compiled window loop, without a channel: the
-    reference the formation engine must reproduce for N = 1.
+    The vehicle alone, in one-second pieces of the compiled window loop, with no bus, recorder or
+    channel: the reference that every engine must reproduce for N = 1, and the bare step that the
+    step benchmarks time.
     """
     spec = sc.vehicles[vehicle]
     cfg = MemberConfig(
@@ -72,70 +80,61 @@ def run_single(sc: Scenario, observer: str, progress: Progress | None = None, ve
     return RunResult(spec.name, observer, traj, rec.tau_abs_max(), time.perf_counter() - t0)
 
 
-def _receiver(inbox: Inbox) -> Callable[[str, bytes, bytes | None], None]:
-    return lambda _key, payload, attachment: inbox.on_payload(payload, attachment)
+class Hosted:
+    """The members of an in-process run: services on the bus, no processes to watch."""
 
+    def __init__(self, services: list[VehicleService]) -> None:
+        self.services = services
 
-def _sender(bus: MemoryTransport, key: str) -> Sender:
-    return lambda m, pos: bus.publish(key, wire.encode(m), wire.encode_position(pos))
+    def exited(self, i: int) -> int | None:
+        return None
+
+    def recorder_exited(self) -> int | None:
+        return None
+
+    def last_words(self, i: int) -> str:
+        return ""
+
+    def remove(self, i: int) -> None:
+        self.services[i].close()
 
 
 def run_formation(
-    sc: Scenario, observer: str = "fosmo", progress: Progress | None = None, run_id: str = "inprocess"
+    sc: Scenario,
+    observer: str = "fosmo",
+    progress: Progress | None = None,
+    log_path: Path | None = None,
+    policy: Supervision | None = None,
 ) -> FormationResult:
-    """All vehicles of ``sc`` in one process, exchanging s through the channel layer.
-
-    Window by window (``coordinator.engines.clock``): every vehicle simulates the window, publishing its
-    messages on the in-memory transport as it goes. No message sent inside a window is delivered
-    inside it, so the order in which the vehicles run a window does not matter, and the result is
-    the one every engine that respects the windows produces (the distributed one included).
-    """
-    cfgs = member_configs(sc, observer)
-    rts = [make_runtime(sc, c, observer) for c in cfgs]
+    """Run every vehicle of ``sc`` in this process; the run log goes to ``log_path`` (which must not
+    exist) or stays in memory. ``policy``: supervision (default: the scenario's loss policy)."""
+    run_id, key = secrets.token_hex(6), auth.new_key()
+    header = run_header(sc, observer, run_id, "inprocess")
+    stream: IO[bytes] = BytesIO() if log_path is None else open(log_path, "xb")  # noqa: SIM115 — closed below
     bus = MemoryTransport()
-    for rt in rts:
-        bus.subscribe(keys.all_path_params(run_id), _receiver(rt.inbox))
-    senders = [_sender(bus, keys.path_param(run_id, i)) for i in range(len(rts))]
-    events: list[list[ChannelEvent]] = [[] for _ in rts]
-    rate = sc.run.rate
-    lost: dict[int, Loss] = {}
-    t0 = time.perf_counter()
-    next_report = 0
-    frontier = [0] * len(rts)  # messages of each sender that the channel may decide (Inbox.decide)
-    for w, (k0, k1) in enumerate(lockstep_windows(sc)):
-        front = tuple(frontier)
-        for i, (rt, send, ev) in enumerate(zip(rts, senders, events, strict=True)):
-            if i in lost:
-                continue
-            tmax, counts = rt.rec.tmax.copy(), replace(rt.inbox.stats)
-            counts.received_from = dict(counts.received_from)
-            try:
-                ev += rt.run(k0, k1, send, front)
-            except SimulationDiverged as exc:  # the vehicle stops, as its process would (vehicle.process)
-                if sc.run.on_vehicle_loss == "abort":
-                    raise RunFailed(f"{exc}; run.on_vehicle_loss = 'abort' stops the run") from None
-                lost[i] = Loss(sc.vehicles[i].name, i, w, k0 / rate, str(exc))
-                rt.rec.tmax, rt.inbox.stats = tmax, counts  # as its process last reported: windows completed
-                if len(lost) == len(rts):
-                    why = f"every vehicle was lost, the last at t = {k0 / rate:.3f} s: {exc}"
-                    raise RunFailed(why) from None
-                continue
-            frontier[i] = rt.sent
-        if progress is not None and (k1 >= next_report or k1 == sc.run.steps):
-            progress(k1 / rate, sc.run.duration)
-            next_report = k1 + rate
-    wall = time.perf_counter() - t0
-    vehicles = {}
-    for i, (v, rt) in enumerate(zip(sc.vehicles, rts, strict=True)):
-        traj = rt.rec.trajectory()
-        if i in lost:  # what its process would have published: the windows it completed
-            end = rt.rec.row_range(round(lost[i].t_s * rate), round(lost[i].t_s * rate))[0]
-            traj = {name: col[:end].copy() for name, col in traj.items()}
-        vehicles[v.name] = RunResult(v.name, observer, traj, rt.rec.tau_abs_max(), wall)
-    stats = {
-        v.name: {"delivered": rt.inbox.stats.delivered, "superseded": rt.inbox.stats.superseded,
-                 "invalid": rt.inbox.stats.invalid}
-        for v, rt in zip(sc.vehicles, rts, strict=True)
-    }  # fmt: skip
-    evs = {v.name: events_array(ev) for v, ev in zip(sc.vehicles, events, strict=True)}
-    return FormationResult(observer, vehicles, stats, wall, evs, lost=tuple(lost.values()))
+    try:
+        writer = LogWriter(stream, header, json.dumps(header, indent=2).encode(), run_id)
+        recorder = Recorder(writer, run_id, key)
+        recorder.listen(bus, recorder.handle)
+        plane = ControlPlane(bus, run_id, key)
+        services = [
+            VehicleService(s.runtime(), s.index, run_id, bus, key) for s in vehicle_setups(sc, observer)
+        ]
+        for svc in services:
+            svc.open()
+        reason = "abort"
+        try:
+            policy = policy or Supervision(sc.run.on_vehicle_loss)
+            outcome = plane.run(sc, Lockstep(), Hosted(services), policy, progress)
+            plane.stop("run complete")
+            reason = "stop"
+        finally:
+            if reason == "abort":
+                plane.abort("coordinator stopping")
+            writer.finish(reason, recorder.stop[1] if recorder.stop else "")
+        data = stream.getvalue() if isinstance(stream, BytesIO) else b""
+    finally:
+        bus.close()
+        stream.close()
+    log = read_log(log_path) if log_path is not None else parse_log(data, Path("<in-memory run log>"))
+    return read_back(sc, observer, log, outcome, plane.verifier.counts())

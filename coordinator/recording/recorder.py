@@ -50,15 +50,14 @@ import signal
 import sys
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 from typing import IO, Any
 
-import zenoh
-
 from channel import auth, keys, wire
-from channel.zconfig import local_config
+from channel.transport import Declared, Transport
 from coordinator.recording.runlog import LogWriter, RunLog, read_log
 
 __all__ = ["LogWriter", "RecorderConfig", "Recorder", "RunLog", "main", "read_log"]
@@ -114,6 +113,23 @@ class Recorder:
         self.flushes = 0
         self._last_flush = self._last_sync = time.monotonic()
         self._unsynced = False
+
+    def listen(self, bus: Transport, put: Callable[[Item], None]) -> list[Declared]:
+        """Subscribe to everything of the run and to its liveliness tokens on ``bus``; each sample,
+        stamped with the wall clock at receipt, goes to ``put`` (the process: a queue; the
+        in-process engine: ``handle``)."""
+        run_id = self.log.run_id
+
+        def on_sample(key: str, payload: bytes, attachment: bytes | None) -> None:
+            put(("d", time.time_ns(), key, payload, attachment))
+
+        def on_token(key: str, alive: bool) -> None:
+            put(("l", time.time_ns(), key, alive, None))
+
+        return [
+            bus.subscribe(keys.everything(run_id), on_sample),
+            bus.subscribe_presence(keys.alive(run_id, "**"), on_token),
+        ]
 
     def handle(self, item: Item) -> None:
         kind, t_ns, key, a, b = item
@@ -173,7 +189,7 @@ class Recorder:
             self.handle(item)
 
 
-def _record(session: zenoh.Session, rec: Recorder, q: queue.SimpleQueue[Item]) -> tuple[str, str, int]:
+def _record(bus: Transport, rec: Recorder, q: queue.SimpleQueue[Item]) -> tuple[str, str, int]:
     """The main loop; returns (reason, why, exit status) once the run is over for the recorder.
 
     After a stop, or once the coordinator is gone, it keeps recording until nothing has arrived
@@ -210,7 +226,7 @@ def _record(session: zenoh.Session, rec: Recorder, q: queue.SimpleQueue[Item]) -
             continue
         if now >= next_router_check:
             next_router_check = now + ROUTER_CHECK_S
-            if list(session.info.routers_zid()):
+            if bus.connected():
                 router_gone = None
             elif router_gone is None:
                 router_gone = now
@@ -250,30 +266,28 @@ class _Log:
 def _session(
     cfg: RecorderConfig, header: dict[str, Any], raw: bytes, log: _Log, q: queue.SimpleQueue[Item]
 ) -> tuple[str, str, int]:
+    import zenoh
+
+    from channel.transport import ZenohTransport
+    from channel.zconfig import local_config
+
     conf = local_config("client", connect=list(cfg.connect), user=cfg.user, password=cfg.password)
     with zenoh.open(conf) as session:
         rec = log.create(cfg, header, raw)  # the header is on disk before anyone can see us ready
-
-        def on_sample(smp: zenoh.Sample) -> None:  # never blocks: SimpleQueue.put
-            att = smp.attachment
-            q.put(("d", time.time_ns(), str(smp.key_expr), smp.payload.to_bytes(),
-                   att.to_bytes() if att is not None else None))  # fmt: skip
-
-        def on_token(smp: zenoh.Sample) -> None:
-            q.put(("l", time.time_ns(), str(smp.key_expr), smp.kind == zenoh.SampleKind.PUT, None))
-
-        sub = session.declare_subscriber(keys.everything(cfg.run_id), on_sample)
-        live = session.liveliness().declare_subscriber(keys.alive(cfg.run_id, "**"), on_token, history=True)
-        token = session.liveliness().declare_token(keys.alive(cfg.run_id, "recorder"))  # last: "ready"
+        bus = ZenohTransport(session)
+        rec.listen(bus, q.put)  # the callbacks never block: SimpleQueue.put
+        bus.declare_token(keys.alive(cfg.run_id, "recorder"))  # last: "ready"
         print(f"recorder: ready, run {cfg.run_id}, writing {cfg.out}", flush=True)
         try:
-            return _record(session, rec, q)
+            return _record(bus, rec, q)
         finally:
-            del token, live, sub  # the session's close undeclares them
+            bus.close()
 
 
 def main(cfg: RecorderConfig) -> int:
     """Record run ``cfg.run_id`` into ``cfg.out``; returns the exit status (module docstring)."""
+    import zenoh
+
     _Signals.received = None
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -332,5 +346,7 @@ def parse_args(argv: list[str] | None = None) -> RecorderConfig:
 
 
 if __name__ == "__main__":
+    import zenoh
+
     zenoh.init_log_from_env_or("error")
     sys.exit(main(parse_args()))

@@ -242,6 +242,9 @@ def _wall_ns() -> int:
 # --- reading -------------------------------------------------------------------------------
 
 
+Chosen = tuple[int, "Entry", int, int]  # (window, entry, fields per row, bytes of rows)
+
+
 class Entry(NamedTuple):
     """One recorded message: times in ns (see the module docstring) and the raw payload."""
 
@@ -273,7 +276,7 @@ class RunLog:
     _entries: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
     _zattach: dict[str, dict[int, bytes]] = field(default_factory=dict, repr=False)
     _rejected: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
-    _chosen_cache: dict[int, list[tuple[int, Entry]]] = field(default_factory=dict, repr=False)
+    _chosen_cache: dict[int, list[Chosen]] = field(default_factory=dict, repr=False)
 
     @property
     def run_id(self) -> str:
@@ -303,28 +306,28 @@ class RunLog:
         if not ok or (n is not None and vehicle >= n):
             raise ValueError(f"vehicle must be an index in [0, {n}), got {vehicle!r}")
 
-    def _chosen(self, vehicle: int, until_window: int | None = None) -> list[tuple[int, Entry]]:
-        """(window, entry) of the telemetry blocks that count, in window order: the first copy of
-        each window that decodes (a resent grant repeats a block), up to ``until_window`` (excluded).
-        Decoded one at a time and dropped, so a long run is never held twice; the choice (entries
-        only) is kept per vehicle."""
+    def _chosen(self, vehicle: int, until_window: int | None = None) -> list[Chosen]:
+        """(window, entry, fields per row, bytes of rows) of the telemetry blocks that count, in
+        window order: the first copy of each window that decodes (a resent grant repeats a block), up to
+        ``until_window`` (excluded). Decoded one at a time and dropped, so a long run is never
+        held twice; the choice (entries and sizes only) is kept per vehicle."""
         self._vehicle(vehicle)
         chosen = self._chosen_cache.get(vehicle)
         if chosen is None:
-            first: dict[int, Entry] = {}
+            first: dict[int, tuple[Entry, int, int]] = {}
             for e in self._entries.get(keys.telemetry(self.run_id, vehicle), ()):
                 m = _telemetry(e)
                 if m is not None and m.src == vehicle and m.w not in first:
-                    first[m.w] = e
-            chosen = self._chosen_cache[vehicle] = [(w, first[w]) for w in sorted(first)]
-        return [(w, e) for w, e in chosen if until_window is None or w < until_window]
+                    first[m.w] = (e, m.n_fields, len(m.rows))
+            chosen = self._chosen_cache[vehicle] = [(w, *first[w]) for w in sorted(first)]
+        return [c for c in chosen if until_window is None or c[0] < until_window]
 
     def _blocks(self, vehicle: int, until_window: int | None = None) -> list[wire.Telemetry]:
-        return [b for _, e in self._chosen(vehicle, until_window) if (b := _telemetry(e)) is not None]
+        return [b for _, e, _, _ in self._chosen(vehicle, until_window) if (b := _telemetry(e)) is not None]
 
     def windows(self, vehicle: int) -> np.ndarray:
         """Window indices of the telemetry blocks ``telemetry(vehicle)`` concatenates, in order."""
-        return np.array([w for w, _ in self._chosen(vehicle)], dtype=np.int64)
+        return np.array([c[0] for c in self._chosen(vehicle)], dtype=np.int64)
 
     def telemetry(self, vehicle: int, until_window: int | None = None) -> dict[str, np.ndarray]:
         """Vehicle ``vehicle``'s recorded rows as one float64 array per ``header["fields"]`` entry.
@@ -339,21 +342,18 @@ class RunLog:
             raise ValueError(f"{self.path}: the header has no list of telemetry field names")
         nf = len(fields)
         chosen = self._chosen(vehicle, until_window)
-        sizes = []
-        for w, e in chosen:  # a second decoding, one block at a time: the columns are filled in place
-            b = _telemetry(e)
-            assert b is not None  # it decoded in _chosen
-            if b.n_fields != nf:
+        for w, _, n_fields, _ in chosen:
+            if n_fields != nf:
                 raise ValueError(
-                    f"{self.path}: vehicle {vehicle}, window {w}: {b.n_fields} fields per row, "
+                    f"{self.path}: vehicle {vehicle}, window {w}: {n_fields} fields per row, "
                     f"the header names {nf}"
                 )
-            sizes.append(len(b.rows) // (8 * nf))
+        sizes = [n_bytes // (8 * nf) for _, _, _, n_bytes in chosen]
         cols = np.empty((nf, sum(sizes)))  # C order: every column is contiguous
         r, tmax = 0, (0.0, 0.0, 0.0)
-        for (_, e), n in zip(chosen, sizes, strict=True):
+        for (_, e, _, _), n in zip(chosen, sizes, strict=True):  # decoded again, one block at a time
             b = _telemetry(e)
-            assert b is not None
+            assert b is not None  # it decoded in _chosen
             cols[:, r : r + n] = np.frombuffer(b.rows, dtype="<f8").reshape(n, nf).T
             r, tmax = r + n, b.tau_abs_max
         out = {name: cols[j] for j, name in enumerate(fields)}
@@ -450,6 +450,11 @@ def read_log(path: str | os.PathLike[str]) -> RunLog:
         raise ValueError(f"{p}: no run log there") from None
     except OSError as exc:
         raise ValueError(f"{p}: cannot read the run log: {exc}") from None
+    return parse_log(data, p)
+
+
+def parse_log(data: bytes, p: Path) -> RunLog:
+    """``read_log`` of a run log held in memory; ``p`` names it in errors and in ``RunLog.path``."""
     if data[:8] != _MAGIC:
         raise ValueError(f"{p}: not an MCAP run log (bad magic)")
     mv = memoryview(data)

@@ -23,9 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.engines.distributed import EngineOptions, run_distributed
-from coordinator.engines.inprocess import run_formation
-from coordinator.engines.pool import NamedProgress, bind, run_parallel
+from coordinator.engines.options import EngineOptions, run_many
+from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, Loss
 from coordinator.plots.workers import FigureWorkers
 from coordinator.scenario.spec import Scenario, ScenarioError
@@ -58,25 +57,12 @@ def scenario_variants(sc: Scenario, compare: Sequence[str]) -> dict[str, Scenari
 def run_variants(
     variants: dict[str, Scenario], run_dir: Path, opts: EngineOptions, progress: NamedProgress | None = None
 ) -> dict[str, FormationResult]:
-    """In-process: the variants in parallel processes; distributed: one distributed run after another."""
-    if opts.engine == "inprocess":
-        return run_parallel(
-            run_formation, {n: (sc, sc.run.observers[0]) for n, sc in variants.items()}, progress
-        )
-    return {
-        n: run_distributed(
-            sc,
-            sc.run.observers[0],
-            run_dir,
-            "run" if len(variants) == 1 else f"run-{n}",
-            bind(progress, n),
-            opts.connect,
-            opts.clock,
-            opts.speed,
-            opts.hang_timeout,
-        )  # fmt: skip
+    """Every variant, each its own run logged as ``run.mcap`` (one variant) or ``run-<variant>.mcap``."""
+    runs = {
+        n: (sc, sc.run.observers[0], "run" if len(variants) == 1 else f"run-{n}")
         for n, sc in variants.items()
     }
+    return run_many(runs, opts, run_dir, progress)
 
 
 OUTCOMES = {0: "delivered", 1: "superseded", 2: "range", 3: "loss", 4: "outage", 5: "topology"}
@@ -139,7 +125,7 @@ def analysed_span(
     return use, info
 
 
-def run_case2(
+def run_formation_variants(
     sc: Scenario,
     run_dir: Path,
     compare: Sequence[str] = (),

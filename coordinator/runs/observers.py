@@ -14,10 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.engines.distributed import EngineOptions, RunFailed, run_distributed
-from coordinator.engines.inprocess import run_single
-from coordinator.engines.pool import NamedProgress, bind, run_parallel
-from coordinator.engines.results import RunResult
+from coordinator.engines.options import EngineOptions, run_many
+from coordinator.engines.pool import NamedProgress
+from coordinator.engines.results import RunFailed, RunResult
 from coordinator.plots.workers import FigureWorkers
 from coordinator.reports import observers as analysis
 from coordinator.scenario.spec import Scenario
@@ -27,24 +26,11 @@ from vehicle.runtime import FIELDS
 def run_observers(
     sc: Scenario, run_dir: Path, opts: EngineOptions, progress: NamedProgress | None = None
 ) -> dict[str, RunResult]:
-    """Every observer of ``sc.run.observers``: in-process in parallel, or one distributed run each."""
-    if opts.engine == "inprocess":
-        return run_parallel(run_single, {n: (sc, n) for n in sc.run.observers}, progress)
+    """Every observer of ``sc.run.observers``, each its own run logged as ``run-<observer>.mcap``."""
+    runs = {n: (replace(sc, run=replace(sc.run, observers=(n,))), n, f"run-{n}") for n in sc.run.observers}
     out: dict[str, RunResult] = {}
-    for n in sc.run.observers:
-        one = replace(sc, run=replace(sc.run, observers=(n,)))
-        res = run_distributed(
-            one,
-            n,
-            run_dir,
-            f"run-{n}",
-            bind(progress, n),
-            opts.connect,
-            opts.clock,
-            opts.speed,
-            opts.hang_timeout,
-        )
-        if res.errors:
+    for n, res in run_many(runs, opts, run_dir, progress).items():
+        if res.errors:  # (losing its only vehicle fails the run)
             raise RunFailed("; ".join(res.errors))
         (r,) = res.vehicles.values()
         out[n] = replace(r, traj={k: r.traj[k] for k in FIELDS}, wall_s=res.wall_s)
@@ -58,7 +44,7 @@ def save_trajectories(results: dict[str, RunResult], run_dir: Path) -> None:
         np.savez(d / f"{name}.npz", **r.traj)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
 
 
-def run_case1(
+def run_observer_comparison(
     sc: Scenario, run_dir: Path, progress: NamedProgress | None = None, opts: EngineOptions | None = None
 ) -> dict[str, Any]:
     """Run, save, analyse and plot; returns a short summary (also in metrics.json)."""

@@ -1,4 +1,4 @@
-"""A scenario as the vehicles see it: their configurations, runtimes and lockstep windows.
+"""A scenario as the vehicles see it: their configurations and set-ups.
 
 Every engine builds its vehicles here, so the in-process and the distributed engine start from
 the same configuration (docs/design.md §7).
@@ -6,15 +6,13 @@ the same configuration (docs/design.md §7).
 
 from __future__ import annotations
 
-from channel.emulation import Inbox
-from coordinator.engines.clock import windows
 from coordinator.scenario.spec import Scenario, VehicleSpec
 from vehicle.agent import AgentConfig
 from vehicle.formation import PathPlan
 from vehicle.member import MemberConfig
 from vehicle.model import Disturbance, State
 from vehicle.observers import Fosmo, Observer
-from vehicle.runtime import VehicleRuntime
+from vehicle.runtime import VehicleSetup
 
 
 def make_observer(sc: Scenario, name: str) -> Observer:
@@ -66,19 +64,22 @@ def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
     ]
 
 
-def make_runtime(sc: Scenario, cfg: MemberConfig, observer: str, keep: str = "all") -> VehicleRuntime:
-    """Vehicle ``cfg.index`` of ``sc`` with its inbox; every vehicle knows the others' s(0) (§11 row 16).
-    ``keep``: the recorder's rows, ``"all"`` or only the current ``"window"`` (``Recorder``)."""
-    prior = {i: v.initial_s for i, v in enumerate(sc.vehicles)}
-    v = sc.vehicles[cfg.index]
-    inbox = Inbox(cfg.index, sc.run.rate, sc.channel, prior, seed=sc.run.seed)
+def vehicle_setups(sc: Scenario, observer: str) -> list[VehicleSetup]:
+    """Every vehicle of ``sc`` as it takes part in a run with ``observer``; every vehicle knows
+    the others' s(0) (docs/math.md §11)."""
+    prior = tuple(v.initial_s for v in sc.vehicles)
     every = sc.run.rate // sc.run.record_rate
-    return VehicleRuntime(
-        cfg, initial_state(v), v.initial_s, inbox, sc.run.steps, every, f"vehicle {v.name} ({observer})", keep
-    )
-
-
-def lockstep_windows(sc: Scenario) -> list[tuple[int, int]]:
-    rate = sc.run.rate
-    periods = [sc.send_every(i) for i in range(len(sc.vehicles))]
-    return list(windows(sc.run.steps, periods, sc.channel.min_delay_steps(rate)))
+    return [
+        VehicleSetup(
+            cfg,
+            initial_state(v),
+            v.initial_s,
+            sc.channel,
+            prior,
+            sc.run.seed,
+            sc.run.steps,
+            every,
+            f"vehicle {v.name} ({observer})",
+        )  # fmt: skip
+        for cfg, v in zip(member_configs(sc, observer), sc.vehicles, strict=True)
+    ]

@@ -53,7 +53,7 @@ from typing import Any, TextIO
 import numpy as np
 
 from channel.emulation import DELIVERED, DROP_RANGE, SUPERSEDED
-from coordinator.engines.inprocess import run_formation
+from coordinator.engines.options import EngineOptions, run_engine
 from coordinator.engines.pool import run_parallel
 from coordinator.engines.results import FormationResult
 from coordinator.plots.workers import FigureWorkers
@@ -412,26 +412,22 @@ def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointR
 def run_point(
     sc: Scenario,
     settle_s: float,
-    engine: str = "inprocess",
+    opts: EngineOptions,
     run_dir: str | None = None,
     *,
     progress: Any = None,
 ) -> PointResult:
-    """One grid point: run ``sc`` and reduce it to a row (a worker returns this, not trajectories).
+    """One grid point: run ``sc`` on the engine of ``opts`` and reduce it to a row (a worker returns
+    this, not trajectories); ``run_dir``: where a distributed run puts its log and processes' logs.
 
     A run that raises gives a row with only ``wall_s`` and ``error``, so one failed point does not
     lose the others.
     """
     t0 = time.perf_counter()
-    observer = sc.run.observers[0]
     try:
-        if engine == "distributed":
-            from coordinator.engines.distributed import run_distributed
-
-            assert run_dir is not None
-            res = run_distributed(sc, observer, Path(run_dir), "run", progress)
-        else:
-            res = run_formation(sc, observer, progress)
+        res = run_engine(
+            sc, sc.run.observers[0], opts, None if run_dir is None else Path(run_dir), "run", progress
+        )
         out = point_metrics(sc, res, settle_s)
         error = "; ".join(res.errors)
     except Exception as exc:  # a failed point is reported in its row, the sweep goes on
@@ -481,17 +477,21 @@ class SweepProgress:
 
 
 def run_sweep(
-    spec: SweepSpec, pts: Sequence[Point], out: Path, jobs: int | None = None, progress: Any = None
+    pts: Sequence[Point],
+    settle_s: float,
+    out: Path,
+    opts: EngineOptions,
+    jobs: int | None = None,
+    progress: Any = None,
 ) -> dict[str, PointResult]:
-    """Run every point (in-process engine: ``jobs`` processes, default every core; distributed:
-    one run at a time unless ``jobs`` says otherwise, each in ``out/runs/<run>``)."""
-    tasks: dict[str, tuple[Any, ...]]
-    if spec.engine == "distributed":
-        jobs = jobs or 1
-        tasks = {p.label: (p.scenario, spec.settle_s, spec.engine, str(out / "runs" / p.label)) for p in pts}
-    else:
-        tasks = {p.label: (p.scenario, spec.settle_s, spec.engine, None) for p in pts}
-    return run_parallel(run_point, tasks, progress, jobs)
+    """Run every point on the engine of ``opts`` (in-process: ``jobs`` processes, default every
+    core; distributed: one run at a time unless ``jobs`` says otherwise, each in ``out/runs/<run>``)."""
+    distributed = opts.engine == "distributed"
+    tasks = {
+        p.label: (p.scenario, settle_s, opts, str(out / "runs" / p.label) if distributed else None)
+        for p in pts
+    }
+    return run_parallel(run_point, tasks, progress, (jobs or 1) if distributed else jobs)
 
 
 def _csv_value(v: Any) -> str:
@@ -540,8 +540,11 @@ def sweep_command(
     jobs: int | None = None,
     engine: str | None = None,
     stream: TextIO | None = None,
+    options: EngineOptions | None = None,
 ) -> int:
-    """``shoal sweep``: validate everything, run, write OUT; 0 if every run succeeded, else 1."""
+    """``shoal sweep``: validate everything, run, write OUT; 0 if every run succeeded, else 1.
+    ``engine`` overrides ``[analysis] engine``; ``options``: the other engine options (router,
+    clock, hang timeout), for every run of the sweep."""
     from dataclasses import replace
 
     from coordinator.plots import sweep as sweep_plots
@@ -553,6 +556,10 @@ def sweep_command(
         if engine not in ENGINES:
             raise SweepError(f"--engine: must be one of {list(ENGINES)}, got {engine!r}")
         spec = replace(spec, engine=engine)
+    try:
+        opts = replace(options or EngineOptions(), engine=spec.engine)
+    except ValueError as exc:
+        raise SweepError(f"shoal sweep: {exc}") from None
     if jobs is not None and jobs < 1:
         raise SweepError(f"--jobs: must be >= 1, got {jobs}")
     pts = points(spec)  # every scenario checked before anything is written or run
@@ -568,7 +575,7 @@ def sweep_command(
     )
     t0 = time.perf_counter()
     with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs
-        results = run_sweep(spec, pts, out, n_jobs, SweepProgress([p.label for p in pts], err))
+        results = run_sweep(pts, spec.settle_s, out, opts, n_jobs, SweepProgress([p.label for p in pts], err))
         wall = time.perf_counter() - t0
         rows = rows_of(pts, results)
         cols = write_csv(rows, out / "results.csv")

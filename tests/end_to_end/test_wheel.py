@@ -175,7 +175,8 @@ def test_installed_wheel_runs_case1_outside_the_repository(tmp_path: Path) -> No
     assert set(info["files"]) >= {"coordinator.cli", "coordinator.scenario.builtin", "vehicle.compiled"}
     for module, file in info["files"].items():
         assert _inside(file, site), f"{module} is imported from {file}, not from the wheel"
-    assert not any(_inside(p, ROOT) for p in info["sys_path"] if p), info["sys_path"]
+    deps = set(_dependency_dirs())  # the dependencies' own directories (inside ROOT when .venv is)
+    assert not any(_inside(p, ROOT) for p in info["sys_path"] if p and p not in deps), info["sys_path"]
     assert not info["modules"], f"the editable install is active: {info['modules']}"
     assert not any("editable" in f.lower() for f in info["meta_path"]), info["meta_path"]
     assert _inside(info["scenario_dir"], site)

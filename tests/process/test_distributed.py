@@ -20,10 +20,11 @@ from pathlib import Path
 
 import pytest
 
+from coordinator.engines.clock import lockstep_windows
 from coordinator.engines.distributed import run_distributed
 from coordinator.engines.inprocess import run_formation
 from coordinator.scenario.spec import load
-from coordinator.scenario.vehicles import lockstep_windows, make_runtime, member_configs
+from coordinator.scenario.vehicles import vehicle_setups
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(180)]
 
@@ -93,7 +94,7 @@ def test_distributed_lockstep_equals_inprocess_bit_for_bit(scenarios_dir: Path, 
     states = read_log(tmp_path / "run.mcap").states(2)  # the full state at every window boundary
     windows = [k1 for _, k1 in lockstep_windows(sc)]
     assert states["k"].tolist() == windows
-    rt = make_runtime(sc, member_configs(sc, "fosmo")[2], "fosmo")  # the same vehicle, alone, first window
+    rt = vehicle_setups(sc, "fosmo")[2].runtime()  # the same vehicle, alone, first window
     rt.run(0, 1, lambda m, pos: None)
     assert tuple(v[0] for v in states.values()) == rt.state_vector()
     for name, ev in ref.events.items():  # every channel decision, identical and complete

@@ -669,10 +669,11 @@ def test_export_of_a_crashed_log(tmp_path: Path) -> None:
 
 
 def test_a_missing_telemetry_window_is_an_error_not_a_silent_gap(tmp_path: Path) -> None:
-    """``launcher._read_back``: a vehicle whose log lacks an acked window ends there, and says so."""
-    from coordinator.engines.distributed import _read_back
+    """``readback.read_back``: a vehicle whose log lacks an acked window ends there, and says so."""
+    from coordinator.engines.clock import lockstep_windows
+    from coordinator.engines.lockstep import LockstepOutcome
+    from coordinator.engines.readback import read_back
     from coordinator.scenario.spec import load
-    from coordinator.scenario.vehicles import lockstep_windows
 
     sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", ["run.duration=0.5"])
     windows = lockstep_windows(sc)
@@ -689,9 +690,7 @@ def test_a_missing_telemetry_window_is_an_error_not_a_silent_gap(tmp_path: Path)
                 log.message(keys.telemetry(run_id, i), wire.encode_runtime(tel), time.time_ns())
         log.finish("stop")
     last = {i: wire.Ack(i, len(windows) - 1, 0) for i in range(3)}
-    res = _read_back(
-        sc, "fosmo", path, {"acks": last, "lost": [], "run_id": run_id, "wall_s": 0.0, "rejected": {}}
-    )
+    res = read_back(sc, "fosmo", read_log(path), LockstepOutcome(last, (), 0.0, 0.0), {})
     assert res.errors == ("vehicle f1: the log lacks its telemetry from window 2 on, which it acked; "
                           "its trajectory ends there",)  # fmt: skip
     assert (

@@ -44,6 +44,69 @@ def test_imports_point_down() -> None:
     assert checked >= 10
 
 
+# coordinator's sub-packages, ranked: a module may import from its own rank or below only
+SUB_RANK = {
+    "errors": 0, "scenarios": 0, "scenario": 1, "recording": 2, "reports": 2, "engines": 3, "plots": 3,
+    "runs": 4, "sweep": 5, "cli": 6,
+}  # fmt: skip
+
+
+def _coordinator_imports(f: Path) -> list[tuple[str, list[str]]]:
+    """(module, names) of every ``coordinator.*`` import in ``f``, lazy ones included."""
+    out = []
+    for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("coordinator"):
+            out.append((node.module, [a.name for a in node.names]))
+        elif isinstance(node, ast.Import):
+            out += [(a.name, []) for a in node.names if a.name.startswith("coordinator")]
+    return out
+
+
+def _sub(module: str) -> str:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def test_coordinator_sub_packages_import_downwards_only() -> None:
+    checked = 0
+    for f in (ROOT / "coordinator").rglob("*.py"):
+        rel = f.relative_to(ROOT / "coordinator").with_suffix("")
+        own = rel.parts[0] if rel.parts[0] != "__init__" else "errors"
+        assert own in SUB_RANK, f"coordinator/{rel}: a sub-package the layering test does not rank"
+        for module, names in _coordinator_imports(f):
+            targets = [module] if _sub(module) else [f"coordinator.{n}" for n in names]
+            for target in targets:
+                sub = _sub(target)
+                assert SUB_RANK.get(sub, 99) <= SUB_RANK[own], f"coordinator/{rel} imports {target}"
+                checked += 1
+    assert checked > 50
+
+
+def test_no_private_name_crosses_modules() -> None:
+    offenders = []
+    for pkg in RANK:
+        for f in (ROOT / pkg).rglob("*.py"):
+            for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+                if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] in RANK:
+                    offenders += [f"{f.relative_to(ROOT)}: {node.module}.{a.name}" for a in node.names
+                                  if a.name.startswith("_")]  # fmt: skip
+    assert offenders == []
+
+
+def test_no_two_public_classes_share_a_name() -> None:
+    seen: dict[str, str] = {}
+    clashes = []
+    for pkg in RANK:
+        for f in sorted((ROOT / pkg).rglob("*.py")):
+            for node in ast.parse(f.read_text(encoding="utf-8")).body:
+                if isinstance(node, ast.ClassDef) and not node.name.startswith("_"):
+                    where = str(f.relative_to(ROOT))
+                    if node.name in seen:
+                        clashes.append(f"{node.name}: {seen[node.name]} and {where}")
+                    seen.setdefault(node.name, where)
+    assert len(seen) > 30 and clashes == []
+
+
 EXTERNAL = re.compile(
     r"\.\./shared|\b(?:PAPER|DESIGN|FRACTIONAL|CHANNELS|ZENOH|STYLE)\.md\b|\b[Ii]ssues? #?\d+"
 )

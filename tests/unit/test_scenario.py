@@ -114,7 +114,7 @@ def test_required_sections(tmp_path: Path) -> None:
 
 
 def test_per_vehicle_comm_periods_shape_the_windows(scenarios_dir: Path) -> None:
-    from coordinator.scenario.vehicles import lockstep_windows
+    from coordinator.engines.clock import lockstep_windows
 
     sc = load(scenarios_dir / "case2.toml", ["run.duration=1", "vehicles.1.comm_period=0.25"])
     assert [sc.send_every(i) for i in range(3)] == [100, 250, 100]

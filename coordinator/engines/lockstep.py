@@ -1,0 +1,272 @@
+"""The lockstep loop that drives every engine: grants, frontier, acks, supervision, progress.
+
+docs/design.md §5. The coordinator grants window w = [k0, k1) with the frontier: how many
+coordination messages each vehicle had published when it acked the window before. A vehicle
+simulates the window once it holds them all, publishes what it produced and acks with its new
+count. The next window is granted once every vehicle still in the run has acked.
+
+The loop speaks only to a ``channel.transport.Transport``: the in-process engine gives it the
+in-memory bus, on which the vehicles answer a grant before ``publish`` returns; the distributed
+engine gives it Zenoh. Everything else an engine knows of its vehicles (their processes) comes
+through ``Members``. So both engines run this one loop and its policies, and produce the same
+result by construction.
+
+Supervision (``Supervision``): a vehicle that reports a failure on ``status``, whose liveliness
+token goes, whose process exits, or that has not acked a window ``hang_timeout`` s after its grant
+is lost. ``on_vehicle_loss = "continue"`` takes it out of the barrier and the others go on: its
+frontier stays at its last ack, so what it published after that is never decided by any channel
+layer, and its trajectory ends with the last window it completed. ``"abort"`` ends the run. The
+recorder's token going or its process exiting always ends the run. A grant not answered within
+``resend_after`` s is published again; vehicles answer a repeated grant with the same ack.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from channel import auth, keys, wire
+from channel.transport import Declared, Sealed, Transport
+from coordinator.engines.clock import Clock, lockstep_windows
+from coordinator.engines.options import HANG_TIMEOUT_S
+from coordinator.engines.results import Loss, Progress, RunFailed
+from coordinator.scenario.spec import Scenario
+
+READY_TIMEOUT_S = 60.0
+RESEND_AFTER_S = 2.0
+
+POLL_S = 0.05  # how often the loop looks at the processes while it waits
+
+
+class Members(Protocol):
+    """What an engine knows of a run's vehicles and recorder besides the bus."""
+
+    def exited(self, i: int) -> int | None:
+        """Vehicle i's exit status once its process has ended, else None."""
+        ...
+
+    def recorder_exited(self) -> int | None: ...
+
+    def last_words(self, i: int) -> str:
+        """Why vehicle i stopped, in its own words if it left any (else "")."""
+        ...
+
+    def remove(self, i: int) -> None:
+        """Take lost vehicle i out of the run for good (a hung process is killed)."""
+        ...
+
+
+@dataclass(frozen=True)
+class Supervision:
+    """What the loop does about a vehicle that stops answering (module docstring)."""
+
+    on_vehicle_loss: str = "continue"  # or "abort"
+    hang_timeout: float = HANG_TIMEOUT_S  # s of wall time
+    resend_after: float = RESEND_AFTER_S  # s of wall time
+
+
+@dataclass(frozen=True)
+class LockstepOutcome:
+    """What the loop saw: every vehicle's last ack, the vehicles lost in the order they were lost,
+    when window 0 completed (``time.perf_counter``) and the wall time of the windows (s)."""
+
+    acks: dict[int, wire.Ack]
+    lost: tuple[Loss, ...]
+    t_first: float
+    wall_s: float
+
+
+Event = tuple[str, str, Any]  # ("msg", key, (payload, attachment)) or ("alive", key, appeared?)
+
+
+class ControlPlane:
+    """The coordinator's end of a run on ``bus``: it declares the coordinator's liveliness token,
+    listens to acks, status reports and liveliness, and seals what it publishes."""
+
+    def __init__(self, bus: Transport, run_id: str, key: bytes) -> None:
+        self.bus, self.run_id = bus, run_id
+        self.verifier = auth.Verifier(key)
+        self._out = Sealed(bus, auth.Signer(key))
+        self.events: queue.SimpleQueue[Event] = queue.SimpleQueue()
+        self.alive: set[str] = set()
+        root = keys.root(run_id)
+        put = self.events.put
+        self._declared: list[Declared] = [
+            bus.subscribe(f"{root}/auv/*/ack", lambda k, p, a: put(("msg", k, (p, a)))),
+            bus.subscribe(f"{root}/auv/*/status", lambda k, p, a: put(("msg", k, (p, a)))),
+            bus.subscribe_presence(keys.alive(run_id, "**"), lambda k, up: put(("alive", k, up))),
+        ]
+        self._declared.append(bus.declare_token(keys.alive(run_id, "coordinator")))
+
+    def close(self) -> None:
+        for d in reversed(self._declared):
+            d.undeclare()
+        self._declared.clear()
+
+    def publish(self, key: str, msg: wire.RuntimeMessage) -> None:
+        self._out.put(key, wire.encode_runtime(msg))
+
+    def stop(self, why: str) -> None:
+        self.publish(keys.control(self.run_id), wire.Control("stop", why))
+
+    def abort(self, why: str) -> None:
+        self.publish(keys.control(self.run_id), wire.Control("abort", why))
+
+    def next_event(self, timeout: float) -> Event | None:
+        """The next event, liveliness already applied to ``alive``; None after ``timeout`` s."""
+        try:
+            ev = self.events.get(timeout=timeout) if timeout > 0 else self.events.get_nowait()
+        except queue.Empty:
+            return None
+        if ev[0] == "alive":
+            (self.alive.add if ev[2] else self.alive.discard)(ev[1])
+        return ev
+
+    def await_presence(
+        self, want: set[str], check: Callable[[], None], timeout: float = READY_TIMEOUT_S
+    ) -> None:
+        """Wait until every token of ``want`` is present; ``check()`` raises if a member failed."""
+        deadline = time.monotonic() + timeout
+        while not want <= self.alive:
+            check()
+            if time.monotonic() > deadline:
+                raise RunFailed(f"not ready after {timeout:.0f} s: missing {sorted(want - self.alive)}")
+            self.next_event(POLL_S)
+
+    def read(self, key: str, data: tuple[bytes, bytes | None]) -> wire.RuntimeMessage | None:
+        """The message on ``key`` if it is authentic and decodes, else None (counted by reason)."""
+        try:
+            self.verifier.open(key, data[0], data[1], wire.MAX_COMMAND_BYTES)
+            return wire.decode_runtime(data[0])
+        except auth.Rejected:
+            return None
+        except wire.WireError:
+            self.verifier.count(auth.MALFORMED)
+            return None
+
+    def run(
+        self,
+        sc: Scenario,
+        clock: Clock,
+        members: Members,
+        policy: Supervision,
+        progress: Progress | None = None,
+        log: str = "",
+    ) -> LockstepOutcome:
+        """Grant every window of ``sc`` and collect its acks (module docstring); ``log`` names the
+        run log in the error that ends a run whose recorder was lost."""
+        loop = _Windows(self, sc, members, policy, log)
+        t0 = time.perf_counter()
+        t_first = math.nan
+        next_report = 0
+        clock.start()
+        for w, (k0, k1) in enumerate(lockstep_windows(sc)):
+            clock.wait(k0)
+            loop.window(w, k0, k1)
+            if w == 0:
+                t_first = time.perf_counter()
+            if progress is not None and (k1 >= next_report or k1 == sc.run.steps):
+                progress(k1 / sc.run.rate, sc.run.duration)
+                next_report = k1 + sc.run.rate
+        clock.finish(sc.run.steps)
+        return LockstepOutcome(loop.last, tuple(loop.lost.values()), t_first, time.perf_counter() - t0)
+
+
+class _Windows:
+    """The state of the loop across windows: frontier, last acks and losses."""
+
+    def __init__(
+        self, plane: ControlPlane, sc: Scenario, members: Members, policy: Supervision, log: str
+    ) -> None:
+        self.plane, self.sc, self.members, self.policy = plane, sc, members, policy
+        self.stopped = "the vehicles were stopped" + (f", and the run log up to then is {log}" if log else "")
+        run_id, n = plane.run_id, len(sc.vehicles)
+        self.n = n
+        self.index_of = {keys.alive(run_id, "auv", i): i for i in range(n)}
+        self.index_of.update({keys.ack(run_id, i): i for i in range(n)})
+        self.status_keys = {keys.status(run_id, i): i for i in range(n)}
+        self.index_of.update(self.status_keys)
+        self.recorder_key = keys.alive(run_id, "recorder")
+        self.frontier = [0] * n
+        self.last: dict[int, wire.Ack] = {}
+        self.lost: dict[int, Loss] = {}
+
+    def window(self, w: int, k0: int, k1: int) -> None:
+        """Grant window w = [k0, k1) and wait until every vehicle still in the run has acked it."""
+        plane, policy, rate = self.plane, self.policy, self.sc.run.rate
+        grant = wire.Grant(w, k0, k1, tuple(self.frontier))
+        got: dict[int, wire.Ack] = {}
+        sent_at = granted_at = time.monotonic()
+        plane.publish(keys.clock(plane.run_id), grant)
+        while any(i not in got and i not in self.lost for i in range(self.n)):
+            ev = plane.next_event(POLL_S)
+            late = time.monotonic() - granted_at > policy.hang_timeout
+            if ev is not None and ev[0] == "msg":
+                self._message(ev[1], ev[2], w, k0, k1, got, late)
+            elif ev is not None and not ev[2]:  # a liveliness token went
+                if ev[1] in self.index_of:
+                    self._lose(self.index_of[ev[1]], "its liveliness token went", w, k0, k1, got)
+                elif ev[1] == self.recorder_key:
+                    raise RunFailed(f"the recorder died at t = {k0 / rate:.3f} s; {self.stopped}")
+            self._check_processes(w, k0, k1, got)
+            if late:  # alive, but its main loop answers no more
+                for i in [i for i in range(self.n) if i not in got and i not in self.lost]:
+                    self._lose(i, f"no ack {policy.hang_timeout:g} s after its grant: hung", w, k0, k1, got)
+            if time.monotonic() - sent_at > policy.resend_after:
+                plane.publish(keys.clock(plane.run_id), grant)  # idempotent: answered with the same ack
+                sent_at = time.monotonic()
+        for i, a in got.items():
+            self.frontier[i] = a.sent
+            self.last[i] = a
+
+    def _message(
+        self, key: str, data: Any, w: int, k0: int, k1: int, got: dict[int, wire.Ack], late: bool
+    ) -> None:
+        i = self.index_of.get(key)
+        msg = self.plane.read(key, data)
+        if i is None or msg is None:
+            return
+        if isinstance(msg, wire.Ack) and msg.src == i and key not in self.status_keys:
+            if msg.w == w and i not in self.lost:  # a lost vehicle's late ack moves nothing
+                if late:  # it had not acked in time
+                    self._lose(
+                        i, f"no ack {self.policy.hang_timeout:g} s after its grant: hung", w, k0, k1, got
+                    )
+                else:
+                    got[i] = msg
+        elif isinstance(msg, wire.Control) and key in self.status_keys:
+            self._lose(i, msg.why, w, k0, k1, got)
+        else:
+            self.plane.verifier.count(auth.WRONG_SENDER)
+
+    def _check_processes(self, w: int, k0: int, k1: int, got: dict[int, wire.Ack]) -> None:
+        for i in range(self.n):
+            status = None if i in self.lost else self.members.exited(i)
+            if status is not None:
+                self._lose(i, f"its process exited with status {status}", w, k0, k1, got)
+        status = self.members.recorder_exited()
+        if status is not None:
+            t = k0 / self.sc.run.rate
+            raise RunFailed(f"the recorder exited with status {status} at t = {t:.3f} s; {self.stopped}")
+
+    def _lose(self, i: int, why: str, w: int, k0: int, k1: int, got: dict[int, wire.Ack]) -> None:
+        if i in self.lost:
+            return
+        why = self.members.last_words(i) or why
+        name = self.sc.vehicles[i].name
+        done = i in got  # it acked this window: it is lost from the next one
+        t = (k1 if done else k0) / self.sc.run.rate
+        if self.policy.on_vehicle_loss == "abort":
+            raise RunFailed(f"vehicle {name} lost at t = {t:.3f} s ({why}); "
+                            "run.on_vehicle_loss = 'abort' stops the run")  # fmt: skip
+        self.lost[i] = Loss(name, i, w + done, t, why, time.time())
+        self.members.remove(i)
+        print(f"shoal: vehicle {name} lost at t = {t:.3f} s ({why}); the others go on "
+              "(run.on_vehicle_loss = 'continue')", file=sys.stderr, flush=True)  # fmt: skip
+        if len(self.lost) == self.n:
+            raise RunFailed(f"every vehicle was lost, the last one at t = {t:.3f} s ({why})")

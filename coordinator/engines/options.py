@@ -1,0 +1,93 @@
+"""How to run a scenario, and the one place that picks the engine for it.
+
+Single-vehicle runs, formation runs and sweeps all run through ``run_engine`` with an
+``EngineOptions``, so every engine option reaches every kind of run. This module imports only the
+standard library at import time (the command line reads its defaults before anything heavy loads).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from coordinator.engines.pool import NamedProgress
+    from coordinator.engines.results import FormationResult, Progress
+    from coordinator.scenario.spec import Scenario
+
+HANG_TIMEOUT_S = 60.0  # no ack this long after a grant: the vehicle is hung (a window takes ~0.01–1 s)
+ENGINES = ("distributed", "inprocess")
+CLOCKS = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True, slots=True)
+class EngineOptions:
+    """``engine``: distributed (one OS process per vehicle over Zenoh) or inprocess; for distributed
+    runs an external router (``connect``) and the clock: ``lockstep`` (deterministic) or
+    ``realtime`` at ``speed``× (grants paced to the wall clock); for both, how long a vehicle may
+    take to ack a window before it counts as hung (``hang_timeout``, s)."""
+
+    engine: str = "distributed"
+    connect: str | None = None
+    clock: str = "lockstep"
+    speed: float = 1.0
+    hang_timeout: float = HANG_TIMEOUT_S
+
+    def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine must be 'distributed' or 'inprocess', got {self.engine!r}")
+        if self.clock not in CLOCKS:
+            raise ValueError(f"clock must be 'lockstep' or 'realtime', got {self.clock!r}")
+        if not (self.speed > 0 and math.isfinite(self.speed)):
+            raise ValueError(f"speed must be a finite number > 0, got {self.speed}")
+        if not (self.hang_timeout > 0 and math.isfinite(self.hang_timeout)):
+            raise ValueError(
+                f"--hang-timeout must be a finite number of seconds > 0, got {self.hang_timeout}"
+            )
+        if self.engine == "inprocess" and (self.connect or self.clock != "lockstep"):
+            raise ValueError("--connect and --clock realtime need the distributed engine")
+
+
+def run_engine(
+    sc: Scenario,
+    observer: str,
+    opts: EngineOptions,
+    run_dir: Path | None = None,
+    log_name: str = "run",
+    progress: Progress | None = None,
+) -> FormationResult:
+    """Run ``sc`` with ``observer`` on the engine of ``opts``. With a ``run_dir`` the run log is
+    ``RUN_DIR/<log_name>.mcap`` (the distributed engine needs one, and writes its processes' logs
+    and ``run.json`` there too); without, an in-process run keeps its log in memory."""
+    from coordinator.engines.lockstep import Supervision
+
+    policy = Supervision(sc.run.on_vehicle_loss, opts.hang_timeout)
+    if opts.engine == "inprocess":
+        from coordinator.engines.inprocess import run_formation
+
+        log = None if run_dir is None else run_dir / f"{log_name}.mcap"
+        return run_formation(sc, observer, progress, log, policy)
+    if run_dir is None:
+        raise ValueError("the distributed engine needs a run directory")
+    from coordinator.engines.distributed import run_distributed
+
+    return run_distributed(sc, observer, run_dir, opts, log_name, progress)
+
+
+def run_many(
+    runs: dict[str, tuple[Scenario, str, str]],
+    opts: EngineOptions,
+    run_dir: Path | None,
+    progress: NamedProgress | None = None,
+) -> dict[str, FormationResult]:
+    """``{name: run_engine(sc, observer, opts, run_dir, log_name)}`` for ``runs = {name: (sc,
+    observer, log_name)}``: in-process runs in parallel worker processes (one per core), distributed
+    ones one after the other (each already uses every core)."""
+    from coordinator.engines.pool import bind, run_parallel
+
+    tasks = {name: (sc, obs, opts, run_dir, log) for name, (sc, obs, log) in runs.items()}
+    if opts.engine == "inprocess":
+        return run_parallel(run_engine, tasks, progress)
+    return {name: run_engine(*args, progress=bind(progress, name)) for name, args in tasks.items()}

@@ -1,0 +1,68 @@
+"""The result of a run, read back from its run log: the same for every engine.
+
+Each vehicle's trajectory is the concatenation of its telemetry blocks, window by window, up to
+the first window missing from the log; a lost vehicle's ends with the last window it completed.
+The channel counts come from the last acks, the channel decisions from the events blocks, and
+what each process refused (``channel.auth``) from the coordinator, the recorder and the last
+telemetry block of each vehicle.
+"""
+
+from __future__ import annotations
+
+from channel import keys, wire
+from coordinator.engines.clock import lockstep_windows
+from coordinator.engines.lockstep import LockstepOutcome
+from coordinator.engines.results import FormationResult, RunResult, events_array
+from coordinator.recording.runlog import RunLog
+from coordinator.scenario.spec import Scenario
+from vehicle.runtime import FORMATION_FIELDS, TAU_NAMES
+
+
+def read_back(
+    sc: Scenario,
+    observer: str,
+    log: RunLog,
+    outcome: LockstepOutcome,
+    rejected_by_coordinator: dict[str, int],
+) -> FormationResult:
+    """The ``FormationResult`` of the run of ``sc`` recorded in ``log``, as ``outcome`` ended it."""
+    lost = {x.index: x for x in outcome.lost}
+    vehicles: dict[str, RunResult] = {}
+    problems: list[str] = []
+    rate, every = sc.run.rate, sc.run.rate // sc.run.record_rate
+    n_windows = len(lockstep_windows(sc))
+    for i, v in enumerate(sc.vehicles):
+        until = lost[i].window if i in lost else n_windows  # a lost vehicle: the windows it completed
+        have = log.windows(i).tolist()
+        whole = next((w for w, got in enumerate(have) if w != got), len(have))  # up to the first gap
+        if whole < until:
+            problems.append(f"vehicle {v.name}: the log lacks its telemetry from window {whole} on, "
+                            f"which it acked; its trajectory ends there")  # fmt: skip
+            until = whole
+        tel = log.telemetry(i, until)
+        traj = {k: tel[k] for k in FORMATION_FIELDS}
+        if i in lost:
+            rows = -(-round(lost[i].t_s * rate) // every)
+            traj = {k: col[:rows] for k, col in traj.items()}
+        tmax = {name: float(x) for name, x in zip(TAU_NAMES, tel["tau_abs_max"], strict=True)}
+        vehicles[v.name] = RunResult(v.name, observer, traj, tmax, outcome.wall_s)
+        recorded = log.counts.get(keys.path_param(log.run_id, i), 0)
+        sent = outcome.acks[i].sent if i in outcome.acks else 0
+        if recorded != sent and not (i in lost and recorded > sent):  # a lost one may have sent more
+            problems.append(
+                f"vehicle {v.name}: published {sent} coordination messages, the log holds {recorded}"
+            )
+    none = wire.Ack(0, 0, 0)
+    channel = {
+        v.name: {"delivered": a.delivered, "superseded": a.superseded, "invalid": a.invalid}
+        for i, v in enumerate(sc.vehicles)
+        for a in [outcome.acks.get(i, none)]
+    }
+    events = {
+        v.name: events_array(log.events(i, lost[i].window if i in lost else None))
+        for i, v in enumerate(sc.vehicles)
+    }
+    rejected = {"coordinator": rejected_by_coordinator, "recorder": log.rejected_counts()}
+    rejected.update({v.name: log.rejections(i) for i, v in enumerate(sc.vehicles)})
+    return FormationResult(observer, vehicles, channel, outcome.wall_s, events, tuple(problems),
+                           outcome.lost, rejected)  # fmt: skip

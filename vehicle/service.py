@@ -1,0 +1,189 @@
+"""One vehicle serving the lockstep clock over a transport: the same code in a vehicle process and
+in the in-process engine (docs/design.md §3–§5).
+
+The service subscribes to the clock, the control key, the coordinator's liveliness and every
+vehicle's path parameter, then declares its own liveliness token (which means "ready"), and
+serves grants:
+
+* a grant (w, k0, k1, frontier) is simulated once the inbox holds ``frontier[j]`` messages of
+  every other sender j (docs/design.md §5), so no result depends on the transport's timing;
+* the window's coordination messages go out on ``auv/<i>/s``; then its recorded rows on
+  ``auv/<i>/telemetry``, its channel decisions on ``auv/<i>/events`` and an ack on ``auv/<i>/ack``
+  (all three bulk: the ack never overtakes its telemetry); a repeated grant is answered with the
+  same ack, without simulating again.
+
+Every message it publishes carries the run's authentication tag, and every message it reads must
+carry one (``channel.auth``): anything else (garbage, a forgery, a replay, a payload too large, a
+message naming another sender than its key) is counted by reason, reported in each telemetry block,
+and dropped. A state or path parameter that is no longer finite stops the vehicle: it reports why
+on ``auv/<i>/status`` and ends with ``EXIT_FAILED``; the coordinator decides whether the others go
+on (``run.on_vehicle_loss``).
+
+The service ends (``exit`` is set and it undeclares everything) when the coordinator says stop or
+abort, when the coordinator's liveliness token goes, or when it fails. It never blocks and never
+starts a thread: its callbacks run wherever the caller delivers them (``open``'s ``deliver``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from channel import auth, keys, wire
+from channel.transport import Declared, Sealed, Transport
+from vehicle.runtime import SimulationDiverged, VehicleRuntime
+
+EXIT_OK, EXIT_LOST_COORDINATOR, EXIT_ABORTED, EXIT_FAILED = 0, 3, 4, 5
+
+Deliver = Callable[[Callable[..., None]], Callable[..., None]]
+
+
+def sender_of(key: str) -> int | None:
+    """The vehicle index of ``shoal/<run>/auv/<i>/s``."""
+    chunk = key.rsplit("/", 2)[-2]
+    return int(chunk) if chunk.isdigit() else None
+
+
+class VehicleService:
+    """Vehicle ``index`` of run ``run_id`` on ``bus``, with the run's message ``key``.
+
+    ``on_failure(why)`` is called when the vehicle stops itself, before it reports on ``status``
+    (the vehicle process prints it, so that its log says why even if the report is lost).
+    """
+
+    def __init__(
+        self,
+        rt: VehicleRuntime,
+        index: int,
+        run_id: str,
+        bus: Transport,
+        key: bytes,
+        on_failure: Callable[[str], None] | None = None,
+    ) -> None:
+        self.rt, self.index, self.run_id, self.bus = rt, index, run_id, bus
+        self.verifier = auth.Verifier(key)
+        self._out = Sealed(bus, auth.Signer(key))
+        self._on_failure = on_failure
+        self.exit: int | None = None  # the exit status once the service has ended
+        self.why = ""
+        self._declared: list[Declared] = []
+        self._last_ack: wire.Ack | None = None  # a repeated grant can only be for the last window acked
+        self._pending: dict[int, wire.Grant] = {}
+        self._next_w = 0
+        self._coordinator_seen = False
+        self._n_fields = len(rt.rec.fields)
+
+    def open(self, deliver: Deliver = lambda f: f) -> None:
+        """Subscribe, then declare the liveliness token. Every callback goes through ``deliver``:
+        a process queues it for its main thread, the in-process engine calls it at once."""
+        r, bus = self.run_id, self.bus
+        self._declared = [
+            bus.subscribe(keys.clock(r), deliver(self.on_command)),
+            bus.subscribe(keys.control(r), deliver(self.on_command)),
+            bus.subscribe_presence(keys.alive(r, "coordinator"), deliver(self.on_coordinator)),
+            bus.subscribe(keys.all_path_params(r), deliver(self.on_path_param)),
+        ]
+        self._declared.append(bus.declare_token(keys.alive(r, "auv", self.index)))  # last: "ready"
+
+    def close(self) -> None:
+        """Undeclare the token first (the coordinator sees the vehicle go), then the subscriptions."""
+        for d in reversed(self._declared):
+            d.undeclare()
+        self._declared.clear()
+
+    def _end(self, status: int, why: str) -> None:
+        if self.exit is None:
+            self.exit, self.why = status, why
+            self.close()
+
+    def on_path_param(self, key: str, payload: bytes, attachment: bytes | None) -> None:
+        if self.exit is not None:
+            return
+        try:
+            extra = self.verifier.open(key, payload, attachment, wire.MAX_MESSAGE_BYTES)
+        except auth.Rejected:
+            return
+        self.rt.inbox.on_payload(payload, extra or None, sender_of(key))
+        self._serve()
+
+    def on_coordinator(self, _key: str, alive: bool) -> None:
+        if alive:
+            self._coordinator_seen = True
+        elif self._coordinator_seen:
+            self._end(EXIT_LOST_COORDINATOR, "the coordinator's liveliness token went")
+
+    def on_command(self, key: str, payload: bytes, attachment: bytes | None) -> None:
+        if self.exit is not None:
+            return
+        try:
+            self.verifier.open(key, payload, attachment, wire.MAX_COMMAND_BYTES)
+            msg = wire.decode_runtime(payload)
+        except auth.Rejected:
+            return
+        except wire.WireError:
+            self.verifier.count(auth.MALFORMED)
+            return
+        if isinstance(msg, wire.Control):
+            self._end(EXIT_OK if msg.cmd == "stop" else EXIT_ABORTED, msg.why)
+        elif isinstance(msg, wire.Grant):
+            if self._last_ack is not None and msg.w == self._last_ack.w:  # a resend: answer again
+                self._put(keys.ack, self._last_ack)
+            elif msg.w >= self._next_w:
+                self._pending[msg.w] = msg
+            self._serve()
+
+    def _holds(self, frontier: tuple[int, ...]) -> bool:
+        got = self.rt.inbox.stats.received_from
+        return all(got.get(j, 0) >= n for j, n in enumerate(frontier) if j != self.index)
+
+    def _serve(self) -> None:
+        """Simulate every granted window whose inputs are complete, in order."""
+        while (
+            self.exit is None
+            and self._next_w in self._pending
+            and self._holds(self._pending[self._next_w].frontier)
+        ):
+            self._window(self._pending.pop(self._next_w))
+
+    def _window(self, g: wire.Grant) -> None:
+        rt, i = self.rt, self.index
+        s_key = keys.path_param(self.run_id, i)
+
+        def send(m: wire.PathParam, pos: tuple[float, float, float]) -> None:
+            self._out.put(s_key, wire.encode(m), wire.encode_position(pos))
+
+        try:
+            decided = rt.run(g.k0, g.k1, send, g.frontier)
+        except SimulationDiverged as exc:
+            if self._on_failure is not None:
+                self._on_failure(str(exc))
+            self._out.put(keys.status(self.run_id, i), wire.encode_runtime(wire.Control("abort", str(exc))))
+            self._end(EXIT_FAILED, str(exc))
+            return
+        rows = np.ascontiguousarray(rt.rec.window_rows(g.k0, g.k1), dtype="<f8").tobytes()
+        tmax = rt.rec.tmax
+        self._put(keys.telemetry, wire.Telemetry(
+            i, g.w, g.k0, g.k1, self._n_fields, rows, (tmax[0], tmax[1], tmax[2]), rt.state_vector(),
+            self.rejections(),
+        ))  # fmt: skip
+        events = tuple((e.src, e.seq, e.t_sent, e.step, e.outcome, e.delay) for e in decided)
+        self._put(keys.events, wire.Events(i, g.w, events))
+        st = rt.inbox.stats
+        self._last_ack = wire.Ack(i, g.w, rt.sent, st.delivered, st.superseded, st.invalid)
+        self._put(keys.ack, self._last_ack)
+        self._next_w += 1
+
+    def _put(self, key_of: Callable[[str, int], str], msg: Any) -> None:
+        """A runtime message on this vehicle's key ``key_of(run, index)``, bulk priority."""
+        self._out.put(key_of(self.run_id, self.index), wire.encode_runtime(msg), bulk=True)
+
+    def rejections(self) -> tuple[tuple[str, int], ...]:
+        """Everything this vehicle dropped so far, by reason (``channel.auth.REASONS``)."""
+        counts = self.verifier.counts()
+        st = self.rt.inbox.stats
+        for reason, n in ((auth.MALFORMED, st.invalid), (auth.WRONG_SENDER, st.wrong_sender)):
+            if n:
+                counts[reason] = counts.get(reason, 0) + n
+        return tuple((r, counts[r]) for r in auth.REASONS if r in counts)
