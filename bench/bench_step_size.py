@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from coordinator.engines.inprocess import run_single
-from coordinator.reports.observers import case1_metrics
+from coordinator.reports.observers import observer_run_metrics
 from coordinator.scenario.spec import load
 from vehicle.runtime import warm_up
 
@@ -36,7 +36,7 @@ def run(h_ms: float, observer: str) -> tuple[dict, float]:
     t0 = time.perf_counter()
     r = run_single(sc, observer)
     wall = time.perf_counter() - t0
-    return case1_metrics(r.traj, r.tau_abs_max), wall
+    return observer_run_metrics(r.traj, r.tau_abs_max), wall
 
 
 def path_max(m: dict, window: str) -> float:

@@ -1,6 +1,6 @@
 """Figures of Case 2 formation runs, the equivalents of the paper's Figs. 9-12 (docs/math.md §9, §10).
 
-``plot_case2`` takes one trajectory per vehicle, ``{vehicle name: traj}`` ordered leader first (the
+``plot_formation_runs`` takes one trajectory per vehicle, ``{vehicle name: traj}`` ordered leader first (the
 ``dict[str, np.ndarray]`` of ``coordinator.engines.inprocess.run_formation``; keys and units in
 ``coordinator.reports.formation``), the formation vectors per phase and the switch time, writes
 PNG files into a directory and returns the paths written. The paper's figures were not available
@@ -46,7 +46,7 @@ ZOOM_T = 20.0
 #: Seconds after the switch whose peaks may be clipped in the zoomed panels.
 SWITCH_CLIP_S = 2.0
 
-__all__ = ["MAX_POINTS", "plot_case2"]
+__all__ = ["MAX_POINTS", "plot_formation_runs"]
 
 
 def _env(t: np.ndarray, x: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -520,7 +520,7 @@ def plot_distances(
     return save_figure(fig, out_dir / "distances.png")
 
 
-def plot_case2(
+def plot_formation_runs(
     trajs: dict[str, dict[str, np.ndarray]],
     iotas: Mapping[str, Sequence[Vec3]],
     switch_time: float | None,
@@ -546,14 +546,14 @@ def plot_case2(
         ``disturbance_estimates.png``, ``s_tilde.png``, ``distances.png``.
     """
     if not trajs:
-        raise ValueError("plot_case2: no trajectories")
-    return [fn(trajs, *args) for fn, args in case2_figures(iotas, switch_time, out_dir)]
+        raise ValueError("plot_formation_runs: no trajectories")
+    return [fn(trajs, *args) for fn, args in formation_figures(iotas, switch_time, out_dir)]
 
 
-def case2_figures(
+def formation_figures(
     iotas: Mapping[str, Sequence[Vec3]], switch_time: float | None, out_dir: Path
 ) -> list[tuple[Any, tuple[Any, ...]]]:
-    """The figures of :func:`plot_case2` as (function, arguments after the trajectories), the
+    """The figures of :func:`plot_formation_runs` as (function, arguments after the trajectories), the
     longest to draw first (1.5, 1.2, 0.7, 0.6 s, then about 0.3 s each for Case 2), so that
     workers drawing them in parallel finish together (``coordinator.plots.workers``)."""
     out_dir = Path(out_dir)

@@ -405,7 +405,7 @@ def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     return save_figure(fig, out_dir / "adaptive_angles.png")
 
 
-def plot_case1(trajs: dict[str, dict[str, np.ndarray]], out_dir: Path) -> list[Path]:
+def plot_observer_runs(trajs: dict[str, dict[str, np.ndarray]], out_dir: Path) -> list[Path]:
     """Write the Case 1 figures (equivalents of the paper's Figs. 4-8), all observers overlaid.
 
     Parameters
@@ -423,12 +423,12 @@ def plot_case1(trajs: dict[str, dict[str, np.ndarray]], out_dir: Path) -> list[P
         ``adaptive_angles.png``, ``observer_errors.png``.
     """
     if not trajs:
-        raise ValueError("plot_case1: no trajectories")
-    return [fn(trajs, *args) for fn, args in case1_figures(out_dir)]
+        raise ValueError("plot_observer_runs: no trajectories")
+    return [fn(trajs, *args) for fn, args in observer_figures(out_dir)]
 
 
-def case1_figures(out_dir: Path) -> list[tuple[Any, tuple[Any, ...]]]:
-    """The figures of :func:`plot_case1` as (function, arguments after the trajectories), for
+def observer_figures(out_dir: Path) -> list[tuple[Any, tuple[Any, ...]]]:
+    """The figures of :func:`plot_observer_runs` as (function, arguments after the trajectories), for
     drawing one by one or in parallel (``coordinator.plots.workers``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -28,9 +28,15 @@ from coordinator.reports.statistics import (
 )
 
 #: Path-error windows of the helix run, s (docs/math.md §13.1).
-CASE1_WINDOWS: tuple[Window, ...] = ((0.0, 20.0), (20.0, 50.0), (50.0, 100.0), (100.0, 150.0), (150.0, 200.0))
+OBSERVER_WINDOWS: tuple[Window, ...] = (
+    (0.0, 20.0),
+    (20.0, 50.0),
+    (50.0, 100.0),
+    (100.0, 150.0),
+    (150.0, 200.0),
+)
 #: Times of the disturbance jumps of the helix run, s (docs/math.md §8).
-CASE1_JUMPS: tuple[float, ...] = (50.0, 100.0)
+DISTURBANCE_JUMPS: tuple[float, ...] = (50.0, 100.0)
 #: Control effort keys, in the order of metrics.json: τ_X in N, τ_M and τ_N in N·m.
 TAU_KEYS: tuple[str, ...] = ("tau_X", "tau_M", "tau_N")
 
@@ -141,7 +147,7 @@ class ObserverMetrics:
         )
 
     def as_dict(self) -> dict[str, Any]:
-        """The JSON of metrics.json (plain floats and None), as ``observers.case1_metrics`` documents."""
+        """The JSON of metrics.json (plain floats and None), as ``observer_run_metrics`` documents."""
         ce = self.channel_error
         return {
             "path_error": {
@@ -265,23 +271,23 @@ def _path_errors(
 def observer_metrics(
     traj: Mapping[str, np.ndarray],
     tau_abs_max: Mapping[str, float],
-    jumps: Sequence[float] = CASE1_JUMPS,
+    jumps: Sequence[float] = DISTURBANCE_JUMPS,
     jump_excl: float = 1.0,
     *,
-    windows: Sequence[Window] = CASE1_WINDOWS,
+    windows: Sequence[Window] = OBSERVER_WINDOWS,
     t_obs_start: float = 5.0,
     settle_tol: float = 0.02,
     channels: Sequence[str] = OBSERVER_CHANNELS,
 ) -> ObserverMetrics:
-    """``ObserverMetrics`` of one run; parameters as ``coordinator.reports.observers.case1_metrics``."""
+    """``ObserverMetrics`` of one run; parameters as ``reports.observers.observer_run_metrics``."""
     keys = ["t", *PATH_ERROR_KEYS.values(), "u", "u_d", "alpha_hat", "beta_hat"]
     keys += [f"G_{c}" for c in channels] + [f"Gh_{c}" for c in channels]
     t = check_traj(traj, keys)
     if not jump_excl > 0:
-        raise ValueError(f"case1_metrics: jump_excl must be > 0 s, got {jump_excl}")
+        raise ValueError(f"observer_run_metrics: jump_excl must be > 0 s, got {jump_excl}")
     missing_tau = set(TAU_KEYS) - set(tau_abs_max)
     if missing_tau:
-        raise KeyError(f"case1_metrics: tau_abs_max lacks {sorted(missing_tau)}")
+        raise KeyError(f"observer_run_metrics: tau_abs_max lacks {sorted(missing_tau)}")
     u, u_d = np.asarray(traj["u"], float), np.asarray(traj["u_d"], float)
     last_window_end = float(windows[-1][1]) if windows else math.inf
     return ObserverMetrics(

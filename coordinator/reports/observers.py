@@ -1,6 +1,6 @@
 """Metrics of single-vehicle observer runs and the check of the paper's claims (docs/math.md §8, §10, §13.1).
 
-The entry points of the observer comparison: ``case1_metrics`` (one run's metrics.json entry),
+The entry points of the observer comparison: ``observer_run_metrics`` (one run's metrics.json entry),
 ``paper_claims`` and ``comparison_markdown`` (comparison.md). Pure functions on numpy arrays and
 dicts: no files, no clock, no plotting. The typed records are in
 ``coordinator.reports.observer_records``, the claims in ``coordinator.reports.observer_claims``,
@@ -47,8 +47,8 @@ from coordinator.reports.markdown import fmt
 from coordinator.reports.observer_claims import PAPER_CLAIMS, ObserverRuns, ObserverThresholds
 from coordinator.reports.observer_markdown import observer_comparison
 from coordinator.reports.observer_records import (
-    CASE1_JUMPS,
-    CASE1_WINDOWS,
+    DISTURBANCE_JUMPS,
+    OBSERVER_WINDOWS,
     ObserverMetrics,
     observer_metrics,
     surge_settling_time,
@@ -64,14 +64,14 @@ from coordinator.reports.statistics import (
 )
 
 __all__ = [
-    "CASE1_JUMPS",
-    "CASE1_WINDOWS",
+    "DISTURBANCE_JUMPS",
+    "OBSERVER_WINDOWS",
     "OBSERVER_CHANNELS",
     "PATH_ERROR_KEYS",
     "T_EPS",
     "Metrics",
     "Window",
-    "case1_metrics",
+    "observer_run_metrics",
     "check_traj",
     "comparison_markdown",
     "fmt",
@@ -85,13 +85,13 @@ __all__ = [
 Metrics = dict[str, Any]
 
 
-def case1_metrics(
+def observer_run_metrics(
     traj: Mapping[str, np.ndarray],
     tau_abs_max: Mapping[str, float],
-    jumps: Sequence[float] = CASE1_JUMPS,
+    jumps: Sequence[float] = DISTURBANCE_JUMPS,
     jump_excl: float = 1.0,
     *,
-    windows: Sequence[Window] = CASE1_WINDOWS,
+    windows: Sequence[Window] = OBSERVER_WINDOWS,
     t_obs_start: float = 5.0,
     settle_tol: float = 0.02,
     channels: Sequence[str] = OBSERVER_CHANNELS,
@@ -149,7 +149,7 @@ def case1_metrics(
 
 
 def _records(metrics_by_observer: Mapping[str, Metrics | ObserverMetrics]) -> dict[str, ObserverMetrics]:
-    """The metrics as records (dicts as written by ``case1_metrics`` are read back)."""
+    """The metrics as records (dicts as written by ``observer_run_metrics`` are read back)."""
     return {
         k: m if isinstance(m, ObserverMetrics) else ObserverMetrics.from_dict(m)
         for k, m in metrics_by_observer.items()
@@ -177,7 +177,7 @@ def paper_claims(
     Parameters
     ----------
     metrics_by_observer : dict
-        ``{name: case1_metrics(...)}``; names matched case-insensitively to fosmo, smo, ndo.
+        ``{name: observer_run_metrics(...)}``; names matched case-insensitively to fosmo, smo, ndo.
     after_s, agree_abs, agree_rel, converged_m : float
         Thresholds, see ``ObserverThresholds`` (s, m, fraction, m).
 

@@ -199,7 +199,7 @@ def _analyse(
         metrics["variants"][name] = m
         fig_dir = run_dir / "figures" if i == 0 else run_dir / "figures" / name
         if len(trajs) >= 2 and rows >= 2:
-            figures += workers.draw(formation_plots.case2_figures(iotas, switch, fig_dir), trajs)
+            figures += workers.draw(formation_plots.formation_figures(iotas, switch, fig_dir), trajs)
         else:
             print(f"shoal: {name}: no formation figures: the analysed span has {len(trajs)} vehicle(s) "
                   f"and {rows} sample(s)", file=sys.stderr)  # fmt: skip

@@ -55,7 +55,7 @@ def run_observer_comparison(
         results = run_observers(sc, run_dir, opts, progress)
         save_trajectories(results, run_dir)
         drawing = workers.draw(
-            plots.case1_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()}
+            plots.observer_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()}
         )
         summary = _write_metrics(sc, results, run_dir, opts)
         figures = [f.result() for f in drawing]
@@ -73,7 +73,7 @@ def _write_metrics(
         "scenario": sc.name,
         "duration_s": sc.run.duration,
         "dt_s": sc.run.dt,
-        "observers": {n: analysis.case1_metrics(r.traj, r.tau_abs_max) for n, r in results.items()},
+        "observers": {n: analysis.observer_run_metrics(r.traj, r.tau_abs_max) for n, r in results.items()},
         "wall_s": {n: round(r.wall_s, 3) for n, r in results.items()},
         "engine": opts.engine,
     }

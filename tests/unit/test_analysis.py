@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from coordinator.reports.observers import (
-    CASE1_WINDOWS,
-    case1_metrics,
+    OBSERVER_WINDOWS,
     comparison_markdown,
+    observer_run_metrics,
     paper_claims,
     surge_settling_time,
     window_stats,
@@ -108,11 +108,11 @@ def test_window_stats_rejects_mismatched_lengths() -> None:
         window_stats(np.arange(3.0), np.arange(4.0), [(0.0, 1.0)])
 
 
-# ---------------------------------------------------------------------------- case1_metrics
+# ---------------------------------------------------------------------------- observer_run_metrics
 
 
 def test_path_error_windows_full_run() -> None:
-    m = case1_metrics(make_traj(), TAU)
+    m = observer_run_metrics(make_traj(), TAU)
     assert list(m["path_error"]) == ["0-20", "20-50", "50-100", "100-150", "150-200"]
     assert m["path_error"]["0-20"]["y_e"] == {"max": 40.0, "rms": 40.0}
     for w in ("20-50", "50-100", "100-150", "150-200"):
@@ -122,7 +122,7 @@ def test_path_error_windows_full_run() -> None:
 
 
 def test_jump_seconds_exclusion_changes_rms_predictably() -> None:
-    m = case1_metrics(make_traj(err=(0.01, 0.01, 0.01), jump_err=1.0, start_err=5.0), TAU)
+    m = observer_run_metrics(make_traj(err=(0.01, 0.01, 0.01), jump_err=1.0, start_err=5.0), TAU)
     for c in ("u", "q", "r"):
         # Outside the jump seconds every sample with t > 5 s has |G − Ĝ| = 0.01.
         assert m["observer_error_rms"][c]["excluding_jumps"] == pytest.approx(0.01, rel=1e-12)
@@ -135,7 +135,7 @@ def test_jump_seconds_exclusion_changes_rms_predictably() -> None:
 
 def test_jump_parameters_are_respected() -> None:
     traj = make_traj(jump_err=1.0)
-    m = case1_metrics(traj, TAU, jumps=(50.0,), jump_excl=1.0)  # only the first jump excluded
+    m = observer_run_metrics(traj, TAU, jumps=(50.0,), jump_excl=1.0)  # only the first jump excluded
     # t > 5 s: 19499 samples; [50, 51) excluded (100); [100, 101) (100 samples of 1.0) now kept.
     assert m["observer_error_max_excluding_jumps"]["u"] == pytest.approx(1.0)
     kept_rms = math.sqrt((19299 * 0.01**2 + 100 * 1.0**2) / 19399)
@@ -146,7 +146,7 @@ def test_jump_parameters_are_respected() -> None:
 
 
 def test_segments_between_jumps() -> None:
-    m = case1_metrics(make_traj(err=(0.01, 0.02, 0.03)), TAU)
+    m = observer_run_metrics(make_traj(err=(0.01, 0.02, 0.03)), TAU)
     seg = m["observer_error_rms_segments"]["q"]
     assert list(seg) == ["5-50", "51-100", "101-200"]
     assert seg["5-50"] == pytest.approx(0.01)
@@ -155,7 +155,7 @@ def test_segments_between_jumps() -> None:
 
 
 def test_short_run_omits_windows_and_is_json() -> None:
-    m = case1_metrics(make_traj(t_end=30.0), TAU)
+    m = observer_run_metrics(make_traj(t_end=30.0), TAU)
     assert list(m["path_error"]) == ["0-20", "20-50"]  # 20-50 only partly covered, kept
     assert list(m["surge_error"]) == ["0-20", "20-50"]
     assert list(m["observer_error_rms_segments"]["u"]) == ["5-50"]
@@ -165,7 +165,7 @@ def test_short_run_omits_windows_and_is_json() -> None:
 
 
 def test_full_metrics_schema_and_types() -> None:
-    m = case1_metrics(make_traj(), TAU)
+    m = observer_run_metrics(make_traj(), TAU)
     assert set(m) >= {
         "path_error",
         "observer_error_rms",
@@ -197,7 +197,7 @@ def test_surge_settling_closed_form() -> None:
     traj = make_traj()
     # u = u_d (1 − 0.5 e^{−t/2}) is within 2 % once 0.5 e^{−t/2} ≤ 0.02, i.e. t ≥ 2 ln 25.
     exact = 2.0 * math.log(25.0)
-    got = case1_metrics(traj, TAU)["surge_settling_s"]
+    got = observer_run_metrics(traj, TAU)["surge_settling_s"]
     assert got is not None and exact <= got < exact + DT + 1e-12
 
 
@@ -217,7 +217,7 @@ def test_missing_key_is_reported() -> None:
     traj = make_traj(t_end=10.0)
     del traj["Gh_q"]
     with pytest.raises(KeyError, match="Gh_q"):
-        case1_metrics(traj, TAU)
+        observer_run_metrics(traj, TAU)
 
 
 # ---------------------------------------------------------------------------- claims
@@ -227,9 +227,9 @@ def _runs(
     ndo_err: tuple[float, float, float], ndo_ye: float = 0.3, smo_err: float = 0.002, smo_ye: float = 0.3
 ) -> dict[str, dict[str, object]]:
     return {
-        "fosmo": case1_metrics(make_traj(err=(0.001, 0.001, 0.001)), TAU),
-        "smo": case1_metrics(make_traj(err=(smo_err, smo_err, smo_err), ye_after20=smo_ye), TAU),
-        "ndo": case1_metrics(make_traj(err=ndo_err, ye_after20=ndo_ye), TAU),
+        "fosmo": observer_run_metrics(make_traj(err=(0.001, 0.001, 0.001)), TAU),
+        "smo": observer_run_metrics(make_traj(err=(smo_err, smo_err, smo_err), ye_after20=smo_ye), TAU),
+        "ndo": observer_run_metrics(make_traj(err=ndo_err, ye_after20=ndo_ye), TAU),
     }
 
 
@@ -285,7 +285,7 @@ def test_comparison_markdown_rows_in_given_order() -> None:
     rows = [x.split("|")[1].strip() for x in md.splitlines() if x.startswith("| ") and "observer" not in x]
     assert rows[:3] == ["NDO", "FOSMO", "SMO"]
     assert "## Paper claims" in md
-    for w in CASE1_WINDOWS:
+    for w in OBSERVER_WINDOWS:
         assert f"{w[0]:g}-{w[1]:g} s" in md
 
 
@@ -293,12 +293,12 @@ def test_comparison_markdown_rows_in_given_order() -> None:
 
 
 def test_plot_case1_writes_pngs(tmp_path: Path) -> None:
-    from coordinator.plots.observers import plot_case1
+    from coordinator.plots.observers import plot_observer_runs
 
     trajs = {
         k: make_traj(t_end=20.0, err=(e, e, e)) for k, e in (("fosmo", 0.001), ("smo", 0.002), ("ndo", 0.004))
     }
-    paths = plot_case1(trajs, tmp_path / "fig")
+    paths = plot_observer_runs(trajs, tmp_path / "fig")
     names = {p.name for p in paths}
     assert {
         "path_3d.png",

@@ -349,11 +349,11 @@ def test_comparison_markdown(full_metrics: dict) -> None:
 
 def test_plot_case2_writes_pngs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import coordinator.plots.observers
-    from coordinator.plots.formation import plot_case2
+    from coordinator.plots.formation import plot_formation_runs
 
     monkeypatch.setattr(coordinator.plots.observers, "DPI", 30)  # a smoke test: small files, fast
     trajs = make_formation(t_end=200.0, dt=0.5)
-    paths = plot_case2(trajs, IOTAS, SW, tmp_path / "fig")
+    paths = plot_formation_runs(trajs, IOTAS, SW, tmp_path / "fig")
     names = sorted(p.name for p in paths)
     assert names == sorted(
         [

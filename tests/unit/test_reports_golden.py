@@ -17,7 +17,7 @@ from test_analysis import TAU, make_traj
 from test_formation_analysis import IOTAS, SW, make_formation
 
 from coordinator.reports.formation import formation_comparison_markdown, formation_metrics
-from coordinator.reports.observers import case1_metrics, comparison_markdown
+from coordinator.reports.observers import comparison_markdown, observer_run_metrics
 
 
 def _flat(x: Any, prefix: str = "") -> list[tuple[str, object]]:
@@ -43,9 +43,9 @@ def _assert_json_equal(metrics: dict[str, Any], expected: list[tuple[str, object
 def observer_runs() -> dict[str, dict[str, Any]]:
     """FOSMO < SMO < NDO in estimation and position error; the NDO degrades after 100 s."""
     return {
-        "fosmo": case1_metrics(make_traj(err=(0.001,) * 3), TAU),
-        "smo": case1_metrics(make_traj(err=(0.002,) * 3, ye_after20=0.45), TAU),
-        "ndo": case1_metrics(make_traj(err=(0.003, 0.003, 0.05), ye_after20=0.6), TAU),
+        "fosmo": observer_run_metrics(make_traj(err=(0.001,) * 3), TAU),
+        "smo": observer_run_metrics(make_traj(err=(0.002,) * 3, ye_after20=0.45), TAU),
+        "ndo": observer_run_metrics(make_traj(err=(0.003, 0.003, 0.05), ye_after20=0.6), TAU),
     }
 
 

@@ -9,11 +9,11 @@ from coordinator.reports.claims import Outcome, Verdict
 from coordinator.reports.formation import formation_claims, formation_metrics
 from coordinator.reports.formation_records import FormationMetrics
 from coordinator.reports.observer_records import ObserverMetrics
-from coordinator.reports.observers import case1_metrics, paper_claims
+from coordinator.reports.observers import observer_run_metrics, paper_claims
 
 
 def test_observer_metrics_round_trip() -> None:
-    d = case1_metrics(make_traj(t_end=120.0), TAU)
+    d = observer_run_metrics(make_traj(t_end=120.0), TAU)
     assert ObserverMetrics.from_dict(d).as_dict() == d
 
 
@@ -25,8 +25,8 @@ def test_formation_metrics_round_trip_ignores_the_runs_keys() -> None:
 def test_both_checkers_use_the_shared_verdict_words() -> None:
     words = {o.value for o in Outcome}
     runs = {
-        "fosmo": case1_metrics(make_traj(t_end=60.0), TAU),
-        "ndo": case1_metrics(make_traj(t_end=60.0), TAU),
+        "fosmo": observer_run_metrics(make_traj(t_end=60.0), TAU),
+        "ndo": observer_run_metrics(make_traj(t_end=60.0), TAU),
     }
     assert {c["verdict"] for c in paper_claims(runs)} <= words
     m = formation_metrics(make_formation(t_end=160.0), IOTAS, SW)
