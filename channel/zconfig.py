@@ -1,8 +1,9 @@
 """Zenoh session configurations for shoal (docs/zenoh.md §1–§3, §6, §13).
 
-Loopback only, multicast and gossip scouting off, no scouting delay; the coordinator's session is
-the router (on ``tcp/127.0.0.1:0``, port read back from the admin space) and every other process
-is a client of it. Clients get a 1 s lease so that a dead or hung process is noticed within about a
+Loopback only, multicast and gossip scouting off, no scouting delay, no shared memory (one path
+for every payload, so an ack never overtakes its telemetry); the coordinator's session is the
+router (on ``tcp/127.0.0.1:0``, port read back from the admin space) and every other process is a
+client of it. Clients get a 1 s lease so that a dead or hung process is noticed within about a
 second. Everything that matters is published reliably with blocking congestion control (docs/zenoh.md
 rule 2): only the channel model may lose messages.
 """
@@ -42,6 +43,7 @@ def local_config(
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("scouting/gossip/enabled", "false")
     c.insert_json5("scouting/delay", "0")
+    c.insert_json5("transport/shared_memory/enabled", "false")  # docs/zenoh.md §1
     if adminspace:
         c.insert_json5("adminspace/enabled", "true")
     if lease_ms is not None:
