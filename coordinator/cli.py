@@ -11,15 +11,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
+import platform
 import signal
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from coordinator.errors import ScenarioError
+from coordinator.errors import AnalysisInterrupted, ScenarioError
 
 if TYPE_CHECKING:
     from coordinator.engines.options import EngineOptions
@@ -44,8 +44,9 @@ def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from coordinator.engines.results import RunFailed
-    from coordinator.runs.formation import run_formation_variants, scenario_variants
-    from coordinator.runs.observers import run_observer_comparison
+    from coordinator.runs.analyze import add_realtime_figures, write_plan
+    from coordinator.runs.formation import run_formation_variants, scenario_variants, variant_runs
+    from coordinator.runs.observers import observer_runs, run_observer_comparison
     from coordinator.runs.progress import ProgressLine
     from coordinator.scenario.builtin import resolve_scenario_path
     from coordinator.scenario.provenance import with_provenance
@@ -58,30 +59,34 @@ def cmd_run(args: argparse.Namespace) -> int:
     opts = engine_options(args, sc.run.engine)
     formation = len(sc.vehicles) > 1  # a formation scenario has exactly one observer (Scenario checks)
     if formation:
-        names = list(scenario_variants(sc, args.compare or []))  # validates --compare before anything runs
+        runs = variant_runs(scenario_variants(sc, args.compare or []))  # validates --compare first
     elif args.compare:
         raise ScenarioError("--compare: speed-law variants need a formation scenario (more than one vehicle)")
     else:
-        names = list(sc.run.observers)
+        runs = observer_runs(sc)
     run_dir = prepare_run_dir(args.output, sc)  # only once everything is validated: bad input leaves no trace
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops children and keeps the log
     (run_dir / "scenario.toml").write_text(to_toml(sc), encoding="utf-8")
-    print(
-        f"shoal: {sc.name}: {len(sc.vehicles)} vehicle(s), {sc.run.duration:g} s at dt = {sc.run.dt:g} s, "
-        f"{opts.engine} engine, runs {names} -> {run_dir}",
-        file=sys.stderr,
-    )
-    progress = ProgressLine(names)
+    logs = {name: log for name, (_, _, log) in runs.items()}
+    write_plan(run_dir, "formation" if formation else "observers", logs)
+    say = say_of(args)
+    say(f"shoal: {sc.name}: {len(sc.vehicles)} vehicle(s), {sc.run.duration:g} s at dt = {sc.run.dt:g} s, "
+        f"{opts.engine} engine, runs {list(runs)} -> {run_dir}")  # fmt: skip
+    progress = ProgressLine(list(runs), quiet=args.quiet)
     try:
         if formation:
-            summary = run_formation_variants(sc, run_dir, args.compare or [], progress, opts)
+            summary = run_formation_variants(sc, run_dir, args.compare or [], progress, opts, say)
         else:
-            summary = run_observer_comparison(sc, run_dir, progress, opts)
+            summary = run_observer_comparison(sc, run_dir, progress, opts, say)
     except RunFailed as exc:
         print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
         return 1
-    if opts.clock == "realtime":
-        add_realtime_figures(run_dir, names)
+    except AnalysisInterrupted:
+        raise
+    except KeyboardInterrupt:
+        print(f"shoal: interrupted; what was recorded so far is in {run_dir}", file=sys.stderr)
+        return 130
+    add_realtime_figures(run_dir, logs)
     print(json.dumps(summary, indent=2))
     if summary.get("errors"):
         print(f"shoal: the run finished with errors: {summary['errors']}", file=sys.stderr)
@@ -89,35 +94,45 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_realtime_figures(run_dir: Path, names: Sequence[str]) -> None:
-    """Copy the real-time clock's lag figures of each distributed run (its ``run.json``, or
-    ``run-<name>.run.json`` when a command made several runs) into ``metrics.json`` as
-    ``realtime.<name>``: ``lag_max_s``, ``lag_final_s`` (wall seconds behind the schedule of
-    ``--speed``), ``late_windows``, ``behind`` (lag over ``lag_warn_s``)."""
-    path = run_dir / "metrics.json"
-    metrics = json.loads(path.read_text(encoding="utf-8"))
-    figures = {}
-    for name in names:
-        for f in (run_dir / f"run-{name}.run.json", run_dir / "run.json"):
-            if f.is_file():
-                if "realtime" in (data := json.loads(f.read_text(encoding="utf-8"))):
-                    figures[name] = data["realtime"]
-                break
-    metrics["realtime"] = figures
-    path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+def cmd_analyze(args: argparse.Namespace) -> int:
+    """Rebuild trajectories, metrics.json, comparison.md and the figures of RUN_DIR from its logs."""
+    from coordinator.runs.analyze import analyze
+
+    if not args.run_dir.is_dir():
+        raise ScenarioError(f"{args.run_dir}: no such run directory")
+    summary = analyze(args.run_dir, say_of(args))
+    print(json.dumps(summary, indent=2))
+    return 1 if summary.get("errors") else 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    """A summary of every run log of RUN_DIR (``coordinator.runs.info``)."""
+    from coordinator.runs.info import info
+
+    print("\n".join(info(args.run_dir)))
+    return 0
+
+
+def say_of(args: argparse.Namespace) -> Callable[[str], None]:
+    """Where a command's status lines go: stderr, or nowhere with ``--quiet``."""
+    from coordinator.runs.progress import say_nothing, say_stderr
+
+    return say_nothing if getattr(args, "quiet", False) else say_stderr
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    """One CSV per vehicle from each run log of RUN_DIR (``run.mcap``, or ``run-<name>.mcap`` per run)."""
-    from coordinator.recording.export import export_csv
+    """One file per vehicle from each run log of RUN_DIR (``run.mcap``, or ``run-<name>.mcap`` per run)."""
+    from coordinator.recording.export import export
 
     logs = sorted(p.name for p in args.run_dir.glob("*.mcap"))
     if not logs:
-        raise ScenarioError(f"{args.run_dir}: no run log (*.mcap) here; export needs a distributed run")
+        raise ScenarioError(
+            f"{args.run_dir}: no run log (*.mcap) here; export needs the directory of a shoal run"
+        )
     for name in logs:
         try:
-            paths = export_csv(args.run_dir, name, None if len(logs) == 1 else Path(name).stem)
-        except ValueError as exc:
+            paths = export(args.run_dir, name, None if len(logs) == 1 else Path(name).stem, args.format)
+        except (ValueError, ImportError) as exc:
             raise ScenarioError(str(exc)) from None
         for p in paths:
             print(p)
@@ -190,8 +205,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="shoal", description="Formation control of underactuated AUVs (He et al. 2025)"
     )
+    ap.add_argument("--version", action="version", version=version_line())
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")
+    run.add_argument("-q", "--quiet", action="store_true", help="print only warnings, errors and the summary")
     run.add_argument("scenario", help="scenario TOML file or built-in name (case1, case2)")
     run.add_argument(
         "-o", "--output", type=Path, default=None, help="run directory (default runs/<name>-<time>)"
@@ -205,9 +222,11 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     add_engine_arguments(run, "override run.engine (default distributed)")
     run.set_defaults(func=cmd_run)
-    exp = sub.add_parser("export", help="write the recorded telemetry of a distributed run for other tools")
+    exp = sub.add_parser("export", help="write the recorded telemetry of a run for other tools")
     exp.add_argument("run_dir", type=Path)
-    exp.add_argument("--format", choices=["csv"], default="csv")
+    exp.add_argument(
+        "--format", choices=["csv", "parquet"], default="csv", help="csv (with units.csv) or parquet"
+    )
     exp.set_defaults(func=cmd_export)
     swp = sub.add_parser("sweep", help="run a grid over scenario keys; write results.csv and figures")
     swp.add_argument("sweep", help="sweep TOML file (base, [set], [grid], [analysis]) or built-in name")
@@ -219,7 +238,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="parallel runs (default: every core in-process, one at a time distributed)",
     )  # fmt: skip
     add_engine_arguments(swp, "override analysis.engine (default inprocess)")
+    swp.add_argument("-q", "--quiet", action="store_true", help="print only warnings, errors and the summary")
     swp.set_defaults(func=cmd_sweep)
+    ana = sub.add_parser(
+        "analyze", help="rebuild metrics, comparison and figures of a run directory from its logs"
+    )
+    ana.add_argument("run_dir", type=Path)
+    ana.add_argument("-q", "--quiet", action="store_true", help="print only warnings, errors and the summary")
+    ana.set_defaults(func=cmd_analyze)
+    inf = sub.add_parser(
+        "info", help="summarise the run logs of a run directory (vehicles, span, messages, losses)"
+    )
+    inf.add_argument("run_dir", type=Path)
+    inf.set_defaults(func=cmd_info)
     comp = sub.add_parser("compile", help="compile the vehicle kernels into the disk cache (done once)")
     comp.set_defaults(func=cmd_compile)
     val = sub.add_parser("validate", help="check a scenario and print it fully resolved")
@@ -237,11 +268,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ScenarioError as exc:  # one line that starts with what is wrong (file, option or directory)
         print(str(exc).replace("\n", " "), file=sys.stderr)
         return 2
+    except AnalysisInterrupted as exc:
+        print(f"shoal: interrupted during the analysis; every run log is complete: "
+              f"`shoal analyze {exc.run_dir}` finishes it", file=sys.stderr)  # fmt: skip
+        return 130
     except KeyboardInterrupt:
         print("shoal: interrupted", file=sys.stderr)
         return 130
 
 
+def version_line() -> str:
+    """``shoal 0.1.0 (Python 3.11.7, numpy …, numba …, eclipse-zenoh …)``, from package metadata only."""
+    from importlib import metadata
+
+    def v(pkg: str) -> str:
+        try:
+            return metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            return "not installed"
+
+    deps = ", ".join(f"{p} {v(p)}" for p in ("numpy", "numba", "eclipse-zenoh"))
+    return f"shoal {v('shoal')} (Python {platform.python_version()}, {deps})"
+
+
 if __name__ == "__main__":
-    os.environ.setdefault("MPLBACKEND", "Agg")
     sys.exit(main())

@@ -49,6 +49,28 @@ FIELDS = (
     "Gh_u", "Gh_v", "Gh_w", "Gh_q", "Gh_r",
 )  # fmt: skip
 FORMATION_FIELDS = (*FIELDS, "s_hat_l", "s_tilde", "aoi")
+_G_UNITS = {"u": "m/s^2", "v": "m/s^2", "w": "m/s^2", "q": "rad/s^2", "r": "rad/s^2"}
+#: (unit, meaning) of every recorded field (docs/math.md §1–§7: symbols, frames and signs).
+FIELD_UNITS: dict[str, tuple[str, str]] = {
+    "t": ("s", "simulated time t_k, the values before the step"),
+    **{k: ("m", f"position {k} in the NED frame") for k in ("x", "y", "z")},
+    "theta": ("rad", "pitch angle"), "psi": ("rad", "yaw angle"),
+    **{k: ("m/s", f"body velocity {k}") for k in ("u", "v", "w")},
+    "q": ("rad/s", "pitch rate"), "r": ("rad/s", "yaw rate"),
+    "s": ("1", "path parameter"),
+    **{k: ("m", f"path-following error {k} in the path frame") for k in ("xe", "ye", "ze")},
+    **{k: ("m", f"path point {k} in the NED frame") for k in ("xf", "yf", "zf")},
+    "alpha_hat": ("rad", "adaptive attack angle estimate"),
+    "beta_hat": ("rad", "adaptive drift angle estimate"),
+    "u_d": ("m/s", "desired surge speed"), "q_d": ("rad/s", "desired pitch rate"),
+    "r_d": ("rad/s", "desired yaw rate"),
+    "tau_X": ("N", "surge force"), "tau_M": ("N*m", "pitch moment"), "tau_N": ("N*m", "yaw moment"),
+    **{f"G_{c}": (u, f"true lumped term of the {c} channel") for c, u in _G_UNITS.items()},
+    **{f"Gh_{c}": (u, f"estimate of the lumped term of the {c} channel") for c, u in _G_UNITS.items()},
+    "s_hat_l": ("1", "the follower's estimate of the leader's path parameter"),
+    "s_tilde": ("1", "coordination error: the leader's estimated s minus this vehicle's s"),
+    "aoi": ("s", "age of information of the leader's last message"),
+}  # fmt: skip
 TAU_NAMES = ("tau_X", "tau_M", "tau_N")
 STATE_FIELDS = (
     "k", "x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r", "s", "alpha_hat", "beta_hat",
@@ -70,6 +92,7 @@ _STATE_PARTS = (
     "next_seq",
 )
 assert len(FORMATION_FIELDS) == ROW_FIELDS  # the kernel writes the rows in this order
+assert tuple(FIELD_UNITS) == FORMATION_FIELDS
 
 Trajectory = dict[str, np.ndarray]
 Sender = Callable[[PathParam, tuple[float, float, float]], None]  # (message, sender position at sending, m)

@@ -40,7 +40,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
@@ -56,6 +56,7 @@ from coordinator.engines.options import EngineOptions
 from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed
 from coordinator.recording.header import run_header
+from coordinator.recording.run_record import RunRecord, record_path
 from coordinator.recording.runlog import read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import vehicle_setups
@@ -108,19 +109,6 @@ class Child:
     def describe(self) -> dict[str, Any]:
         return {"role": self.role, "index": self.index, "name": self.name, "pid": self.popen.pid,
                 "returncode": self.popen.returncode, "log": str(self.log_path)}  # fmt: skip
-
-
-@dataclass
-class RunRecord:
-    """``RUN_DIR/run.json``: written as soon as the processes are up, and again at the end."""
-
-    path: Path
-    data: dict[str, Any] = field(default_factory=dict)
-
-    def write(self) -> None:
-        tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.data, indent=2) + "\n", encoding="utf-8")
-        tmp.replace(self.path)
 
 
 def _spawn(cmd: list[str], role: str, index: int, name: str, log_dir: Path, env: dict[str, str]) -> Child:
@@ -195,7 +183,7 @@ def run_distributed(
         json.dumps(run_header(sc, observer, run_id, "distributed"), indent=2), encoding="utf-8"
     )
     log_path = run_dir / f"{log_name}.mcap"
-    record = RunRecord(run_dir / ("run.json" if log_name == "run" else f"{log_name}.run.json"))
+    record = RunRecord(record_path(log_path))
     children: list[Child] = []
     t_start = time.time()
     status = "failed"
@@ -288,7 +276,10 @@ class _Launch:
             if (figures := clock.figures()) is not None:
                 record.data["realtime"] = figures
             record.data["startup_to_first_window_s"] = round(outcome.t_first - t_launch, 3)
-            record.data["lost"] = [x.as_dict() for x in outcome.lost]
+            record.data.update({
+                "engine": "distributed", "lost": [x.as_dict() for x in outcome.lost],
+                "wall_s": outcome.wall_s, "rejected": plane.verifier.counts(),
+            })  # fmt: skip
             plane.stop("run complete")
             ok = True
             _await_exit(children)

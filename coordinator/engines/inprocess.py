@@ -30,6 +30,7 @@ from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunResult
 from coordinator.recording.header import run_header
 from coordinator.recording.recorder import Recorder
+from coordinator.recording.run_record import RunRecord, record_path
 from coordinator.recording.runlog import LogWriter, parse_log, read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import initial_state, make_agent_config, vehicle_setups
@@ -107,11 +108,15 @@ def run_formation(
     policy: Supervision | None = None,
 ) -> FormationResult:
     """Run every vehicle of ``sc`` in this process; the run log goes to ``log_path`` (which must not
-    exist) or stays in memory. ``policy``: supervision (default: the scenario's loss policy)."""
+    exist; ``run.json`` beside it, ``coordinator.recording.run_record``) or stays in memory.
+    ``policy``: supervision (default: the scenario's loss policy)."""
     run_id, key = secrets.token_hex(6), auth.new_key()
     header = run_header(sc, observer, run_id, "inprocess")
     stream: IO[bytes] = BytesIO() if log_path is None else open(log_path, "xb")  # noqa: SIM115 — closed below
+    started = {"run_id": run_id, "engine": "inprocess", "start": time.time()}
+    record = None if log_path is None else RunRecord(record_path(log_path), started)
     bus = MemoryTransport()
+    status = "failed"
     try:
         writer = LogWriter(stream, header, json.dumps(header, indent=2).encode(), run_id)
         recorder = Recorder(writer, run_id, key)
@@ -122,19 +127,27 @@ def run_formation(
         ]
         for svc in services:
             svc.open()
-        reason = "abort"
         try:
             policy = policy or Supervision(sc.run.on_vehicle_loss)
             outcome = plane.run(sc, Lockstep(), Hosted(services), policy, progress)
             plane.stop("run complete")
-            reason = "stop"
+            status = "ok"
+        except KeyboardInterrupt:
+            status = "interrupted"
+            raise
         finally:
-            if reason == "abort":
+            if status != "ok":
                 plane.abort("coordinator stopping")
-            writer.finish(reason, recorder.stop[1] if recorder.stop else "")
+            writer.finish("stop" if status == "ok" else "abort", recorder.stop[1] if recorder.stop else "")
         data = stream.getvalue() if isinstance(stream, BytesIO) else b""
     finally:
         bus.close()
         stream.close()
+        if record is not None:
+            record.data.update({"end": time.time(), "status": status})
+            if status == "ok":
+                record.data.update({"lost": [x.as_dict() for x in outcome.lost], "wall_s": outcome.wall_s,
+                                    "rejected": plane.verifier.counts()})  # fmt: skip
+            record.write()
     log = read_log(log_path) if log_path is not None else parse_log(data, Path("<in-memory run log>"))
     return read_back(sc, observer, log, outcome, plane.verifier.counts())

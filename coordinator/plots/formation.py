@@ -28,6 +28,7 @@ from coordinator.plots.observers import (
     MAX_POINTS,
     colour_map,
     decimate,
+    legend,
     running_rms,
     save_figure,
     stride_for,
@@ -196,13 +197,13 @@ def plot_formation_3d(
     ax3.set_ylabel("y (east) [m]")
     ax3.set_zlabel("z (down) [m]")
     ax3.set_title(f"3-D paths, formation every {every:g} s (cf. paper Fig. 9)")
-    ax3.legend(loc="upper left")
+    legend(ax3, loc="upper left")
     ax2.set_xlabel("x (north) [m]")
     ax2.set_ylabel("y (east) [m]")
     ax2.set_aspect("equal", adjustable="box")
     ax2.set_title(f"Plan view; grey: vehicles joined every {every:g} s")
     ax2.grid(True, lw=0.3)
-    ax2.legend(loc="upper center", ncol=len(names) + 1)
+    legend(ax2, loc="upper center", ncol=len(names) + 1)
     return save_figure(fig, out_dir / "formation_3d.png")
 
 
@@ -273,7 +274,7 @@ def plot_formation_snapshots(
             ax.set_ylabel("forward [m]")
         if j >= (nrow - 1) * ncol or j + ncol >= len(snaps):
             ax.set_xlabel("starboard [m]")
-    axs.flat[0].legend(loc="lower left", fontsize="x-small")
+    legend(axs.flat[0], loc="lower left", fontsize="x-small")
     fig.suptitle(
         "Formation in the leader's path frame (origin: leader's reference point); "
         "dots: vehicles, squares: target ι of the phase"
@@ -322,7 +323,7 @@ def plot_position_errors(
     axs[0, 1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
     axs[2, 0].set_xlabel("t [s]")
     axs[2, 1].set_xlabel("t [s]")
-    axs[0, 0].legend(loc="upper right")
+    legend(axs[0, 0], loc="upper right")
     return save_figure(fig, out_dir / "position_errors.png")
 
 
@@ -361,7 +362,7 @@ def plot_speeds(
         ax.ticklabel_format(axis="y", useOffset=False)
     axs[0].set_title("Surge speed u (solid) and reference u_d (dashed) (cf. paper Fig. 11)")
     axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
-    axs[0].legend(loc="lower right", ncol=len(names), fontsize="small")
+    legend(axs[0], loc="lower right", ncol=len(names), fontsize="small")
     return save_figure(fig, out_dir / "speeds.png")
 
 
@@ -406,7 +407,7 @@ def plot_disturbance_estimates(
             ax.set_ylabel(f"{_label(name)}: G_{c} [{G_UNITS.get(c, '')}]")
             if i == 0:
                 ax.set_title(f"channel {c}")
-                ax.legend(loc="upper right", fontsize="small", ncol=2)
+                legend(ax, loc="upper right", fontsize="small", ncol=2)
             if late.any():
                 e = g[late] - gh[late]
                 tl = t[late]
@@ -434,7 +435,7 @@ def plot_disturbance_estimates(
         ax.grid(True, which="both", lw=0.3)
         ax.set_ylabel(f"RMS of G_{c} − Ĝ_{c}\n[{G_UNITS.get(c, '')}]")
         ax.set_xlabel("t [s]")
-    axs[-1, 0].legend(loc="upper right", fontsize="small", ncol=len(names))
+    legend(axs[-1, 0], loc="upper right", fontsize="small", ncol=len(names))
     fig.suptitle(
         "Lumped term G (black) and FOSMO estimate Ĝ per vehicle (cf. paper Fig. 12); bottom: running RMS "
         f"of G − Ĝ over {rms_window_s:g} s, t ≥ {t_err_min:g} s"
@@ -479,7 +480,7 @@ def plot_s_tilde(
     axs[0].set_title("Coordination error s̃ of the followers (docs/math.md §7.2)")
     axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
     if len(names) > 1:
-        axs[0].legend(loc="upper right")
+        legend(axs[0], loc="upper right")
     return save_figure(fig, out_dir / "s_tilde.png")
 
 
@@ -514,7 +515,7 @@ def plot_distances(
         _switch_line(ax, switch_time, float(t[-1]), label=(j == 0))
         ax.set_ylabel(f"{_label(a)}–{_label(b)} [m]")
         ax.grid(True, lw=0.3)
-    axs[0, 0].legend(loc="upper right", ncol=3)
+    legend(axs[0, 0], loc="upper right", ncol=3)
     axs[0, 0].set_title("Inter-vehicle distances and their targets")
     axs[-1, 0].set_xlabel("t [s]")
     return save_figure(fig, out_dir / "distances.png")

@@ -40,6 +40,16 @@ def stride_for(n: int, max_points: int = MAX_POINTS) -> int:
     return max(1, math.ceil(n / max_points))
 
 
+def legend(ax: Axes, **kw: Any) -> None:
+    """``ax.legend(**kw)`` if anything on ``ax`` has a label, else a note in its middle that the
+    run has no samples there (a run shorter than the window a panel shows)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)
+    else:
+        ax.text(0.5, 0.5, "no samples in this range", transform=ax.transAxes, ha="center", va="center",
+                color="0.4")  # fmt: skip
+
+
 def decimate(x: np.ndarray, stride: int) -> np.ndarray:
     """Every ``stride``-th sample of x."""
     return np.asarray(x, dtype=float)[::stride]
@@ -124,13 +134,13 @@ def plot_path_3d(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     ax3.set_ylabel("y (east) [m]")
     ax3.set_zlabel("z (down) [m]")
     ax3.set_title("3-D path (cf. paper Fig. 4)")
-    ax3.legend(loc="upper left")
+    legend(ax3, loc="upper left")
     ax2.set_xlabel("x (north) [m]")
     ax2.set_ylabel("y (east) [m]")
     ax2.set_aspect("equal", adjustable="datalim")
     ax2.set_title("Plan view (o = start)")
     ax2.grid(True, lw=0.3)
-    ax2.legend(loc="best")
+    legend(ax2, loc="best")
     return save_figure(fig, out_dir / "path_3d.png")
 
 
@@ -163,7 +173,7 @@ def plot_position_errors(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float
     axs[0, 1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
     axs[2, 0].set_xlabel("t [s]")
     axs[2, 1].set_xlabel("t [s]")
-    axs[0, 0].legend(loc="upper right")
+    legend(axs[0, 0], loc="upper right")
     return save_figure(fig, out_dir / "position_errors.png")
 
 
@@ -199,7 +209,7 @@ def plot_speed(trajs: Mapping[str, Traj], out_dir: Path, zoom_t: float = ZOOM_T)
         ax.ticklabel_format(axis="y", useOffset=False)
     axs[0].set_title("Surge speed (cf. paper Fig. 6)")
     axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
-    axs[0].legend(loc="lower right")
+    legend(axs[0], loc="lower right")
     return save_figure(fig, out_dir / "speed.png")
 
 
@@ -313,8 +323,8 @@ def plot_disturbance_estimates(
         ax.set_title(f"channel {c}")
         _error_axis(axs[1, j], trajs, c, col, t_err_min, jumps)
         axs[1, j].set_xlabel("t [s]")
-    axs[0, 0].legend(loc="upper right", fontsize="small")
-    axs[1, 0].legend(loc="upper right", fontsize="small")
+    legend(axs[0, 0], loc="upper right", fontsize="small")
+    legend(axs[1, 0], loc="upper right", fontsize="small")
     fig.suptitle(
         "Lumped term G and estimates Ĝ (cf. paper Fig. 7); bottom: error G − Ĝ; "
         f"y-ranges from t ≥ {t_err_min:g} s"
@@ -373,7 +383,7 @@ def plot_observer_errors(
         _jump_lines(ax, jumps, t_max)
         ax.grid(True, which="both", lw=0.3)
         ax.set_ylabel(f"RMS of G_{c} − Ĝ_{c}\n[{G_UNITS.get(c, '')}]")
-    axs[0, 0].legend(loc="upper right")
+    legend(axs[0, 0], loc="upper right")
     axs[0, 0].set_title(f"Estimation error G − Ĝ: running RMS over {window_s:g} s, t ≥ {t_min:g} s")
     axs[-1, 0].set_xlabel("t [s]")
     return save_figure(fig, out_dir / filename)
@@ -401,7 +411,7 @@ def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     for ax in axs:
         ax.grid(True, lw=0.3)
     axs[0].set_title("Adaptive attack angle α̂ and drift angle β̂ (cf. paper Fig. 8)")
-    axs[0].legend(loc="upper right")
+    legend(axs[0], loc="upper right")
     return save_figure(fig, out_dir / "adaptive_angles.png")
 
 

@@ -33,6 +33,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
+from coordinator.plots.observers import legend
+
 Row = Mapping[str, Any]
 Grid = Sequence[tuple[str, Sequence[Any]]]
 
@@ -135,7 +137,7 @@ def plot_error_vs_key(rows: Sequence[Row], grid: Grid, xkey: str, out: Path, see
         ax.set_ylabel(ylabel)
         top = ax.get_ylim()[1]
         ax.set_ylim(0, 1.1 * top if np.isfinite(top) and top > 0 else 1.0)
-    axes[0][0].legend(fontsize=8)
+    legend(axes[0][0], fontsize=8)
     fig.suptitle(f"Formation error after settling against {xkey} ({_seeds_note(grid, seed_key)})")
     fig.tight_layout()
     return _save(fig, out / f"error_vs_{_fname(xkey)}.png")
@@ -181,7 +183,7 @@ def plot_delivery(rows: Sequence[Row], grid: Grid, keys: Sequence[str], out: Pat
         _lines(ax, rows, grid, key, "delivery", seed_key)
         ax.set_ylabel("delivery ratio (delivered / (delivered + dropped))")
         ax.set_ylim(0, 1.05)
-        ax.legend(fontsize=8)
+        legend(ax, fontsize=8)
     if not keys:  # only seeds swept: one bar per run
         ax = axes[0][0]
         ax.bar([str(r["run"]) for r in rows], [_metric(r, "delivery") for r in rows])

@@ -14,7 +14,6 @@ the formation metrics and figures cover (``analysed_span``).
 from __future__ import annotations
 
 import json
-import sys
 from collections.abc import Sequence
 from concurrent.futures import Future
 from dataclasses import replace
@@ -26,7 +25,9 @@ import numpy as np
 from coordinator.engines.options import EngineOptions, run_many
 from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, Loss
+from coordinator.errors import AnalysisInterrupted
 from coordinator.plots.workers import FigureWorkers
+from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario, ScenarioError
 from vehicle.formation import FormationGains
 
@@ -54,15 +55,17 @@ def scenario_variants(sc: Scenario, compare: Sequence[str]) -> dict[str, Scenari
     return out
 
 
+def variant_runs(variants: dict[str, Scenario]) -> dict[str, tuple[Scenario, str, str]]:
+    """Every variant as its own run: (scenario, observer, log name ``run`` or ``run-<variant>``)."""
+    one = len(variants) == 1
+    return {n: (sc, sc.run.observers[0], "run" if one else f"run-{n}") for n, sc in variants.items()}
+
+
 def run_variants(
     variants: dict[str, Scenario], run_dir: Path, opts: EngineOptions, progress: NamedProgress | None = None
 ) -> dict[str, FormationResult]:
     """Every variant, each its own run logged as ``run.mcap`` (one variant) or ``run-<variant>.mcap``."""
-    runs = {
-        n: (sc, sc.run.observers[0], "run" if len(variants) == 1 else f"run-{n}")
-        for n, sc in variants.items()
-    }
-    return run_many(runs, opts, run_dir, progress)
+    return run_many(variant_runs(variants), opts, run_dir, progress)
 
 
 OUTCOMES = {0: "delivered", 1: "superseded", 2: "range", 3: "loss", 4: "outage", 5: "topology"}
@@ -131,19 +134,35 @@ def run_formation_variants(
     compare: Sequence[str] = (),
     progress: NamedProgress | None = None,
     opts: EngineOptions | None = None,
+    say: Say = say_stderr,
 ) -> dict[str, Any]:
-    """Run the variants, save their trajectories, write metrics.json and comparison.md while the
-    figures are drawn in worker processes; returns a short summary."""
+    """Run the variants, then ``analyse_formation``; returns a short summary."""
     opts = opts or EngineOptions(engine=sc.run.engine)
     variants = scenario_variants(sc, compare)
     with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs
         results = run_variants(variants, run_dir, opts, progress)
-        metrics, drawing, errors = _analyse(sc, results, run_dir, opts, workers)
-        _write_metrics(metrics, run_dir)
-        figures = [f.result() for f in drawing]
-        print(
-            f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr
-        )
+        try:
+            return analyse_formation(sc, results, run_dir, opts.engine, workers, say)
+        except KeyboardInterrupt:
+            raise AnalysisInterrupted(str(run_dir)) from None
+
+
+def analyse_formation(
+    sc: Scenario,
+    results: dict[str, FormationResult],
+    run_dir: Path,
+    engine: str,
+    workers: FigureWorkers,
+    say: Say = say_stderr,
+) -> dict[str, Any]:
+    """Save the variants' trajectories, write metrics.json and comparison.md while ``workers`` draw
+    the figures; returns a short summary. The same for a fresh run and for ``shoal analyze``."""
+    say(f"shoal: analysing {len(results)} variant(s): trajectories, metrics and figures into {run_dir}")
+    metrics, drawing, errors = _analyse(sc, results, run_dir, engine, workers, say)
+    _write_metrics(metrics, run_dir)
+    say(f"shoal: wrote {run_dir}/metrics.json and comparison.md; drawing {len(drawing)} figures")
+    figures = [f.result() for f in drawing]
+    say(f"shoal: wrote {len(figures)} figures into {run_dir / 'figures'}")
     return {"run_dir": str(run_dir), "variants": list(results), "figures": [str(f) for f in figures],
             "errors": errors}  # fmt: skip
 
@@ -152,8 +171,9 @@ def _analyse(
     sc: Scenario,
     results: dict[str, FormationResult],
     run_dir: Path,
-    opts: EngineOptions,
+    engine: str,
     workers: FigureWorkers,
+    say: Say,
 ) -> tuple[dict[str, Any], list[Future[Path]], list[str]]:
     """Trajectories saved, metrics per variant, figures handed to ``workers``; returns (metrics,
     the figures' futures, the run's errors)."""
@@ -181,13 +201,15 @@ def _analyse(
             trajs, loss = analysed_span(trajs, res.lost)
         iotas = {vname: v.iota for vname, v in zip(names, sc.vehicles, strict=True) if vname in trajs}
         rows = min(len(t["t"]) for t in trajs.values())
+        if res.errors:  # a trajectory cut short where the log lacks telemetry: the common span only
+            trajs = {vname: {k: col[:rows] for k, col in t.items()} for vname, t in trajs.items()}
         m = (
             formation_analysis.formation_metrics(trajs, iotas, switch) if rows else {}
         )  # {}: nothing to analyse
         m["tau_max"] = {vname: r.tau_abs_max for vname, r in res.vehicles.items()}
         m["channel"] = res.channel
         m["links"] = link_metrics(res, names)
-        m["engine"] = opts.engine
+        m["engine"] = engine
         m["rejected"] = res.rejected
         if loss is not None:
             m["vehicle_loss"] = loss
@@ -201,8 +223,8 @@ def _analyse(
         if len(trajs) >= 2 and rows >= 2:
             figures += workers.draw(formation_plots.formation_figures(iotas, switch, fig_dir), trajs)
         else:
-            print(f"shoal: {name}: no formation figures: the analysed span has {len(trajs)} vehicle(s) "
-                  f"and {rows} sample(s)", file=sys.stderr)  # fmt: skip
+            say(f"shoal: {name}: no formation figures: the analysed span has {len(trajs)} vehicle(s) "
+                f"and {rows} sample(s)")  # fmt: skip
     return metrics, figures, errors
 
 

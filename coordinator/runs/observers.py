@@ -7,7 +7,6 @@ if plotting fails), ``metrics.json``, ``comparison.md`` and ``figures/*.png``.
 from __future__ import annotations
 
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -16,25 +15,35 @@ import numpy as np
 
 from coordinator.engines.options import EngineOptions, run_many
 from coordinator.engines.pool import NamedProgress
-from coordinator.engines.results import RunFailed, RunResult
+from coordinator.engines.results import FormationResult, RunFailed, RunResult
+from coordinator.errors import AnalysisInterrupted
 from coordinator.plots.workers import FigureWorkers
 from coordinator.reports import observers as analysis
+from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario
 from vehicle.runtime import FIELDS
+
+
+def observer_runs(sc: Scenario) -> dict[str, tuple[Scenario, str, str]]:
+    """Every observer of ``sc.run.observers`` as its own run: (scenario, observer, log name)."""
+    return {n: (replace(sc, run=replace(sc.run, observers=(n,))), n, f"run-{n}") for n in sc.run.observers}
+
+
+def observer_result(res: FormationResult) -> RunResult:
+    """The one vehicle of a single-vehicle run, with the single-vehicle fields."""
+    if res.errors:  # (losing its only vehicle fails the run)
+        raise RunFailed("; ".join(res.errors))
+    (r,) = res.vehicles.values()
+    return replace(r, traj={k: r.traj[k] for k in FIELDS}, wall_s=res.wall_s)
 
 
 def run_observers(
     sc: Scenario, run_dir: Path, opts: EngineOptions, progress: NamedProgress | None = None
 ) -> dict[str, RunResult]:
     """Every observer of ``sc.run.observers``, each its own run logged as ``run-<observer>.mcap``."""
-    runs = {n: (replace(sc, run=replace(sc.run, observers=(n,))), n, f"run-{n}") for n in sc.run.observers}
-    out: dict[str, RunResult] = {}
-    for n, res in run_many(runs, opts, run_dir, progress).items():
-        if res.errors:  # (losing its only vehicle fails the run)
-            raise RunFailed("; ".join(res.errors))
-        (r,) = res.vehicles.values()
-        out[n] = replace(r, traj={k: r.traj[k] for k in FIELDS}, wall_s=res.wall_s)
-    return out
+    return {
+        n: observer_result(res) for n, res in run_many(observer_runs(sc), opts, run_dir, progress).items()
+    }
 
 
 def save_trajectories(results: dict[str, RunResult], run_dir: Path) -> None:
@@ -45,29 +54,47 @@ def save_trajectories(results: dict[str, RunResult], run_dir: Path) -> None:
 
 
 def run_observer_comparison(
-    sc: Scenario, run_dir: Path, progress: NamedProgress | None = None, opts: EngineOptions | None = None
+    sc: Scenario,
+    run_dir: Path,
+    progress: NamedProgress | None = None,
+    opts: EngineOptions | None = None,
+    say: Say = say_stderr,
 ) -> dict[str, Any]:
     """Run, save, analyse and plot; returns a short summary (also in metrics.json)."""
-    from coordinator.plots import observers as plots
-
     opts = opts or EngineOptions(engine=sc.run.engine)
     with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs
         results = run_observers(sc, run_dir, opts, progress)
-        save_trajectories(results, run_dir)
-        drawing = workers.draw(
-            plots.observer_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()}
-        )
-        summary = _write_metrics(sc, results, run_dir, opts)
-        figures = [f.result() for f in drawing]
-        print(
-            f"shoal: wrote {run_dir}/metrics.json, comparison.md and {len(figures)} figures", file=sys.stderr
-        )
+        try:
+            return analyse_observers(sc, results, run_dir, opts.engine, workers, say)
+        except KeyboardInterrupt:
+            raise AnalysisInterrupted(str(run_dir)) from None
+
+
+def analyse_observers(
+    sc: Scenario,
+    results: dict[str, RunResult],
+    run_dir: Path,
+    engine: str,
+    workers: FigureWorkers,
+    say: Say = say_stderr,
+) -> dict[str, Any]:
+    """Save the trajectories, write metrics.json and comparison.md while ``workers`` draw the
+    figures; returns a short summary. The same for a fresh run and for ``shoal analyze``."""
+    from coordinator.plots import observers as plots
+
+    say(f"shoal: analysing {len(results)} run(s): trajectories, metrics and figures into {run_dir}")
+    save_trajectories(results, run_dir)
+    drawing = workers.draw(
+        plots.observer_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()}
+    )
+    summary = _write_metrics(sc, results, run_dir, engine)
+    say(f"shoal: wrote {run_dir}/metrics.json and comparison.md; drawing {len(drawing)} figures")
+    figures = [f.result() for f in drawing]
+    say(f"shoal: wrote {len(figures)} figures into {run_dir / 'figures'}")
     return {**summary, "figures": [str(f) for f in figures]}
 
 
-def _write_metrics(
-    sc: Scenario, results: dict[str, RunResult], run_dir: Path, opts: EngineOptions
-) -> dict[str, Any]:
+def _write_metrics(sc: Scenario, results: dict[str, RunResult], run_dir: Path, engine: str) -> dict[str, Any]:
     """metrics.json and comparison.md of a Case 1 run; returns the summary's run_dir and wall_s."""
     metrics: dict[str, Any] = {
         "scenario": sc.name,
@@ -75,7 +102,7 @@ def _write_metrics(
         "dt_s": sc.run.dt,
         "observers": {n: analysis.observer_run_metrics(r.traj, r.tau_abs_max) for n, r in results.items()},
         "wall_s": {n: round(r.wall_s, 3) for n, r in results.items()},
-        "engine": opts.engine,
+        "engine": engine,
     }
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     (run_dir / "comparison.md").write_text(

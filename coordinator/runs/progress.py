@@ -4,18 +4,29 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import TextIO
+
+Say = Callable[[str], None]  # one status line for the user (stderr), suppressed by --quiet
+
+
+def say_stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+def say_nothing(line: str) -> None:
+    pass
 
 
 class ProgressLine:
     """One status line on stderr for one or more concurrent runs: simulated time and real-time factor.
 
     Called as ``progress(name, done, total)`` (simulated seconds). On a terminal the line is
-    redrawn in place; in a log one line is written per 10 % of the slowest run.
+    redrawn in place; in a log one line is written per 10 % of the slowest run; ``quiet``: none.
     """
 
-    def __init__(self, names: Sequence[str], stream: TextIO | None = None) -> None:
+    def __init__(self, names: Sequence[str], stream: TextIO | None = None, quiet: bool = False) -> None:
+        self.quiet = quiet
         self.stream = stream if stream is not None else sys.stderr
         self.done = dict.fromkeys(names, 0.0)
         self.total = dict.fromkeys(names, 1.0)
@@ -25,6 +36,8 @@ class ProgressLine:
 
     def __call__(self, name: str, done: float, total: float) -> None:
         self.done[name], self.total[name] = done, total
+        if self.quiet:
+            return
         frac = min(self.done[n] / self.total[n] for n in self.done)
         finished = all(self.done[n] >= self.total[n] for n in self.done)
         decile = int(10 * frac)

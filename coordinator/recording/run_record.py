@@ -1,0 +1,46 @@
+"""``run.json``: what a run was and how it ended, next to its log, for both engines.
+
+It holds the run id, the engine, start and end (Unix s), the status (``running``, ``ok``,
+``failed``, ``interrupted``), the vehicles lost (``Loss.as_dict``), the wall time of the lockstep
+windows (``wall_s``) and what the coordinator refused (``rejected``); a distributed run adds its
+router, clock, processes and start-up time. It is written whole each time (a temporary file
+renamed over it), so a reader never sees half of it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+def record_path(log_path: Path) -> Path:
+    """``RUN_DIR/run.json`` for ``run.mcap``, ``RUN_DIR/<name>.run.json`` for ``<name>.mcap``."""
+    return log_path.with_name("run.json" if log_path.stem == "run" else f"{log_path.stem}.run.json")
+
+
+@dataclass
+class RunRecord:
+    """The contents of one ``run.json`` (module docstring) and where it goes."""
+
+    path: Path
+    data: dict[str, Any] = field(default_factory=dict)
+
+    def write(self) -> None:
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.data, indent=2) + "\n", encoding="utf-8")
+        tmp.replace(self.path)
+
+
+def read_record(path: Path) -> dict[str, Any]:
+    """The ``run.json`` at ``path``; ``ValueError`` naming it if it is missing or not a JSON object."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no run record there") from None
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"{path}: not a run record ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not a run record (a JSON {type(data).__name__})")
+    return data

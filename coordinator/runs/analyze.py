@@ -1,0 +1,126 @@
+"""A run directory's analysis rebuilt from what it recorded: ``shoal analyze RUN_DIR``.
+
+``shoal run`` writes ``RUN_DIR/runs.json`` before it starts (the kind of run and, per observer or
+speed-law variant, the name of its run log), and each run leaves its log (``<log>.mcap``) and its
+record (``run.json`` or ``<log>.run.json``: losses, wall time, what the coordinator refused). From
+these alone this module rebuilds the result of every run exactly as the engine returned it
+(``coordinator.engines.readback``), and the analysis writes ``trajectories/``, ``metrics.json``,
+``comparison.md`` and ``figures/`` as after the run. So an analysis interrupted by Ctrl-C, or one
+that failed, loses nothing the run recorded.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from channel import keys, wire
+from coordinator.engines.lockstep import LockstepOutcome
+from coordinator.engines.readback import read_back
+from coordinator.engines.results import FormationResult, Loss
+from coordinator.errors import ScenarioError
+from coordinator.plots.workers import FigureWorkers
+from coordinator.recording.run_record import read_record, record_path
+from coordinator.recording.runlog import RunLog, read_log
+from coordinator.runs.formation import analyse_formation
+from coordinator.runs.observers import analyse_observers, observer_result
+from coordinator.runs.progress import Say, say_stderr
+from coordinator.scenario.spec import Scenario, from_dict, load
+
+PLAN = "runs.json"
+KINDS = ("observers", "formation")
+
+
+def write_plan(run_dir: Path, kind: str, logs: dict[str, str]) -> None:
+    """``RUN_DIR/runs.json``: the kind of run and ``{observer or variant: log name}``, in run order."""
+    (run_dir / PLAN).write_text(json.dumps({"kind": kind, "runs": logs}, indent=2) + "\n", encoding="utf-8")
+
+
+def read_plan(run_dir: Path) -> tuple[str, dict[str, str]]:
+    path = run_dir / PLAN
+    try:
+        plan = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(
+            f"{run_dir}: no {PLAN} here; shoal analyze needs a run directory of shoal run"
+        ) from None
+    except (OSError, ValueError) as exc:
+        raise ScenarioError(f"{path}: not a run plan ({exc})") from None
+    runs = plan.get("runs") if isinstance(plan, dict) else None
+    if plan.get("kind") not in KINDS or not isinstance(runs, dict) or not runs:
+        raise ScenarioError(f"{path}: not a run plan (needs kind in {list(KINDS)} and a map of runs)")
+    return plan["kind"], {str(k): str(v) for k, v in runs.items()}
+
+
+def _last_acks(log: RunLog, n: int, lost: dict[int, Loss]) -> dict[int, wire.Ack]:
+    """Each vehicle's ack of the last window the lockstep loop took from it: the highest window
+    acked, below the window a lost vehicle did not complete."""
+    acks: dict[int, wire.Ack] = {}
+    for i in range(n):
+        until = lost[i].window if i in lost else math.inf
+        for data in log.messages(keys.ack(log.run_id, i)):
+            try:
+                a = wire.decode_runtime(data)
+            except wire.WireError:
+                continue
+            if isinstance(a, wire.Ack) and a.src == i and a.w < until and (i not in acks or a.w > acks[i].w):
+                acks[i] = a
+    return acks
+
+
+def recorded_result(log_path: Path) -> tuple[Scenario, str, FormationResult]:
+    """(scenario, engine, result) of the run recorded in ``log_path`` and its run record."""
+    try:
+        log = read_log(log_path)
+        record = read_record(record_path(log_path))
+        sc = from_dict(tomllib.loads(log.header["scenario_toml"]), f"{log_path.name}: scenario_toml")
+    except (ValueError, KeyError, tomllib.TOMLDecodeError) as exc:
+        raise ScenarioError(f"{log_path}: cannot analyse this run: {exc}") from None
+    if record.get("status") != "ok":
+        raise ScenarioError(
+            f"{log_path}: the run did not complete (status {record.get('status')!r}); nothing to analyse"
+        )
+    lost = {x.index: x for x in (Loss(**d) for d in record.get("lost", []))}
+    acks = _last_acks(log, len(sc.vehicles), lost)
+    outcome = LockstepOutcome(acks, tuple(lost.values()), math.nan, float(record["wall_s"]))
+    observer = str(log.header["observer"])
+    engine = str(log.header.get("engine", "distributed"))
+    return sc, engine, read_back(sc, observer, log, outcome, dict(record.get("rejected", {})))
+
+
+def analyze(run_dir: Path, say: Say = say_stderr) -> dict[str, Any]:
+    """Rebuild the analysis of ``run_dir`` (module docstring); returns the summary ``shoal run`` prints."""
+    kind, logs = read_plan(run_dir)
+    base = load(run_dir / "scenario.toml")
+    say(f"shoal: reading back {len(logs)} run log(s) of {run_dir}")
+    recorded = {name: recorded_result(run_dir / f"{log}.mcap") for name, log in logs.items()}
+    results = {name: res for name, (_, _, res) in recorded.items()}
+    engine = next(iter(recorded.values()))[1]
+    with FigureWorkers() as workers:
+        if kind == "formation":
+            summary = analyse_formation(base, results, run_dir, engine, workers, say)
+        else:
+            singles = {name: observer_result(res) for name, res in results.items()}
+            summary = analyse_observers(base, singles, run_dir, engine, workers, say)
+    add_realtime_figures(run_dir, logs)
+    return summary
+
+
+def add_realtime_figures(run_dir: Path, logs: dict[str, str]) -> None:
+    """Copy the real-time clock's lag figures of each run (its ``run.json``) into ``metrics.json``
+    as ``realtime.<observer or variant>``: ``lag_max_s``, ``lag_final_s`` (wall seconds behind the
+    schedule of ``--speed``), ``late_windows``, ``behind`` (lag over ``lag_warn_s``). Nothing if
+    no run was paced by the real-time clock."""
+    figures = {}
+    for name, log in logs.items():
+        path = record_path(run_dir / f"{log}.mcap")
+        if path.is_file() and "realtime" in (data := read_record(path)):
+            figures[name] = data["realtime"]
+    if figures:
+        path = run_dir / "metrics.json"
+        metrics = json.loads(path.read_text(encoding="utf-8"))
+        metrics["realtime"] = figures
+        path.write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
