@@ -123,20 +123,37 @@ def say_of(args: argparse.Namespace) -> Callable[[str], None]:
 def cmd_export(args: argparse.Namespace) -> int:
     """One file per vehicle from each run log of RUN_DIR (``run.mcap``, or ``run-<name>.mcap`` per run)."""
     from coordinator.recording.export import export
+    from coordinator.recording.runlog import run_logs
 
-    logs = sorted(p.name for p in args.run_dir.glob("*.mcap"))
+    logs = [p.name for p in run_logs(args.run_dir)]
     if not logs:
         raise ScenarioError(
             f"{args.run_dir}: no run log (*.mcap) here; export needs the directory of a shoal run"
         )
     for name in logs:
-        try:
-            paths = export(args.run_dir, name, None if len(logs) == 1 else Path(name).stem, args.format)
-        except (ValueError, ImportError) as exc:
-            raise ScenarioError(str(exc)) from None
+        if args.format == "mcap":
+            paths = [export_view(args.run_dir / name)]
+        else:
+            try:
+                paths = export(args.run_dir, name, None if len(logs) == 1 else Path(name).stem, args.format)
+            except (ValueError, ImportError) as exc:
+                raise ScenarioError(str(exc)) from None
         for p in paths:
             print(p)
     return 0
+
+
+def export_view(log: Path) -> Path:
+    """``RUN_DIR/export/<log>.view.mcap``: the viewer-ready log (``recording.view``) of a run log."""
+    from coordinator.recording.view import write_view
+    from coordinator.runs.analyze import recorded_result
+
+    sc, _, res = recorded_result(log)
+    out = log.parent / "export"
+    out.mkdir(exist_ok=True)
+    return write_view(
+        {v: r.traj for v, r in res.vehicles.items()}, res.events, sc.run.rate, out / f"{log.stem}.view.mcap"
+    )
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -225,8 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     exp = sub.add_parser("export", help="write the recorded telemetry of a run for other tools")
     exp.add_argument("run_dir", type=Path)
     exp.add_argument(
-        "--format", choices=["csv", "parquet"], default="csv", help="csv (with units.csv) or parquet"
-    )
+        "--format", choices=["csv", "parquet", "mcap"], default="csv",
+        help="csv (with units.csv), parquet (units in the column metadata) or mcap (the view for Foxglove)",
+    )  # fmt: skip
     exp.set_defaults(func=cmd_export)
     swp = sub.add_parser("sweep", help="run a grid over scenario keys; write results.csv and figures")
     swp.add_argument("sweep", help="sweep TOML file (base, [set], [grid], [analysis]) or built-in name")

@@ -439,6 +439,12 @@ def _telemetry(e: Entry) -> wire.Telemetry | None:
     return m if isinstance(m, wire.Telemetry) else None
 
 
+def run_logs(run_dir: Path) -> list[Path]:
+    """The run logs of a run directory: ``run.mcap``, or ``run-<name>.mcap`` per run of one command
+    (``view*.mcap`` and exports are not run logs)."""
+    return sorted(p for p in run_dir.glob("run*.mcap") if p.stem == "run" or p.stem.startswith("run-"))
+
+
 def read_log(path: str | os.PathLike[str]) -> RunLog:
     """Read a run log written by ``LogWriter``; a file cut short by a crash is read up to its
     last whole record (``complete == False``). Raises ``ValueError`` when the file is missing,

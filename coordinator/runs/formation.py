@@ -27,6 +27,7 @@ from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, Loss
 from coordinator.errors import AnalysisInterrupted
 from coordinator.plots.workers import FigureWorkers
+from coordinator.recording.view import write_view
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario, ScenarioError
 from vehicle.formation import FormationGains
@@ -158,13 +159,24 @@ def analyse_formation(
     """Save the variants' trajectories, write metrics.json and comparison.md while ``workers`` draw
     the figures; returns a short summary. The same for a fresh run and for ``shoal analyze``."""
     say(f"shoal: analysing {len(results)} variant(s): trajectories, metrics and figures into {run_dir}")
+    views = [
+        workers.draw([(write_view, (res.events, sc.run.rate, run_dir / view_name(name, len(results))))],
+                     {v: r.traj for v, r in res.vehicles.items()})[0]
+        for name, res in results.items()
+    ]  # fmt: skip
     metrics, drawing, errors = _analyse(sc, results, run_dir, engine, workers, say)
     _write_metrics(metrics, run_dir)
     say(f"shoal: wrote {run_dir}/metrics.json and comparison.md; drawing {len(drawing)} figures")
     figures = [f.result() for f in drawing]
-    say(f"shoal: wrote {len(figures)} figures into {run_dir / 'figures'}")
+    say(f"shoal: wrote {len(figures)} figures into {run_dir / 'figures'} and "
+        f"{', '.join(f.result().name for f in views)} for Foxglove")  # fmt: skip
     return {"run_dir": str(run_dir), "variants": list(results), "figures": [str(f) for f in figures],
-            "errors": errors}  # fmt: skip
+            "views": [str(f.result()) for f in views], "errors": errors}  # fmt: skip
+
+
+def view_name(run: str, runs: int) -> str:
+    """``view.mcap`` when a command made one run, ``view-<run>.mcap`` when it made several."""
+    return "view.mcap" if runs == 1 else f"view-{run}.mcap"
 
 
 def _analyse(

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from coordinator.errors import ScenarioError
 from coordinator.recording.run_record import read_record, record_path
-from coordinator.recording.runlog import RunLog, read_log
+from coordinator.recording.runlog import RunLog, read_log, run_logs
 
 
 def _when(t: object) -> str:
@@ -91,7 +91,7 @@ def info(run_dir: Path) -> list[str]:
     """The lines of ``shoal info RUN_DIR``: every run log of the directory."""
     if not run_dir.is_dir():
         raise ScenarioError(f"{run_dir}: no such run directory")
-    logs = sorted(run_dir.glob("*.mcap"))
+    logs = run_logs(run_dir)
     if not logs:
         raise ScenarioError(f"{run_dir}: no run log (*.mcap) here")
     lines = [f"{run_dir}: {len(logs)} run log(s)"]

@@ -18,6 +18,7 @@ from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, RunFailed, RunResult
 from coordinator.errors import AnalysisInterrupted
 from coordinator.plots.workers import FigureWorkers
+from coordinator.recording.view import write_view
 from coordinator.reports import observers as analysis
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario
@@ -87,11 +88,16 @@ def analyse_observers(
     drawing = workers.draw(
         plots.observer_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()}
     )
+    views = [
+        workers.draw([(write_view, ({}, sc.run.rate, run_dir / f"view-{n}.mcap"))], {r.vehicle: r.traj})[0]
+        for n, r in results.items()
+    ]
     summary = _write_metrics(sc, results, run_dir, engine)
     say(f"shoal: wrote {run_dir}/metrics.json and comparison.md; drawing {len(drawing)} figures")
     figures = [f.result() for f in drawing]
-    say(f"shoal: wrote {len(figures)} figures into {run_dir / 'figures'}")
-    return {**summary, "figures": [str(f) for f in figures]}
+    say(f"shoal: wrote {len(figures)} figures into {run_dir / 'figures'} and "
+        f"{', '.join(f.result().name for f in views)} for Foxglove")  # fmt: skip
+    return {**summary, "figures": [str(f) for f in figures], "views": [str(f.result()) for f in views]}
 
 
 def _write_metrics(sc: Scenario, results: dict[str, RunResult], run_dir: Path, engine: str) -> dict[str, Any]:

@@ -1,0 +1,256 @@
+"""The viewer-ready log of a run: ``RUN_DIR/view.mcap`` (``view-<name>.mcap`` beside ``run-<name>.mcap``).
+
+The run log (``runlog``) is the crash-safe record of what travelled on the bus, in shoal's own
+msgpack messages, which no viewer decodes. This file is made from it after the run, for Foxglove,
+Lichtblick and PlotJuggler. It is an MCAP file, zstd-compressed in chunks, with a message index
+and a summary. Every channel has a JSON schema and JSON messages, and the log time and publish
+time of every message are the simulated time (ns) it describes:
+
+* ``/<vehicle>/signals`` (schema ``shoal.Signals``): one message per recorded sample with every
+  recorded field (docs/outputs.md §1). The schema's description of each field gives its unit and
+  meaning. The values are the trajectories' float64 values: JSON's shortest round-trip decimal,
+  read back bit for bit.
+* ``/tf`` (``foxglove.FrameTransform``): ``world`` → ``ned`` once (a half turn about x, so that
+  NED's down is down in a z-up 3-D view), then every vehicle's pose ``ned`` → ``<vehicle>``
+  (position x, y, z; attitude from pitch θ and yaw ψ, roll 0), at most ``TF_HZ`` per second.
+* ``/scene`` (``foxglove.SceneUpdate``): each vehicle as a box in its own frame and the path it
+  followed (its path points x_f, y_f, z_f) at the start; the formation's shape (lines from
+  the leader to each follower) at most ``SHAPE_HZ`` per second.
+* ``/channel/events`` (``foxglove.Log``): every channel decision, at the step it was taken:
+  delivered (info, with the delay) or dropped (warning, with the reason).
+
+``write_view`` takes plain arrays, so the figure workers can make it while the figures are drawn.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap.writer import CompressionType, IndexType, Writer
+
+from vehicle.runtime import FIELD_UNITS
+
+TF_HZ = 20.0  # poses per second in /tf (the recorded rate is 100 Hz)
+SHAPE_HZ = 2.0  # formation shapes per second in /scene
+PATH_POINTS = 2000  # at most this many points per path line
+VEHICLE_SIZE = (1.6, 0.3, 0.3)  # m, the box drawn for a vehicle (length, width, height)
+OUTCOMES = ("delivered", "superseded", "out of range", "lost", "outage", "no link")
+INFO, WARNING = 2, 3  # foxglove.Log levels
+
+_VEC3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
+_QUAT = {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}
+_TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
+_POSE = {"type": "object", "properties": {"position": _VEC3, "orientation": _QUAT}}
+_COLOR = {"type": "object", "properties": {k: {"type": "number"} for k in "rgba"}}
+SCHEMAS: dict[str, dict[str, Any]] = {
+    "foxglove.FrameTransform": {
+        "type": "object", "title": "foxglove.FrameTransform",
+        "properties": {"timestamp": _TIME, "parent_frame_id": {"type": "string"},
+                       "child_frame_id": {"type": "string"}, "translation": _VEC3, "rotation": _QUAT},
+    },
+    "foxglove.SceneUpdate": {
+        "type": "object", "title": "foxglove.SceneUpdate",
+        "properties": {
+            "deletions": {"type": "array"},
+            "entities": {"type": "array", "items": {"type": "object", "properties": {
+                "timestamp": _TIME, "frame_id": {"type": "string"}, "id": {"type": "string"},
+                "frame_locked": {"type": "boolean"},
+                "cubes": {"type": "array", "items": {"type": "object", "properties": {
+                    "pose": _POSE, "size": _VEC3, "color": _COLOR}}},
+                "lines": {"type": "array", "items": {"type": "object", "properties": {
+                    "type": {"type": "integer"}, "pose": _POSE, "thickness": {"type": "number"},
+                    "scale_invariant": {"type": "boolean"}, "points": {"type": "array", "items": _VEC3},
+                    "color": _COLOR}}},
+            }}},
+        },
+    },
+    "foxglove.Log": {
+        "type": "object", "title": "foxglove.Log",
+        "properties": {"timestamp": _TIME, "level": {"type": "integer"}, "message": {"type": "string"},
+                       "name": {"type": "string"}, "file": {"type": "string"}, "line": {"type": "integer"}},
+    },
+}  # fmt: skip
+COLOURS = ((0.0, 0.0, 0.0), (0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16))
+
+
+def signals_schema(fields: Sequence[str]) -> dict[str, Any]:
+    """The JSON schema of ``/<vehicle>/signals``: one number per field, described with its unit."""
+    props = {}
+    for f in fields:
+        unit, meaning = FIELD_UNITS.get(f, ("", ""))
+        props[f] = {"type": "number", "description": f"{meaning} [{unit}]" if unit else meaning}
+    return {"type": "object", "title": "shoal.Signals", "properties": props}
+
+
+def _stamp(ns: int) -> dict[str, int]:
+    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+
+
+def _ns(t: float) -> int:
+    return max(0, round(t * 1e9))
+
+
+def _attitude(theta: float, psi: float) -> dict[str, float]:
+    """The quaternion of yaw ψ then pitch θ (roll 0): q = q_z(ψ) q_y(θ) (docs/math.md §1)."""
+    ct, st, cp, sp = math.cos(theta / 2), math.sin(theta / 2), math.cos(psi / 2), math.sin(psi / 2)
+    return {"x": -sp * st, "y": cp * st, "z": sp * ct, "w": cp * ct}
+
+
+def _colour(i: int, a: float = 1.0) -> dict[str, float]:
+    r, g, b = COLOURS[i % len(COLOURS)]
+    return {"r": r, "g": g, "b": b, "a": a}
+
+
+def _point(x: float, y: float, z: float) -> dict[str, float]:
+    return {"x": x, "y": y, "z": z}
+
+
+class _View:
+    """The MCAP writer with one channel per topic, each registered with its JSON schema once."""
+
+    def __init__(self, stream: Any) -> None:
+        self.w = Writer(
+            stream, compression=CompressionType.ZSTD, index_types=IndexType.ALL, use_chunking=True
+        )
+        self.w.start(profile="", library="shoal-view/1")
+        self._channels: dict[str, int] = {}
+        self._schemas: dict[str, int] = {}
+
+    def channel(self, topic: str, schema_name: str, schema: dict[str, Any]) -> int:
+        if topic not in self._channels:
+            sid = self._schemas.get(schema_name)
+            if sid is None:
+                data = json.dumps(schema).encode()
+                sid = self._schemas[schema_name] = self.w.register_schema(schema_name, "jsonschema", data)
+            self._channels[topic] = self.w.register_channel(topic, "json", sid)
+        return self._channels[topic]
+
+    def put(self, cid: int, ns: int, msg: dict[str, Any] | bytes) -> None:
+        data = msg if isinstance(msg, bytes) else json.dumps(msg, separators=(",", ":")).encode()
+        self.w.add_message(cid, log_time=ns, data=data, publish_time=ns)
+
+
+def write_view(
+    trajs: Mapping[str, Mapping[str, np.ndarray]],
+    events: Mapping[str, np.ndarray],
+    rate: int,
+    path: Path,
+) -> Path:
+    """Write the view of a run (module docstring) to ``path``: ``trajs`` per vehicle, the leader
+    first; ``events`` per receiver, rows (src, seq, t_sent, step, outcome, delay); ``rate`` the
+    control rate (steps/s) that turns an event's step into its time. Returns ``path``."""
+    names = list(trajs)
+    tmp = path.with_suffix(".mcap.tmp")
+    with tmp.open("wb") as f:
+        view = _View(f)
+        _signals(view, trajs)
+        _transforms(view, trajs)
+        _scene(view, trajs)
+        _events(view, events, names, rate)
+        view.w.finish()
+    tmp.replace(path)
+    return path
+
+
+def _signals(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None:
+    for name, tr in trajs.items():
+        fields = [f for f in tr if f in FIELD_UNITS]
+        cid = view.channel(f"/{name}/signals", "shoal.Signals", signals_schema(fields))
+        columns = np.stack([np.asarray(tr[f], np.float64) for f in fields], axis=1)
+        finite = np.all(np.isfinite(columns), axis=1, keepdims=False).reshape(-1)
+        template = "{" + ",".join(f'"{f}":%r' for f in fields) + "}"  # %r: the shortest exact decimal
+        for row, ok in zip(columns.tolist(), finite.tolist(), strict=True):
+            if ok:
+                view.put(cid, _ns(row[0]), (template % tuple(row)).encode())
+            else:  # JSON has no inf or nan: null, which no viewer misreads as a number
+                sample = dict(zip(fields, row, strict=True))
+                view.put(cid, _ns(row[0]), {f: v if math.isfinite(v) else None for f, v in sample.items()})
+
+
+def _transforms(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None:
+    cid = view.channel("/tf", "foxglove.FrameTransform", SCHEMAS["foxglove.FrameTransform"])
+    half_turn_x = {"x": 1.0, "y": 0.0, "z": 0.0, "w": 0.0}  # NED's down is the world's -z
+    view.put(cid, 0, {"timestamp": _stamp(0), "parent_frame_id": "world", "child_frame_id": "ned",
+                      "translation": _point(0.0, 0.0, 0.0), "rotation": half_turn_x})  # fmt: skip
+    lead_t = np.asarray(next(iter(trajs.values()))["t"], np.float64)
+    for k in _every(lead_t, TF_HZ):
+        for name, tr in trajs.items():
+            if k >= len(tr["t"]):
+                continue
+            ns = _ns(float(tr["t"][k]))
+            view.put(cid, ns, {
+                "timestamp": _stamp(ns), "parent_frame_id": "ned", "child_frame_id": name,
+                "translation": _point(float(tr["x"][k]), float(tr["y"][k]), float(tr["z"][k])),
+                "rotation": _attitude(float(tr["theta"][k]), float(tr["psi"][k])),
+            })  # fmt: skip
+
+
+def _every(t: np.ndarray, hz: float) -> list[int]:
+    """Indices of the samples of ``t`` at most ``hz`` per second, the first and the last included."""
+    if not len(t):
+        return []
+    step = max(1, round(1.0 / (hz * float(np.median(np.diff(t))))) if len(t) > 1 else 1)
+    out = list(range(0, len(t), step))
+    return out if out[-1] == len(t) - 1 else [*out, len(t) - 1]
+
+
+def _scene(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None:
+    cid = view.channel("/scene", "foxglove.SceneUpdate", SCHEMAS["foxglove.SceneUpdate"])
+    names = list(trajs)
+    entities = []
+    origin = {"position": _point(0.0, 0.0, 0.0), "orientation": _attitude(0.0, 0.0)}
+    for i, (name, tr) in enumerate(trajs.items()):
+        stride = max(1, math.ceil(len(tr["t"]) / PATH_POINTS))
+        xs, ys, zs = (np.asarray(tr[k])[::stride].tolist() for k in ("xf", "yf", "zf"))
+        pts = [_point(x, y, z) for x, y, z in zip(xs, ys, zs, strict=True)]
+        box = {"pose": origin, "size": _point(*VEHICLE_SIZE), "color": _colour(i)}
+        path_line = {"type": 0, "pose": origin, "thickness": 2.0, "scale_invariant": True, "points": pts,
+                     "color": _colour(i, 0.6)}  # fmt: skip
+        entities.append({"timestamp": _stamp(0), "frame_id": name, "id": f"{name}/vehicle",
+                         "frame_locked": True, "cubes": [box]})  # fmt: skip
+        entities.append({"timestamp": _stamp(0), "frame_id": "ned", "id": f"{name}/path",
+                         "frame_locked": False, "lines": [path_line]})  # fmt: skip
+    view.put(cid, 0, {"deletions": [], "entities": entities})
+    if len(names) < 2:
+        return
+    lead = trajs[names[0]]
+    origin = {"position": _point(0.0, 0.0, 0.0), "orientation": _attitude(0.0, 0.0)}
+    for k in _every(np.asarray(lead["t"], np.float64), SHAPE_HZ):
+        ns = _ns(float(lead["t"][k]))
+        at = _point(float(lead["x"][k]), float(lead["y"][k]), float(lead["z"][k]))
+        lines = [
+            {"type": 0, "pose": origin, "thickness": 1.0, "scale_invariant": True, "color": _colour(j),
+             "points": [at, _point(float(tr["x"][k]), float(tr["y"][k]), float(tr["z"][k]))]}
+            for j, (n, tr) in enumerate(trajs.items()) if j > 0 and k < len(tr["t"])
+        ]  # fmt: skip
+        entity = {
+            "timestamp": _stamp(ns),
+            "frame_id": "ned",
+            "id": "formation",
+            "frame_locked": False,
+            "lines": lines,
+        }
+        view.put(cid, ns, {"deletions": [], "entities": [entity]})
+
+
+def _events(view: _View, events: Mapping[str, np.ndarray], names: Sequence[str], rate: int) -> None:
+    cid = view.channel("/channel/events", "foxglove.Log", SCHEMAS["foxglove.Log"])
+    rows = []
+    for dst, ev in events.items():
+        for src, seq, t_sent, step, outcome, delay in np.asarray(ev).reshape(-1, 6).tolist():
+            rows.append((int(step), dst, int(src), int(seq), t_sent, int(outcome), delay))
+    rows.sort(key=lambda r: r[0])
+    for step, dst, src, seq, t_sent, outcome, delay in rows:
+        ns = step * 1_000_000_000 // rate
+        link = f"{names[src] if src < len(names) else src} -> {dst}"
+        what = OUTCOMES[outcome] if 0 <= outcome < len(OUTCOMES) else f"outcome {outcome}"
+        text = f"{link}: message {seq} sent at t = {t_sent:.3f} s {what}"
+        if outcome == 0:
+            text += f" after {delay:.3f} s"
+        view.put(cid, ns, {"timestamp": _stamp(ns), "level": INFO if outcome <= 1 else WARNING,
+                           "message": text, "name": f"channel {link}", "file": "", "line": 0})  # fmt: skip

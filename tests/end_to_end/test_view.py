@@ -1,0 +1,137 @@
+"""``view.mcap``: the viewer-ready log of a run, read back with the ``mcap`` library."""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from coordinator.cli import main
+
+pytestmark = pytest.mark.timeout(300)
+ROOT = Path(__file__).resolve().parents[2]
+DURATION = 6.0
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("view") / "run"
+    args = ["run", "case2_bursty", "--engine", "inprocess", "--set", f"run.duration={DURATION}", "-q"]
+    assert main([*args, "-o", str(out)]) == 0
+    return out
+
+
+def _read(path: Path) -> tuple[Any, dict[str, list[tuple[int, int, Any]]]]:
+    """(summary, {topic: [(log_time, publish_time, decoded JSON)]})."""
+    by_topic: dict[str, list[tuple[int, int, Any]]] = defaultdict(list)
+    with path.open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        for schema, channel, message in reader.iter_messages():
+            assert schema is not None and schema.encoding == "jsonschema" and json.loads(schema.data)
+            assert channel.message_encoding == "json"
+            by_topic[channel.topic].append((message.log_time, message.publish_time, json.loads(message.data)))
+    return summary, by_topic
+
+
+def test_every_channel_has_a_schema_and_the_file_is_chunked_and_indexed(run: Path) -> None:
+    summary, by_topic = _read(run / "view.mcap")
+    assert summary is not None and summary.chunk_indexes
+    assert all(c.compression == "zstd" and c.message_index_offsets for c in summary.chunk_indexes)
+    assert all(ch.schema_id != 0 for ch in summary.channels.values())
+    names = {s.name for s in summary.schemas.values()}
+    assert names == {"shoal.Signals", "foxglove.FrameTransform", "foxglove.SceneUpdate", "foxglove.Log"}
+    assert set(by_topic) == {
+        "/leader/signals",
+        "/f1/signals",
+        "/f2/signals",
+        "/tf",
+        "/scene",
+        "/channel/events",
+    }
+    for topic, msgs in by_topic.items():
+        times = [lt for lt, _, _ in msgs]
+        assert times == sorted(times), topic  # monotone per channel
+        assert all(lt == pt for lt, pt, _ in msgs), topic
+        assert times[0] >= 0 and times[-1] <= DURATION * 1e9, topic  # simulated time, not the wall clock
+
+
+def test_signals_read_back_equal_the_trajectories_bit_for_bit(run: Path) -> None:
+    _, by_topic = _read(run / "view.mcap")
+    for name in ("leader", "f1", "f2"):
+        msgs = by_topic[f"/{name}/signals"]
+        with np.load(run / "trajectories" / "B-tanh" / f"{name}.npz") as z:
+            assert len(msgs) == len(z["t"])
+            for field in z.files:
+                back = np.array([m[field] for _, _, m in msgs], dtype=np.float64)
+                assert back.tobytes() == z[field].tobytes(), (name, field)
+            assert [lt for lt, _, _ in msgs] == [round(t * 1e9) for t in z["t"].tolist()]
+
+
+def test_poses_stand_ned_right_way_up_and_follow_the_vehicles(run: Path) -> None:
+    _, by_topic = _read(run / "view.mcap")
+    tf = by_topic["/tf"]
+    first = tf[0][2]
+    assert (first["parent_frame_id"], first["child_frame_id"]) == ("world", "ned")
+    assert first["rotation"] == {"x": 1.0, "y": 0.0, "z": 0.0, "w": 0.0}  # a half turn about north
+    with np.load(run / "trajectories" / "B-tanh" / "f2.npz") as z:
+        poses = [(lt, m) for lt, _, m in tf[1:] if m["child_frame_id"] == "f2"]
+        assert 0.9 * 20 * DURATION <= len(poses) <= 20 * DURATION + 2  # TF_HZ poses per second
+        index = {round(t * 1e9): k for k, t in enumerate(z["t"].tolist())}
+        for lt, m in poses:
+            k = index[lt]
+            assert m["parent_frame_id"] == "ned"
+            assert [m["translation"][c] for c in "xyz"] == [z[c][k] for c in "xyz"]
+            q = m["rotation"]
+            yaw = np.arctan2(2 * (q["w"] * q["z"] + q["x"] * q["y"]), 1 - 2 * (q["y"] ** 2 + q["z"] ** 2))
+            assert yaw == pytest.approx(np.arctan2(np.sin(z["psi"][k]), np.cos(z["psi"][k])), abs=1e-9)
+
+
+def test_channel_events_are_all_there_with_their_reasons(run: Path) -> None:
+    _, by_topic = _read(run / "view.mcap")
+    logs = [m for _, _, m in by_topic["/channel/events"]]
+    from coordinator.recording.runlog import read_log
+
+    log = read_log(run / "run.mcap")
+    expected = sum(len(log.events(i)) for i in range(3))
+    assert len(logs) == expected > 0
+    dropped = [m for m in logs if m["level"] == 3]
+    assert dropped and all(
+        any(w in m["message"] for w in ("lost", "out of range", "outage")) for m in dropped
+    )
+    assert all(
+        "delivered after" in m["message"]
+        for m in logs
+        if m["level"] == 2 and "superseded" not in m["message"]
+    )
+
+
+def test_the_scene_draws_vehicles_paths_and_the_formation(run: Path) -> None:
+    _, by_topic = _read(run / "view.mcap")
+    first = by_topic["/scene"][0][2]["entities"]
+    ids = {e["id"] for e in first}
+    assert ids == {f"{n}/{part}" for n in ("leader", "f1", "f2") for part in ("vehicle", "path")}
+    shapes = [m for _, _, m in by_topic["/scene"][1:]]
+    assert shapes and all(len(m["entities"][0]["lines"]) == 2 for m in shapes)
+
+
+def test_the_shipped_layout_opens_topics_the_view_has(run: Path) -> None:
+    layout = json.loads((ROOT / "docs" / "foxglove-layout.json").read_text(encoding="utf-8"))
+    text = json.dumps(layout["configById"])
+    _, by_topic = _read(run / "view.mcap")
+    for topic in ("/f1/signals", "/f2/signals", "/channel/events", "/scene"):
+        assert topic in text and topic in by_topic
+    kinds = {key.split("!")[0] for key in layout["configById"]}
+    assert {"3D", "Plot", "RosOut"} <= kinds
+
+
+def test_export_rebuilds_the_same_view_from_the_run_log(run: Path) -> None:
+    assert main(["export", str(run), "--format", "mcap"]) == 0
+    _, made = _read(run / "view.mcap")
+    _, again = _read(run / "export" / "run.view.mcap")
+    assert made == again
