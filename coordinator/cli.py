@@ -23,6 +23,7 @@ from coordinator.errors import AnalysisInterrupted, ScenarioError
 
 if TYPE_CHECKING:
     from coordinator.engines.options import EngineOptions
+    from coordinator.plots.style import FigureStyle
     from coordinator.scenario.spec import Scenario
 
 # Only the standard library and coordinator.errors at import: the worker processes a run spawns
@@ -57,6 +58,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         overrides.append(f"run.engine='{args.engine}'")
     sc = with_provenance(load(resolve_scenario_path(args.scenario), overrides))
     opts = engine_options(args, sc.run.engine)
+    style = figure_style(args)
     formation = len(sc.vehicles) > 1  # a formation scenario has exactly one observer (Scenario checks)
     if formation:
         runs = variant_runs(scenario_variants(sc, args.compare or []))  # validates --compare first
@@ -75,9 +77,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     progress = ProgressLine(list(runs), quiet=args.quiet)
     try:
         if formation:
-            summary = run_formation_variants(sc, run_dir, args.compare or [], progress, opts, say)
+            summary = run_formation_variants(sc, run_dir, args.compare or [], progress, opts, say, style)
         else:
-            summary = run_observer_comparison(sc, run_dir, progress, opts, say)
+            summary = run_observer_comparison(sc, run_dir, progress, opts, say, style)
     except RunFailed as exc:
         print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
         return 1
@@ -100,7 +102,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
     if not args.run_dir.is_dir():
         raise ScenarioError(f"{args.run_dir}: no such run directory")
-    summary = analyze(args.run_dir, say_of(args))
+    summary = analyze(args.run_dir, say_of(args), figure_style(args))
     print(json.dumps(summary, indent=2))
     return 1 if summary.get("errors") else 0
 
@@ -111,6 +113,24 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     print("\n".join(info(args.run_dir)))
     return 0
+
+
+def add_output_arguments(p: argparse.ArgumentParser) -> None:
+    """What every command that writes figures takes: how it writes them, and how much it says."""
+    p.add_argument(
+        "--figure-format", choices=("png", "pdf", "svg"), default="png", help="figures as (default png)"
+    )
+    p.add_argument("--dpi", type=int, default=110, help="resolution of PNG figures (default 110)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only warnings, errors and the summary")
+
+
+def figure_style(args: argparse.Namespace) -> FigureStyle:
+    from coordinator.plots.style import FigureStyle
+
+    try:
+        return FigureStyle(args.figure_format, args.dpi)
+    except ValueError as exc:
+        raise ScenarioError(f"shoal {args.command}: {exc}") from None
 
 
 def say_of(args: argparse.Namespace) -> Callable[[str], None]:
@@ -162,7 +182,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the runs like Ctrl-C
     opts = engine_options(args, "distributed")  # its engine is replaced: the sweep file's, or --engine
-    return sweep_command(args.sweep, args.output, args.jobs, args.engine, options=opts)
+    style = figure_style(args)
+    return sweep_command(
+        args.sweep, args.output, args.jobs, args.engine, options=opts, style=style, quiet=args.quiet
+    )
 
 
 def cmd_compile(args: argparse.Namespace) -> int:
@@ -225,7 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--version", action="version", version=version_line())
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")
-    run.add_argument("-q", "--quiet", action="store_true", help="print only warnings, errors and the summary")
+    add_output_arguments(run)
     run.add_argument("scenario", help="scenario TOML file or built-in name (case1, case2)")
     run.add_argument(
         "-o", "--output", type=Path, default=None, help="run directory (default runs/<name>-<time>)"
@@ -256,13 +279,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="parallel runs (default: every core in-process, one at a time distributed)",
     )  # fmt: skip
     add_engine_arguments(swp, "override analysis.engine (default inprocess)")
-    swp.add_argument("-q", "--quiet", action="store_true", help="print only warnings, errors and the summary")
+    add_output_arguments(swp)
     swp.set_defaults(func=cmd_sweep)
     ana = sub.add_parser(
         "analyze", help="rebuild metrics, comparison and figures of a run directory from its logs"
     )
     ana.add_argument("run_dir", type=Path)
-    ana.add_argument("-q", "--quiet", action="store_true", help="print only warnings, errors and the summary")
+    add_output_arguments(ana)
     ana.set_defaults(func=cmd_analyze)
     inf = sub.add_parser(
         "info", help="summarise the run logs of a run directory (vehicles, span, messages, losses)"

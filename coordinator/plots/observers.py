@@ -22,6 +22,8 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from coordinator.plots.style import STYLE
+
 Traj = Mapping[str, np.ndarray]
 
 #: Most points drawn per line (200 s at 100 Hz is 20 000 samples).
@@ -32,7 +34,6 @@ OBSERVER_COLOURS = {"fosmo": "tab:blue", "smo": "tab:orange", "ndo": "tab:green"
 G_UNITS = {"u": "m/s²", "v": "m/s²", "w": "m/s²", "q": "rad/s²", "r": "rad/s²"}
 #: Start of the zoomed panels, s (after the initial transient, docs/math.md §13.1).
 ZOOM_T = 20.0
-DPI = 110
 
 
 def stride_for(n: int, max_points: int = MAX_POINTS) -> int:
@@ -88,8 +89,11 @@ def _colours(names: Sequence[str]) -> dict[str, str]:
 
 
 def save_figure(fig: Figure, path: Path) -> Path:
-    """Write the figure as PNG (it belongs to no pyplot figure manager: nothing to close)."""
-    fig.savefig(path, dpi=DPI)
+    """Write the figure in the current ``STYLE`` (the suffix of ``path`` replaced by its format);
+    returns the path written. It belongs to no pyplot figure manager: nothing to close."""
+    style = STYLE.get()
+    path = path.with_suffix(f".{style.format}")
+    fig.savefig(path, dpi=style.dpi)
     return path
 
 

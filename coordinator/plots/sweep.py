@@ -33,12 +33,11 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
-from coordinator.plots.observers import legend
+from coordinator.plots.observers import legend, save_figure
 
 Row = Mapping[str, Any]
 Grid = Sequence[tuple[str, Sequence[Any]]]
 
-DPI = 110
 #: (metric column, axis label) of the formation-error figures.
 ERROR_METRICS: tuple[tuple[str, str], ...] = (
     ("s_tilde_rms", "RMS s̃ (rad)"),
@@ -91,11 +90,6 @@ def _positions(values: Sequence[Any]) -> tuple[np.ndarray, list[str] | None]:
     return np.arange(len(values), dtype=float), [_fmt(v) for v in values]
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI)
-    return path
-
-
 def _select(rows: Sequence[Row], fixed: Mapping[str, Any]) -> list[Row]:
     return [r for r in rows if all(_same(r.get(k), v) for k, v in fixed.items())]
 
@@ -140,7 +134,7 @@ def plot_error_vs_key(rows: Sequence[Row], grid: Grid, xkey: str, out: Path, see
     legend(axes[0][0], fontsize=8)
     fig.suptitle(f"Formation error after settling against {xkey} ({_seeds_note(grid, seed_key)})")
     fig.tight_layout()
-    return _save(fig, out / f"error_vs_{_fname(xkey)}.png")
+    return save_figure(fig, out / f"error_vs_{_fname(xkey)}.png")
 
 
 def plot_heatmap(rows: Sequence[Row], grid: Grid, k1: str, k2: str, out: Path) -> Path:
@@ -172,7 +166,7 @@ def plot_heatmap(rows: Sequence[Row], grid: Grid, k1: str, k2: str, out: Path) -
         ax.set_title(label)
     fig.suptitle("Formation error after settling, mean over seeds")
     fig.tight_layout()
-    return _save(fig, out / f"heatmap_{_fname(k1)}_{_fname(k2)}.png")
+    return save_figure(fig, out / f"heatmap_{_fname(k1)}_{_fname(k2)}.png")
 
 
 def plot_delivery(rows: Sequence[Row], grid: Grid, keys: Sequence[str], out: Path, seed_key: str) -> Path:
@@ -191,7 +185,7 @@ def plot_delivery(rows: Sequence[Row], grid: Grid, keys: Sequence[str], out: Pat
         ax.set_ylim(0, 1.05)
     fig.suptitle(f"Delivery ratio after settling ({_seeds_note(grid, seed_key)})")
     fig.tight_layout()
-    return _save(fig, out / "delivery_ratio.png")
+    return save_figure(fig, out / "delivery_ratio.png")
 
 
 def plot_aoi_hist(
@@ -243,7 +237,7 @@ def plot_aoi_hist(
         ax.set_ylabel("density (1/s)")
     fig.suptitle("Followers' age of information after settling (pooled over seeds; mean —, p95 - -)")
     fig.tight_layout()
-    return _save(fig, out / "aoi_hist.png")
+    return save_figure(fig, out / "aoi_hist.png")
 
 
 def plot_sweep(

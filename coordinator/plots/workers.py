@@ -11,6 +11,7 @@ coordinator may hold Zenoh's threads), and end with their parent (``coordinator.
 
 from __future__ import annotations
 
+import contextvars
 import os
 import shutil
 import tempfile
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from coordinator.engines.pool import spawn_pool
+from coordinator.plots.style import STYLE, FigureStyle
 
 Figure = tuple[Callable[..., Path], tuple[Any, ...]]  # (plot function -> PNG path, its arguments)
 
@@ -38,12 +40,24 @@ def _warm() -> None:
     fig.savefig(io.BytesIO(), format="png")
 
 
-def _draw(fn: Callable[..., Path], traj_files: Mapping[str, Path], args: tuple[Any, ...]) -> Path:
+def _draw(
+    fn: Callable[..., Path], traj_files: Mapping[str, Path], args: tuple[Any, ...], style: FigureStyle
+) -> Path:
     trajs = {}
     for name, path in traj_files.items():
         with np.load(path) as f:
             trajs[name] = {k: f[k] for k in f.files}
-    return fn(trajs, *args)
+    return _styled_call(style, fn, (trajs, *args))
+
+
+def _styled_call(style: FigureStyle, fn: Callable[..., Path], args: tuple[Any, ...]) -> Path:
+    """``fn(*args)`` with ``STYLE`` set to ``style`` for the call only."""
+    return contextvars.copy_context().run(_in_style, style, fn, args)
+
+
+def _in_style(style: FigureStyle, fn: Callable[..., Path], args: tuple[Any, ...]) -> Path:
+    STYLE.set(style)
+    return fn(*args)
 
 
 Trajectories = Mapping[str, Mapping[str, np.ndarray]]
@@ -52,8 +66,9 @@ Trajectories = Mapping[str, Mapping[str, np.ndarray]]
 class FigureWorkers:
     """Up to ``jobs`` (default: the number of cores) processes that draw figures."""
 
-    def __init__(self, jobs: int | None = None) -> None:
+    def __init__(self, jobs: int | None = None, style: FigureStyle | None = None) -> None:
         self.jobs = max(1, jobs or os.cpu_count() or 1)
+        self.style = style or FigureStyle()
         self._pool = spawn_pool(self.jobs, nice=10)  # they end with this process, and yield to the run
         self._tmp = Path(tempfile.mkdtemp(prefix="shoal-figures-"))
         self._sets = 0
@@ -70,12 +85,12 @@ class FigureWorkers:
         for i, (name, traj) in enumerate(trajs.items()):
             files[name] = d / f"{i}.npz"
             np.savez(files[name], **traj)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
-        return [self._pool.submit(_draw, fn, files, args) for fn, args in figures]
+        return [self._pool.submit(_draw, fn, files, args, self.style) for fn, args in figures]
 
     def submit(self, figures: Sequence[Figure]) -> list[Future[Path]]:
         """Draw every figure of ``figures`` (plot functions and all their arguments, pickled to the
         workers: for figures made from small data); the futures give the PNG paths."""
-        return [self._pool.submit(fn, *args) for fn, args in figures]
+        return [self._pool.submit(_styled_call, self.style, fn, args) for fn, args in figures]
 
     def close(self) -> None:
         """Wait for the figures submitted, then stop the workers."""

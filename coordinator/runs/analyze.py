@@ -22,6 +22,7 @@ from coordinator.engines.lockstep import LockstepOutcome
 from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Loss
 from coordinator.errors import ScenarioError
+from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.recording.run_record import read_record, record_path
 from coordinator.recording.runlog import RunLog, read_log
@@ -91,7 +92,7 @@ def recorded_result(log_path: Path) -> tuple[Scenario, str, FormationResult]:
     return sc, engine, read_back(sc, observer, log, outcome, dict(record.get("rejected", {})))
 
 
-def analyze(run_dir: Path, say: Say = say_stderr) -> dict[str, Any]:
+def analyze(run_dir: Path, say: Say = say_stderr, style: FigureStyle | None = None) -> dict[str, Any]:
     """Rebuild the analysis of ``run_dir`` (module docstring); returns the summary ``shoal run`` prints."""
     kind, logs = read_plan(run_dir)
     base = load(run_dir / "scenario.toml")
@@ -99,7 +100,7 @@ def analyze(run_dir: Path, say: Say = say_stderr) -> dict[str, Any]:
     recorded = {name: recorded_result(run_dir / f"{log}.mcap") for name, log in logs.items()}
     results = {name: res for name, (_, _, res) in recorded.items()}
     engine = next(iter(recorded.values()))[1]
-    with FigureWorkers() as workers:
+    with FigureWorkers(style=style) as workers:
         if kind == "formation":
             summary = analyse_formation(base, results, run_dir, engine, workers, say)
         else:

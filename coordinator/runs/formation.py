@@ -26,6 +26,7 @@ from coordinator.engines.options import EngineOptions, run_many
 from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, Loss
 from coordinator.errors import AnalysisInterrupted
+from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.recording.view import write_view
 from coordinator.runs.progress import Say, say_stderr
@@ -136,11 +137,13 @@ def run_formation_variants(
     progress: NamedProgress | None = None,
     opts: EngineOptions | None = None,
     say: Say = say_stderr,
+    style: FigureStyle | None = None,
 ) -> dict[str, Any]:
-    """Run the variants, then ``analyse_formation``; returns a short summary."""
+    """Run the variants, then ``analyse_formation``; returns a short summary. ``style``: how the
+    figures are written (default PNG)."""
     opts = opts or EngineOptions(engine=sc.run.engine)
     variants = scenario_variants(sc, compare)
-    with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs
+    with FigureWorkers(style=style) as workers:  # started now: their matplotlib import overlaps the runs
         results = run_variants(variants, run_dir, opts, progress)
         try:
             return analyse_formation(sc, results, run_dir, opts.engine, workers, say)

@@ -17,6 +17,7 @@ from coordinator.engines.options import EngineOptions, run_many
 from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, RunFailed, RunResult
 from coordinator.errors import AnalysisInterrupted
+from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.recording.view import write_view
 from coordinator.reports import observers as analysis
@@ -60,10 +61,12 @@ def run_observer_comparison(
     progress: NamedProgress | None = None,
     opts: EngineOptions | None = None,
     say: Say = say_stderr,
+    style: FigureStyle | None = None,
 ) -> dict[str, Any]:
-    """Run, save, analyse and plot; returns a short summary (also in metrics.json)."""
+    """Run, save, analyse and plot; returns a short summary (also in metrics.json). ``style``: how
+    the figures are written (default PNG)."""
     opts = opts or EngineOptions(engine=sc.run.engine)
-    with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs
+    with FigureWorkers(style=style) as workers:  # started now: their matplotlib import overlaps the runs
         results = run_observers(sc, run_dir, opts, progress)
         try:
             return analyse_observers(sc, results, run_dir, opts.engine, workers, say)

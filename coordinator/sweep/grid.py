@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import copy
 import csv
+import io
 import itertools
 import json
 import math
@@ -56,6 +57,7 @@ from channel.emulation import DELIVERED, DROP_RANGE, SUPERSEDED
 from coordinator.engines.options import EngineOptions, run_engine
 from coordinator.engines.pool import run_parallel
 from coordinator.engines.results import FormationResult
+from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.reports.formation import pair_label, path_error, phase_at, target_distances
 from coordinator.reports.observers import T_EPS
@@ -541,6 +543,8 @@ def sweep_command(
     engine: str | None = None,
     stream: TextIO | None = None,
     options: EngineOptions | None = None,
+    style: FigureStyle | None = None,
+    quiet: bool = False,
 ) -> int:
     """``shoal sweep``: validate everything, run, write OUT; 0 if every run succeeded, else 1.
     ``engine`` overrides ``[analysis] engine``; ``options``: the other engine options (router,
@@ -568,14 +572,17 @@ def sweep_command(
     (out / "base.toml").write_text(spec.base_text, encoding="utf-8")
     (out / "sweep.toml").write_text(sweep_toml(spec, provenance), encoding="utf-8")
     n_jobs = min(jobs or (1 if spec.engine == "distributed" else os.cpu_count() or 1), len(pts))
+    info = io.StringIO() if quiet else err  # --quiet: failures and the summary only
     print(
         f"shoal: sweep {spec.source}: {len(pts)} runs of {spec.base.name} over {spec.keys}, "
         f"{spec.engine} engine, {n_jobs} job(s), statistics after {spec.settle_s:g} s -> {out}",
-        file=err,
+        file=info,
     )
     t0 = time.perf_counter()
-    with FigureWorkers() as workers:  # started now: their matplotlib import overlaps the runs
-        results = run_sweep(pts, spec.settle_s, out, opts, n_jobs, SweepProgress([p.label for p in pts], err))
+    with FigureWorkers(style=style) as workers:  # started now: their matplotlib import overlaps the runs
+        results = run_sweep(
+            pts, spec.settle_s, out, opts, n_jobs, SweepProgress([p.label for p in pts], info)
+        )
         wall = time.perf_counter() - t0
         rows = rows_of(pts, results)
         cols = write_csv(rows, out / "results.csv")
@@ -588,7 +595,7 @@ def sweep_command(
         print(f"shoal: run {label} failed: {msg}", file=err)
     print(
         f"shoal: wrote {out}/results.csv ({len(rows)} rows) and {len(figures)} figures in {wall:.1f} s",
-        file=err,
+        file=info,
     )
     summary = {
         "out": str(out), "runs": len(rows), "columns": cols, "wall_s": round(wall, 1),

@@ -159,3 +159,39 @@ def test_info_summarises_every_run_log(done: Path, capsys: pytest.CaptureFixture
 def test_info_refuses_a_directory_without_logs(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["info", str(tmp_path)]) == 2
     assert capsys.readouterr().err.strip() == f"{tmp_path}: no run log (*.mcap) here"
+
+
+@pytest.mark.parametrize(("fmt", "magic"), [("svg", b"<?xml"), ("pdf", b"%PDF")])
+def test_figures_in_the_format_asked_for(tmp_path: Path, fmt: str, magic: bytes) -> None:
+    out = tmp_path / fmt
+    args = [
+        "run",
+        "case1",
+        "--engine",
+        "inprocess",
+        "--set",
+        "run.duration=6",
+        "--set",
+        "run.observers=['ndo']",
+    ]
+    assert main([*args, "--figure-format", fmt, "-q", "-o", str(out)]) == 0
+    figures = sorted((out / "figures").iterdir())
+    assert len(figures) == 6 and all(
+        p.suffix == f".{fmt}" and p.read_bytes().startswith(magic) for p in figures
+    )
+
+
+def test_bad_figure_options_are_one_line_errors(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "case1", "--dpi", "5", "-o", str(tmp_path / "x")]) == 2
+    assert capsys.readouterr().err.strip() == "shoal run: --dpi: must be an integer from 20 to 1200, got 5"
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_quiet_sweep_says_nothing_but_its_summary(tmp_path: Path) -> None:
+    sweep = tmp_path / "s.toml"
+    sweep.write_text('base = "case2"\n[set]\n"run.duration" = 2.0\n[grid]\n"run.seed" = [0, 1]\n'
+                     '[analysis]\nsettle_s = 1.0\n')  # fmt: skip
+    cmd = [sys.executable, "-m", "coordinator.cli", "sweep", str(sweep), "-q", "-o", str(tmp_path / "o")]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert res.returncode == 0, res.stderr
+    assert res.stderr == "" and json.loads(res.stdout)["runs"] == 2

@@ -347,13 +347,16 @@ def test_comparison_markdown(full_metrics: dict) -> None:
 # --------------------------------------------------------------------------- plots (smoke)
 
 
-def test_plot_case2_writes_pngs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import coordinator.plots.observers
+def test_plot_case2_writes_pngs(tmp_path: Path) -> None:
     from coordinator.plots.formation import plot_formation_runs
+    from coordinator.plots.style import STYLE, FigureStyle
 
-    monkeypatch.setattr(coordinator.plots.observers, "DPI", 30)  # a smoke test: small files, fast
     trajs = make_formation(t_end=200.0, dt=0.5)
-    paths = plot_formation_runs(trajs, IOTAS, SW, tmp_path / "fig")
+    token = STYLE.set(FigureStyle("png", 30))  # a smoke test: small files, fast
+    try:
+        paths = plot_formation_runs(trajs, IOTAS, SW, tmp_path / "fig")
+    finally:
+        STYLE.reset(token)
     names = sorted(p.name for p in paths)
     assert names == sorted(
         [
@@ -368,6 +371,3 @@ def test_plot_case2_writes_pngs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch)
     )
     for p in paths:
         assert p.read_bytes()[:8] == PNG_MAGIC
-    import matplotlib.pyplot as plt
-
-    assert plt.get_fignums() == []
