@@ -66,6 +66,16 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ScenarioError("--compare: speed-law variants need a formation scenario (more than one vehicle)")
     else:
         runs = observer_runs(sc)
+    if opts.live is not None:
+        if len(runs) > 1:
+            raise ScenarioError(f"--live shows one run, this command makes {len(runs)}: {list(runs)}; "
+                                "choose one observer, or leave out --compare")  # fmt: skip
+        from coordinator.recording.live import require_sdk
+
+        try:
+            require_sdk()
+        except ImportError as exc:
+            raise ScenarioError(str(exc)) from None
     run_dir = prepare_run_dir(args.output, sc)  # only once everything is validated: bad input leaves no trace
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops children and keeps the log
     (run_dir / "scenario.toml").write_text(to_toml(sc), encoding="utf-8")
@@ -236,7 +246,9 @@ def engine_options(args: argparse.Namespace, engine: str) -> EngineOptions:
     from coordinator.engines.options import EngineOptions
 
     try:
-        return EngineOptions(engine, args.connect, args.clock, args.speed, args.hang_timeout)
+        return EngineOptions(
+            engine, args.connect, args.clock, args.speed, args.hang_timeout, getattr(args, "live", None)
+        )
     except ValueError as exc:
         raise ScenarioError(f"shoal {args.command}: {exc}") from None
 
@@ -261,6 +273,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="formation scenarios: also run a speed-law variant, e.g. A-tanh or B-arctan (repeatable)",
     )  # fmt: skip
     add_engine_arguments(run, "override run.engine (default distributed)")
+    run.add_argument(
+        "--live", nargs="?", const=0, type=int, metavar="PORT",
+        help="serve the run to Foxglove (WebSocket, 127.0.0.1; default: any free port); needs shoal[viz]",
+    )  # fmt: skip
     run.set_defaults(func=cmd_run)
     exp = sub.add_parser("export", help="write the recorded telemetry of a run for other tools")
     exp.add_argument("run_dir", type=Path)

@@ -56,6 +56,7 @@ from coordinator.engines.options import EngineOptions
 from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed
 from coordinator.recording.header import run_header
+from coordinator.recording.live import open_live
 from coordinator.recording.run_record import RunRecord, record_path
 from coordinator.recording.runlog import read_log
 from coordinator.scenario.spec import Scenario
@@ -255,6 +256,12 @@ class _Launch:
         """Start the recorder and the vehicles, run the lockstep loop, stop everyone; returns the
         loop's outcome and what the coordinator refused."""
         bus = ZenohTransport(session)
+        names = [v.name for v in self.sc.vehicles]
+        view = (
+            None
+            if opts.live is None
+            else open_live(opts.live, self.run_id, self.creds.key, names, self.sc.run.rate, bus)
+        )
         plane = ControlPlane(bus, self.run_id, self.creds.key)
         members = Processes(children)
         prepare_kernels()  # compile the vehicles' kernels once, into the disk cache they load them from
@@ -288,6 +295,8 @@ class _Launch:
             if not ok:
                 plane.abort("coordinator stopping")
             plane.close()
+            if view is not None:
+                view.close()
             bus.close()
 
     def _start(self, plane: ControlPlane, children: list[Child], members: Processes) -> None:

@@ -29,6 +29,7 @@ from coordinator.engines.lockstep import ControlPlane, Supervision
 from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunResult
 from coordinator.recording.header import run_header
+from coordinator.recording.live import open_live
 from coordinator.recording.recorder import Recorder
 from coordinator.recording.run_record import RunRecord, record_path
 from coordinator.recording.runlog import LogWriter, parse_log, read_log
@@ -106,10 +107,12 @@ def run_formation(
     progress: Progress | None = None,
     log_path: Path | None = None,
     policy: Supervision | None = None,
+    live: int | None = None,
 ) -> FormationResult:
     """Run every vehicle of ``sc`` in this process; the run log goes to ``log_path`` (which must not
     exist; ``run.json`` beside it, ``coordinator.recording.run_record``) or stays in memory.
-    ``policy``: supervision (default: the scenario's loss policy)."""
+    ``policy``: supervision (default: the scenario's loss policy); ``live``: serve the run to Foxglove
+    on this port of 127.0.0.1 (``coordinator.recording.live``)."""
     run_id, key = secrets.token_hex(6), auth.new_key()
     header = run_header(sc, observer, run_id, "inprocess")
     stream: IO[bytes] = BytesIO() if log_path is None else open(log_path, "xb")  # noqa: SIM115 — closed below
@@ -117,10 +120,16 @@ def run_formation(
     record = None if log_path is None else RunRecord(record_path(log_path), started)
     bus = MemoryTransport()
     status = "failed"
+    view = None
     try:
         writer = LogWriter(stream, header, json.dumps(header, indent=2).encode(), run_id)
         recorder = Recorder(writer, run_id, key)
         recorder.listen(bus, recorder.handle)
+        view = (
+            None
+            if live is None
+            else open_live(live, run_id, key, [v.name for v in sc.vehicles], sc.run.rate, bus)
+        )
         plane = ControlPlane(bus, run_id, key)
         services = [
             VehicleService(s.runtime(), s.index, run_id, bus, key) for s in vehicle_setups(sc, observer)
@@ -141,6 +150,8 @@ def run_formation(
             writer.finish("stop" if status == "ok" else "abort", recorder.stop[1] if recorder.stop else "")
         data = stream.getvalue() if isinstance(stream, BytesIO) else b""
     finally:
+        if view is not None:
+            view.close()
         bus.close()
         stream.close()
         if record is not None:

@@ -27,13 +27,15 @@ class EngineOptions:
     """``engine``: distributed (one OS process per vehicle over Zenoh) or inprocess; for distributed
     runs an external router (``connect``) and the clock: ``lockstep`` (deterministic) or
     ``realtime`` at ``speed``× (grants paced to the wall clock); for both, how long a vehicle may
-    take to ack a window before it counts as hung (``hang_timeout``, s)."""
+    take to ack a window before it counts as hung (``hang_timeout``, s), and whether to serve the run
+    live to Foxglove (``live``: a port of 127.0.0.1, 0 for any free one)."""
 
     engine: str = "distributed"
     connect: str | None = None
     clock: str = "lockstep"
     speed: float = 1.0
     hang_timeout: float = HANG_TIMEOUT_S
+    live: int | None = None  # serve the run to Foxglove on this port of 127.0.0.1 (0: any free one)
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
@@ -46,6 +48,8 @@ class EngineOptions:
             raise ValueError(
                 f"--hang-timeout must be a finite number of seconds > 0, got {self.hang_timeout}"
             )
+        if self.live is not None and not 0 <= self.live <= 65535:
+            raise ValueError(f"--live: a TCP port from 0 (any free one) to 65535, got {self.live}")
         if self.engine == "inprocess" and (self.connect or self.clock != "lockstep"):
             raise ValueError("--connect and --clock realtime need the distributed engine")
 
@@ -68,7 +72,7 @@ def run_engine(
         from coordinator.engines.inprocess import run_formation
 
         log = None if run_dir is None else run_dir / f"{log_name}.mcap"
-        return run_formation(sc, observer, progress, log, policy)
+        return run_formation(sc, observer, progress, log, policy, opts.live)
     if run_dir is None:
         raise ValueError("the distributed engine needs a run directory")
     from coordinator.engines.distributed import run_distributed

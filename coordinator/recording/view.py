@@ -163,7 +163,7 @@ def _signals(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None
         cid = view.channel(f"/{name}/signals", "shoal.Signals", signals_schema(fields))
         columns = np.stack([np.asarray(tr[f], np.float64) for f in fields], axis=1)
         finite = np.all(np.isfinite(columns), axis=1, keepdims=False).reshape(-1)
-        template = "{" + ",".join(f'"{f}":%r' for f in fields) + "}"  # %r: the shortest exact decimal
+        template = signal_template(fields)
         for row, ok in zip(columns.tolist(), finite.tolist(), strict=True):
             if ok:
                 view.put(cid, _ns(row[0]), (template % tuple(row)).encode())
@@ -174,20 +174,33 @@ def _signals(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None
 
 def _transforms(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None:
     cid = view.channel("/tf", "foxglove.FrameTransform", SCHEMAS["foxglove.FrameTransform"])
-    half_turn_x = {"x": 1.0, "y": 0.0, "z": 0.0, "w": 0.0}  # NED's down is the world's -z
-    view.put(cid, 0, {"timestamp": _stamp(0), "parent_frame_id": "world", "child_frame_id": "ned",
-                      "translation": _point(0.0, 0.0, 0.0), "rotation": half_turn_x})  # fmt: skip
+    view.put(cid, 0, world_to_ned())
     lead_t = np.asarray(next(iter(trajs.values()))["t"], np.float64)
     for k in _every(lead_t, TF_HZ):
         for name, tr in trajs.items():
-            if k >= len(tr["t"]):
-                continue
-            ns = _ns(float(tr["t"][k]))
-            view.put(cid, ns, {
-                "timestamp": _stamp(ns), "parent_frame_id": "ned", "child_frame_id": name,
-                "translation": _point(float(tr["x"][k]), float(tr["y"][k]), float(tr["z"][k])),
-                "rotation": _attitude(float(tr["theta"][k]), float(tr["psi"][k])),
-            })  # fmt: skip
+            if k < len(tr["t"]):
+                ns = _ns(float(tr["t"][k]))
+                view.put(cid, ns, pose(name, ns, *(float(tr[c][k]) for c in ("x", "y", "z", "theta", "psi"))))
+
+
+def world_to_ned() -> dict[str, Any]:
+    """The ``foxglove.FrameTransform`` ``world`` → ``ned``: a half turn about north, so that NED's
+    down is the z-up world's −z."""
+    half_turn_x = {"x": 1.0, "y": 0.0, "z": 0.0, "w": 0.0}
+    return {"timestamp": _stamp(0), "parent_frame_id": "world", "child_frame_id": "ned",
+            "translation": _point(0.0, 0.0, 0.0), "rotation": half_turn_x}  # fmt: skip
+
+
+def pose(name: str, ns: int, x: float, y: float, z: float, theta: float, psi: float) -> dict[str, Any]:
+    """The ``foxglove.FrameTransform`` ``ned`` → ``name`` at ``ns``: position and attitude (roll 0)."""
+    return {"timestamp": _stamp(ns), "parent_frame_id": "ned", "child_frame_id": name,
+            "translation": _point(x, y, z), "rotation": _attitude(theta, psi)}  # fmt: skip
+
+
+def signal_template(fields: Sequence[str]) -> str:
+    """``template % tuple(row)``: one JSON object per recorded row, with the shortest exact decimal
+    of every float (``%r``); only for rows of finite values (JSON has no inf or nan)."""
+    return "{" + ",".join(f'"{f}":%r' for f in fields) + "}"
 
 
 def _every(t: np.ndarray, hz: float) -> list[int]:
@@ -245,12 +258,27 @@ def _events(view: _View, events: Mapping[str, np.ndarray], names: Sequence[str],
         for src, seq, t_sent, step, outcome, delay in np.asarray(ev).reshape(-1, 6).tolist():
             rows.append((int(step), dst, int(src), int(seq), t_sent, int(outcome), delay))
     rows.sort(key=lambda r: r[0])
-    for step, dst, src, seq, t_sent, outcome, delay in rows:
-        ns = step * 1_000_000_000 // rate
-        link = f"{names[src] if src < len(names) else src} -> {dst}"
-        what = OUTCOMES[outcome] if 0 <= outcome < len(OUTCOMES) else f"outcome {outcome}"
-        text = f"{link}: message {seq} sent at t = {t_sent:.3f} s {what}"
-        if outcome == 0:
-            text += f" after {delay:.3f} s"
-        view.put(cid, ns, {"timestamp": _stamp(ns), "level": INFO if outcome <= 1 else WARNING,
-                           "message": text, "name": f"channel {link}", "file": "", "line": 0})  # fmt: skip
+    for row in rows:
+        view.put(cid, *event_log(*row, names, rate))
+
+
+def event_log(
+    step: int,
+    dst: str,
+    src: int,
+    seq: int,
+    t_sent: float,
+    outcome: int,
+    delay: float,
+    names: Sequence[str],
+    rate: int,
+) -> tuple[int, dict[str, Any]]:
+    """(time in ns, ``foxglove.Log``) of one channel decision of receiver ``dst`` at ``step``."""
+    ns = step * 1_000_000_000 // rate
+    link = f"{names[src] if 0 <= src < len(names) else src} -> {dst}"
+    what = OUTCOMES[outcome] if 0 <= outcome < len(OUTCOMES) else f"outcome {outcome}"
+    text = f"{link}: message {seq} sent at t = {t_sent:.3f} s {what}"
+    if outcome == 0:
+        text += f" after {delay:.3f} s"
+    return ns, {"timestamp": _stamp(ns), "level": INFO if outcome <= 1 else WARNING, "message": text,
+                "name": f"channel {link}", "file": "", "line": 0}  # fmt: skip
