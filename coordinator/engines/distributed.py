@@ -57,7 +57,7 @@ from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed
 from coordinator.recording.header import run_header
 from coordinator.recording.live import open_live
-from coordinator.recording.run_record import RunRecord, record_path
+from coordinator.recording.run_record import RunRecord, completed_status, record_path
 from coordinator.recording.runlog import read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import vehicle_setups
@@ -205,6 +205,9 @@ def run_distributed(
     except KeyboardInterrupt:
         status = "interrupted"
         raise
+    except RunFailed as exc:
+        record.data["why"] = str(exc)
+        raise
     finally:
         _stop_children(children)
         shutil.rmtree(secret_dir, ignore_errors=True)
@@ -213,7 +216,11 @@ def run_distributed(
         )
         record.data.setdefault("start", t_start)
         record.write()
-    return read_back(sc, observer, read_log(log_path), outcome, rejected)
+    result = read_back(sc, observer, read_log(log_path), outcome, rejected)
+    record.data.update({"status": completed_status(len(result.lost), len(result.errors)),
+                        "errors": list(result.errors)})  # fmt: skip
+    record.write()
+    return result
 
 
 def _session_config(connect: str | None, secret_dir: Path) -> tuple[Credentials, zenoh.Config]:

@@ -27,11 +27,11 @@ from channel.transport import MemoryTransport
 from coordinator.engines.clock import Lockstep
 from coordinator.engines.lockstep import ControlPlane, Supervision
 from coordinator.engines.readback import read_back
-from coordinator.engines.results import FormationResult, Progress, RunResult
+from coordinator.engines.results import FormationResult, Progress, RunFailed, RunResult
 from coordinator.recording.header import run_header
 from coordinator.recording.live import open_live
 from coordinator.recording.recorder import Recorder
-from coordinator.recording.run_record import RunRecord, record_path
+from coordinator.recording.run_record import RunRecord, completed_status, record_path
 from coordinator.recording.runlog import LogWriter, parse_log, read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import initial_state, make_agent_config, vehicle_setups
@@ -144,6 +144,10 @@ def run_formation(
         except KeyboardInterrupt:
             status = "interrupted"
             raise
+        except RunFailed as exc:
+            if record is not None:
+                record.data["why"] = str(exc)
+            raise
         finally:
             if status != "ok":
                 plane.abort("coordinator stopping")
@@ -161,4 +165,9 @@ def run_formation(
                                     "rejected": plane.verifier.counts()})  # fmt: skip
             record.write()
     log = read_log(log_path) if log_path is not None else parse_log(data, Path("<in-memory run log>"))
-    return read_back(sc, observer, log, outcome, plane.verifier.counts())
+    result = read_back(sc, observer, log, outcome, plane.verifier.counts())
+    if record is not None:
+        record.data.update({"status": completed_status(len(result.lost), len(result.errors)),
+                            "errors": list(result.errors)})  # fmt: skip
+        record.write()
+    return result

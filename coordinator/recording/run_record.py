@@ -1,9 +1,11 @@
 """``run.json``: what a run was and how it ended, next to its log, for both engines.
 
-It holds the run id, the engine, start and end (Unix s), the status (``running``, ``ok``,
-``failed``, ``interrupted``), the vehicles lost (``Loss.as_dict``), the wall time of the lockstep
-windows (``wall_s``) and what the coordinator refused (``rejected``); a distributed run adds its
-router, clock, processes and start-up time. It is written whole each time (a temporary file
+It holds the run id, the engine, start and end (Unix s), the status (``STATUSES``), why a run
+failed (``why``), the vehicles lost (``Loss.as_dict``), what the read-back found wrong
+(``errors``), the wall time of the lockstep windows (``wall_s``) and what the coordinator refused
+(``rejected``); a distributed run adds its router, clock, processes and start-up time. How each
+way a run can end shows in ``run.json``, the exit status and ``metrics.json`` is tabled in
+docs/outputs.md §5. It is written whole each time (a temporary file
 renamed over it), so a reader never sees half of it.
 """
 
@@ -13,6 +15,18 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+#: running (not ended yet, or killed), ok (every vehicle to the end, nothing wrong), lost (it ran
+#: to the end without a vehicle or more), errors (the read-back found the log short of what was
+#: acked), failed (stopped early: abort, every vehicle lost, the recorder lost), interrupted (Ctrl-C
+#: or SIGTERM). A completed run is one of ok, lost, errors: it has a result to analyse.
+STATUSES = ("running", "ok", "lost", "errors", "failed", "interrupted")
+COMPLETED = ("ok", "lost", "errors")
+
+
+def completed_status(lost: int, errors: int) -> str:
+    """The status of a run that reached its end with ``lost`` vehicles lost and ``errors`` problems."""
+    return "errors" if errors else "lost" if lost else "ok"
 
 
 def record_path(log_path: Path) -> Path:

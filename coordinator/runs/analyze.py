@@ -24,7 +24,7 @@ from coordinator.engines.results import FormationResult, Loss
 from coordinator.errors import ScenarioError
 from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
-from coordinator.recording.run_record import read_record, record_path
+from coordinator.recording.run_record import COMPLETED, read_record, record_path
 from coordinator.recording.runlog import RunLog, read_log
 from coordinator.runs.formation import analyse_formation
 from coordinator.runs.observers import analyse_observers, observer_result
@@ -80,7 +80,7 @@ def recorded_result(log_path: Path) -> tuple[Scenario, str, FormationResult]:
         sc = from_dict(tomllib.loads(log.header["scenario_toml"]), f"{log_path.name}: scenario_toml")
     except (ValueError, KeyError, tomllib.TOMLDecodeError) as exc:
         raise ScenarioError(f"{log_path}: cannot analyse this run: {exc}") from None
-    if record.get("status") != "ok":
+    if record.get("status") not in COMPLETED:
         raise ScenarioError(
             f"{log_path}: the run did not complete (status {record.get('status')!r}); nothing to analyse"
         )

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from coordinator.errors import ScenarioError
-from coordinator.recording.run_record import read_record, record_path
+from coordinator.recording.run_record import COMPLETED, read_record, record_path
 from coordinator.recording.runlog import RunLog, read_log, run_logs
 
 
@@ -77,7 +77,7 @@ def _span(log: RunLog, vehicles: list[str]) -> list[str]:
 
 def _errors(path: Path, record: dict[str, object]) -> list[str]:
     """What the read-back of a completed run finds wrong (nothing to check for one that failed)."""
-    if record.get("status") != "ok":
+    if record.get("status") not in COMPLETED:
         return []
     from coordinator.runs.analyze import recorded_result
 
