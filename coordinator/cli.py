@@ -66,6 +66,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ScenarioError("--compare: speed-law variants need a formation scenario (more than one vehicle)")
     else:
         runs = observer_runs(sc)
+    if not args.allow_large:
+        from coordinator.scenario.size import check, estimate
+
+        check(sc, estimate(sc, opts.engine, len(runs)), args.output or Path("runs"))
     if opts.live is not None:
         if len(runs) > 1:
             raise ScenarioError(f"--live shows one run, this command makes {len(runs)}: {list(runs)}; "
@@ -276,6 +280,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--live", nargs="?", const=0, type=int, metavar="PORT",
         help="serve the run to Foxglove (WebSocket, 127.0.0.1; default: any free port); needs shoal[viz]",
+    )  # fmt: skip
+    run.add_argument(
+        "--allow-large", action="store_true",
+        help="run even what is estimated beyond this machine's memory, disk or a day of wall time",
     )  # fmt: skip
     run.set_defaults(func=cmd_run)
     exp = sub.add_parser("export", help="write the recorded telemetry of a run for other tools")

@@ -37,6 +37,9 @@ _ALLOWED_NODES = (
     ast.USub, ast.UAdd, ast.Constant, ast.Name, ast.Load, ast.Call,
 )  # fmt: skip
 
+MAX_CHARS = 1000  # an expression longer than this is refused: scenarios spell out physics, not data
+MAX_DEPTH = 40  # levels of the syntax tree (Python's parser itself fails near 200)
+
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
 
@@ -46,10 +49,16 @@ def check_expression(text: str, where: str) -> ast.Expression:
 
     Raises ``ValueError`` naming ``where`` and the offending part.
     """
+    if len(text) > MAX_CHARS:
+        raise ValueError(f"{where}: an expression must be at most {MAX_CHARS} characters, got {len(text)}")
     try:
         tree = ast.parse(text.strip() or "0", mode="eval")
     except SyntaxError as exc:
         raise ValueError(f"{where}: not an expression of t: {text!r} ({exc.msg})") from None
+    except (RecursionError, MemoryError):  # nesting the parser itself cannot hold
+        raise ValueError(f"{where}: an expression must nest at most {MAX_DEPTH} levels deep") from None
+    if (depth := _depth(tree)) > MAX_DEPTH:
+        raise ValueError(f"{where}: an expression must nest at most {MAX_DEPTH} levels deep, got {depth}")
     for node in ast.walk(tree):
         if not isinstance(node, _ALLOWED_NODES):
             raise ValueError(f"{where}: {type(node).__name__} not allowed in {text!r}")
@@ -75,6 +84,16 @@ def check_expression(text: str, where: str) -> ast.Expression:
         if isinstance(node, ast.Name) and node.id in FUNCTIONS and not _is_callee(tree, node):
             raise ValueError(f"{where}: {node.id} must be called, as {node.id}(...), in {text!r}")
     return tree
+
+
+def _depth(tree: ast.AST) -> int:
+    """The depth of the syntax tree, counted without recursion (a deep tree must not overflow us)."""
+    deepest, todo = 0, [(tree, 1)]
+    while todo:
+        node, d = todo.pop()
+        deepest = max(deepest, d)
+        todo += [(child, d + 1) for child in ast.iter_child_nodes(node)]
+    return deepest
 
 
 def _is_callee(tree: ast.Expression, name: ast.Name) -> bool:

@@ -1,0 +1,78 @@
+"""Property tests of disturbance expressions as a scenario gives them: whatever the text, loading
+the scenario either succeeds or refuses it with a one-line ``ScenarioError``, quickly, and an
+accepted expression evaluates in the compiled program exactly as Python evaluates it on floats."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+hypothesis = pytest.importorskip("hypothesis")
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from coordinator.errors import ScenarioError  # noqa: E402
+from coordinator.scenario.builtin import resolve_scenario_path  # noqa: E402
+from coordinator.scenario.spec import load  # noqa: E402
+from vehicle.expressions import compile_expression, evaluate  # noqa: E402
+
+CASE1 = resolve_scenario_path("case1")
+FUNCS = ("sin", "cos", "tan", "exp", "sqrt", "tanh", "abs")
+LEAVES = st.one_of(
+    st.just("t"), st.just("pi"),
+    st.floats(min_value=-1e3, max_value=1e3, allow_nan=False).map(repr),
+    st.integers(min_value=-50, max_value=50).map(str),
+)  # fmt: skip
+
+
+def _tree(children: st.SearchStrategy[str]) -> st.SearchStrategy[str]:
+    binary = st.tuples(children, st.sampled_from(["+", "-", "*", "/", "**"]), children).map(
+        lambda x: f"({x[0]} {x[1]} {x[2]})"
+    )
+    call = st.tuples(st.sampled_from(FUNCS), children).map(lambda x: f"{x[0]}({x[1]})")
+    unary = children.map(lambda x: f"-({x})")
+    return st.one_of(binary, call, unary)
+
+
+EXPRESSIONS = st.recursive(LEAVES, _tree, max_leaves=40)
+FLOAT_LEAVES = st.one_of(
+    st.just("t"), st.just("pi"), st.floats(min_value=-1e3, max_value=1e3, allow_nan=False).map(repr)
+)  # fmt: skip
+FLOAT_EXPRESSIONS = st.recursive(FLOAT_LEAVES, _tree, max_leaves=40)  # Python evaluates these on floats
+NOISE = st.text(alphabet="t()+-*/.,0123456789eEsincoxpqrabh _[]{}'\"\\=;:", max_size=80)
+
+
+def _load(expr: str) -> None:
+    quoted = expr.replace("\\", "\\\\").replace("'", "\\'")
+    load(CASE1, [f"disturbance.1.tau_q='{quoted}'", "run.duration=60"])
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.one_of(EXPRESSIONS, NOISE))
+def test_any_expression_is_accepted_or_refused_in_one_line_quickly(expr: str) -> None:
+    t0 = time.perf_counter()
+    try:
+        _load(expr)
+    except ScenarioError as exc:
+        line = str(exc)
+        assert "\n" not in line and line.startswith("case1.toml: ") or line.startswith("--set"), line
+    assert time.perf_counter() - t0 < 5.0  # a refusal or an acceptance, never a long computation
+
+
+@settings(max_examples=150, deadline=None)
+@given(FLOAT_EXPRESSIONS, st.floats(min_value=0.0, max_value=300.0))
+def test_the_compiled_program_gives_what_python_gives_on_floats(expr: str, t: float) -> None:
+    code, consts, depth = compile_expression(expr, "x")
+    env = {f: getattr(math, f) for f in FUNCS if f != "abs"} | {"abs": abs, "pi": math.pi, "t": float(t)}
+    try:
+        want = eval(expr, {"__builtins__": {}}, env)  # noqa: S307 (generated arithmetic only)
+    except (ArithmeticError, ValueError):  # the program gives inf or nan where Python raises
+        return
+    if isinstance(want, complex):  # a negative base to a fractional power: the program gives nan
+        return
+    program = np.array(code, dtype=np.int64).reshape(-1, 2)
+    got = evaluate(program, np.array(consts, dtype=np.float64), 0, len(program), t, np.empty(max(depth, 1)))
+    assert got == want or (math.isnan(got) and math.isnan(want)), (expr, t, got, want)
