@@ -25,10 +25,10 @@ import numpy as np
 from coordinator.engines.options import EngineOptions, run_many
 from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, Loss
-from coordinator.errors import AnalysisInterrupted
 from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.recording.view import write_view
+from coordinator.runs.phases import run_then_analyse
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario, ScenarioError
 from vehicle.formation import FormationGains
@@ -141,14 +141,12 @@ def run_formation_variants(
 ) -> dict[str, Any]:
     """Run the variants, then ``analyse_formation``; returns a short summary. ``style``: how the
     figures are written (default PNG)."""
-    opts = opts or EngineOptions(engine=sc.run.engine)
+    o = opts or EngineOptions(engine=sc.run.engine)
     variants = scenario_variants(sc, compare)
-    with FigureWorkers(style=style) as workers:  # started now: their matplotlib import overlaps the runs
-        results = run_variants(variants, run_dir, opts, progress)
-        try:
-            return analyse_formation(sc, results, run_dir, opts.engine, workers, say)
-        except KeyboardInterrupt:
-            raise AnalysisInterrupted(str(run_dir)) from None
+    return run_then_analyse(
+        run_dir, style, lambda: run_variants(variants, run_dir, o, progress),
+        lambda results, workers: analyse_formation(sc, results, run_dir, o.engine, workers, say),
+    )  # fmt: skip
 
 
 def analyse_formation(

@@ -16,11 +16,11 @@ import numpy as np
 from coordinator.engines.options import EngineOptions, run_many
 from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, RunFailed, RunResult
-from coordinator.errors import AnalysisInterrupted
 from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.recording.view import write_view
 from coordinator.reports import observers as analysis
+from coordinator.runs.phases import run_then_analyse
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario
 from vehicle.runtime import FIELDS
@@ -65,13 +65,11 @@ def run_observer_comparison(
 ) -> dict[str, Any]:
     """Run, save, analyse and plot; returns a short summary (also in metrics.json). ``style``: how
     the figures are written (default PNG)."""
-    opts = opts or EngineOptions(engine=sc.run.engine)
-    with FigureWorkers(style=style) as workers:  # started now: their matplotlib import overlaps the runs
-        results = run_observers(sc, run_dir, opts, progress)
-        try:
-            return analyse_observers(sc, results, run_dir, opts.engine, workers, say)
-        except KeyboardInterrupt:
-            raise AnalysisInterrupted(str(run_dir)) from None
+    o = opts or EngineOptions(engine=sc.run.engine)
+    return run_then_analyse(
+        run_dir, style, lambda: run_observers(sc, run_dir, o, progress),
+        lambda results, workers: analyse_observers(sc, results, run_dir, o.engine, workers, say),
+    )  # fmt: skip
 
 
 def analyse_observers(
