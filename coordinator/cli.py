@@ -251,8 +251,9 @@ def engine_options(args: argparse.Namespace, engine: str) -> EngineOptions:
 
     try:
         return EngineOptions(
-            engine, args.connect, args.clock, args.speed, args.hang_timeout, getattr(args, "live", None)
-        )
+            engine, args.connect, args.clock, args.speed, args.hang_timeout, getattr(args, "live", None),
+            getattr(args, "quiet", False),
+        )  # fmt: skip
     except ValueError as exc:
         raise ScenarioError(f"shoal {args.command}: {exc}") from None
 

@@ -199,7 +199,7 @@ def run_distributed(
         shutil.rmtree(secret_dir, ignore_errors=True)  # read at open: gone before any child starts
         with session:
             locator = opts.connect or listen_locators(session)[0]
-            launch = _Launch(sc, observer, run_id, run_dir, log_path, header_path, locator, creds)
+            launch = _Launch(sc, observer, run_id, run_dir, log_path, header_path, locator, creds, opts.quiet)
             outcome, rejected = launch.drive(session, record, children, progress, opts)
             status = "ok"
     except KeyboardInterrupt:
@@ -251,6 +251,11 @@ class _Launch:
     header_path: Path
     locator: str
     creds: Credentials
+    quiet: bool = False
+
+    def say(self, line: str) -> None:
+        if not self.quiet:
+            print(line, file=sys.stderr, flush=True)
 
     def drive(
         self,
@@ -317,6 +322,10 @@ class _Launch:
              "--run-id", run_id, "--out", str(self.log_path), "--header", str(self.header_path)],
             "recorder", -1, f"{stem}-recorder", log_dir, env,
         ))  # fmt: skip
+        t0 = time.perf_counter()
+        self.say(
+            f"shoal: starting the recorder and {len(self.sc.vehicles)} vehicle processes on {self.locator}"
+        )
         plane.await_presence({keys.alive(run_id, "recorder")}, members.check_started)
         setup_dir = self.run_dir / "vehicles"
         setup_dir.mkdir(mode=0o700, exist_ok=True)
@@ -332,6 +341,8 @@ class _Launch:
             ))  # fmt: skip
         want = {keys.alive(run_id, "auv", i) for i in range(len(self.sc.vehicles))}
         plane.await_presence(want, members.check_started)
+        ready = time.perf_counter() - t0
+        self.say(f"shoal: every process ready after {ready:.1f} s; the run log is {self.log_path}")
 
 
 def _stopped_reason(c: Child) -> str:

@@ -36,6 +36,7 @@ class EngineOptions:
     speed: float = 1.0
     hang_timeout: float = HANG_TIMEOUT_S
     live: int | None = None  # serve the run to Foxglove on this port of 127.0.0.1 (0: any free one)
+    quiet: bool = False  # no status lines from the engine (warnings and errors still)
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:

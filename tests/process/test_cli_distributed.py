@@ -27,6 +27,10 @@ def test_distributed_run_writes_everything_and_exports_csv(tmp_path: Path) -> No
     out = tmp_path / "run"
     res = shoal("run", "case2", "--set", "run.duration=2", "-o", str(out))
     assert res.returncode == 0, res.stderr
+    said = [line for line in res.stderr.splitlines() if line.startswith("shoal: ")]  # no dead air
+    assert said[1].startswith("shoal: starting the recorder and 3 vehicle processes on tcp/127.0.0.1:")
+    assert said[2].startswith("shoal: every process ready after ") and said[2].endswith(f"{out}/run.mcap")
+    assert said[-1] == f"shoal: wrote 7 figures into {out}/figures and view.mcap for Foxglove"
     metrics = json.loads((out / "metrics.json").read_text())
     m = metrics["variants"]["B-tanh"]
     assert m["engine"] == "distributed" and m["errors"] == []
