@@ -39,7 +39,7 @@ def _shoal_children() -> set[int]:
         if (
             state != "Z"
             and mark in env
-            and (b"coordinator.cli vehicle" in cmd or b"coordinator.recording.recorder" in cmd)
+            and (b"-m vehicle " in cmd or b"-m coordinator.recording.recorder " in cmd)
         ):
             found.add(int(d.name))
     return found
