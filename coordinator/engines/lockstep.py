@@ -201,8 +201,8 @@ class _Windows:
         plane, policy, rate = self.plane, self.policy, self.sc.run.rate
         grant = wire.Grant(w, k0, k1, tuple(self.frontier))
         got: dict[int, wire.Ack] = {}
-        sent_at = granted_at = time.monotonic()
-        plane.publish(keys.clock(plane.run_id), grant)
+        plane.publish(keys.clock(plane.run_id), grant)  # on the in-memory bus: every vehicle has served it
+        sent_at = granted_at = time.monotonic()  # so the hang timeout counts from the grant's delivery
         while any(i not in got and i not in self.lost for i in range(self.n)):
             ev = plane.next_event(POLL_S)
             late = time.monotonic() - granted_at > policy.hang_timeout
