@@ -17,7 +17,7 @@ from __future__ import annotations
 import heapq
 import math
 from dataclasses import dataclass, field, replace
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 from channel import links
 from channel.wire import PathParam, WireError, decode, decode_position, encode
@@ -363,6 +363,57 @@ class Inbox:
                 if before.get(src) is not m:
                     out.append((k, src, m.t, m.s))
         return out
+
+    def snapshot(self, frontier: tuple[int, ...]) -> dict[str, Any]:
+        """The inbox's whole state as plain data (for a checkpoint), as of the grant whose
+        ``frontier`` it is about to serve: the messages held raw are those of the frontier only (what
+        arrived early, sent inside the granted window or later, is sent again by a resumed run), and
+        the receive counts are the frontier's. Every random stream and link state is included.
+        The channel decisions of the last window must have been drained."""
+        if self._events:
+            raise RuntimeError("snapshot with undrained channel events")
+        raw = [r for r in self._raw if r.src < len(frontier) and r.seq < frontier[r.src]]
+        got = {j: n for j, n in enumerate(frontier) if j != self.dst and n}
+        st = self.stats
+        return {
+            "latest": [[src, k.seq, k.t, k.s] for src, k in self.latest.items()],
+            "stats": [sum(got.values()), [[j, n] for j, n in got.items()], st.delivered, st.superseded,
+                      st.dropped, st.invalid, st.wrong_sender, st.last_error],
+            "raw": [[r.sent_step, r.src, r.seq, r.msg.t, r.msg.s, r.size,
+                     None if r.position is None else list(r.position)] for r in raw],
+            "pending": [[p.step, p.src, p.seq, p.order, p.msg.t, p.msg.s, p.delay] for p in self._pending],
+            "order": self._order,
+            "rngs": [[src, *links.rng_state(rng)] for src, rng in self._rngs.items()],  # type: ignore[arg-type]
+            "links": [[src, s.markov] for src, s in self._states.items()],
+        }  # fmt: skip
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        """Take the state of ``snapshot`` (of an inbox of the same receiver, channel and seed)."""
+        self.latest = {int(src): _Known(int(seq), float(t), float(s)) for src, seq, t, s in snap["latest"]}
+        received, got, delivered, superseded, dropped, invalid, wrong, last_error = snap["stats"]
+        self.stats = ChannelStats(
+            int(received), {int(j): int(n) for j, n in got}, int(delivered), int(superseded),
+            int(dropped), int(invalid), int(wrong), str(last_error),
+        )  # fmt: skip
+        self._raw = [
+            _Raw(int(k), int(src), int(seq), PathParam(int(src), int(seq), float(t), float(s)), int(size),
+                 None if pos is None else (float(pos[0]), float(pos[1]), float(pos[2])))
+            for k, src, seq, t, s, size, pos in snap["raw"]
+        ]  # fmt: skip
+        self._pending = [
+            _Pending(int(k), int(src), int(seq), int(order),
+                     PathParam(int(src), int(seq), float(t), float(s)), float(delay))
+            for k, src, seq, order, t, s, delay in snap["pending"]
+        ]  # fmt: skip
+        heapq.heapify(self._pending)  # already a heap; cheap, and it makes sure
+        self._order = int(snap["order"])
+        self._rngs = {}
+        for src, *state in snap["rngs"]:
+            rng = links.link_rng(self.seed, int(src), self.dst)
+            links.set_rng_state(rng, state)
+            self._rngs[int(src)] = rng
+        self._states = {int(src): links.LinkState(m) for src, m in snap["links"]}  # checked by LinkState
+        self._events = []
 
     def drain_events(self) -> list[ChannelEvent]:
         """The channel decisions taken since the last call, in the order they were taken."""

@@ -39,6 +39,11 @@ def events(run_id: str, vehicle: int) -> str:
     return f"{root(run_id)}/auv/{vehicle}/events"
 
 
+def checkpoint(run_id: str, vehicle: int) -> str:
+    """A vehicle's whole state at the start of a window, now and then (``wire.Checkpoint``)."""
+    return f"{root(run_id)}/auv/{vehicle}/checkpoint"
+
+
 def status(run_id: str, vehicle: int) -> str:
     """A vehicle's own failure report (e.g. a non-finite state): Control(cmd="abort", why=…)."""
     return f"{root(run_id)}/auv/{vehicle}/status"

@@ -517,6 +517,29 @@ def draws(rng: np.random.Generator) -> np.ndarray:
     return rng.random(DRAWS_PER_MESSAGE)
 
 
+def rng_state(rng: np.random.Generator) -> list[object]:
+    """The position of a link's stream as plain data: the PCG64 state and increment (128-bit
+    integers, as hex text) and the cached 32-bit half (for checkpoints)."""
+    st = rng.bit_generator.state
+    if st["bit_generator"] != "PCG64":
+        raise ValueError(f"link streams are PCG64, got {st['bit_generator']}")
+    return [
+        f"{st['state']['state']:x}",
+        f"{st['state']['inc']:x}",
+        int(st["has_uint32"]),
+        int(st["uinteger"]),
+    ]
+
+
+def set_rng_state(rng: np.random.Generator, state: list[object]) -> None:
+    """Put ``rng`` where ``rng_state`` found a stream."""
+    s, inc, has, u = state
+    rng.bit_generator.state = {
+        "bit_generator": "PCG64", "state": {"state": int(str(s), 16), "inc": int(str(inc), 16)},
+        "has_uint32": int(has), "uinteger": int(u),  # type: ignore[call-overload]
+    }  # fmt: skip
+
+
 # --------------------------------------------------------------------------------------------------
 # closed forms (docs/channels.md §7)
 

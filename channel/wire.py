@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import msgpack
 
@@ -188,7 +189,19 @@ class Events:
     rows: tuple[tuple[int, int, float, int, int, float], ...]
 
 
-RuntimeMessage = Grant | Ack | Telemetry | Control | Events
+@dataclass(frozen=True, slots=True)
+class Checkpoint:
+    """Vehicle → recorder on ``auv/<i>/checkpoint``: its whole state at the start of window w
+    (step k0), before it runs, as plain data (``vehicle.service.VehicleService.checkpoint``); the
+    state is checked when a run resumes from it, not here."""
+
+    src: int
+    w: int
+    k0: int
+    state: dict[str, Any]
+
+
+RuntimeMessage = Grant | Ack | Telemetry | Control | Events | Checkpoint
 
 
 def _int(obj: dict[str, object], key: str, lo: int = 0, hi: int = MAX_SEQ) -> int:
@@ -216,6 +229,8 @@ def encode_runtime(m: RuntimeMessage) -> bytes:
         }  # fmt: skip
     elif isinstance(m, Events):
         body = {"k": "ev", "dst": m.dst, "w": m.w, "rows": [list(r) for r in m.rows]}
+    elif isinstance(m, Checkpoint):
+        body = {"k": "ckpt", "src": m.src, "w": m.w, "k0": m.k0, "st": m.state}
     else:
         body = {"k": "ctl", "cmd": m.cmd, "why": m.why}
     out: bytes = msgpack.packb({"v": SCHEMA_VERSION, **body}, use_bin_type=True, use_single_float=False)
@@ -228,6 +243,7 @@ _RUNTIME_KEYS = {
     "tel": frozenset({"v", "k", "src", "w", "k0", "k1", "nf", "rows", "tmax", "st", "rej"}),
     "ctl": frozenset({"v", "k", "cmd", "why"}),
     "ev": frozenset({"v", "k", "dst", "w", "rows"}),
+    "ckpt": frozenset({"v", "k", "src", "w", "k0", "st"}),
 }
 
 
@@ -297,6 +313,10 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
                 "ev: rows must be [src, seq, t_sent, step, outcome, delay] (floats t_sent, delay)"
             )
         return Events(_int(obj, "dst", 0, MAX_SENDER + 1), _int(obj, "w"), tuple(tuple(r) for r in rows))
+    if kind == "ckpt":
+        if not isinstance(obj["st"], dict):
+            raise WireError("st: must be a map")
+        return Checkpoint(_int(obj, "src", 0, MAX_SENDER + 1), _int(obj, "w"), _int(obj, "k0"), obj["st"])
     cmd, why = obj["cmd"], obj["why"]
     if cmd not in CONTROL_COMMANDS or not isinstance(why, str):
         raise WireError(

@@ -1,6 +1,7 @@
 """``shoal`` command line: run and validate scenarios.
 
     shoal run SCENARIO [-o RUN_DIR] [--set section.key=value ...]
+    shoal run --resume RUN_DIR
     shoal sweep SWEEP.toml [-o OUT] [-j JOBS] [--engine inprocess|distributed]
     shoal validate SCENARIO [--set ...]
 
@@ -43,6 +44,38 @@ def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
     return out
 
 
+def cmd_resume(args: argparse.Namespace) -> int:
+    """``shoal run --resume RUN_DIR``: finish the interrupted runs of RUN_DIR, then analyse it."""
+    from coordinator.engines.pool import bind
+    from coordinator.engines.results import RunFailed
+    from coordinator.runs.progress import ProgressLine
+    from coordinator.runs.resume import resume_run_dir
+
+    given = [opt for opt, v in (("SCENARIO", args.scenario), ("--set", args.set), ("--compare", args.compare),
+                                ("--live", args.live)) if v is not None]  # fmt: skip
+    if given:
+        raise ScenarioError(f"shoal run --resume: {', '.join(given)} cannot be given: the run directory "
+                            "says what runs")  # fmt: skip
+    run_dir = args.resume
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    try:
+        summary = resume_run_dir(
+            run_dir, lambda engine: engine_options(args, args.engine or engine),
+            lambda name: bind(ProgressLine([name], quiet=args.quiet), name), say_of(args), figure_style(args),
+        )  # fmt: skip
+    except RunFailed as exc:
+        print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"shoal: interrupted; `shoal run --resume {run_dir}` continues it", file=sys.stderr)
+        return 130
+    print(json.dumps(summary, indent=2))
+    if summary.get("errors"):
+        print(f"shoal: the run finished with errors: {summary['errors']}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from coordinator.engines.results import RunFailed
     from coordinator.runs.analyze import add_realtime_figures, write_plan
@@ -53,6 +86,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from coordinator.scenario.provenance import with_provenance
     from coordinator.scenario.spec import load, to_toml
 
+    if args.resume is not None:
+        return cmd_resume(args)
+    if args.scenario is None:
+        raise ScenarioError(
+            "shoal run: give a SCENARIO (a TOML file or a built-in name), or --resume RUN_DIR"
+        )
     overrides = list(args.set or [])
     if args.engine:
         overrides.append(f"run.engine='{args.engine}'")
@@ -100,7 +139,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     except AnalysisInterrupted:
         raise
     except KeyboardInterrupt:
-        print(f"shoal: interrupted; what was recorded so far is in {run_dir}", file=sys.stderr)
+        print(f"shoal: interrupted; what was recorded so far is in {run_dir}; "
+              f"`shoal run --resume {run_dir}` continues it", file=sys.stderr)  # fmt: skip
         return 130
     add_realtime_figures(run_dir, logs)
     print(json.dumps(summary, indent=2))
@@ -228,7 +268,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def add_engine_arguments(p: argparse.ArgumentParser, engine_help: str) -> None:
     """The engine options, the same for every command that runs simulations (``EngineOptions``)."""
-    from coordinator.engines.options import CLOCKS, ENGINES, HANG_TIMEOUT_S
+    from coordinator.engines.options import CHECKPOINT_EVERY_S, CLOCKS, ENGINES, HANG_TIMEOUT_S
 
     p.add_argument("--engine", choices=ENGINES, help=engine_help)
     p.add_argument(
@@ -238,6 +278,11 @@ def add_engine_arguments(p: argparse.ArgumentParser, engine_help: str) -> None:
     p.add_argument(
         "--speed", type=float, default=1.0, help="real-time clock: simulated seconds per wall second"
     )
+    p.add_argument(
+        "--checkpoint-every", type=float, default=CHECKPOINT_EVERY_S, metavar="S",
+        help=f"simulated seconds between the vehicles' checkpoints, which --resume continues from "
+        f"(default {CHECKPOINT_EVERY_S:g}; 0: none)",
+    )  # fmt: skip
     p.add_argument(
         "--hang-timeout", type=float, default=HANG_TIMEOUT_S, metavar="S",
         help=f"a vehicle that has not acked a window S s after its grant is lost as hung "
@@ -252,7 +297,7 @@ def engine_options(args: argparse.Namespace, engine: str) -> EngineOptions:
     try:
         return EngineOptions(
             engine, args.connect, args.clock, args.speed, args.hang_timeout, getattr(args, "live", None),
-            getattr(args, "quiet", False),
+            getattr(args, "quiet", False), args.checkpoint_every,
         )  # fmt: skip
     except ValueError as exc:
         raise ScenarioError(f"shoal {args.command}: {exc}") from None
@@ -266,7 +311,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")
     add_output_arguments(run)
-    run.add_argument("scenario", help="scenario TOML file or built-in name (case1, case2)")
+    run.add_argument("scenario", nargs="?", help="scenario TOML file or built-in name (case1, case2)")
+    run.add_argument(
+        "--resume", type=Path, metavar="RUN_DIR",
+        help="continue the interrupted or killed run in RUN_DIR from its last checkpoint, then analyse it",
+    )  # fmt: skip
     run.add_argument(
         "-o", "--output", type=Path, default=None, help="run directory (default runs/<name>-<time>)"
     )

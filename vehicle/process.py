@@ -61,7 +61,7 @@ def serve(
         cfg = local_config("client", connect=list(connect), user=user, password=password)
         with zenoh.open(cfg) as session:
             bus = ZenohTransport(session)
-            service = VehicleService(setup.runtime(), setup.index, run_id, bus, key, report)
+            service = VehicleService.of(setup, run_id, bus, key, report)
             try:
                 service.open(deliver)
                 while service.exit is None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -77,7 +78,7 @@ STATE_FIELDS = (
     "Gh_u", "Gh_v", "Gh_w", "Gh_q", "Gh_r",
     "int_e_u", "int_e_q", "int_e_r", "phi_hat_u", "phi_hat_q", "phi_hat_r",
     "phase", "s_mid", "next_seq",
-)  # fmt: skip  # the vehicle's state after a window (the SOE memory of the FOSMO is not included)
+)  # fmt: skip  # a summary of the state after a window; VehicleRuntime.snapshot holds all of it
 _STATE_PARTS = (
     "k",
     "x",
@@ -179,6 +180,34 @@ class VehicleRuntime:
         """The current state as floats named by ``STATE_FIELDS`` (sent at every window boundary)."""
         return tuple(float(v) for part in _STATE_PARTS for v in self.state[LAYOUT[part]])
 
+    def snapshot(self, frontier: tuple[int, ...]) -> dict[str, Any]:
+        """Everything the vehicle's future depends on, as plain data, at the start of the window
+        granted with ``frontier`` (before it runs): the member state array (plant, estimators,
+        controller integrals, path phase, the leader message held), the observer's fractional
+        memory (the SOE history modes, docs/fractional.md §4), the running maxima of |τ|, the count
+        of messages sent, and the channel layer (``Inbox.snapshot``: held messages, random streams,
+        link states). ``restore`` of it on a fresh runtime of the same setup continues bit for bit."""
+        return {
+            "z": self.state.astype("<f8").tobytes(), "frac": self.frac.astype("<f8").tobytes(),
+            "frac_shape": list(self.frac.shape), "tmax": [float(v) for v in self.rec.tmax],
+            "sent": self.sent, "inbox": self.inbox.snapshot(frontier),
+        }  # fmt: skip
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        """Continue from ``snapshot``; ``ValueError`` if it was not taken of a vehicle like this one."""
+        z = np.frombuffer(snap["z"], dtype="<f8")
+        frac = np.frombuffer(snap["frac"], dtype="<f8")
+        if z.shape != self.state.shape or list(snap["frac_shape"]) != list(self.frac.shape):
+            raise ValueError(
+                f"{self.who}: the checkpoint holds a state of {z.size} values and a memory of "
+                f"{snap['frac_shape']}, this vehicle has {self.state.size} and {list(self.frac.shape)}"
+            )
+        self.state[:] = z
+        self.frac[:] = frac.reshape(self.frac.shape)
+        self.rec.tmax[:] = [float(v) for v in snap["tmax"]]
+        self.sent = int(snap["sent"])
+        self.inbox.restore(snap["inbox"])
+
     def run(
         self, k0: int, k1: int, send: Sender, frontier: tuple[int, ...] | None = None
     ) -> list[ChannelEvent]:
@@ -259,19 +288,25 @@ class VehicleSetup:
     steps: int
     record_every: int
     name: str
+    checkpoint_steps: int = 0  # a checkpoint at the start of each window holding a multiple of it (0: none)
+    resume: dict[str, Any] | None = None  # the checkpoint to continue from (VehicleService.checkpoint)
 
     @property
     def index(self) -> int:
         return self.member.index
 
     def runtime(self, keep: str = "window") -> VehicleRuntime:
-        """A fresh runtime; ``keep``: the rows of the whole run (``"all"``) or of one window."""
+        """A fresh runtime, or with ``resume`` one restored from that checkpoint; ``keep``: the rows
+        of the whole run (``"all"``) or of one window."""
         inbox = Inbox(
             self.index, self.member.agent.rate, self.channel, dict(enumerate(self.prior)), seed=self.seed
         )
-        return VehicleRuntime(
+        rt = VehicleRuntime(
             self.member, self.x0, self.s0, inbox, self.steps, self.record_every, self.name, keep
         )
+        if self.resume is not None:
+            rt.restore(self.resume["runtime"])
+        return rt
 
 
 def warm_up() -> float:

@@ -33,11 +33,17 @@ import numpy as np
 
 from channel import auth, keys, wire
 from channel.transport import Declared, Sealed, Transport
-from vehicle.runtime import SimulationDiverged, VehicleRuntime
+from vehicle.runtime import SimulationDiverged, VehicleRuntime, VehicleSetup
 
 EXIT_OK, EXIT_LOST_COORDINATOR, EXIT_ABORTED, EXIT_FAILED = 0, 3, 4, 5
 
 Deliver = Callable[[Callable[..., None]], Callable[..., None]]
+
+
+def checkpoint_due(k0: int, k1: int, every: int) -> bool:
+    """Whether window [k0, k1) starts with a checkpoint: it holds a multiple of ``every`` steps > 0
+    (so each multiple is covered by exactly one window, wherever the run started; 0: never)."""
+    return every > 0 and k0 > 0 and -(-k0 // every) * every < k1
 
 
 def sender_of(key: str) -> int | None:
@@ -61,9 +67,12 @@ class VehicleService:
         bus: Transport,
         key: bytes,
         on_failure: Callable[[str], None] | None = None,
+        checkpoint_steps: int = 0,
+        resume: dict[str, Any] | None = None,
     ) -> None:
         self.rt, self.index, self.run_id, self.bus = rt, index, run_id, bus
         self.verifier = auth.Verifier(key)
+        self.checkpoint_steps = checkpoint_steps
         self._out = Sealed(bus, auth.Signer(key))
         self._on_failure = on_failure
         self.exit: int | None = None  # the exit status once the service has ended
@@ -74,6 +83,23 @@ class VehicleService:
         self._next_w = 0
         self._coordinator_seen = False
         self._n_fields = len(rt.rec.fields)
+        if resume is not None:  # rt is restored from it already (VehicleSetup.runtime)
+            self._next_w = int(resume["w"])
+            self.verifier.rejected.update({str(r): int(n) for r, n in resume["rejected"].items()})
+
+    @classmethod
+    def of(
+        cls,
+        setup: VehicleSetup,
+        run_id: str,
+        bus: Transport,
+        key: bytes,
+        on_failure: Callable[[str], None] | None = None,
+    ) -> VehicleService:
+        """The service of the vehicle of ``setup`` (restored from ``setup.resume`` if it has one)."""
+        return cls(
+            setup.runtime(), setup.index, run_id, bus, key, on_failure, setup.checkpoint_steps, setup.resume
+        )
 
     def open(self, deliver: Deliver = lambda f: f) -> None:
         """Subscribe, then declare the liveliness token. Every callback goes through ``deliver``:
@@ -147,9 +173,16 @@ class VehicleService:
         ):
             self._window(self._pending.pop(self._next_w))
 
+    def checkpoint(self, g: wire.Grant) -> dict[str, Any]:
+        """The state from which a resumed run serves grant ``g`` (before it is simulated): the
+        runtime's (``VehicleRuntime.snapshot``), the window and what was refused so far."""
+        return {"w": g.w, "runtime": self.rt.snapshot(g.frontier), "rejected": self.verifier.counts()}
+
     def _window(self, g: wire.Grant) -> None:
         rt, i = self.rt, self.index
         s_key = keys.path_param(self.run_id, i)
+        if checkpoint_due(g.k0, g.k1, self.checkpoint_steps):
+            self._put(keys.checkpoint, wire.Checkpoint(i, g.w, g.k0, self.checkpoint(g)))
 
         def send(m: wire.PathParam, pos: tuple[float, float, float]) -> None:
             self._out.put(s_key, wire.encode(m), wire.encode_position(pos))

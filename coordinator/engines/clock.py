@@ -50,11 +50,12 @@ def lockstep_windows(sc: Scenario) -> list[tuple[int, int]]:
 
 
 class Clock(Protocol):
-    """When the lockstep loop may grant a window: ``start()`` at the first grant, ``wait(k0)``
+    """When the lockstep loop may grant a window: ``start(k)`` at the first grant (of the window
+    starting at step k: 0, or where a run resumes), ``wait(k0)``
     before the grant of the window starting at step k0, ``finish(steps)`` at the end;
     ``figures()`` for run.json (None if there is nothing to report)."""
 
-    def start(self) -> None: ...
+    def start(self, k: int = 0) -> None: ...
 
     def wait(self, k0: int) -> float: ...
 
@@ -66,7 +67,7 @@ class Clock(Protocol):
 class Lockstep:
     """The lockstep clock: a window is granted as soon as the one before it is complete."""
 
-    def start(self) -> None:
+    def start(self, k: int = 0) -> None:
         pass
 
     def wait(self, k0: int) -> float:
@@ -108,8 +109,9 @@ class Pacer:
     warned: bool = False
     _grants: int = field(default=0, repr=False)
 
-    def start(self) -> None:
-        self.wall0 = self.now()
+    def start(self, k: int = 0) -> None:
+        """The schedule starts now at step k (a resumed run is due from where it resumed)."""
+        self.wall0 = self.now() - k / self.rate / self.speed
 
     def due(self, k: int) -> float:
         """The wall-clock time (of ``now``) at which step k is due."""

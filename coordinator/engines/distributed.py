@@ -57,6 +57,7 @@ from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed
 from coordinator.recording.header import run_header
 from coordinator.recording.live import open_live
+from coordinator.recording.resume import Resume, resumed_header
 from coordinator.recording.run_record import RunRecord, completed_status, record_path
 from coordinator.recording.runlog import read_log
 from coordinator.scenario.spec import Scenario
@@ -172,19 +173,26 @@ def run_distributed(
     opts: EngineOptions | None = None,
     log_name: str = "run",
     progress: Progress | None = None,
+    resume: Resume | None = None,
 ) -> FormationResult:
     """Run ``sc`` with one process per vehicle; returns what the recorder logged, read back like
-    every engine's run (``coordinator.engines.readback``). ``opts``: router, clock and hang
-    timeout (default: the embedded router and the lockstep clock)."""
+    every engine's run (``coordinator.engines.readback``). ``opts``: router, clock, hang timeout
+    and checkpoints (default: the embedded router and the lockstep clock); ``resume``: continue
+    that interrupted run."""
     opts = opts or EngineOptions()
-    run_id = secrets.token_hex(6)
+    if resume is None:
+        run_id = secrets.token_hex(6)
+        header = run_header(sc, observer, run_id, "distributed")
+    else:
+        header = resumed_header(resume, "distributed")
+        run_id = str(header["run_id"])
     run_dir.mkdir(parents=True, exist_ok=True)
     header_path = run_dir / f"{log_name}.header.json"
-    header_path.write_text(
-        json.dumps(run_header(sc, observer, run_id, "distributed"), indent=2), encoding="utf-8"
-    )
+    header_path.write_text(json.dumps(header, indent=2), encoding="utf-8")
     log_path = run_dir / f"{log_name}.mcap"
     record = RunRecord(record_path(log_path))
+    if resume is not None:
+        record.data["resumed"] = header["resumed"]
     children: list[Child] = []
     t_start = time.time()
     status = "failed"
@@ -199,7 +207,9 @@ def run_distributed(
         shutil.rmtree(secret_dir, ignore_errors=True)  # read at open: gone before any child starts
         with session:
             locator = opts.connect or listen_locators(session)[0]
-            launch = _Launch(sc, observer, run_id, run_dir, log_path, header_path, locator, creds, opts.quiet)
+            launch = _Launch(
+                sc, observer, run_id, run_dir, log_path, header_path, locator, creds, opts.quiet, resume
+            )
             outcome, rejected = launch.drive(session, record, children, progress, opts)
             status = "ok"
     except KeyboardInterrupt:
@@ -252,6 +262,7 @@ class _Launch:
     locator: str
     creds: Credentials
     quiet: bool = False
+    resume: Resume | None = None
 
     def say(self, line: str) -> None:
         if not self.quiet:
@@ -280,7 +291,7 @@ class _Launch:
         t_launch = time.perf_counter()
         ok = False
         try:
-            self._start(plane, children, members)
+            self._start(plane, children, members, opts.checkpoint_every)
             record.data.update({
                 "run_id": self.run_id, "router": self.locator, "start": time.time(), "clock": opts.clock,
                 "speed": opts.speed, "log": str(self.log_path), "processes": [c.describe() for c in children],
@@ -291,7 +302,8 @@ class _Launch:
                 raise RunFailed("no vehicle subscribed to the clock")
             clock: Clock = Pacer(self.sc.run.rate, opts.speed) if opts.clock == "realtime" else Lockstep()
             policy = Supervision(self.sc.run.on_vehicle_loss, opts.hang_timeout)
-            outcome = plane.run(self.sc, clock, members, policy, progress, str(self.log_path))
+            point = None if self.resume is None else self.resume.point
+            outcome = plane.run(self.sc, clock, members, policy, progress, str(self.log_path), point)
             if (figures := clock.figures()) is not None:
                 record.data["realtime"] = figures
             record.data["startup_to_first_window_s"] = round(outcome.t_first - t_launch, 3)
@@ -311,15 +323,21 @@ class _Launch:
                 view.close()
             bus.close()
 
-    def _start(self, plane: ControlPlane, children: list[Child], members: Processes) -> None:
+    def _start(
+        self, plane: ControlPlane, children: list[Child], members: Processes, checkpoint_every: float
+    ) -> None:
         """The recorder, then (once it is ready) every vehicle with its setup file; returns once
         every one of them has declared its liveliness token."""
         env = {**os.environ, **self.creds.env()}
         env.setdefault("MPLBACKEND", "Agg")
         log_dir, stem, run_id = self.run_dir / "logs", self.log_path.stem, self.run_id
+        point = None if self.resume is None else self.resume.point
+        prefix = [] if self.resume is None or point is None else [
+            "--resume-from", str(self.resume.source), "--resume-window", str(point.window)
+        ]  # fmt: skip
         children.append(_spawn(
             [sys.executable, "-m", "coordinator.recording.recorder", "--connect", self.locator,
-             "--run-id", run_id, "--out", str(self.log_path), "--header", str(self.header_path)],
+             "--run-id", run_id, "--out", str(self.log_path), "--header", str(self.header_path), *prefix],
             "recorder", -1, f"{stem}-recorder", log_dir, env,
         ))  # fmt: skip
         t0 = time.perf_counter()
@@ -329,7 +347,9 @@ class _Launch:
         plane.await_presence({keys.alive(run_id, "recorder")}, members.check_started)
         setup_dir = self.run_dir / "vehicles"
         setup_dir.mkdir(mode=0o700, exist_ok=True)
-        for setup, v in zip(vehicle_setups(self.sc, self.observer), self.sc.vehicles, strict=True):
+        states = None if point is None else point.states
+        setups = vehicle_setups(self.sc, self.observer, checkpoint_every, states)
+        for setup, v in zip(setups, self.sc.vehicles, strict=True):
             path = setup_dir / f"{stem}-{v.name}.setup"
             fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
             with os.fdopen(fd, "wb") as f:

@@ -26,11 +26,13 @@ from channel import auth
 from channel.transport import MemoryTransport
 from coordinator.engines.clock import Lockstep
 from coordinator.engines.lockstep import ControlPlane, Supervision
+from coordinator.engines.options import CHECKPOINT_EVERY_S
 from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed, RunResult
 from coordinator.recording.header import run_header
 from coordinator.recording.live import open_live
 from coordinator.recording.recorder import Recorder
+from coordinator.recording.resume import Resume, copy_prefix, resumed_header
 from coordinator.recording.run_record import RunRecord, completed_status, record_path
 from coordinator.recording.runlog import LogWriter, parse_log, read_log
 from coordinator.scenario.spec import Scenario
@@ -108,21 +110,34 @@ def run_formation(
     log_path: Path | None = None,
     policy: Supervision | None = None,
     live: int | None = None,
+    checkpoint_every: float = CHECKPOINT_EVERY_S,
+    resume: Resume | None = None,
 ) -> FormationResult:
     """Run every vehicle of ``sc`` in this process; the run log goes to ``log_path`` (which must not
     exist; ``run.json`` beside it, ``coordinator.recording.run_record``) or stays in memory.
     ``policy``: supervision (default: the scenario's loss policy); ``live``: serve the run to Foxglove
-    on this port of 127.0.0.1 (``coordinator.recording.live``)."""
-    run_id, key = secrets.token_hex(6), auth.new_key()
-    header = run_header(sc, observer, run_id, "inprocess")
+    on this port of 127.0.0.1 (``coordinator.recording.live``); ``checkpoint_every``: simulated s
+    between the vehicles' checkpoints; ``resume``: continue that interrupted run."""
+    key = auth.new_key()
+    if resume is None:
+        run_id = secrets.token_hex(6)
+        header = run_header(sc, observer, run_id, "inprocess")
+    else:
+        header = resumed_header(resume, "inprocess")
+        run_id = str(header["run_id"])
+    point = None if resume is None else resume.point
     stream: IO[bytes] = BytesIO() if log_path is None else open(log_path, "xb")  # noqa: SIM115 — closed below
     started = {"run_id": run_id, "engine": "inprocess", "start": time.time()}
+    if resume is not None:
+        started["resumed"] = header["resumed"]
     record = None if log_path is None else RunRecord(record_path(log_path), started)
     bus = MemoryTransport()
     status = "failed"
     view = None
     try:
         writer = LogWriter(stream, header, json.dumps(header, indent=2).encode(), run_id)
+        if resume is not None and point is not None:
+            copy_prefix(read_log(resume.source), writer, point)
         recorder = Recorder(writer, run_id, key)
         recorder.listen(bus, recorder.handle)
         view = (
@@ -131,14 +146,16 @@ def run_formation(
             else open_live(live, run_id, key, [v.name for v in sc.vehicles], sc.run.rate, bus)
         )
         plane = ControlPlane(bus, run_id, key)
+        states = None if point is None else point.states
         services = [
-            VehicleService(s.runtime(), s.index, run_id, bus, key) for s in vehicle_setups(sc, observer)
+            VehicleService.of(s, run_id, bus, key)
+            for s in vehicle_setups(sc, observer, checkpoint_every, states)
         ]
         for svc in services:
             svc.open()
         try:
             policy = policy or Supervision(sc.run.on_vehicle_loss)
-            outcome = plane.run(sc, Lockstep(), Hosted(services), policy, progress)
+            outcome = plane.run(sc, Lockstep(), Hosted(services), policy, progress, start=point)
             plane.stop("run complete")
             status = "ok"
         except KeyboardInterrupt:

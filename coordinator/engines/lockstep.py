@@ -35,6 +35,7 @@ from channel.transport import Declared, Sealed, Transport
 from coordinator.engines.clock import Clock, lockstep_windows
 from coordinator.engines.options import HANG_TIMEOUT_S
 from coordinator.engines.results import Loss, Progress, RunFailed
+from coordinator.recording.resume import ResumePoint
 from coordinator.scenario.spec import Scenario
 
 READY_TIMEOUT_S = 60.0
@@ -73,7 +74,7 @@ class Supervision:
 @dataclass(frozen=True)
 class LockstepOutcome:
     """What the loop saw: every vehicle's last ack, the vehicles lost in the order they were lost,
-    when window 0 completed (``time.perf_counter``) and the wall time of the windows (s)."""
+    when its first window completed (``time.perf_counter``) and the wall time of the windows (s)."""
 
     acks: dict[int, wire.Ack]
     lost: tuple[Loss, ...]
@@ -157,18 +158,24 @@ class ControlPlane:
         policy: Supervision,
         progress: Progress | None = None,
         log: str = "",
+        start: ResumePoint | None = None,
     ) -> LockstepOutcome:
         """Grant every window of ``sc`` and collect its acks (module docstring); ``log`` names the
-        run log in the error that ends a run whose recorder was lost."""
+        run log in the error that ends a run whose recorder was lost. ``start``: resume there (its
+        window, frontier and the acks before it) instead of at window 0."""
         loop = _Windows(self, sc, members, policy, log)
+        first = 0
+        if start is not None:
+            first, loop.frontier, loop.last = start.window, list(start.frontier), dict(start.acks)
         t0 = time.perf_counter()
         t_first = math.nan
-        next_report = 0
-        clock.start()
-        for w, (k0, k1) in enumerate(lockstep_windows(sc)):
+        windows = lockstep_windows(sc)
+        next_report = windows[first][0] if first < len(windows) else 0
+        clock.start(next_report)
+        for w, (k0, k1) in enumerate(windows[first:], start=first):
             clock.wait(k0)
             loop.window(w, k0, k1)
-            if w == 0:
+            if w == first:
                 t_first = time.perf_counter()
             if progress is not None and (k1 >= next_report or k1 == sc.run.steps):
                 progress(k1 / sc.run.rate, sc.run.duration)

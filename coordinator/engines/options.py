@@ -15,8 +15,10 @@ from typing import TYPE_CHECKING
 if TYPE_CHECKING:
     from coordinator.engines.pool import NamedProgress
     from coordinator.engines.results import FormationResult, Progress
+    from coordinator.recording.resume import Resume
     from coordinator.scenario.spec import Scenario
 
+CHECKPOINT_EVERY_S = 10.0  # simulated seconds between two checkpoints of every vehicle (shoal run --resume)
 HANG_TIMEOUT_S = 60.0  # no ack this long after a grant: the vehicle is hung (a window takes ~0.01–1 s)
 ENGINES = ("distributed", "inprocess")
 CLOCKS = ("lockstep", "realtime")
@@ -27,8 +29,10 @@ class EngineOptions:
     """``engine``: distributed (one OS process per vehicle over Zenoh) or inprocess; for distributed
     runs an external router (``connect``) and the clock: ``lockstep`` (deterministic) or
     ``realtime`` at ``speed``× (grants paced to the wall clock); for both, how long a vehicle may
-    take to ack a window before it counts as hung (``hang_timeout``, s), and whether to serve the run
-    live to Foxglove (``live``: a port of 127.0.0.1, 0 for any free one)."""
+    take to ack a window before it counts as hung (``hang_timeout``, s), whether to serve the run
+    live to Foxglove (``live``: a port of 127.0.0.1, 0 for any free one), and how often every vehicle
+    checkpoints its state (``checkpoint_every``, simulated s; 0: never), which is what
+    ``shoal run --resume`` continues an interrupted run from."""
 
     engine: str = "distributed"
     connect: str | None = None
@@ -37,6 +41,7 @@ class EngineOptions:
     hang_timeout: float = HANG_TIMEOUT_S
     live: int | None = None  # serve the run to Foxglove on this port of 127.0.0.1 (0: any free one)
     quiet: bool = False  # no status lines from the engine (warnings and errors still)
+    checkpoint_every: float = CHECKPOINT_EVERY_S
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
@@ -48,6 +53,11 @@ class EngineOptions:
         if not (self.hang_timeout > 0 and math.isfinite(self.hang_timeout)):
             raise ValueError(
                 f"--hang-timeout must be a finite number of seconds > 0, got {self.hang_timeout}"
+            )
+        if not (self.checkpoint_every >= 0 and math.isfinite(self.checkpoint_every)):
+            raise ValueError(
+                "--checkpoint-every must be a finite number of simulated seconds >= 0, "
+                f"got {self.checkpoint_every}"
             )
         if self.live is not None and not 0 <= self.live <= 65535:
             raise ValueError(f"--live: a TCP port from 0 (any free one) to 65535, got {self.live}")
@@ -62,10 +72,12 @@ def run_engine(
     run_dir: Path | None = None,
     log_name: str = "run",
     progress: Progress | None = None,
+    resume: Resume | None = None,
 ) -> FormationResult:
     """Run ``sc`` with ``observer`` on the engine of ``opts``. With a ``run_dir`` the run log is
     ``RUN_DIR/<log_name>.mcap`` (the distributed engine needs one, and writes its processes' logs
-    and ``run.json`` there too); without, an in-process run keeps its log in memory."""
+    and ``run.json`` there too); without, an in-process run keeps its log in memory. ``resume``:
+    continue the interrupted run it names (``coordinator.recording.resume``)."""
     from coordinator.engines.lockstep import Supervision
 
     policy = Supervision(sc.run.on_vehicle_loss, opts.hang_timeout)
@@ -73,12 +85,12 @@ def run_engine(
         from coordinator.engines.inprocess import run_formation
 
         log = None if run_dir is None else run_dir / f"{log_name}.mcap"
-        return run_formation(sc, observer, progress, log, policy, opts.live)
+        return run_formation(sc, observer, progress, log, policy, opts.live, opts.checkpoint_every, resume)
     if run_dir is None:
         raise ValueError("the distributed engine needs a run directory")
     from coordinator.engines.distributed import run_distributed
 
-    return run_distributed(sc, observer, run_dir, opts, log_name, progress)
+    return run_distributed(sc, observer, run_dir, opts, log_name, progress, resume)
 
 
 def run_many(

@@ -1,6 +1,7 @@
 """The recorder: one OS process per run that writes everything said on ``shoal/<run>/**`` to the run log.
 
     python -m coordinator.recording.recorder --connect LOCATOR --run-id RUN_ID --out LOG.mcap --header H.json
+        [--resume-from OLD.mcap --resume-window W]
 
 ``--header`` names the JSON file the coordinator wrote before it started the recorder. It must
 hold a JSON object, at least run_id, scenario_toml, fields, vehicles, rate and versions. The
@@ -8,7 +9,9 @@ recorder stores it and checks only that its run_id matches. Credentials come fro
 (``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``, and the run's message key ``SHOAL_RUN_KEY``),
 never from the command line (docs/zenoh.md §13). A sample without a valid authentication tag
 (``channel.auth``) is kept apart in the log, with the reason (``runlog``), and never read as data.
-``--out`` must not exist yet: a run log is never overwritten.
+``--out`` must not exist yet: a run log is never overwritten. A resumed run's recorder begins the
+new log with what the interrupted log ``--resume-from`` recorded before window ``--resume-window``
+(``coordinator.recording.resume``), before it declares itself ready.
 
 The recorder only listens. It opens a client session, subscribes to
 ``shoal/<run>/**`` and to the run's liveliness tokens (with history). It declares its own token
@@ -58,6 +61,7 @@ from typing import IO, Any
 
 from channel import auth, keys, wire
 from channel.transport import Declared, Transport
+from coordinator.recording.resume import ResumePoint, copy_prefix, last_checkpoint
 from coordinator.recording.runlog import LogWriter, RunLog, read_log
 
 __all__ = ["LogWriter", "RecorderConfig", "Recorder", "RunLog", "main", "read_log"]
@@ -72,6 +76,8 @@ ROUTER_GONE_S = 1.0  # no router for this long: the coordinator (its embedded ro
 ROUTER_CHECK_S = 0.25
 COORDINATOR_WAIT_S = 30.0  # no coordinator token this long after startup: nobody is running us
 
+Prefix = tuple[RunLog, ResumePoint]  # what a resumed run's log begins with (recording.resume)
+
 # ("d", wall ns, key, payload, attachment | None) or ("l", wall ns, token key, appeared?, None)
 Item = tuple[str, int, str, Any, Any]
 
@@ -85,6 +91,8 @@ class RecorderConfig:
     key: bytes = b""  # the run's message key (channel.auth)
     user: str | None = None
     password: str | None = None
+    resume_from: Path | None = None  # an interrupted run log whose part before resume_window comes first
+    resume_window: int = 0
 
 
 class _Signals:
@@ -244,9 +252,16 @@ class _Log:
         self.file: IO[bytes] | None = None
         self.rec: Recorder | None = None
 
-    def create(self, cfg: RecorderConfig, header: dict[str, Any], raw: bytes) -> Recorder:
+    def create(
+        self, cfg: RecorderConfig, header: dict[str, Any], raw: bytes, prefix: Prefix | None = None
+    ) -> Recorder:
+        """The log file with its header and, for a resumed run, the interrupted log's ``prefix``."""
         self.file = open(cfg.out, "xb")  # noqa: SIM115 — closed by close(), after the session
-        self.rec = Recorder(LogWriter(self.file, header, raw, run_id=cfg.run_id), cfg.run_id, cfg.key)
+        writer = LogWriter(self.file, header, raw, run_id=cfg.run_id)
+        if prefix is not None:
+            copy_prefix(prefix[0], writer, prefix[1])
+            writer.flush(sync=True)
+        self.rec = Recorder(writer, cfg.run_id, cfg.key)
         return self.rec
 
     def close(self, q: queue.SimpleQueue[Item], reason: str, why: str) -> int:
@@ -263,8 +278,25 @@ class _Log:
             self.file.close()
 
 
+def _prefix(path: Path, window: int, header: dict[str, Any]) -> Prefix:
+    """The interrupted log at ``path`` and its resume point, which must be at ``window``."""
+    old = read_log(path)
+    point = last_checkpoint(old, len(header.get("vehicles", [])))
+    if point is None or point.window != window:
+        at = "none" if point is None else f"window {point.window}"
+        raise ValueError(
+            f"{path}: the coordinator resumes at window {window}, the log's last checkpoint is {at}"
+        )
+    return old, point
+
+
 def _session(
-    cfg: RecorderConfig, header: dict[str, Any], raw: bytes, log: _Log, q: queue.SimpleQueue[Item]
+    cfg: RecorderConfig,
+    header: dict[str, Any],
+    raw: bytes,
+    log: _Log,
+    q: queue.SimpleQueue[Item],
+    prefix: Prefix | None = None,
 ) -> tuple[str, str, int]:
     import zenoh
 
@@ -273,7 +305,7 @@ def _session(
 
     conf = local_config("client", connect=list(cfg.connect), user=cfg.user, password=cfg.password)
     with zenoh.open(conf) as session:
-        rec = log.create(cfg, header, raw)  # the header is on disk before anyone can see us ready
+        rec = log.create(cfg, header, raw, prefix)  # the header is on disk before anyone can see us ready
         bus = ZenohTransport(session)
         rec.listen(bus, q.put)  # the callbacks never block: SimpleQueue.put
         bus.declare_token(keys.alive(cfg.run_id, "recorder"))  # last: "ready"
@@ -304,6 +336,7 @@ def main(cfg: RecorderConfig) -> int:
             raise ValueError(f"{cfg.header}: the header must be a JSON object")
         if header.get("run_id", cfg.run_id) != cfg.run_id:
             raise ValueError(f"{cfg.header}: run_id {header['run_id']!r} is not --run-id {cfg.run_id!r}")
+        prefix = None if cfg.resume_from is None else _prefix(cfg.resume_from, cfg.resume_window, header)
     except (OSError, ValueError) as exc:
         print(f"recorder: {exc}", file=sys.stderr, flush=True)
         return EXIT_FAILED
@@ -311,7 +344,7 @@ def main(cfg: RecorderConfig) -> int:
     log = _Log()
     reason, why, code = "error", "", EXIT_FAILED
     try:
-        reason, why, code = _session(cfg, header, raw, log, q)
+        reason, why, code = _session(cfg, header, raw, log, q, prefix)
     except Exception as exc:  # reported; a log that exists is still finished
         why = f"{type(exc).__name__}: {exc}"
         if log.file is None and isinstance(exc, OSError | zenoh.ZError):
@@ -334,6 +367,8 @@ def parse_args(argv: list[str] | None = None) -> RecorderConfig:
     p.add_argument("--run-id", required=True, help="the run's id: keys live under shoal/<run-id>/")
     p.add_argument("--out", required=True, type=Path, help="the run log to create (must not exist)")
     p.add_argument("--header", required=True, type=Path, help="the run header JSON (from the coordinator)")
+    p.add_argument("--resume-from", type=Path, help="a resumed run: the interrupted run log to begin with")
+    p.add_argument("--resume-window", type=int, default=0, help="… its part before this window")
     a = p.parse_args(argv)
     try:
         key = auth.key_from_env()
@@ -342,6 +377,7 @@ def parse_args(argv: list[str] | None = None) -> RecorderConfig:
     return RecorderConfig(
         tuple(a.connect), a.run_id, a.out, a.header, key,
         os.environ.get("SHOAL_ZENOH_USER") or None, os.environ.get("SHOAL_ZENOH_PASSWORD"),
+        a.resume_from, a.resume_window,
     )  # fmt: skip
 
 

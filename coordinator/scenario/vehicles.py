@@ -6,6 +6,8 @@ the same configuration (docs/design.md §7).
 
 from __future__ import annotations
 
+from typing import Any
+
 from coordinator.scenario.spec import Scenario, VehicleSpec
 from vehicle.agent import AgentConfig
 from vehicle.formation import PathPlan
@@ -64,11 +66,18 @@ def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
     ]
 
 
-def vehicle_setups(sc: Scenario, observer: str) -> list[VehicleSetup]:
+def vehicle_setups(
+    sc: Scenario,
+    observer: str,
+    checkpoint_every: float = 0.0,
+    resume: dict[int, dict[str, Any]] | None = None,
+) -> list[VehicleSetup]:
     """Every vehicle of ``sc`` as it takes part in a run with ``observer``; every vehicle knows
-    the others' s(0) (docs/math.md §11)."""
+    the others' s(0) (docs/math.md §11). ``checkpoint_every``: simulated seconds between two
+    checkpoints (0: none); ``resume``: each vehicle's checkpoint state to continue from."""
     prior = tuple(v.initial_s for v in sc.vehicles)
     every = sc.run.rate // sc.run.record_rate
+    steps = round(checkpoint_every * sc.run.rate)
     return [
         VehicleSetup(
             cfg,
@@ -80,6 +89,8 @@ def vehicle_setups(sc: Scenario, observer: str) -> list[VehicleSetup]:
             sc.run.steps,
             every,
             f"vehicle {v.name} ({observer})",
+            steps,
+            None if resume is None else resume[i],
         )  # fmt: skip
-        for cfg, v in zip(member_configs(sc, observer), sc.vehicles, strict=True)
+        for i, (cfg, v) in enumerate(zip(member_configs(sc, observer), sc.vehicles, strict=True))
     ]
