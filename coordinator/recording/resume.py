@@ -58,7 +58,8 @@ def resumed_header(resume: Resume, engine: str) -> dict[str, Any]:
     point = resume.point
     rate = resume.header.get("rate", 1)
     entry = {"window": resume.window, "t_s": 0.0 if point is None else point.k0 / rate,
-             "from": resume.source.name, "engine": resume.header.get("engine")}  # fmt: skip
+             "from": f"{resume.source.parent.name}/{resume.source.name}",
+             "engine": resume.header.get("engine")}  # fmt: skip
     return {**resume.header, "engine": engine, "resumed": [*resume.header.get("resumed", []), entry]}
 
 
