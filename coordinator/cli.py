@@ -238,7 +238,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     opts = engine_options(args, "distributed")  # its engine is replaced: the sweep file's, or --engine
     style = figure_style(args)
     return sweep_command(
-        args.sweep, args.output, args.jobs, args.engine, options=opts, style=style, quiet=args.quiet
+        args.sweep,
+        args.output,
+        args.jobs,
+        args.engine,
+        options=opts,
+        style=style,
+        quiet=args.quiet,
+        allow_large=args.allow_large,
     )
 
 
@@ -353,6 +360,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="parallel runs (default: every core in-process, one at a time distributed)",
     )  # fmt: skip
     add_engine_arguments(swp, "override analysis.engine (default inprocess)")
+    swp.add_argument(
+        "--allow-large", action="store_true",
+        help="run even a sweep estimated beyond this machine's memory, disk or a day of wall time",
+    )  # fmt: skip
     add_output_arguments(swp)
     swp.set_defaults(func=cmd_sweep)
     ana = sub.add_parser(

@@ -4,13 +4,15 @@
 its run log and of ``view.mcap``, the memory the read-back of the log needs, and a wall time from
 the measured step cost (BENCHMARKS.md §3, §6). ``check`` refuses a run whose memory or disk needs
 exceed the machine, or that would take longer than ``MAX_HOURS``, with the numbers and what to
-change; ``shoal run --allow-large`` runs it anyway.
+change; ``shoal run --allow-large`` runs it anyway. ``sweep_size`` does the same for a whole sweep
+(``shoal sweep --allow-large``).
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,9 +44,12 @@ class RunSize:
     def describe(self) -> str:
         runs = f"{self.runs} run(s) of " if self.runs > 1 else ""
         log, view, memory = _bytes(self.log_bytes), _bytes(self.view_bytes), _bytes(self.memory_bytes)
+        logs = f"a run log of about {log} (and {view} of view.mcap)" if self.view_bytes else (
+            f"run logs of about {log} each" if self.log_bytes else "run logs held in memory"
+        )  # fmt: skip
         return (f"{runs}{self.vehicles} vehicle(s) × {self.steps:.3g} steps, {self.samples:.3g} recorded "
-                f"samples per vehicle, a run log of about {log} (and {view} of view.mcap), about {memory} of "
-                f"memory to read it back, and about {_duration(self.seconds)}")  # fmt: skip
+                f"samples per vehicle, {logs}, about {memory} of memory, and about "
+                f"{_duration(self.seconds)}")  # fmt: skip
 
 
 def _bytes(n: float) -> str:
@@ -78,6 +83,21 @@ def estimate(sc: Scenario, engine: str, runs: int = 1) -> RunSize:
     )  # fmt: skip
 
 
+def sweep_size(scenarios: Sequence[Scenario], engine: str, jobs: int) -> RunSize:
+    """The size of a sweep of ``scenarios`` run ``jobs`` at a time on ``engine``: the largest run's
+    counts, its memory times ``jobs`` (an in-process run also holds its log in memory), the logs
+    the distributed engine writes to disk (``runs × log_bytes`` is their sum; in-process ones stay
+    in memory), no view.mcap, and the wall time of every run shared among the jobs."""
+    sizes = [estimate(sc, engine) for sc in scenarios]
+    in_memory = engine == "inprocess"
+    per_job = max(s.memory_bytes + (s.log_bytes if in_memory else 0.0) for s in sizes)
+    return RunSize(
+        len(sizes), max(s.vehicles for s in sizes), max(s.steps for s in sizes),
+        max(s.samples for s in sizes), 0.0 if in_memory else sum(s.log_bytes for s in sizes) / len(sizes),
+        0.0, jobs * per_job, sum(s.seconds for s in sizes) / jobs,
+    )  # fmt: skip
+
+
 def physical_memory() -> float:
     """Bytes of physical memory (``inf`` where the system does not say)."""
     try:
@@ -95,21 +115,28 @@ def free_disk(where: Path) -> float:
 
 
 def check(
-    sc: Scenario, size: RunSize, run_dir: Path, memory: float | None = None, disk: float | None = None
+    sc: Scenario,
+    size: RunSize,
+    run_dir: Path,
+    memory: float | None = None,
+    disk: float | None = None,
+    sweep: bool = False,
 ) -> None:
-    """Refuse a run of ``size`` that this machine cannot hold or finish in ``MAX_HOURS``."""
+    """Refuse a run (or a ``sweep``) of ``size`` that this machine cannot hold or finish in
+    ``MAX_HOURS``."""
     memory = physical_memory() if memory is None else memory
     disk = free_disk(run_dir) if disk is None else disk
     beyond = []
     if size.memory_bytes > MEMORY_SHARE * memory:
-        beyond.append(f"the read-back needs more than half of this machine's {_bytes(memory)} of memory")
+        beyond.append(f"it needs more than half of this machine's {_bytes(memory)} of memory")
     if size.runs * (size.log_bytes + size.view_bytes) > disk:
         beyond.append(f"its logs need more than the {_bytes(disk)} free on disk")
     if size.seconds > MAX_HOURS * 3600:
         beyond.append(f"it would take more than {MAX_HOURS:g} h")
     if beyond:
         raise ScenarioError(
-            f"{sc.name}: this run is too large for this machine: {size.describe()}; {'; '.join(beyond)}. "
+            f"{sc.name}: this {'sweep' if sweep else 'run'} is too large for this machine: "
+            f"{size.describe()}; {'; '.join(beyond)}. "
             "Shorten run.duration, lower run.record_rate or the number of vehicles, or pass --allow-large "
             "to run it anyway"
         )

@@ -61,6 +61,7 @@ from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.reports.formation import pair_label, path_error, phase_at, target_distances
 from coordinator.reports.observers import T_EPS
+from coordinator.scenario.size import check, sweep_size
 from coordinator.scenario.spec import Scenario, ScenarioError, apply_override, from_dict, toml_value
 
 SEED_KEY = "run.seed"
@@ -545,10 +546,12 @@ def sweep_command(
     options: EngineOptions | None = None,
     style: FigureStyle | None = None,
     quiet: bool = False,
+    allow_large: bool = False,
 ) -> int:
     """``shoal sweep``: validate everything, run, write OUT; 0 if every run succeeded, else 1.
     ``engine`` overrides ``[analysis] engine``; ``options``: the other engine options (router,
-    clock, hang timeout), for every run of the sweep."""
+    clock, hang timeout), for every run of the sweep; a sweep estimated beyond the machine
+    (``coordinator.scenario.size``) is refused unless ``allow_large``."""
     from dataclasses import replace
 
     from coordinator.plots import sweep as sweep_plots
@@ -567,11 +570,14 @@ def sweep_command(
     if jobs is not None and jobs < 1:
         raise SweepError(f"--jobs: must be >= 1, got {jobs}")
     pts = points(spec)  # every scenario checked before anything is written or run
+    n_jobs = min(jobs or (1 if spec.engine == "distributed" else os.cpu_count() or 1), len(pts))
+    if not allow_large:
+        size = sweep_size([p.scenario for p in pts], spec.engine, n_jobs)
+        check(pts[0].scenario, size, out or Path("runs"), sweep=True)
     out = prepare_out_dir(out, spec)
     provenance = dict(with_provenance(pts[0].scenario).provenance)
     (out / "base.toml").write_text(spec.base_text, encoding="utf-8")
     (out / "sweep.toml").write_text(sweep_toml(spec, provenance), encoding="utf-8")
-    n_jobs = min(jobs or (1 if spec.engine == "distributed" else os.cpu_count() or 1), len(pts))
     info = io.StringIO() if quiet else err  # --quiet: failures and the summary only
     print(
         f"shoal: sweep {spec.source}: {len(pts)} runs of {spec.base.name} over {spec.keys}, "

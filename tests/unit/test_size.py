@@ -58,3 +58,27 @@ def test_shoal_run_refuses_a_31_year_run_in_one_line_and_leaves_nothing(tmp_path
     assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
     assert "too large for this machine" in res.stderr and "417 days" in res.stderr
     assert not out.exists()
+
+
+def test_a_sweep_beyond_the_machine_is_refused_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from coordinator.cli import main
+    from coordinator.scenario.size import sweep_size
+
+    short, long = (load(resolve_scenario_path("case2"), [f"run.duration={d}"]) for d in (10, 300))
+    size = sweep_size([short, long, short], "inprocess", jobs=2)
+    one = estimate(long, "inprocess")
+    assert (size.runs, size.steps, size.log_bytes) == (3, 300_000, 0.0)  # in-process logs stay in memory
+    assert size.memory_bytes == pytest.approx(2 * (one.memory_bytes + one.log_bytes))
+    assert size.seconds == pytest.approx((2 * estimate(short, "inprocess").seconds + one.seconds) / 2)
+    dist = sweep_size([short, long], "distributed", jobs=1)
+    assert 2 * dist.log_bytes == pytest.approx(estimate(short, "distributed").log_bytes + one.log_bytes)
+    sweep = tmp_path / "big.toml"
+    sweep.write_text('base = "case2"\n[set]\n"run.duration" = 1e7\n[grid]\n"run.seed" = [1, 2]\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(sweep), "-o", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert ": this sweep is too large for this machine: 2 run(s) of 3 vehicle(s)" in err
+    assert "it would take more than 24 h" in err and "--allow-large" in err and err.count("\n") == 1
+    assert not out.exists()
