@@ -246,6 +246,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         style=style,
         quiet=args.quiet,
         allow_large=args.allow_large,
+        scheduler=args.scheduler,
+        resume=args.resume,
     )
 
 
@@ -351,13 +353,25 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     exp.set_defaults(func=cmd_export)
     swp = sub.add_parser("sweep", help="run a grid over scenario keys; write results.csv and figures")
-    swp.add_argument("sweep", help="sweep TOML file (base, [set], [grid], [analysis]) or built-in name")
+    swp.add_argument(
+        "sweep", nargs="?", help="sweep TOML file (base, [set], [grid], [analysis]) or built-in name"
+    )
+    swp.add_argument(
+        "--resume", type=Path, metavar="OUT",
+        help="finish the interrupted sweep in OUT: keep its finished runs, run the others",
+    )  # fmt: skip
     swp.add_argument(
         "-o", "--output", type=Path, default=None, help="output directory (default runs/sweep-<name>-<time>)"
     )
     swp.add_argument(
         "-j", "--jobs", type=int, default=None,
-        help="parallel runs (default: every core in-process, one at a time distributed)",
+        help="parallel runs (default: every core in-process, one at a time distributed; with "
+        "--scheduler local: the workers)",
+    )  # fmt: skip
+    swp.add_argument(
+        "--scheduler", metavar="ADDRESS",
+        help="run on Dask (needs shoal[cluster]): tcp://HOST:PORT of a running scheduler, or local "
+        "for a cluster of --jobs workers on this machine",
     )  # fmt: skip
     add_engine_arguments(swp, "override analysis.engine (default inprocess)")
     swp.add_argument(

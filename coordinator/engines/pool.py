@@ -1,9 +1,16 @@
 """Independent runs in parallel processes, with their progress merged into one callback.
 
+``run_parallel`` runs a set of named tasks on an ``Executor``: ``LocalPool`` (this machine's
+processes, the default) or ``coordinator.engines.cluster.DaskCluster`` (a Dask scheduler's
+workers). Each executor only submits a task and forwards the progress its workers report; the one
+loop that waits for the tasks, hands each result over as it finishes and turns a failed task into
+a result (or an exception) is ``run_parallel``'s.
+
 Processes are spawned (never forked), so nothing of the parent (open sessions, threads) leaks in,
 and they end with their parent: an idle worker of a ``ProcessPoolExecutor`` waits on a pipe whose
 write end it holds itself, so a parent killed with SIGKILL would otherwise leave it waiting
-forever. A worker's exception is re-raised in the parent as soon as that worker ends.
+forever. A worker's exception is re-raised in the parent as soon as that worker ends (or given to
+``failed``), and the tasks not started yet are cancelled.
 """
 
 from __future__ import annotations
@@ -13,9 +20,12 @@ import os
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from typing import Any, TypeVar
+from contextlib import AbstractContextManager, contextmanager
+from dataclasses import dataclass
+from itertools import islice
+from typing import Any, Protocol, TypeVar
 
 R = TypeVar("R")
 NamedProgress = Callable[[str, float, float], None]  # (run name, simulated s done, total)
@@ -71,30 +81,126 @@ def spawn_pool(jobs: int, progress: Any = None, nice: int = 0) -> ProcessPoolExe
     )
 
 
+class Submitter(Protocol):
+    """An open executor: ``submit`` starts ``fn(*args, progress=…)`` for the task ``name`` (a worker
+    reports its progress through that keyword), ``drain`` forwards the reports that arrived since
+    the last call to the progress callback, and at most ``slots`` tasks are handed over at a time."""
+
+    slots: int
+
+    def submit(self, fn: Callable[..., Any], args: tuple[Any, ...], name: str) -> Future[Any]: ...
+
+    def drain(self) -> None: ...
+
+
+class Executor(Protocol):
+    """Where ``run_parallel`` runs tasks: ``open(tasks, progress)`` is a context manager giving a
+    ``Submitter`` for ``tasks`` tasks; leaving it cancels what has not started."""
+
+    def open(self, tasks: int, progress: NamedProgress | None) -> AbstractContextManager[Submitter]: ...
+
+
+@dataclass
+class _Inline:
+    """Every task in this process, one at a time, as it is submitted."""
+
+    progress: NamedProgress | None
+    slots: int = 1
+
+    def submit(self, fn: Callable[..., Any], args: tuple[Any, ...], name: str) -> Future[Any]:
+        fut: Future[Any] = Future()
+        try:
+            fut.set_result(fn(*args, progress=bind(self.progress, name)))
+        except Exception as exc:  # given to run_parallel like a worker's
+            fut.set_exception(exc)
+        return fut
+
+    def drain(self) -> None:
+        """Nothing to forward: the progress went straight to the callback."""
+
+
+@dataclass
+class _Pooled:
+    """Every task handed to ``pool`` at once; the workers' progress comes through ``reports``."""
+
+    pool: ProcessPoolExecutor
+    reports: Any  # a queue of the spawn context
+    progress: NamedProgress | None
+    slots: int
+
+    def submit(self, fn: Callable[..., Any], args: tuple[Any, ...], name: str) -> Future[Any]:
+        return self.pool.submit(_call, fn, args, name)
+
+    def drain(self) -> None:
+        _drain(self.reports, self.progress)
+
+
+@dataclass(frozen=True)
+class LocalPool:
+    """Up to ``jobs`` spawned processes of this machine (default: one per core); a single task or
+    ``jobs = 1`` runs in this process."""
+
+    jobs: int | None = None
+
+    @contextmanager
+    def open(self, tasks: int, progress: NamedProgress | None) -> Iterator[Submitter]:
+        """A ``Submitter`` on ``min(jobs, tasks)`` processes; on leaving, the tasks not started are
+        cancelled and the ones under way awaited."""
+        jobs = min(self.jobs or os.cpu_count() or 1, tasks)
+        if jobs <= 1:
+            yield _Inline(progress)
+            return
+        q = mp.get_context("spawn").Queue()  # no manager process: nothing outlives a killed parent
+        pool = spawn_pool(jobs, q)
+        try:
+            yield _Pooled(pool, q, progress, tasks)
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _outcome(fut: Future[R], name: str, failed: Callable[[str, Exception], R] | None) -> R:
+    """The result of a finished task; its exception raised, or given to ``failed`` if there is one
+    (an exception that is not an ``Exception``, such as a worker's ``KeyboardInterrupt``, always
+    propagates)."""
+    try:
+        return fut.result()
+    except Exception as exc:
+        if failed is None:
+            raise
+        return failed(name, exc)
+
+
 def run_parallel(
     fn: Callable[..., R],
     tasks: dict[str, tuple[Any, ...]],
     progress: NamedProgress | None = None,
-    jobs: int | None = None,
+    executor: Executor | None = None,
+    *,
+    on_done: Callable[[str, R], None] | None = None,
+    failed: Callable[[str, Exception], R] | None = None,
 ) -> dict[str, R]:
-    """``{name: fn(*args, progress=…)}`` for every task, on up to ``jobs`` processes (default: cores).
+    """``{name: fn(*args, progress=…)}`` for every task, on ``executor`` (default ``LocalPool()``:
+    every core), in the order of ``tasks``.
 
-    ``fn`` must be a module-level function taking a ``progress(done, total)`` keyword.
+    ``fn`` must be a module-level function taking a ``progress(done, total)`` keyword. ``on_done``
+    is called with each result as its task finishes (in the order they finish); ``failed(name,
+    exc)`` makes the result of a task that raised (or whose worker was lost) instead of raising.
     """
-    jobs = min(jobs or os.cpu_count() or 1, len(tasks))
-    if jobs <= 1:
-        return {name: fn(*args, progress=bind(progress, name)) for name, args in tasks.items()}
-    q = mp.get_context("spawn").Queue()  # no manager process: nothing outlives a killed parent
-    with spawn_pool(jobs, q) as pool:
-        futs: dict[Future[R], str] = {
-            pool.submit(_call, fn, args, name): name for name, args in tasks.items()
-        }
-        pending = set(futs)
-        while pending:
-            done, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-            _drain(q, progress)
+    results: dict[str, R] = {}
+    todo = iter(tasks.items())
+    with (executor or LocalPool()).open(len(tasks), progress) as sub:
+        running: dict[Future[R], str] = {}
+        while True:
+            for name, args in islice(todo, max(0, sub.slots - len(running))):
+                running[sub.submit(fn, args, name)] = name
+            if not running:
+                break
+            done, _ = wait(running, timeout=0.2, return_when=FIRST_COMPLETED)
+            sub.drain()
             for f in done:
-                f.result()
-        _drain(q, progress)
-        results = {futs[f]: f.result() for f in futs}
+                name = running.pop(f)
+                results[name] = _outcome(f, name, failed)
+                if on_done is not None:
+                    on_done(name, results[name])
+        sub.drain()
     return {name: results[name] for name in tasks}

@@ -2,8 +2,10 @@
 
 A sweep is a grid over any scenario keys (loss probability × delay × burst length × comm period ×
 seeds, …). Every grid point is one formation run of the base scenario with the ``[set]`` overrides
-and that point's values; the runs go to a pool of spawned processes (``coordinator.engines.pool``),
-each returning one small row of metrics computed after ``settle_s`` (no trajectories).
+and that point's values; the runs go to an executor (``coordinator.engines.pool``: spawned processes
+of this machine by default, or with ``--scheduler`` the workers of a Dask cluster,
+``coordinator.engines.cluster``), each returning one small row of metrics computed after
+``settle_s`` (no trajectories).
 
 SWEEP.toml::
 
@@ -27,17 +29,18 @@ point's scenario is built, so a value that makes an invalid scenario fails the s
 naming the key, and nothing is written.
 
 OUT (``-o``, refused if not empty): ``results.csv`` (one row per run: ``run``, the swept values,
-then the metrics of ``METRIC_DOC``), ``sweep.toml`` (the resolved sweep: ``base = "base.toml"``,
-every default filled in; ``shoal sweep OUT/sweep.toml`` repeats the sweep), ``base.toml`` (the
-base scenario file as read), ``aoi_samples.npz`` (per run, the followers' age of information after
-``settle_s``, at most ``AOI_SAMPLES_MAX`` samples), ``figures/`` (``coordinator.plots.sweep``) and,
-for the distributed engine, ``runs/<run>/`` with each run's log.
+then the metrics of ``METRIC_DOC``; the columns are fixed before any run, ``columns``), ``sweep.toml``
+(the resolved sweep: ``base = "base.toml"``, every default filled in; ``shoal sweep OUT/sweep.toml``
+repeats the sweep), ``base.toml`` (the base scenario file as read), ``aoi_samples.npz`` (per run,
+the followers' age of information after ``settle_s``, at most ``AOI_SAMPLES_MAX`` samples),
+``figures/`` (``coordinator.plots.sweep``) and, for the distributed engine, ``runs/<run>/`` with
+each run's log. A row lands in results.csv as its run finishes (``coordinator.sweep.results``);
+``shoal sweep --resume OUT`` keeps the finished rows of an interrupted sweep and runs the others.
 """
 
 from __future__ import annotations
 
 import copy
-import csv
 import io
 import itertools
 import json
@@ -46,7 +49,7 @@ import os
 import sys
 import time
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -54,8 +57,9 @@ from typing import Any, TextIO
 import numpy as np
 
 from channel.emulation import DELIVERED, DROP_RANGE, SUPERSEDED
+from coordinator.engines.cluster import LOCAL, DaskCluster, dask_distributed
 from coordinator.engines.options import EngineOptions, run_engine
-from coordinator.engines.pool import run_parallel
+from coordinator.engines.pool import Executor, LocalPool, run_parallel
 from coordinator.engines.results import FormationResult
 from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
@@ -63,6 +67,7 @@ from coordinator.reports.formation import pair_label, path_error, phase_at, targ
 from coordinator.reports.observers import T_EPS
 from coordinator.scenario.size import check, sweep_size
 from coordinator.scenario.spec import Scenario, ScenarioError, apply_override, from_dict, toml_value
+from coordinator.sweep.results import RESULTS, ResultsFile, appending, finish, read_finished
 
 SEED_KEY = "run.seed"
 ENGINES = ("inprocess", "distributed")
@@ -136,6 +141,28 @@ class Point:
 class PointResult:
     row: dict[str, Any]  # metrics (see METRIC_DOC), wall_s, error
     aoi: np.ndarray  # followers' age of information after settle_s, s (float32, downsampled)
+
+
+#: The metrics of every run, before the per-vehicle ones (``metric_columns``).
+SWEEP_METRICS = tuple(k for k in METRIC_DOC if "<" not in k and k not in ("wall_s", "error"))
+
+
+def metric_columns(sc: Scenario) -> list[str]:
+    """The metric columns of a run of ``sc``, in the order ``point_metrics`` gives them: the sweep
+    metrics, then per follower RMS and max s̃, per pair RMS distance error, per vehicle delivery."""
+    names = [v.name for v in sc.vehicles]
+    per_follower = [f"{m}_{f}" for f in names[1:] for m in ("s_tilde_rms", "s_tilde_max")]
+    pairs = [f"dist_err_rms_{pair_label(a, b)}" for a, b in itertools.combinations(names, 2)]
+    return [*SWEEP_METRICS, *per_follower, *pairs, *(f"delivery_{n}" for n in names)]
+
+
+def columns(keys: Sequence[str], pts: Sequence[Point]) -> list[str]:
+    """The columns of results.csv, fixed before any run: ``run``, the swept ``keys``, the metric
+    columns of every point (in grid order, each once), ``wall_s``, ``error``."""
+    cols = dict.fromkeys(["run", *keys])
+    for p in pts:
+        cols.update(dict.fromkeys(metric_columns(p.scenario)))
+    return [*cols, "wall_s", "error"]
 
 
 # --- the sweep file ------------------------------------------------------------------------------
@@ -479,52 +506,31 @@ class SweepProgress:
         print(line, end=end, file=self.stream, flush=True)
 
 
+def failed_point(label: str, exc: Exception) -> PointResult:
+    """The row of a run whose worker was lost or whose task was cancelled (``run_point`` itself
+    turns what a run raises into its row): only ``error``; ``wall_s`` is not known."""
+    return PointResult({"wall_s": None, "error": f"{type(exc).__name__}: {exc}"}, np.zeros(0, np.float32))
+
+
 def run_sweep(
     pts: Sequence[Point],
     settle_s: float,
     out: Path,
     opts: EngineOptions,
-    jobs: int | None = None,
+    executor: Executor | None = None,
     progress: Any = None,
+    on_done: Callable[[str, PointResult], None] | None = None,
 ) -> dict[str, PointResult]:
-    """Run every point on the engine of ``opts`` (in-process: ``jobs`` processes, default every
-    core; distributed: one run at a time unless ``jobs`` says otherwise, each in ``out/runs/<run>``)."""
+    """Run every point on the engine of ``opts`` and ``executor`` (default: in-process runs on
+    every core, distributed ones one at a time, each in ``out/runs/<run>``); ``on_done(run,
+    result)`` as each run finishes. A run lost with its worker is a row with its error."""
     distributed = opts.engine == "distributed"
     tasks = {
         p.label: (p.scenario, settle_s, opts, str(out / "runs" / p.label) if distributed else None)
         for p in pts
     }
-    return run_parallel(run_point, tasks, progress, (jobs or 1) if distributed else jobs)
-
-
-def _csv_value(v: Any) -> str:
-    if isinstance(v, str):
-        return v
-    if isinstance(v, float):
-        return repr(v)
-    return toml_value(v)
-
-
-def rows_of(pts: Sequence[Point], results: Mapping[str, PointResult]) -> list[dict[str, Any]]:
-    """One dict per run: ``run``, the swept values (by key), then the metrics in column order."""
-    return [{"run": p.label, **dict(p.values), **results[p.label].row} for p in pts]
-
-
-def columns_of(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    cols: list[str] = []
-    for r in rows:
-        cols += [c for c in r if c not in cols and c not in ("wall_s", "error")]
-    return [*cols, "wall_s", "error"]
-
-
-def write_csv(rows: Sequence[Mapping[str, Any]], path: Path) -> list[str]:
-    cols = columns_of(rows)
-    with path.open("w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(cols)
-        for r in rows:
-            w.writerow(["" if r.get(c) is None else _csv_value(r[c]) for c in cols])
-    return cols
+    executor = executor or LocalPool(1 if distributed else None)
+    return run_parallel(run_point, tasks, progress, executor, on_done=on_done, failed=failed_point)
 
 
 def prepare_out_dir(out: Path | None, spec: SweepSpec) -> Path:
@@ -537,8 +543,114 @@ def prepare_out_dir(out: Path | None, spec: SweepSpec) -> Path:
     return out
 
 
+@dataclass(frozen=True)
+class Placement:
+    """Where a sweep's runs go: the ``executor``, how many run at once (``jobs``, for the size
+    estimate; 1 for a remote scheduler, whose workers this machine does not see) and the words for
+    the status line."""
+
+    executor: Executor
+    jobs: int
+    words: str
+
+
+def placement(scheduler: str | None, jobs: int | None, engine: str, runs: int) -> Placement:
+    """The executor of ``runs`` runs: the local pool (``jobs`` processes, default every core
+    in-process and one at a time distributed), or with ``scheduler`` a Dask cluster (``local``:
+    one of ``jobs`` workers on this machine, default every core; else the scheduler's address)."""
+    if jobs is not None and jobs < 1:
+        raise SweepError(f"--jobs: must be >= 1, got {jobs}")
+    if scheduler is None:
+        n = max(1, min(jobs or (1 if engine == "distributed" else os.cpu_count() or 1), runs))
+        return Placement(LocalPool(n), n, f"{n} job(s)")
+    if engine == "distributed":
+        raise SweepError(
+            "--scheduler: Dask workers run the in-process engine (a distributed-engine run already "
+            "uses every core of its machine); drop --scheduler or use --engine inprocess"
+        )
+    dask_distributed()  # not installed: the one-line error, before anything is written
+    if scheduler == LOCAL:
+        n = max(1, min(jobs or os.cpu_count() or 1, runs))
+        return Placement(DaskCluster(LOCAL, n), n, f"a local Dask cluster of {n} worker(s)")
+    if jobs is not None:
+        raise SweepError(
+            f"--jobs: the workers of the scheduler at {scheduler} run the sweep; -j is for the local "
+            "pool and --scheduler local"
+        )
+    return Placement(DaskCluster(scheduler), 1, f"the Dask scheduler at {scheduler}")
+
+
+def resumed_sweep(out: Path) -> Path:
+    """The sweep.toml of the sweep output directory ``out`` (``--resume``); a one-line error if
+    there is none."""
+    if not out.is_dir():
+        raise SweepError(f"--resume {out}: no such directory")
+    if not (out / "sweep.toml").is_file():
+        raise SweepError(
+            f"--resume {out}: no sweep.toml here; --resume needs the output directory of a shoal sweep"
+        )
+    return out / "sweep.toml"
+
+
+def _sweep_spec(
+    path: str | Path | None, resume: Path | None, engine: str | None, options: EngineOptions | None
+) -> tuple[SweepSpec, EngineOptions]:
+    """The sweep to run (the file ``path``, or the sweep.toml of ``resume``) with ``engine`` if
+    given, and the engine options of its runs."""
+    from dataclasses import replace
+
+    if resume is not None and path is not None:
+        raise SweepError("shoal sweep --resume: SWEEP cannot be given: the output directory says what runs")
+    if resume is None and path is None:
+        raise SweepError("shoal sweep: give a SWEEP file, or --resume OUT")
+    spec = load_sweep(resumed_sweep(resume) if resume is not None else str(path))
+    if engine is not None:
+        if engine not in ENGINES:
+            raise SweepError(f"--engine: must be one of {list(ENGINES)}, got {engine!r}")
+        spec = replace(spec, engine=engine)
+    try:
+        return spec, replace(options or EngineOptions(), engine=spec.engine)
+    except ValueError as exc:
+        raise SweepError(f"shoal sweep: {exc}") from None
+
+
+def _start_out(out: Path | None, spec: SweepSpec, pts: Sequence[Point]) -> Path:
+    """A new OUT holding base.toml and the resolved sweep.toml."""
+    from coordinator.scenario.provenance import with_provenance
+
+    out = prepare_out_dir(out, spec)
+    provenance = dict(with_provenance(pts[0].scenario).provenance)
+    (out / "base.toml").write_text(spec.base_text, encoding="utf-8")
+    (out / "sweep.toml").write_text(sweep_toml(spec, provenance), encoding="utf-8")
+    return out
+
+
+def _run_into(
+    table: ResultsFile,
+    todo: Sequence[Point],
+    spec: SweepSpec,
+    opts: EngineOptions,
+    where: Placement,
+    progress: SweepProgress,
+    rows: dict[str, dict[str, Any]],
+    aoi: dict[str, np.ndarray],
+) -> None:
+    """Run ``todo``; each run's row and AoI samples land in ``table``, ``rows`` and ``aoi`` as it
+    finishes."""
+    by_label = {p.label: p for p in todo}
+
+    def landed(label: str, res: PointResult) -> None:
+        rows[label] = {"run": label, **dict(by_label[label].values), **res.row}
+        aoi[label] = res.aoi
+        table.add(label, rows[label], res.aoi)
+        duration = by_label[label].scenario.run.duration
+        progress(label, duration, duration)  # a run lost with its worker has ended too
+
+    run_sweep(todo, spec.settle_s, table.out, opts, where.executor, progress, landed)
+
+
 def sweep_command(
-    path: str | Path,
+    path: str | Path | None,
     out: Path | None = None,
     jobs: int | None = None,
     engine: str | None = None,
@@ -547,65 +659,67 @@ def sweep_command(
     style: FigureStyle | None = None,
     quiet: bool = False,
     allow_large: bool = False,
+    scheduler: str | None = None,
+    resume: Path | None = None,
 ) -> int:
     """``shoal sweep``: validate everything, run, write OUT; 0 if every run succeeded, else 1.
     ``engine`` overrides ``[analysis] engine``; ``options``: the other engine options (router,
-    clock, hang timeout), for every run of the sweep; a sweep estimated beyond the machine
+    clock, hang timeout), for every run of the sweep; ``scheduler``: run on Dask (``placement``);
+    ``resume``: the output directory of an interrupted sweep (then no ``path``, no ``out``), whose
+    finished runs are kept and the others run; a sweep estimated beyond the machine
     (``coordinator.scenario.size``) is refused unless ``allow_large``."""
-    from dataclasses import replace
-
     from coordinator.plots import sweep as sweep_plots
-    from coordinator.scenario.provenance import with_provenance
 
     err = stream if stream is not None else sys.stderr
-    spec = load_sweep(path)
-    if engine is not None:
-        if engine not in ENGINES:
-            raise SweepError(f"--engine: must be one of {list(ENGINES)}, got {engine!r}")
-        spec = replace(spec, engine=engine)
-    try:
-        opts = replace(options or EngineOptions(), engine=spec.engine)
-    except ValueError as exc:
-        raise SweepError(f"shoal sweep: {exc}") from None
-    if jobs is not None and jobs < 1:
-        raise SweepError(f"--jobs: must be >= 1, got {jobs}")
+    if resume is not None and out is not None:
+        raise SweepError("shoal sweep --resume: -o cannot be given: the results go back into the directory")
+    spec, opts = _sweep_spec(path, resume, engine, options)
     pts = points(spec)  # every scenario checked before anything is written or run
-    n_jobs = min(jobs or (1 if spec.engine == "distributed" else os.cpu_count() or 1), len(pts))
-    if not allow_large:
-        size = sweep_size([p.scenario for p in pts], spec.engine, n_jobs)
-        check(pts[0].scenario, size, out or Path("runs"), sweep=True)
-    out = prepare_out_dir(out, spec)
-    provenance = dict(with_provenance(pts[0].scenario).provenance)
-    (out / "base.toml").write_text(spec.base_text, encoding="utf-8")
-    (out / "sweep.toml").write_text(sweep_toml(spec, provenance), encoding="utf-8")
+    cols = columns(spec.keys, pts)
+    kept = {} if resume is None else read_finished(resume, cols, {p.label: dict(p.values) for p in pts})
+    todo = [p for p in pts if p.label not in kept]
+    where = placement(scheduler, jobs, spec.engine, len(todo))
+    if todo and not allow_large:
+        size = sweep_size([p.scenario for p in todo], spec.engine, where.jobs)
+        check(todo[0].scenario, size, resume or out or Path("runs"), sweep=True)
+    out = resume if resume is not None else _start_out(out, spec, pts)
     info = io.StringIO() if quiet else err  # --quiet: failures and the summary only
+    again = "" if resume is None else f" (resumed: {len(kept)} finished run(s) kept)"
     print(
-        f"shoal: sweep {spec.source}: {len(pts)} runs of {spec.base.name} over {spec.keys}, "
-        f"{spec.engine} engine, {n_jobs} job(s), statistics after {spec.settle_s:g} s -> {out}",
+        f"shoal: sweep {spec.source}: {len(todo)} runs of {spec.base.name} over {spec.keys}{again}, "
+        f"{spec.engine} engine, {where.words}, statistics after {spec.settle_s:g} s -> {out}",
         file=info,
     )
+    rows = {label: row for label, (row, _) in kept.items()}
+    aoi = {label: samples for label, (_, samples) in kept.items()}
     t0 = time.perf_counter()
     with FigureWorkers(style=style) as workers:  # started now: their matplotlib import overlaps the runs
-        results = run_sweep(
-            pts, spec.settle_s, out, opts, n_jobs, SweepProgress([p.label for p in pts], info)
-        )
+        with appending(out, cols, [rows[p.label] for p in pts if p.label in rows]) as table:
+            try:
+                progress = SweepProgress([p.label for p in todo], info)
+                _run_into(table, todo, spec, opts, where, progress, rows, aoi)
+            except KeyboardInterrupt:
+                print(f"shoal: sweep interrupted: {len(rows)} of {len(pts)} runs are in {out / RESULTS}; "
+                      f"`shoal sweep --resume {out}` runs the others", file=err)  # fmt: skip
+                raise
         wall = time.perf_counter() - t0
-        rows = rows_of(pts, results)
-        cols = write_csv(rows, out / "results.csv")
-        aoi = {p.label: results[p.label].aoi for p in pts}
-        np.savez(out / "aoi_samples.npz", **aoi)  # type: ignore[arg-type]
-        drawing = workers.submit(sweep_plots.sweep_figures(rows, spec.grid, aoi, out / "figures", SEED_KEY))
+        grid_rows = [rows[p.label] for p in pts]
+        samples = {p.label: aoi[p.label] for p in pts}
+        finish(out, grid_rows, cols, samples)
+        drawing = workers.submit(
+            sweep_plots.sweep_figures(grid_rows, spec.grid, samples, out / "figures", SEED_KEY)
+        )
         figures = [f.result() for f in drawing]
-    failed = {r["run"]: r["error"] for r in rows if r["error"]}
+    failed = {r["run"]: r["error"] for r in grid_rows if r["error"]}
     for label, msg in failed.items():
         print(f"shoal: run {label} failed: {msg}", file=err)
     print(
-        f"shoal: wrote {out}/results.csv ({len(rows)} rows) and {len(figures)} figures in {wall:.1f} s",
+        f"shoal: wrote {out / RESULTS} ({len(grid_rows)} rows) and {len(figures)} figures in {wall:.1f} s",
         file=info,
     )
     summary = {
-        "out": str(out), "runs": len(rows), "columns": cols, "wall_s": round(wall, 1),
-        "results": str(out / "results.csv"), "figures": [str(f) for f in figures], "failed": failed,
+        "out": str(out), "runs": len(grid_rows), "columns": cols, "wall_s": round(wall, 1),
+        "results": str(out / RESULTS), "figures": [str(f) for f in figures], "failed": failed,
     }  # fmt: skip
     print(json.dumps(summary, indent=2))
     return 1 if failed else 0
