@@ -135,7 +135,7 @@ class DaskCluster:
 
     @contextmanager
     def _client(self, distributed: ModuleType, tasks: int) -> Iterator[Any]:
-        """A client of the scheduler; an unreachable address is a one-line error."""
+        """A client of the scheduler (``LOCAL``: of a cluster started now, closed on leaving)."""
         if self.scheduler == LOCAL:
             with _sigint_ignored():  # inherited by the workers: Ctrl-C stops this process, which closes them
                 cluster = distributed.LocalCluster(
@@ -145,9 +145,18 @@ class DaskCluster:
             with cluster, distributed.Client(cluster, set_as_default=False) as client:
                 yield client
             return
+        with self._connect(distributed) as client:
+            yield client
+
+    def probe(self) -> None:
+        """Connect to the scheduler once, so that an unreachable one is a one-line error before
+        anything is written (``LOCAL``: nothing to reach)."""
+        if self.scheduler != LOCAL:
+            self._connect(dask_distributed()).close()
+
+    def _connect(self, distributed: ModuleType) -> Any:
+        """A client of the scheduler at ``scheduler``; an unreachable one is a one-line error."""
         try:
-            client = distributed.Client(self.scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
+            return distributed.Client(self.scheduler, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
         except (OSError, ValueError) as exc:
             raise ScenarioError(f"--scheduler {self.scheduler}: cannot reach the scheduler: {exc}") from None
-        with client:
-            yield client

@@ -2,7 +2,8 @@
 cluster of two workers gives the process pool's rows bit for bit; a sweep interrupted by Ctrl-C
 keeps every finished row, and ``--resume`` completes it to the uninterrupted table; a failing point
 is an error row while the others complete; a Dask worker lost mid-run is an error row; the header
-is known before any run; bad input (no Dask, bad --resume) is a one-line error."""
+is known before any run; --resume reads a row back as it was written and runs a row cut short
+again; bad input (no Dask, an unreachable scheduler, bad --resume) is a one-line error."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import csv
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -20,11 +22,13 @@ import numpy as np
 import pytest
 
 from coordinator.cli import main
+from coordinator.engines import cluster
 from coordinator.engines.cluster import DaskCluster
 from coordinator.engines.inprocess import run_formation
 from coordinator.engines.pool import run_parallel
 from coordinator.scenario.spec import load
-from coordinator.sweep.grid import failed_point, metric_columns, point_metrics
+from coordinator.sweep.grid import columns, failed_point, load_sweep, metric_columns, point_metrics, points
+from coordinator.sweep.results import read_finished, write_table
 
 pytestmark = pytest.mark.slow
 
@@ -157,12 +161,12 @@ def test_a_lost_dask_worker_is_an_error_row_not_a_lost_sweep() -> None:
 
     with (
         dask.config.set({"distributed.scheduler.allowed-failures": 0}),  # no retry on another worker
-        distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster,
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as local,
     ):
         landed: list[str] = []
         results = run_parallel(
             _crash_or_double, {"a": (1,), "lost": (-1,), "b": (2,)}, None,
-            DaskCluster(cluster.scheduler_address), on_done=lambda name, _: landed.append(name),
+            DaskCluster(local.scheduler_address), on_done=lambda name, _: landed.append(name),
             failed=failed_point,
         )  # fmt: skip
     assert results["a"] == 2 and results["b"] == 4
@@ -185,6 +189,37 @@ def test_scheduler_without_dask_is_a_one_line_error(
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "pip install 'shoal[cluster]'" in err
     assert not (tmp_path / "out").exists()
+
+
+def test_an_unreachable_scheduler_is_a_one_line_error_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 0.5)
+    with socket.socket() as sock:  # a port nobody listens on once it is closed
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    (tmp_path / "s.toml").write_text(SWEEP)
+    address = f"tcp://127.0.0.1:{port}"
+    argv = ["sweep", str(tmp_path / "s.toml"), "-o", str(tmp_path / "out"), "--scheduler", address]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"--scheduler {address}: cannot reach the scheduler" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_resume_reads_the_rows_back_as_written_and_runs_a_row_cut_short_again(
+    tmp_path: Path, pooled: Path
+) -> None:
+    shutil.copytree(pooled, tmp_path / "out")
+    table = (tmp_path / "out" / "results.csv").read_text()
+    (tmp_path / "out" / "results.csv").write_text(table[:-20])  # the last row, cut short by a kill
+    spec = load_sweep(tmp_path / "out" / "sweep.toml")
+    pts = points(spec)
+    cols = columns(spec.keys, pts)
+    kept = read_finished(tmp_path / "out", cols, {p.label: dict(p.values) for p in pts})
+    assert sorted(kept) == [f"r{i:03d}" for i in range(RUNS - 1)]
+    write_table([kept[label][0] for label in sorted(kept)], cols, tmp_path / "again.csv")
+    assert (tmp_path / "again.csv").read_text() == "".join(table.splitlines(keepends=True)[:-1])
 
 
 def _bad_columns(d: Path, pooled: Path) -> None:
