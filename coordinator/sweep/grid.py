@@ -56,7 +56,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from channel.emulation import DELIVERED, DROPPED, SUPERSEDED
+from channel.emulation import DELIVERED, DROP_RANGE, SUPERSEDED
 from coordinator.engines.cluster import LOCAL, DaskCluster, dask_distributed
 from coordinator.engines.options import EngineOptions, run_engine
 from coordinator.engines.pool import Executor, LocalPool, run_parallel
@@ -406,7 +406,7 @@ def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointR
         # a drop is decided soon after sending, a delivery only on arrival: count a dropped message
         # only if it would have arrived within the run, so a long delay does not bias the ratio
         arrive = np.ceil((ev[:, 2] + ev[:, 5]) * sc.run.rate - 1e-9)
-        dropped_in_run = np.isin(outcome, DROPPED) & (arrive <= sc.run.steps - 1)
+        dropped_in_run = (outcome >= DROP_RANGE) & (arrive <= sc.run.steps - 1)
         d = int(np.count_nonzero(after & (outcome == DELIVERED)))
         x = int(np.count_nonzero(after & dropped_in_run))
         per[f"delivery_{n}"] = _ratio(d, x)
