@@ -54,5 +54,11 @@ def alive(run_id: str, role: str, ident: str | int = "") -> str:
     return f"{root(run_id)}/alive/{role}" + (f"/{ident}" if ident != "" else "")
 
 
+def heartbeat(run_id: str, role: str, ident: str | int = "") -> str:
+    """Sealed heartbeat of a process (``channel.heartbeat``): ``heartbeat/coordinator``,
+    ``heartbeat/recorder``, ``heartbeat/auv/<i>``."""
+    return f"{root(run_id)}/heartbeat/{role}" + (f"/{ident}" if ident != "" else "")
+
+
 def everything(run_id: str) -> str:
     return f"{root(run_id)}/**"

@@ -10,9 +10,13 @@ the run's message key come from the environment (``SHOAL_ZENOH_USER``, ``SHOAL_Z
 ``SHOAL_RUN_KEY``), never from the command line (docs/zenoh.md §13).
 
 The process connects as a client and hands every Zenoh callback to its main thread through a queue
-(docs/zenoh.md §9), where the service handles it. It exits with the service's status (0 stop, 4
-abort, 5 failed), with 3 when the coordinator's liveliness token goes or the router disappears
-(within about 2 s, docs/zenoh.md §11), with 4 on SIGTERM/SIGINT, and with 2 on bad arguments.
+(docs/zenoh.md §9), where the service handles it. From the moment its session is open it publishes
+its sealed heartbeat (``channel.heartbeat``) from a thread of its own, and it watches the
+coordinator's. It exits with the service's status (0 stop, 4 abort, 5 failed), with 3 when the
+coordinator's liveliness token goes or the router disappears (within about 2 s, docs/zenoh.md §11)
+or when the coordinator's authentic heartbeat, once heard, has been missing for the deadline (2 s;
+a twin of the coordinator's token cannot hide its death), with 4 on SIGTERM/SIGINT, and with 2 on
+bad arguments.
 """
 
 from __future__ import annotations
@@ -23,10 +27,11 @@ import pickle
 import queue
 import signal
 import sys
+import time
 from collections.abc import Callable, Sequence
 from typing import Any, BinaryIO
 
-from channel import auth
+from channel import auth, heartbeat, keys
 from vehicle.runtime import VehicleSetup, warm_up
 from vehicle.service import EXIT_ABORTED, EXIT_LOST_COORDINATOR, VehicleService
 
@@ -62,6 +67,9 @@ def serve(
         with zenoh.open(cfg) as session:
             bus = ZenohTransport(session)
             service = VehicleService.of(setup, run_id, bus, key, report)
+            coordinator = heartbeat.Watch(key)
+            coordinator.listen(bus, keys.heartbeat(run_id, "coordinator"))
+            beat = heartbeat.Beat(bus, keys.heartbeat(run_id, "auv", setup.index), key)
             try:
                 service.open(deliver)
                 while service.exit is None:
@@ -70,11 +78,15 @@ def serve(
                     except queue.Empty:
                         if not bus.connected():
                             return EXIT_LOST_COORDINATOR
-                        continue
-                    handler(*args)
+                    else:
+                        handler(*args)
+                    if coordinator.silent(time.monotonic()):  # whatever its token says (a twin?)
+                        report(coordinator.timing.silence("the coordinator"))
+                        return EXIT_LOST_COORDINATOR
                 return service.exit
             finally:
                 service.close()
+                beat.stop()
                 bus.close()
     except KeyboardInterrupt:
         return EXIT_ABORTED

@@ -19,12 +19,14 @@ behind. With ``connect`` the external router's credentials come from the coordin
 environment, and so does the message key if ``SHOAL_RUN_KEY`` is set (so that vehicles started
 by hand on other hosts can share it); otherwise it is made for the run.
 
-Supervision: a vehicle whose process exits, whose liveliness token goes, that reports a failure
-(a non-finite state), or that has not acked a window ``hang_timeout`` s after its grant is
-lost. ``run.on_vehicle_loss = "continue"`` takes it out of the barrier and the others go on:
-its frontier stays at its last ack, so what it published after that is never decided by any
-channel layer, and its trajectory ends with the last window it completed. ``"abort"`` ends the
-run. Losing the recorder always ends the run, with what it wrote so far readable.
+Supervision: a vehicle whose process exits, whose liveliness token goes, whose authenticated
+heartbeat stops (``channel.heartbeat``: the coordinator publishes its own and watches the
+children's), that reports a failure (a non-finite state), or that has not acked a window
+``hang_timeout`` s after its grant is lost. ``run.on_vehicle_loss = "continue"`` takes it out of
+the barrier and the others go on: its frontier stays at its last ack, so what it published after
+that is never decided by any channel layer, and its trajectory ends with the last window it
+completed. ``"abort"`` ends the run. Losing the recorder always ends the run, with what it wrote
+so far readable.
 """
 
 from __future__ import annotations
@@ -46,12 +48,18 @@ from typing import IO, Any
 
 import zenoh
 
-from channel import auth, keys
+from channel import auth, heartbeat, keys
 from channel.transport import ZenohTransport
 from channel.zconfig import listen_locators, local_config
 from coordinator.engines.clock import Clock, Lockstep, Pacer
 from coordinator.engines.inprocess import prepare_kernels
-from coordinator.engines.lockstep import READY_TIMEOUT_S, ControlPlane, LockstepOutcome, Supervision
+from coordinator.engines.lockstep import (
+    READY_TIMEOUT_S,
+    RECORDER,
+    ControlPlane,
+    LockstepOutcome,
+    Supervision,
+)
 from coordinator.engines.options import EngineOptions
 from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed
@@ -133,8 +141,9 @@ class Processes:
     """The members of a distributed run (``lockstep.Members``): the recorder's and the vehicles'
     OS processes."""
 
-    def __init__(self, children: list[Child]) -> None:
+    def __init__(self, children: list[Child], watch: heartbeat.Watch | None = None, run_id: str = "") -> None:
         self.children = children
+        self.watch, self.run_id = watch, run_id  # the children's heartbeats, if watched
 
     def _vehicle(self, i: int) -> Child | None:
         return next((c for c in self.children if c.role == "auv" and c.index == i), None)
@@ -155,6 +164,16 @@ class Processes:
         c = self._vehicle(i)
         if c is not None and c.popen.poll() is None:  # lost but there (hung: its lease ran out)
             c.popen.kill()  # out of the run; a stopped or hung process ignores SIGTERM
+
+    def silent(self) -> dict[int, str]:
+        """The children whose authenticated heartbeat stopped ``deadline`` s ago or more (by index,
+        the recorder as ``RECORDER``), each with why."""
+        if self.watch is None:
+            return {}
+        run, why = self.run_id, self.watch.timing.silence()
+        who = {keys.heartbeat(run, "recorder"): RECORDER}
+        who |= {keys.heartbeat(run, "auv", c.index): c.index for c in self.children if c.role == "auv"}
+        return {who[k]: why for k in self.watch.silent(time.monotonic()) if k in who}
 
     def check_started(self) -> None:
         """Raise ``RunFailed`` with the end of its log if a process exited before it was ready."""
@@ -286,11 +305,12 @@ class _Launch:
             else open_live(opts.live, self.run_id, self.creds.key, names, self.sc.run.rate, bus)
         )
         plane = ControlPlane(bus, self.run_id, self.creds.key)
-        members = Processes(children)
-        prepare_kernels()  # compile the vehicles' kernels once, into the disk cache they load them from
-        t_launch = time.perf_counter()
+        beat = heartbeat.Beat(bus, keys.heartbeat(self.run_id, "coordinator"), self.creds.key)
+        members = Processes(children, _watch_children(bus, self.run_id, self.creds.key), self.run_id)
         ok = False
         try:
+            prepare_kernels()  # compile the vehicles' kernels once, into the disk cache they load them from
+            t_launch = time.perf_counter()
             self._start(plane, children, members, opts.checkpoint_every)
             record.data.update({
                 "run_id": self.run_id, "router": self.locator, "start": time.time(), "clock": opts.clock,
@@ -319,6 +339,7 @@ class _Launch:
             if not ok:
                 plane.abort("coordinator stopping")
             plane.close()
+            beat.stop()
             if view is not None:
                 view.close()
             bus.close()
@@ -363,6 +384,14 @@ class _Launch:
         plane.await_presence(want, members.check_started)
         ready = time.perf_counter() - t0
         self.say(f"shoal: every process ready after {ready:.1f} s; the run log is {self.log_path}")
+
+
+def _watch_children(bus: ZenohTransport, run_id: str, key: bytes) -> heartbeat.Watch:
+    """The coordinator's watch over the heartbeats of the recorder and of every vehicle."""
+    watch = heartbeat.Watch(key)
+    watch.listen(bus, keys.heartbeat(run_id, "recorder"))
+    watch.listen(bus, keys.heartbeat(run_id, "auv", "*"))
+    return watch
 
 
 def _stopped_reason(c: Child) -> str:

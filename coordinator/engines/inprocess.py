@@ -102,6 +102,9 @@ class Hosted:
     def remove(self, i: int) -> None:
         self.services[i].close()
 
+    def silent(self) -> dict[int, str]:
+        return {}  # one process: nobody can die alone, so nobody needs to prove it lives
+
 
 def run_formation(
     sc: Scenario,

@@ -12,11 +12,12 @@ through ``Members``. So both engines run this one loop and its policies, and pro
 result by construction.
 
 Supervision (``Supervision``): a vehicle that reports a failure on ``status``, whose liveliness
-token goes, whose process exits, or that has not acked a window ``hang_timeout`` s after its grant
-is lost. ``on_vehicle_loss = "continue"`` takes it out of the barrier and the others go on: its
-frontier stays at its last ack, so what it published after that is never decided by any channel
-layer, and its trajectory ends with the last window it completed. ``"abort"`` ends the run. The
-recorder's token going or its process exiting always ends the run. A grant not answered within
+token goes, whose process exits, whose authenticated heartbeat stops (``Members.silent``), or that
+has not acked a window ``hang_timeout`` s after its grant is lost. ``on_vehicle_loss =
+"continue"`` takes it out of the barrier and the others go on: its frontier stays at its last ack,
+so what it published after that is never decided by any channel layer, and its trajectory ends
+with the last window it completed. ``"abort"`` ends the run. The recorder's token going, its
+process exiting or its heartbeat stopping always ends the run. A grant not answered within
 ``resend_after`` s is published again; vehicles answer a repeated grant with the same ack.
 """
 
@@ -42,6 +43,7 @@ READY_TIMEOUT_S = 60.0
 RESEND_AFTER_S = 2.0
 
 POLL_S = 0.05  # how often the loop looks at the processes while it waits
+RECORDER = -1  # the recorder where ``Members.silent`` names a member
 
 
 class Members(Protocol):
@@ -59,6 +61,11 @@ class Members(Protocol):
 
     def remove(self, i: int) -> None:
         """Take lost vehicle i out of the run for good (a hung process is killed)."""
+        ...
+
+    def silent(self) -> dict[int, str]:
+        """The members that have stopped proving they live (``channel.heartbeat``), each with why:
+        vehicles by index, the recorder as ``RECORDER``."""
         ...
 
 
@@ -260,6 +267,11 @@ class _Windows:
         if status is not None:
             t = k0 / self.sc.run.rate
             raise RunFailed(f"the recorder exited with status {status} at t = {t:.3f} s; {self.stopped}")
+        for i, why in self.members.silent().items():
+            if i == RECORDER:
+                t = k0 / self.sc.run.rate
+                raise RunFailed(f"the recorder died at t = {t:.3f} s ({why}); {self.stopped}")
+            self._lose(i, why, w, k0, k1, got)
 
     def _lose(self, i: int, why: str, w: int, k0: int, k1: int, got: dict[int, wire.Ack]) -> None:
         if i in self.lost:

@@ -30,10 +30,13 @@ It ends:
   nothing has arrived for 0.2 s (at most 2 s). Telemetry is published at DATA priority and
   control at REAL_TIME, so the last telemetry blocks may arrive after the stop. Then it closes
   the session, writes what is still queued, finishes the file and exits 0;
-* when the coordinator's token ``alive/coordinator`` disappears: it keeps writing until nothing
-  has arrived for 0.2 s (at most 1 s), finishes the file and exits 3, within 2 s in all. It does
-  the same, without the wait, when the router has been unreachable for 1 s or when no
-  coordinator token has appeared 30 s after startup;
+* when the coordinator's token ``alive/coordinator`` disappears, or when the coordinator's sealed
+  heartbeat (``channel.heartbeat``), once heard, has been missing for its deadline (2 s: a twin
+  of the coordinator's token cannot hide its death): it keeps writing until nothing but
+  heartbeats has arrived for 0.2 s (at most 1 s), finishes the file and exits 3, within 2 s of
+  the token's going, 3 s of the last heartbeat. It does the same, without the wait, when the
+  router has been unreachable for 1 s or when no coordinator token has appeared 30 s after
+  startup;
 * on SIGTERM or SIGINT: within 50 ms it closes the session, finishes the file and exits 0. The
   signal handler only sets a flag (``_Signals``), unlike docs/zenoh.md §10: an interrupt raised inside
   the MCAP writer would corrupt the file.
@@ -59,7 +62,7 @@ from pathlib import Path
 from types import FrameType
 from typing import IO, Any
 
-from channel import auth, keys, wire
+from channel import auth, heartbeat, keys, wire
 from channel.transport import Declared, Transport
 from coordinator.recording.resume import ResumePoint, copy_prefix, last_checkpoint
 from coordinator.recording.runlog import LogWriter, RunLog, read_log
@@ -118,6 +121,8 @@ class Recorder:
         self.stop: tuple[str, str] | None = None  # (cmd, why) of the first stop/abort
         self.coordinator_seen = False
         self.coordinator_lost = False
+        self.heartbeats = f"{keys.root(run_id)}/heartbeat/"  # recorded, but they never delay the end
+        self.own_heartbeat = keys.heartbeat(run_id, "recorder")  # looped back by its own session: not kept
         self.flushes = 0
         self._last_flush = self._last_sync = time.monotonic()
         self._unsynced = False
@@ -152,6 +157,8 @@ class Recorder:
             self.verifier.open(key, a, b, limit)
         except auth.Rejected as exc:
             self.log.rejected(key, exc.reason, a, t_ns, b)
+            return
+        if key == self.own_heartbeat:  # authentic: its own, looped back by its session (a replay is kept)
             return
         self.log.message(key, a, t_ns, b)
         if key == self.clock_key:
@@ -197,11 +204,14 @@ class Recorder:
             self.handle(item)
 
 
-def _record(bus: Transport, rec: Recorder, q: queue.SimpleQueue[Item]) -> tuple[str, str, int]:
+def _record(
+    bus: Transport, rec: Recorder, q: queue.SimpleQueue[Item], coordinator: heartbeat.Watch | None = None
+) -> tuple[str, str, int]:
     """The main loop; returns (reason, why, exit status) once the run is over for the recorder.
 
-    After a stop, or once the coordinator is gone, it keeps recording until nothing has arrived
-    for ``STOP_QUIET_S``: messages already in flight (other senders, other priorities) still land.
+    After a stop, or once the coordinator is gone (its token, or its heartbeat on ``coordinator``),
+    it keeps recording until nothing but heartbeats has arrived for ``STOP_QUIET_S``: messages
+    already in flight (other senders, other priorities) still land.
     """
     t0 = time.monotonic()
     ending: tuple[str, str, int] | None = None  # what ends the recording, once known
@@ -217,17 +227,18 @@ def _record(bus: Transport, rec: Recorder, q: queue.SimpleQueue[Item]) -> tuple[
         now = time.monotonic()
         if item is not None:
             rec.handle(item)
-            last_item = now
+            if not item[2].startswith(rec.heartbeats):  # they go on while other processes stop
+                last_item = now
         rec.tick(now)
         if _Signals.received is not None:
             return "signal", signal.Signals(_Signals.received).name, EXIT_OK
         if ending is None and rec.stop is not None:
             ending, end_by = (rec.stop[0], rec.stop[1], EXIT_OK), now + STOP_MAX_S
-        if rec.coordinator_lost:
+        gone = _coordinator_gone(rec, coordinator, now)
+        if gone:
             end_by = min(end_by, now + LOST_MAX_S)
             if ending is None:
-                why = "the coordinator's liveliness token disappeared"
-                ending = ("coordinator-lost", why, EXIT_LOST_COORDINATOR)
+                ending = ("coordinator-lost", gone, EXIT_LOST_COORDINATOR)
         if ending is not None:
             if now - last_item >= STOP_QUIET_S or now >= end_by:
                 return ending
@@ -243,6 +254,15 @@ def _record(bus: Transport, rec: Recorder, q: queue.SimpleQueue[Item]) -> tuple[
         if not rec.coordinator_seen and now - t0 >= COORDINATOR_WAIT_S:
             why = f"no coordinator token after {COORDINATOR_WAIT_S:.0f} s"
             return "coordinator-lost", why, EXIT_LOST_COORDINATOR
+
+
+def _coordinator_gone(rec: Recorder, coordinator: heartbeat.Watch | None, now: float) -> str:
+    """Why the coordinator is gone ("" while it is there): its token went, or its heartbeat stopped."""
+    if rec.coordinator_lost:
+        return "the coordinator's liveliness token disappeared"
+    if coordinator is not None and coordinator.silent(now):
+        return coordinator.timing.silence("the coordinator")
+    return ""
 
 
 class _Log:
@@ -308,11 +328,15 @@ def _session(
         rec = log.create(cfg, header, raw, prefix)  # the header is on disk before anyone can see us ready
         bus = ZenohTransport(session)
         rec.listen(bus, q.put)  # the callbacks never block: SimpleQueue.put
-        bus.declare_token(keys.alive(cfg.run_id, "recorder"))  # last: "ready"
-        print(f"recorder: ready, run {cfg.run_id}, writing {cfg.out}", flush=True)
+        coordinator = heartbeat.Watch(cfg.key)
+        coordinator.listen(bus, keys.heartbeat(cfg.run_id, "coordinator"))
+        beat = heartbeat.Beat(bus, rec.own_heartbeat, cfg.key)
         try:
-            return _record(bus, rec, q)
+            bus.declare_token(keys.alive(cfg.run_id, "recorder"))  # last: "ready"
+            print(f"recorder: ready, run {cfg.run_id}, writing {cfg.out}", flush=True)
+            return _record(bus, rec, q, coordinator)
         finally:
+            beat.stop()
             bus.close()
 
 
