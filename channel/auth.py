@@ -23,6 +23,7 @@ import hashlib
 import hmac
 import os
 import secrets
+import threading
 from collections import Counter
 
 KEY_BYTES = 32
@@ -90,7 +91,8 @@ class Signer:
 
 class Verifier:
     """Opens what one process receives; keeps the last counter seen per key expression and counts
-    every rejection by reason (``rejected``)."""
+    every rejection by reason (``rejected``). Safe to call from several threads (the transport's
+    receive threads open, the main thread counts)."""
 
     def __init__(self, key: bytes) -> None:
         if len(key) != KEY_BYTES:
@@ -98,10 +100,15 @@ class Verifier:
         self._key = key
         self._last: dict[str, int] = {}
         self.rejected: Counter[str] = Counter()
+        self._lock = threading.Lock()
 
     def open(self, topic: str, payload: bytes, attachment: bytes | None, max_bytes: int) -> bytes:
         """The extra bytes of an authentic, fresh message of at most ``max_bytes``; raises ``Rejected``
         (and counts it) otherwise."""
+        with self._lock:
+            return self._open(topic, payload, attachment, max_bytes)
+
+    def _open(self, topic: str, payload: bytes, attachment: bytes | None, max_bytes: int) -> bytes:
         try:
             if len(payload) > max_bytes:
                 raise Rejected(OVERSIZED, f"{len(payload)} bytes on {topic}, at most {max_bytes}")
@@ -123,8 +130,10 @@ class Verifier:
 
     def count(self, reason: str) -> None:
         """Count a rejection found after ``open`` (a wrong sender, a payload that does not decode)."""
-        self.rejected[reason] += 1
+        with self._lock:
+            self.rejected[reason] += 1
 
     def counts(self) -> dict[str, int]:
         """Rejections so far, by reason (reasons never seen are left out)."""
-        return {r: self.rejected[r] for r in REASONS if self.rejected[r]}
+        with self._lock:
+            return {r: self.rejected[r] for r in REASONS if self.rejected[r]}

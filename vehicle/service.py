@@ -15,9 +15,10 @@ serves grants:
 Every message it publishes carries the run's authentication tag, and every message it reads must
 carry one (``channel.auth``): anything else (garbage, a forgery, a replay, a payload too large, a
 message naming another sender than its key) is counted by reason, reported in each telemetry block,
-and dropped. A state or path parameter that is no longer finite stops the vehicle: it reports why
-on ``auv/<i>/status`` and ends with ``EXIT_FAILED``; the coordinator decides whether the others go
-on (``run.on_vehicle_loss``).
+and dropped, in the transport's receive thread, so that a flood never reaches the main loop. A
+state or path parameter that is no longer finite stops the vehicle: it reports why on
+``auv/<i>/status`` and ends with ``EXIT_FAILED``; the coordinator decides whether the others go on
+(``run.on_vehicle_loss``).
 
 The service ends (``exit`` is set and it undeclares everything) when the coordinator says stop or
 abort, when the coordinator's liveliness token goes, or when it fails. It never blocks and never
@@ -104,12 +105,12 @@ class VehicleService:
     def open(self, deliver: Deliver = lambda f: f) -> None:
         """Subscribe, then declare the liveliness token. Every callback goes through ``deliver``:
         a process queues it for its main thread, the in-process engine calls it at once."""
-        r, bus = self.run_id, self.bus
+        r, bus, door = self.run_id, self.bus, self._door
         self._declared = [
-            bus.subscribe(keys.clock(r), deliver(self.on_command)),
-            bus.subscribe(keys.control(r), deliver(self.on_command)),
+            bus.subscribe(keys.clock(r), door(wire.MAX_COMMAND_BYTES, deliver(self.on_command))),
+            bus.subscribe(keys.control(r), door(wire.MAX_COMMAND_BYTES, deliver(self.on_command))),
             bus.subscribe_presence(keys.alive(r, "coordinator"), deliver(self.on_coordinator)),
-            bus.subscribe(keys.all_path_params(r), deliver(self.on_path_param)),
+            bus.subscribe(keys.all_path_params(r), door(wire.MAX_MESSAGE_BYTES, deliver(self.on_path_param))),
         ]
         self._declared.append(bus.declare_token(keys.alive(r, "auv", self.index)))  # last: "ready"
 
@@ -124,12 +125,24 @@ class VehicleService:
             self.exit, self.why = status, why
             self.close()
 
-    def on_path_param(self, key: str, payload: bytes, attachment: bytes | None) -> None:
+    def _door(self, limit: int, then: Callable[[str, bytes, bytes], None]) -> Callable[..., None]:
+        """A subscription callback that opens every message where it arrives (in the transport's
+        receive thread: ``channel.flood``) and hands on only the authentic ones, with their extra
+        bytes; whatever fails is counted by reason and never reaches the main loop."""
+        verifier = self.verifier
+
+        def receive(key: str, payload: bytes, attachment: bytes | None) -> None:
+            try:
+                extra = verifier.open(key, payload, attachment, limit)
+            except auth.Rejected:
+                return
+            then(key, payload, extra)
+
+        return receive
+
+    def on_path_param(self, key: str, payload: bytes, extra: bytes) -> None:
+        """An authentic coordination message; ``extra``: the sender's position (``wire``)."""
         if self.exit is not None:
-            return
-        try:
-            extra = self.verifier.open(key, payload, attachment, wire.MAX_MESSAGE_BYTES)
-        except auth.Rejected:
             return
         self.rt.inbox.on_payload(payload, extra or None, sender_of(key))
         self._serve()
@@ -140,14 +153,12 @@ class VehicleService:
         elif self._coordinator_seen:
             self._end(EXIT_LOST_COORDINATOR, "the coordinator's liveliness token went")
 
-    def on_command(self, key: str, payload: bytes, attachment: bytes | None) -> None:
+    def on_command(self, key: str, payload: bytes, extra: bytes) -> None:
+        """An authentic grant or control command."""
         if self.exit is not None:
             return
         try:
-            self.verifier.open(key, payload, attachment, wire.MAX_COMMAND_BYTES)
             msg = wire.decode_runtime(payload)
-        except auth.Rejected:
-            return
         except wire.WireError:
             self.verifier.count(auth.MALFORMED)
             return

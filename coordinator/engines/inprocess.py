@@ -171,7 +171,7 @@ def run_formation(
         finally:
             if status != "ok":
                 plane.abort("coordinator stopping")
-            writer.finish("stop" if status == "ok" else "abort", recorder.stop[1] if recorder.stop else "")
+            recorder.finish("stop" if status == "ok" else "abort", recorder.stop[1] if recorder.stop else "")
         data = stream.getvalue() if isinstance(stream, BytesIO) else b""
     finally:
         if view is not None:

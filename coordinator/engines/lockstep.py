@@ -89,7 +89,7 @@ class LockstepOutcome:
     wall_s: float
 
 
-Event = tuple[str, str, Any]  # ("msg", key, (payload, attachment)) or ("alive", key, appeared?)
+Event = tuple[str, str, Any]  # ("msg", key, authentic payload) or ("alive", key, appeared?)
 
 
 class ControlPlane:
@@ -105,11 +105,20 @@ class ControlPlane:
         root = keys.root(run_id)
         put = self.events.put
         self._declared: list[Declared] = [
-            bus.subscribe(f"{root}/auv/*/ack", lambda k, p, a: put(("msg", k, (p, a)))),
-            bus.subscribe(f"{root}/auv/*/status", lambda k, p, a: put(("msg", k, (p, a)))),
+            bus.subscribe(f"{root}/auv/*/ack", self._door),
+            bus.subscribe(f"{root}/auv/*/status", self._door),
             bus.subscribe_presence(keys.alive(run_id, "**"), lambda k, up: put(("alive", k, up))),
         ]
         self._declared.append(bus.declare_token(keys.alive(run_id, "coordinator")))
+
+    def _door(self, key: str, payload: bytes, attachment: bytes | None) -> None:
+        """Queue an ack or status report for the loop if it is authentic (checked where it arrives,
+        in the transport's receive thread: a flood never reaches the loop, ``channel.flood``)."""
+        try:
+            self.verifier.open(key, payload, attachment, wire.MAX_COMMAND_BYTES)
+        except auth.Rejected:
+            return
+        self.events.put(("msg", key, payload))
 
     def close(self) -> None:
         for d in reversed(self._declared):
@@ -146,13 +155,10 @@ class ControlPlane:
                 raise RunFailed(f"not ready after {timeout:.0f} s: missing {sorted(want - self.alive)}")
             self.next_event(POLL_S)
 
-    def read(self, key: str, data: tuple[bytes, bytes | None]) -> wire.RuntimeMessage | None:
-        """The message on ``key`` if it is authentic and decodes, else None (counted by reason)."""
+    def read(self, payload: bytes) -> wire.RuntimeMessage | None:
+        """The authentic message ``payload`` decoded, else None (counted as malformed)."""
         try:
-            self.verifier.open(key, data[0], data[1], wire.MAX_COMMAND_BYTES)
-            return wire.decode_runtime(data[0])
-        except auth.Rejected:
-            return None
+            return wire.decode_runtime(payload)
         except wire.WireError:
             self.verifier.count(auth.MALFORMED)
             return None
@@ -242,7 +248,7 @@ class _Windows:
         self, key: str, data: Any, w: int, k0: int, k1: int, got: dict[int, wire.Ack], late: bool
     ) -> None:
         i = self.index_of.get(key)
-        msg = self.plane.read(key, data)
+        msg = self.plane.read(data)
         if i is None or msg is None:
             return
         if isinstance(msg, wire.Ack) and msg.src == i and key not in self.status_keys:

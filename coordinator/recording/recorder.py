@@ -8,10 +8,12 @@ hold a JSON object, at least run_id, scenario_toml, fields, vehicles, rate and v
 recorder stores it and checks only that its run_id matches. Credentials come from the environment
 (``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``, and the run's message key ``SHOAL_RUN_KEY``),
 never from the command line (docs/zenoh.md §13). A sample without a valid authentication tag
-(``channel.auth``) is kept apart in the log, with the reason (``runlog``), and never read as data.
-``--out`` must not exist yet: a run log is never overwritten. A resumed run's recorder begins the
-new log with what the interrupted log ``--resume-from`` recorded before window ``--resume-window``
-(``coordinator.recording.resume``), before it declares itself ready.
+(``channel.auth``) is kept apart in the log, with the reason (``runlog``), and never read as data;
+every sample is opened in the Zenoh callback, so what fails never queues up, and past a rate per key
+(``channel.flood``) a refused sample is only counted. ``--out`` must not exist yet: a run log is
+never overwritten. A resumed run's recorder begins the new log with what the interrupted log
+``--resume-from`` recorded before window ``--resume-window`` (``coordinator.recording.resume``),
+before it declares itself ready.
 
 The recorder only listens. It opens a client session, subscribes to
 ``shoal/<run>/**`` and to the run's liveliness tokens (with history). It declares its own token
@@ -54,8 +56,10 @@ import os
 import queue
 import signal
 import sys
+import threading
 import time
 import traceback
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,6 +67,7 @@ from types import FrameType
 from typing import IO, Any
 
 from channel import auth, heartbeat, keys, wire
+from channel.flood import RateGate
 from channel.transport import Declared, Transport
 from coordinator.recording.resume import ResumePoint, copy_prefix, last_checkpoint
 from coordinator.recording.runlog import LogWriter, RunLog, read_log
@@ -81,7 +86,9 @@ COORDINATOR_WAIT_S = 30.0  # no coordinator token this long after startup: nobod
 
 Prefix = tuple[RunLog, ResumePoint]  # what a resumed run's log begins with (recording.resume)
 
-# ("d", wall ns, key, payload, attachment | None) or ("l", wall ns, token key, appeared?, None)
+# ("d", wall ns, key, payload, attachment | None): a sample as received; "v" the same, found authentic;
+# ("r", wall ns, key, (reason, payload), attachment | None): refused, to keep on record;
+# ("l", wall ns, token key, appeared?, None)
 Item = tuple[str, int, str, Any, Any]
 
 
@@ -126,15 +133,21 @@ class Recorder:
         self.flushes = 0
         self._last_flush = self._last_sync = time.monotonic()
         self._unsynced = False
+        self.gate = RateGate()  # refused samples kept on record per key (channel.flood)
+        self._throttled: dict[str, Counter[str]] = {}  # key → reason → refused and not kept
+        self._throttle_dirty = False
+        self._throttle_lock = threading.Lock()
 
     def listen(self, bus: Transport, put: Callable[[Item], None]) -> list[Declared]:
         """Subscribe to everything of the run and to its liveliness tokens on ``bus``; each sample,
-        stamped with the wall clock at receipt, goes to ``put`` (the process: a queue; the
-        in-process engine: ``handle``)."""
+        stamped with the wall clock at receipt and opened where it arrives (``admit``), goes to
+        ``put`` (the process: a queue; the in-process engine: ``handle``)."""
         run_id = self.log.run_id
 
         def on_sample(key: str, payload: bytes, attachment: bytes | None) -> None:
-            put(("d", time.time_ns(), key, payload, attachment))
+            item = self.admit(time.time_ns(), key, payload, attachment)
+            if item is not None:
+                put(item)
 
         def on_token(key: str, alive: bool) -> None:
             put(("l", time.time_ns(), key, alive, None))
@@ -144,7 +157,24 @@ class Recorder:
             bus.subscribe_presence(keys.alive(run_id, "**"), on_token),
         ]
 
+    def admit(self, t_ns: int, key: str, payload: bytes, attachment: bytes | None) -> Item | None:
+        """Open a sample (any thread): an authentic one becomes a "v" item to log; a refused one
+        an "r" item to keep on record with its reason, while the key's ``gate`` admits it; past
+        that it is only counted (``throttled``, written to the log now and then)."""
+        try:
+            self.verifier.open(key, payload, attachment, self._limit(key))
+        except auth.Rejected as exc:
+            if self.gate.admit(key):
+                return ("r", t_ns, key, (exc.reason, payload), attachment)
+            with self._throttle_lock:
+                self._throttled.setdefault(key, Counter())[exc.reason] += 1
+                self._throttle_dirty = True
+            return None
+        return ("v", t_ns, key, payload, attachment)
+
     def handle(self, item: Item) -> None:
+        """Log one item (main thread): a sample as received ("d": opened here), one ``admit``
+        opened ("v", "r"), or a liveliness change ("l")."""
         kind, t_ns, key, a, b = item
         if kind == "l":
             self.log.liveliness(key, bool(a), t_ns)
@@ -152,11 +182,13 @@ class Recorder:
                 self.coordinator_seen |= bool(a)
                 self.coordinator_lost |= not a
             return
-        limit = self._limit(key)
-        try:
-            self.verifier.open(key, a, b, limit)
-        except auth.Rejected as exc:
-            self.log.rejected(key, exc.reason, a, t_ns, b)
+        if kind == "d":
+            opened = self.admit(t_ns, key, a, b)
+            if opened is not None:
+                self.handle(opened)
+            return
+        if kind == "r":
+            self.log.rejected(key, a[0], a[1], t_ns, b)
             return
         if key == self.own_heartbeat:  # authentic: its own, looped back by its session (a replay is kept)
             return
@@ -171,12 +203,32 @@ class Recorder:
             if isinstance(m, wire.Control):
                 self.stop = (m.cmd, m.why)
 
+    def write_throttled(self) -> None:
+        """Write the counts of refused samples not kept on record, per key, if they changed."""
+        with self._throttle_lock:
+            if not self._throttle_dirty:
+                return
+            counts = {key: dict(c) for key, c in self._throttled.items()}
+            self._throttle_dirty = False
+        now = time.time_ns()
+        for key, by_reason in counts.items():
+            self.log.throttled(key, by_reason, now)
+
+    def finish(self, reason: str, why: str = "") -> None:
+        """The last counts, then the end of the log (``LogWriter.finish``)."""
+        self.write_throttled()
+        self.log.finish(reason, why)
+
     def _limit(self, key: str) -> int:
         """The largest payload a shoal process publishes on ``key``."""
         kind = key.rsplit("/", 1)[-1]
         if key.startswith(self.s_prefix) and kind == "s":
             return wire.MAX_MESSAGE_BYTES
-        return wire.MAX_RUNTIME_BYTES if kind in ("telemetry", "events") else wire.MAX_COMMAND_BYTES
+        return (
+            wire.MAX_RUNTIME_BYTES
+            if kind in ("telemetry", "events", "checkpoint")
+            else wire.MAX_COMMAND_BYTES
+        )
 
     def flush(self, sync: bool = False) -> None:
         self.log.flush(sync=sync)
@@ -190,6 +242,8 @@ class Recorder:
 
     def tick(self, now: float) -> None:
         """Flush if anything has waited ``FLUSH_EVERY_S``; fsync at most that often."""
+        if self._throttle_dirty and now - self._last_flush >= FLUSH_EVERY_S:
+            self.write_throttled()
         if self.log.dirty and now - self._last_flush >= FLUSH_EVERY_S:
             self.flush(sync=now - self._last_sync >= FLUSH_EVERY_S)
         elif self._unsynced and now - self._last_sync >= FLUSH_EVERY_S:
@@ -291,7 +345,7 @@ class _Log:
         try:
             if self.rec is not None:
                 self.rec.drain(q)  # the session is closed: nothing more will arrive
-                self.rec.log.finish(reason, why)
+                self.rec.finish(reason, why)
                 return self.rec.log.messages
             return 0
         finally:

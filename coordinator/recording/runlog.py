@@ -29,6 +29,9 @@ Layout (MCAP, https://mcap.dev/spec; one file per run, ``RUN_DIR/run.mcap``):
   each message ``wire.encode_rejected(reason, payload, attachment)`` (the reason, the payload's
   size and the first 256 bytes of payload and attachment), so every refusal is on record, a flood
   of huge payloads cannot fill the disk, and nothing unauthenticated is read as the run's data.
+* **Throttled**: past a rate per key (``channel.flood``) refused samples are only counted; the
+  counts so far (a JSON map of reason to count) go now and then on a channel with the key's topic
+  and encoding ``shoal-throttled``; the last message of a key holds its totals.
 * **Liveliness**: one channel per token key (``shoal/<run>/alive/...``), encoding
   ``shoal-liveliness``, data ``b"put"`` (token appeared) or ``b"delete"`` (process gone).
 * **Metadata "shoal.end"** just before the summary: ``reason`` (stop, abort, coordinator-lost,
@@ -75,6 +78,7 @@ PAYLOAD_ENCODING = "msgpack"
 ATTACHMENT_ENCODING = "shoal-attachment"
 LIVELINESS_ENCODING = "shoal-liveliness"
 REJECTED_ENCODING = "shoal-rejected"
+THROTTLED_ENCODING = "shoal-throttled"
 PUBLISH_TIME_DOC = "sim ns if the payload carries a sim time (s: t; clock, telemetry: k0/rate), else wall ns"
 
 _MAGIC = b"\x89MCAP0\r\n"
@@ -180,6 +184,13 @@ class LogWriter:
         self._w.add_message(cid, log_time, data, log_time, self._next_seq(cid))
         self.dirty = True
 
+    def throttled(self, key: str, counts: Mapping[str, int], log_time: int) -> None:
+        """Record how many refused samples of ``key`` were counted without being kept, by reason."""
+        cid = self._channel(key, THROTTLED_ENCODING, "throttled")
+        data = json.dumps(dict(counts), sort_keys=True).encode()
+        self._w.add_message(cid, log_time, data, log_time, self._next_seq(cid))
+        self.dirty = True
+
     def liveliness(self, key: str, alive: bool, log_time: int) -> None:
         """Record a liveliness token appearing (``alive``) or disappearing."""
         cid = self._channel(key, LIVELINESS_ENCODING)
@@ -276,6 +287,7 @@ class RunLog:
     _entries: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
     _zattach: dict[str, dict[int, bytes]] = field(default_factory=dict, repr=False)
     _rejected: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
+    _throttled: dict[str, bytes] = field(default_factory=dict, repr=False)  # key: its last counts
     _chosen_cache: dict[int, list[Chosen]] = field(default_factory=dict, repr=False)
 
     @property
@@ -401,11 +413,24 @@ class RunLog:
                     out.append((key, *wire.decode_rejected(e.data)))
         return out
 
+    def throttled(self) -> dict[str, dict[str, int]]:
+        """Per key, the refused samples the recorder only counted (past its rate), by reason."""
+        out: dict[str, dict[str, int]] = {}
+        for key, data in self._throttled.items():
+            with contextlib.suppress(ValueError):
+                counts = json.loads(data)
+                if isinstance(counts, dict):
+                    out[key] = {str(r): int(n) for r, n in counts.items() if isinstance(n, int)}
+        return out
+
     def rejected_counts(self) -> dict[str, int]:
-        """How many samples the recorder refused, by reason."""
+        """How many samples the recorder refused, by reason (kept on record or only counted)."""
         counts: dict[str, int] = {}
         for _key, reason, *_ in self.rejected():
             counts[reason] = counts.get(reason, 0) + 1
+        for by_reason in self.throttled().values():
+            for reason, n in by_reason.items():
+                counts[reason] = counts.get(reason, 0) + n
         return counts
 
     def path_params(self, vehicle: int) -> dict[str, np.ndarray]:
@@ -470,6 +495,7 @@ def parse_log(data: bytes, p: Path) -> RunLog:
     entries: dict[str, list[Entry]] = {}
     zattach: dict[str, dict[int, bytes]] = {}
     rejected: dict[str, list[Entry]] = {}
+    throttled: dict[str, bytes] = {}
     liveliness: list[tuple[int, str, bool]] = []
     metadata: dict[str, dict[str, str]] = {}
     attachments: dict[str, bytes] = {}
@@ -487,6 +513,8 @@ def parse_log(data: bytes, p: Path) -> RunLog:
             liveliness.append((log_time, topic, payload == b"put"))
         elif enc == REJECTED_ENCODING:
             rejected.setdefault(topic, []).append(Entry(log_time, pub, seq, payload))
+        elif enc == THROTTLED_ENCODING:
+            throttled[topic] = payload
         else:
             entries.setdefault(topic, []).append(Entry(log_time, pub, seq, payload))
 
@@ -532,7 +560,7 @@ def parse_log(data: bytes, p: Path) -> RunLog:
     counts = {k: len(v) for k, v in entries.items()}
     return RunLog(
         p, header, complete, dict(end) if end is not None else None, counts, liveliness,
-        pos if not complete else n, attachments, entries, zattach, rejected,
+        pos if not complete else n, attachments, entries, zattach, rejected, throttled,
     )  # fmt: skip
 
 

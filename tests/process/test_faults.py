@@ -267,6 +267,58 @@ def test_intruders_cannot_join_and_change_nothing(runs: list[Run], tmp_path: Pat
     assert all(len(head) <= wire.REJECTED_KEEP_BYTES for _, _, _, head, _ in kept)
 
 
+@pytest.mark.timeout(240)
+def test_a_flood_is_counted_not_kept_and_changes_nothing(runs: list[Run], tmp_path: Path) -> None:
+    """30 000 forgeries as fast as the intruder can publish them, on the leader's coordination key
+    (every vehicle hears it), on the clock (every vehicle) and on an ack key (the coordinator): every
+    process refuses and counts each one, the recorder keeps only its rate's worth per key on record
+    (``channel.flood``), and the run ends as it would have, bit for bit."""
+    run = Run(tmp_path, "flooded", [], ("--clock", "realtime", "--speed", "2"))  # 6 s: the flood lands
+    runs.append(run)
+    info = run.running()
+    run_id = info["run_id"]
+    env = _environ(_pid(info, "f1"))
+    rng = np.random.default_rng(5)
+    flood = {keys.path_param(run_id, 0): 20_000, keys.clock(run_id): 5_000, keys.ack(run_id, 1): 5_000}
+    pos = wire.encode_position((0.0, 0.0, 0.0))
+    with _session(info["router"], env) as intruder:
+        _await_window(intruder, run_id, 0, 5, run)
+        t0 = time.perf_counter()
+        for key, n in flood.items():
+            pub = intruder.declare_publisher(key, congestion_control=zenoh.CongestionControl.BLOCK)
+            for _ in range(n):
+                pub.put(rng.bytes(40), attachment=rng.bytes(auth.HEAD_BYTES) + pos)
+        rate = sum(flood.values()) / (time.perf_counter() - t0)
+        _await_window(intruder, run_id, 0, 100, run)  # the flood has long arrived
+        print(f"flood: {sum(flood.values())} messages at {rate:.0f} per second")
+    assert run.wait() == 0, run.stderr()
+    m = run.metrics()
+    assert m["errors"] == []
+    for name, traj in _reference(run.overrides).items():
+        got = run.trajectory(name)
+        for k, arr in traj.items():
+            assert got[k].tobytes() == arr.tobytes(), (name, k)
+    rej, s_key, clock = m["rejected"], keys.path_param(run_id, 0), keys.clock(run_id)
+    for who in ("leader", "f1", "f2"):  # each hears the leader's key and the clock
+        assert rej[who]["unauthenticated"] == flood[s_key] + flood[clock], (who, rej[who], rate)
+    assert rej["coordinator"]["unauthenticated"] == flood[keys.ack(run_id, 1)]
+    assert rej["recorder"]["unauthenticated"] == sum(flood.values())  # kept on record or only counted
+    log = read_log(run.out / "run.mcap")
+    kept = [key for key, *_ in log.rejected()]
+    wall = json.loads((run.out / "run.json").read_text())["wall_s"]
+    for key, n in flood.items():
+        assert kept.count(key) <= flood_gate_bound(wall), (key, kept.count(key))
+        assert kept.count(key) + log.throttled()[key]["unauthenticated"] == n
+    assert (run.out / "run.mcap").stat().st_size < 12 * 2**20  # about 9 MB without a flood
+
+
+def flood_gate_bound(wall_s: float) -> float:
+    """The most refused samples a key can keep on record over a run of ``wall_s`` (with margin)."""
+    from channel.flood import RECORD_BURST, RECORD_RATE
+
+    return RECORD_BURST + RECORD_RATE * (wall_s + 30.0)
+
+
 # --- crashed processes ---------------------------------------------------------------------
 
 
