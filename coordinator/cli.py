@@ -297,6 +297,11 @@ def add_engine_arguments(p: argparse.ArgumentParser, engine_help: str) -> None:
         help=f"a vehicle that has not acked a window S s after its grant is lost as hung "
         f"(default {HANG_TIMEOUT_S:g})",
     )  # fmt: skip
+    p.add_argument(
+        "--launch", metavar="PREFIX",
+        help="a command prefix for every child process of a distributed run, with {role}, {index} "
+        "and {name}, e.g. 'ip netns exec shoal-{name}' (docs/multihost.md)",
+    )  # fmt: skip
 
 
 def engine_options(args: argparse.Namespace, engine: str) -> EngineOptions:
@@ -306,7 +311,7 @@ def engine_options(args: argparse.Namespace, engine: str) -> EngineOptions:
     try:
         return EngineOptions(
             engine, args.connect, args.clock, args.speed, args.hang_timeout, getattr(args, "live", None),
-            getattr(args, "quiet", False), args.checkpoint_every,
+            getattr(args, "quiet", False), args.checkpoint_every, args.launch,
         )  # fmt: skip
     except ValueError as exc:
         raise ScenarioError(f"shoal {args.command}: {exc}") from None

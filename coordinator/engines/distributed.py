@@ -4,6 +4,8 @@ docs/design.md §3–§5, docs/zenoh.md §2, §8, §10–§12. The coordinator o
 ``connect``), starts the recorder and the vehicles with ``subprocess`` (never fork), waits for
 their liveliness tokens, drives the lockstep clock, supervises, stops everyone and reads the
 trajectories back from the run log. Children's output goes to ``RUN_DIR/logs/<role>.log``.
+With ``launch`` (``--launch``) every child's command gets a prefix, e.g. ``ip netns exec
+shoal-{name}`` to place it in another network namespace (``options.launch_prefix``, docs/multihost.md).
 
 A lockstep run gives the same trajectories as the in-process engine bit for bit: both run the
 same ``VehicleRuntime`` over the same windows, and a vehicle simulates a window only once it holds
@@ -60,7 +62,7 @@ from coordinator.engines.lockstep import (
     LockstepOutcome,
     Supervision,
 )
-from coordinator.engines.options import EngineOptions
+from coordinator.engines.options import EngineOptions, launch_prefix
 from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed
 from coordinator.recording.header import run_header
@@ -227,8 +229,9 @@ def run_distributed(
         with session:
             locator = opts.connect or listen_locators(session)[0]
             launch = _Launch(
-                sc, observer, run_id, run_dir, log_path, header_path, locator, creds, opts.quiet, resume
-            )
+                sc, observer, run_id, run_dir, log_path, header_path, locator, creds, opts.quiet, resume,
+                opts.launch,
+            )  # fmt: skip
             outcome, rejected = launch.drive(session, record, children, progress, opts)
             status = "ok"
     except KeyboardInterrupt:
@@ -282,6 +285,7 @@ class _Launch:
     creds: Credentials
     quiet: bool = False
     resume: Resume | None = None
+    launch: str | None = None  # the --launch prefix of every child (options.launch_prefix)
 
     def say(self, line: str) -> None:
         if not self.quiet:
@@ -344,6 +348,12 @@ class _Launch:
                 view.close()
             bus.close()
 
+    def placed(self, role: str, index: str, name: str) -> list[str]:
+        """What goes before a child's command: the ``--launch`` prefix for it, or nothing. The
+        child stays a child of this process (supervised by its exit), so the prefix must end by
+        running the command in its place and pass the environment on (e.g. ``ip netns exec``)."""
+        return [] if self.launch is None else launch_prefix(self.launch, role, index, name)
+
     def _start(
         self, plane: ControlPlane, children: list[Child], members: Processes, checkpoint_every: float
     ) -> None:
@@ -357,6 +367,7 @@ class _Launch:
             "--resume-from", str(self.resume.source), "--resume-window", str(point.window)
         ]  # fmt: skip
         children.append(_spawn(
+            self.placed("recorder", "recorder", "recorder") +
             [sys.executable, "-m", "coordinator.recording.recorder", "--connect", self.locator,
              "--run-id", run_id, "--out", str(self.log_path), "--header", str(self.header_path), *prefix],
             "recorder", -1, f"{stem}-recorder", log_dir, env,
@@ -376,6 +387,7 @@ class _Launch:
             with os.fdopen(fd, "wb") as f:
                 pickle.dump(setup, f, protocol=pickle.HIGHEST_PROTOCOL)
             children.append(_spawn(
+                self.placed("auv", str(setup.index), v.name) +
                 [sys.executable, "-m", "vehicle", "--connect", self.locator, "--run-id", run_id,
                  "--setup", str(path)],
                 "auv", setup.index, f"{stem}-{v.name}", log_dir, env,

@@ -8,6 +8,8 @@ standard library at import time (the command line reads its defaults before anyt
 from __future__ import annotations
 
 import math
+import shlex
+import string
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,6 +24,7 @@ CHECKPOINT_EVERY_S = 10.0  # simulated seconds between two checkpoints of every 
 HANG_TIMEOUT_S = 60.0  # no ack this long after a grant: the vehicle is hung (a window takes ~0.01–1 s)
 ENGINES = ("distributed", "inprocess")
 CLOCKS = ("lockstep", "realtime")
+LAUNCH_FIELDS = ("role", "index", "name")  # the placeholders of --launch
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,7 +35,8 @@ class EngineOptions:
     take to ack a window before it counts as hung (``hang_timeout``, s), whether to serve the run
     live to Foxglove (``live``: a port of 127.0.0.1, 0 for any free one), and how often every vehicle
     checkpoints its state (``checkpoint_every``, simulated s; 0: never), which is what
-    ``shoal run --resume`` continues an interrupted run from."""
+    ``shoal run --resume`` continues an interrupted run from. ``launch``: a command prefix for every
+    child of a distributed run (``launch_prefix``), e.g. ``ip netns exec shoal-{name}``."""
 
     engine: str = "distributed"
     connect: str | None = None
@@ -42,6 +46,7 @@ class EngineOptions:
     live: int | None = None  # serve the run to Foxglove on this port of 127.0.0.1 (0: any free one)
     quiet: bool = False  # no status lines from the engine (warnings and errors still)
     checkpoint_every: float = CHECKPOINT_EVERY_S
+    launch: str | None = None  # a command prefix for every child process (launch_prefix)
 
     def __post_init__(self) -> None:
         if self.engine not in ENGINES:
@@ -63,6 +68,34 @@ class EngineOptions:
             raise ValueError(f"--live: a TCP port from 0 (any free one) to 65535, got {self.live}")
         if self.engine == "inprocess" and (self.connect or self.clock != "lockstep"):
             raise ValueError("--connect and --clock realtime need the distributed engine")
+        if self.launch is not None:
+            if self.engine == "inprocess":
+                raise ValueError("--launch needs the distributed engine")
+            launch_prefix(self.launch, "auv", "0", "x")  # a bad template fails here, before the run
+
+
+def launch_prefix(template: str, role: str, index: str, name: str) -> list[str]:
+    """The words ``--launch`` puts before one child's command: ``template`` split like a shell
+    would (``shlex``, nothing is run through a shell), ``{role}`` (``recorder`` or ``auv``),
+    ``{index}`` (the vehicle's index; the recorder: ``recorder``) and ``{name}`` (the vehicle's
+    name; the recorder: ``recorder``) replaced in each word, ``{{``/``}}`` for a brace. A
+    ``ValueError`` of one line for an empty prefix, bad quoting, or any other placeholder."""
+    try:
+        words = shlex.split(template)
+        fields = [(f, spec, conv) for w in words for _, f, spec, conv in string.Formatter().parse(w)]
+    except ValueError as exc:  # unbalanced quotes or braces
+        raise ValueError(f"--launch {template!r}: {exc}") from None
+    if not words:
+        raise ValueError("--launch: an empty command prefix")
+    for f, spec, conv in fields:
+        if f is not None and (f not in LAUNCH_FIELDS or spec or conv):
+            bad = "{" + f + ("!" + conv if conv else "") + (":" + spec if spec else "") + "}"
+            raise ValueError(
+                f"--launch {template!r}: {bad} is not a placeholder "
+                "(use {role}, {index} or {name}; {{ and }} for a brace)"
+            )
+    values = {"role": role, "index": index, "name": name}
+    return [w.format_map(values) for w in words]
 
 
 def run_engine(
