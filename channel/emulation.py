@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
 from channel import links
+from channel.medium import COLLISION, Medium, MediumSpec, airtime_steps
 from channel.wire import PathParam, WireError, decode, decode_position, encode
 
 MIN_PAYLOAD_BYTES = len(encode(PathParam(0, 0, 0.0, 0.0)))  # the smallest coordination message
@@ -28,12 +29,17 @@ MAX_PAYLOAD_BYTES = len(encode(PathParam(1023, 2**53 - 1, 0.0, 0.0)))  # the lar
 Estimate = Literal["extrapolate", "hold"]
 
 
-_OVERRIDES = ("latency_s", "sound_speed_mps", "bitrate_bps", "range_m")
+_OVERRIDES = ("latency_s", "sound_speed_mps", "bitrate_bps", "range_m", "payload_bytes")
+
+
+def on_air_bytes(model: links.LinkModel, encoded: int) -> int:
+    """The coordination message's payload on air: the link's packed size, or its encoded size."""
+    return model.payload_bytes or encoded
 
 
 def _overridden(base: links.LinkModel, o: ChannelSpec | LinkOverride, owner: str) -> links.LinkModel:
     """``base`` with the non-None override fields of ``o`` (timing, range, and the loss shorthands)."""
-    changes: dict[str, object] = {n: getattr(o, n) for n in _OVERRIDES if getattr(o, n) is not None}
+    changes: dict[str, object] = {n: v for n in _OVERRIDES if (v := getattr(o, n, None)) is not None}
     ge = (o.p_good_to_bad, o.p_bad_to_good)
     if (ge[0] is None) != (ge[1] is None):
         raise ValueError(f"{owner}.p_good_to_bad and p_bad_to_good: give both or neither")
@@ -93,6 +99,7 @@ class ChannelSpec:
     sound_speed_mps: float | None = None
     bitrate_bps: float | None = None
     range_m: float | None = None
+    payload_bytes: int | None = None  # the message's size on air, B (0: its encoded size); None: the preset's
     drop_prob: float | None = None  # replaces the preset's loss model by Bernoulli(drop_prob)
     p_good_to_bad: float | None = None  # with p_bad_to_good: a Gilbert–Elliott loss instead (lossless
     p_bad_to_good: float | None = None  # good state, every packet lost in bad: mean burst 1/p_bad_to_good)
@@ -100,6 +107,7 @@ class ChannelSpec:
     outages: tuple[tuple[float, float], ...] = ()  # [t1, t2) in s: every link down for messages sent then
     topology: tuple[tuple[int, int], ...] = ()  # directed (src, dst) links that exist; empty: all
     per_link: tuple[LinkOverride, ...] = ()  # per-link overrides of any of the values above
+    medium: MediumSpec = MediumSpec()  # a shared medium and its access scheme (channel.medium); none: off
 
     def __post_init__(self) -> None:
         if self.model not in ("ideal", "acoustic"):
@@ -126,12 +134,21 @@ class ChannelSpec:
             candidates: list[tuple[int | None, int | None]] = [(None, None), *pairs]
             for a, b in candidates:
                 m = self.link_model(a, b)  # validates the overrides
-                if m.header_bytes + MAX_PAYLOAD_BYTES > m.max_frame_bytes:
+                if m.header_bytes + on_air_bytes(m, MAX_PAYLOAD_BYTES) > m.max_frame_bytes:
                     raise ValueError(
                         f"ChannelSpec.preset {self.preset!r} carries frames of at most "
                         f"{m.max_frame_bytes:g} B ({m.header_bytes} B header); "
-                        f"a coordination message needs up to {MAX_PAYLOAD_BYTES} B"
+                        f"a coordination message needs up to {on_air_bytes(m, MAX_PAYLOAD_BYTES)} B"
                     )
+        if self.medium.shared:
+            if self.model != "acoustic":
+                raise ValueError("ChannelSpec.medium: a shared medium needs model = 'acoustic'")
+            timing = ("latency_s", "bitrate_bps")
+            if any(getattr(o, n) is not None for o in self.per_link for n in timing):
+                raise ValueError(
+                    "ChannelSpec.per_link: with a shared medium every vehicle has the same modem; "
+                    "latency_s and bitrate_bps are channel-wide"
+                )
 
     def period_steps(self, rate: int) -> int:
         """The send period in control steps; it must be a whole number of steps."""
@@ -155,12 +172,17 @@ class ChannelSpec:
         return tuple(links.Outage(a, b) for a, b in (*self.outages, *extra))
 
     def min_delay_steps(self, rate: int) -> int:
-        """A lower bound of every message's delay in steps, at least 1 (the lockstep lookahead, §5)."""
+        """A lower bound of every message's delay in steps, at least 1."""
         if self.model == "ideal":
             return 1
         models = [self.link_model(), *(self.link_model(o.src, o.dst) for o in self.per_link)]
-        d = min(links.min_delay_s(m, MIN_PAYLOAD_BYTES) for m in models)
+        d = min(links.min_delay_s(m, on_air_bytes(m, MIN_PAYLOAD_BYTES)) for m in models)
         return max(1, math.floor(d * rate + 1e-9))
+
+    def lookahead_steps(self, rate: int) -> int:
+        """The lockstep lookahead (docs/design.md §5): the smallest delay, or one step with a shared
+        medium (a reception's fate then depends on transmissions up to its arrival, ``channel.medium``)."""
+        return 1 if self.medium.shared else self.min_delay_steps(rate)
 
     def hears(self, src: int, dst: int) -> bool:
         return not self.topology or (src, dst) in self.topology
@@ -176,9 +198,14 @@ class ChannelStats:
     invalid: int = 0  # did not decode
     wrong_sender: int = 0  # decoded, but names another sender than the key it came on
     last_error: str = ""
+    collided: int = 0  # lost on a shared medium to another reception overlapping it
+    half_duplex: int = 0  # lost on a shared medium while this vehicle transmitted
 
 
 DELIVERED, SUPERSEDED, DROP_RANGE, DROP_LOSS, DROP_OUTAGE, DROP_TOPOLOGY = range(6)  # event outcome codes
+DROP_COLLISION, DROP_HALF_DUPLEX = 6, 7  # a shared medium (channel.medium)
+WAITED = 8  # the sender's own event: a due message waited this long for its transmit opportunity
+DROPPED = (DROP_RANGE, DROP_LOSS, DROP_OUTAGE, DROP_TOPOLOGY, DROP_COLLISION, DROP_HALF_DUPLEX)
 DROP_CODES = {"range": DROP_RANGE, "loss": DROP_LOSS, "outage": DROP_OUTAGE}
 
 
@@ -209,6 +236,7 @@ class _Pending(NamedTuple):
     order: int
     msg: PathParam
     delay: float
+    start: int = 0  # the first step of its reception on a shared medium (its end is ``step``)
 
 
 _GOOD = links.LinkState()
@@ -253,6 +281,12 @@ class Inbox:
         self._models: dict[int, tuple[links.LinkModel, tuple[links.Outage, ...]]] = {}
         self._rngs: dict[int, object] = {}
         self._states: dict[int, links.LinkState] = {}
+        self.medium: Medium | None = None
+        if spec.medium.shared:
+            wide = spec.link_model()
+            air = airtime_steps(wide, on_air_bytes(wide, MAX_PAYLOAD_BYTES), rate)
+            self.medium = Medium(spec.medium, air, math.ceil(wide.latency_s * rate - 1e-9))
+            self._longest = air  # no reception lasts longer: what ended before k0 - it is settled
 
     def on_payload(self, payload: bytes, attachment: bytes | None = None, src: int | None = None) -> None:
         """A payload arrived from the transport: decode it (an invalid one is counted and dropped)
@@ -311,17 +345,25 @@ class Inbox:
             assert r.position is not None  # on_payload refuses acoustic messages without one
             dist = math.dist(r.position, position)
             model, outages = self._link(r.src)
-            d, st = links.decide(model, self._states.get(r.src, _GOOD), u, r.msg.t, dist, r.size, outages)
+            size = on_air_bytes(model, r.size)
+            d, st = links.decide(model, self._states.get(r.src, _GOOD), u, r.msg.t, dist, size, outages)
             self._states[r.src] = st
+            arrive = max(r.sent_step + 1, math.ceil(d.t_arrive_s * self.rate - 1e-9))
+            start = arrive - airtime_steps(model, size, self.rate)
+            if self.medium is not None and d.reason in ("delivered", "loss"):  # its sound reaches us
+                self.medium.hear(start, arrive, r.src, r.seq)
             heard = self.spec.hears(r.src, self.dst)  # checked after the draws: streams stay aligned
             if not heard or not d.delivered:
                 self.stats.dropped += 1
                 code = DROP_CODES[d.reason] if heard else DROP_TOPOLOGY
                 self._events.append(ChannelEvent(r.src, r.seq, r.msg.t, k0, code, d.delay_s))
             else:
-                arrive = max(r.sent_step + 1, math.ceil(d.t_arrive_s * self.rate - 1e-9))
-                heapq.heappush(self._pending, _Pending(arrive, r.src, r.seq, self._order, r.msg, d.delay_s))
+                heapq.heappush(
+                    self._pending, _Pending(arrive, r.src, r.seq, self._order, r.msg, d.delay_s, start)
+                )
                 self._order += 1
+        if self.medium is not None:
+            self.medium.forget(k0 - self._longest)
 
     def _link(self, src: int) -> tuple[links.LinkModel, tuple[links.Outage, ...]]:
         got = self._models.get(src)
@@ -337,6 +379,16 @@ class Inbox:
         pend = self._pending
         while pend and pend[0].step <= k:
             p = heapq.heappop(pend)
+            lost = None if self.medium is None else self.medium.fate(p.start, p.step, p.src, p.seq)
+            if lost is not None:
+                self.stats.dropped += 1
+                if lost == COLLISION:
+                    self.stats.collided += 1
+                else:
+                    self.stats.half_duplex += 1
+                code = DROP_COLLISION if lost == COLLISION else DROP_HALF_DUPLEX
+                self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, code, p.delay))
+                continue
             old = self.latest.get(p.src)
             if old is not None and old.seq >= p.seq:
                 self.stats.superseded += 1
@@ -378,22 +430,24 @@ class Inbox:
         return {
             "latest": [[src, k.seq, k.t, k.s] for src, k in self.latest.items()],
             "stats": [sum(got.values()), [[j, n] for j, n in got.items()], st.delivered, st.superseded,
-                      st.dropped, st.invalid, st.wrong_sender, st.last_error],
+                      st.dropped, st.invalid, st.wrong_sender, st.last_error, st.collided, st.half_duplex],
             "raw": [[r.sent_step, r.src, r.seq, r.msg.t, r.msg.s, r.size,
                      None if r.position is None else list(r.position)] for r in raw],
-            "pending": [[p.step, p.src, p.seq, p.order, p.msg.t, p.msg.s, p.delay] for p in self._pending],
+            "pending": [[p.step, p.src, p.seq, p.order, p.msg.t, p.msg.s, p.delay, p.start]
+                        for p in self._pending],
             "order": self._order,
             "rngs": [[src, *links.rng_state(rng)] for src, rng in self._rngs.items()],  # type: ignore[arg-type]
             "links": [[src, s.markov] for src, s in self._states.items()],
+            "medium": None if self.medium is None else self.medium.snapshot(),
         }  # fmt: skip
 
     def restore(self, snap: dict[str, Any]) -> None:
         """Take the state of ``snapshot`` (of an inbox of the same receiver, channel and seed)."""
         self.latest = {int(src): _Known(int(seq), float(t), float(s)) for src, seq, t, s in snap["latest"]}
-        received, got, delivered, superseded, dropped, invalid, wrong, last_error = snap["stats"]
+        received, got, delivered, superseded, dropped, invalid, wrong, last_error, coll, hd = snap["stats"]
         self.stats = ChannelStats(
             int(received), {int(j): int(n) for j, n in got}, int(delivered), int(superseded),
-            int(dropped), int(invalid), int(wrong), str(last_error),
+            int(dropped), int(invalid), int(wrong), str(last_error), int(coll), int(hd),
         )  # fmt: skip
         self._raw = [
             _Raw(int(k), int(src), int(seq), PathParam(int(src), int(seq), float(t), float(s)), int(size),
@@ -402,8 +456,8 @@ class Inbox:
         ]  # fmt: skip
         self._pending = [
             _Pending(int(k), int(src), int(seq), int(order),
-                     PathParam(int(src), int(seq), float(t), float(s)), float(delay))
-            for k, src, seq, order, t, s, delay in snap["pending"]
+                     PathParam(int(src), int(seq), float(t), float(s)), float(delay), int(start))
+            for k, src, seq, order, t, s, delay, start in snap["pending"]
         ]  # fmt: skip
         heapq.heapify(self._pending)  # already a heap; cheap, and it makes sure
         self._order = int(snap["order"])
@@ -413,7 +467,16 @@ class Inbox:
             links.set_rng_state(rng, state)
             self._rngs[int(src)] = rng
         self._states = {int(src): links.LinkState(m) for src, m in snap["links"]}  # checked by LinkState
+        if self.medium is not None:
+            self.medium.restore(snap["medium"])
         self._events = []
+
+    def transmitted(self, m: PathParam) -> None:
+        """This vehicle sent ``m`` (at its time t): on a shared medium it cannot hear meanwhile."""
+        if self.medium is not None:
+            model = self.spec.link_model()
+            air = airtime_steps(model, on_air_bytes(model, len(encode(m))), self.rate)
+            self.medium.transmitted(round(m.t * self.rate), air)
 
     def drain_events(self) -> list[ChannelEvent]:
         """The channel decisions taken since the last call, in the order they were taken."""

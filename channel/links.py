@@ -296,6 +296,9 @@ class LinkModel:
     jitter_s: float = 0.0  # J ~ uniform on [0, jitter_s), s
     range_m: float = math.inf  # hard cut-off: delivered only if distance_m <= range_m
     max_frame_bytes: float = math.inf  # header + payload must fit (a ValueError otherwise; no fragmentation)
+    payload_bytes: int = (
+        0  # the coordination message's size on air, B (a modem packs it); 0: its encoded size
+    )
     loss: LossModel = field(default_factory=NoLoss)
     allow_air: bool = False  # accept sound_speed_mps < 1400 (air, tanks, deliberate tests)
 
@@ -303,6 +306,7 @@ class LinkModel:
         for name in ("latency_s", "preamble_s", "jitter_s"):
             _nonneg_finite("LinkModel", name, getattr(self, name))
         _count("LinkModel", "header_bytes", self.header_bytes)
+        _count("LinkModel", "payload_bytes", self.payload_bytes)
         _positive_or_inf("LinkModel", "bitrate_bps", self.bitrate_bps, "bit/s")
         _positive_or_inf("LinkModel", "range_m", self.range_m, "m")
         if not isinstance(self.allow_air, bool):
@@ -621,8 +625,12 @@ PRESETS: Mapping[str, LinkModel] = MappingProxyType(
             loss=Bernoulli(0.01),
         ),
         "micromodem_fsk_v1": LinkModel(
-            header_bytes=8, bitrate_bps=80.0, sound_speed_mps=1500.0, max_frame_bytes=32,
+            header_bytes=8, bitrate_bps=80.0, sound_speed_mps=1500.0, max_frame_bytes=32, payload_bytes=16,
             loss=RangeLoss(d50_m=5000.0, width_m=250.0, base=Bernoulli(0.10)),
+        ),
+        "micromodem_psk_v1": LinkModel(
+            preamble_s=0.005, header_bytes=8, bitrate_bps=5000.0, sound_speed_mps=1500.0, max_frame_bytes=64,
+            payload_bytes=16, loss=RangeLoss(d50_m=3000.0, width_m=250.0, base=Bernoulli(0.05)),
         ),
         "bursty_shallow_v1": LinkModel(
             preamble_s=0.005, header_bytes=8, bitrate_bps=2400.0, sound_speed_mps=1500.0,
@@ -645,7 +653,13 @@ PRESET_BASIS: Mapping[str, str] = MappingProxyType(
         ),
         "micromodem_fsk_v1": (
             "80 bps [L] WHOI FH-FSK; soft edge d50 5000 m, w 250 m and Bernoulli 10 % [E]; 8 B header, "
-            "32 B max on air (header included) [E]; no preamble given in docs/channels.md §10 (0 here)"
+            "32 B max on air (header included) [E]; no preamble given in docs/channels.md §10 (0 here); "
+            "s_i packed into 16 B on air (sender 1 B, seq 3 B, t float32 4 B, s float64 8 B) [E]: "
+            "24 B take 2.4 s"
+        ),
+        "micromodem_psk_v1": (
+            "up to ≈ 5 kbps [L] WHOI PSK mode, 5000 bps taken; preamble 5 ms [S] UnetStack; 8 B header, "
+            "64 B max on air, s_i in 16 B [E]; soft edge d50 3000 m, w 250 m, Bernoulli 5 % [E]"
         ),
         "bursty_shallow_v1": (
             "tiers 2000/2500/3000 m and 2400 bps [S] UnetStack; preamble 5 ms [S] UnetStack (as in the "

@@ -24,6 +24,7 @@ from vehicle.control import IsmcState
 from vehicle.formation import FormationGains, PathPlan, coordination_error, follower_speed
 from vehicle.model import State, Vec3, disturbance_at
 from vehicle.paths import Packed, path_geometry, tangent_circle, with_offset
+from vehicle.trigger import PERIODIC, TriggerGains, eta_step, fires
 
 Array = np.ndarray
 PackedMember = tuple[Any, ...]  # see MemberConfig.packed
@@ -43,16 +44,20 @@ LAYOUT = _layout(
     ("int_e", 3), ("phi_hat", 3), ("v_d_prev", 3), ("started", 1),
     ("phase", 1), ("s_mid", 1), ("next_seq", 1), ("path", 11), ("nominal", 11),
     ("lead_t", 1), ("lead_s", 1),
+    ("own_t", 1), ("own_s", 1), ("eta", 1), ("due", 1), ("due_k", 1), ("last_tx_k", 1), ("s_check", 1),
 )  # fmt: skip
 """Where each part of a member's state lives in its state array (k, phase, next_seq as floats)."""
 STATE_SIZE = max(s.stop for s in LAYOUT.values())
 _K, _X, _S, _ALPHA, _BETA, _VHAT, _GHAT, _OMEGA, _INTE, _PHI, _VDPREV, _STARTED, _PHASE, _SMID, _SEQ, \
-    _PATH, _NOMINAL, _LEAD_T, _LEAD_S = (s.start for s in LAYOUT.values())  # fmt: skip
+    _PATH, _NOMINAL, _LEAD_T, _LEAD_S, _OWN_T, _OWN_S, _ETA, _DUE, _DUE_K, _LAST_TX, _S_CHECK = (
+        s.start for s in LAYOUT.values()
+    )  # fmt: skip
 
 # What run_window reports.
 OK, STATE_NOT_FINITE, S_NOT_FINITE = 0, 1, 2
 ROW_FIELDS = 39  # the recorded fields of vehicle.runtime.FORMATION_FIELDS
-SEND_FIELDS = 6  # seq, t (s), s, and the sender's position x, y, z (m) at sending
+SEND_FIELDS = 7  # seq, t (s), s, the sender's position x, y, z (m) at sending, steps it waited
+NEVER = -1.0e18  # the step of a transmission that never happened
 
 
 @dataclass(frozen=True)
@@ -63,8 +68,9 @@ class MemberConfig:
     iotas: tuple[Vec3, ...]  # formation vector ι_i per path phase (m, path frame)
     leader_speed: float  # U_l,d, m/s
     formation: FormationGains  # follower speed law (unused by the leader)
-    send_every: int  # steps between two coordination messages
+    send_every: int  # steps between two coordination messages (the trigger's check period)
     hold: bool = False  # ŝ_l is the last value received (True) or extrapolated from it (False)
+    trigger: TriggerGains = TriggerGains()  # when a message is due (vehicle.trigger); periodic: always
 
     def __post_init__(self) -> None:
         phases = 1 if self.plan.switch_time is None else 2
@@ -87,7 +93,8 @@ class MemberConfig:
             self.agent.packed(), self.is_leader, float(self.leader_speed), self.formation.packed(),
             int(self.send_every), plan.base.packed(), plan.switch_time is not None,
             math.inf if plan.switch_time is None else float(plan.switch_time), float(plan.circle_radius),
-            iotas[0], iotas[-1], bool(self.hold),
+            iotas[0], iotas[-1], bool(self.hold), self.trigger.packed(),
+            round(self.trigger.min_interval_s * self.agent.rate),
         )  # fmt: skip
 
 
@@ -103,6 +110,9 @@ def member_init(cfg: MemberConfig, x0: State, s0: float = 0.0, s_leader0: float 
     z[LAYOUT["path"]] = with_offset(base, (float(ix), float(iy), float(iz)))
     z[LAYOUT["nominal"]] = base
     z[LAYOUT["lead_s"]] = s_leader0
+    z[LAYOUT["own_s"]] = z[LAYOUT["s_check"]] = s0  # what every receiver holds before its first message
+    z[LAYOUT["eta"]] = cfg.trigger.eta0
+    z[LAYOUT["due_k"]] = z[LAYOUT["last_tx_k"]] = NEVER
     return z
 
 
@@ -143,29 +153,35 @@ def _put(z: Array, i: int, values: Any) -> None:
 
 @kernel
 def run_window(
-    z: Array, frac: Array, k1: int, cfg: PackedMember, deliveries: Array,
+    z: Array, frac: Array, k1: int, cfg: PackedMember, deliveries: Array, opportunities: Array,
     rows: Array, row0: int, every: int, tmax: Array, sends: Array,
 ) -> tuple[int, int, int]:  # fmt: skip
     """Simulate steps k ≤ k' < k1 from the state ``z`` (at step k) and ``frac``, both in place.
 
     ``cfg`` is :meth:`MemberConfig.packed`: (agent, is leader, U_l,d, formation gains, send
     period in steps, base path, has a switch, switch time, circle radius, ι of phase 1, ι of phase
-    2, hold). ``deliveries`` (n × 3: step, t_sent, s) are the leader's messages that take effect in
-    the window, in order: one with step ≤ k' is what the member holds at step k'.
+    2, hold, trigger, minimum interval in steps). ``deliveries`` (n × 3: step, t_sent, s) are the
+    leader's messages that take effect in the window, in order: one with step ≤ k' is what the
+    member holds at step k'. ``opportunities``: the steps of the window at which the vehicle may
+    transmit (its medium access, ``channel.medium``), increasing.
 
     Per step (docs/math.md §7, §9): the estimate ŝ_l = s_m + (U_l,d / ρ_0(s_m)) (t − t_m) of the last
     leader message (s_m, t_m) held (or s_m with ``hold``; the leader's own s for the leader); at the
     first step with t > switch time, the circle tangent to the base path at s_mid = ŝ_l; the speed
-    law; the vehicle step; a message (seq, t, s) every send period.
+    law; the vehicle step; every send period the trigger (``vehicle.trigger``: always, for the
+    periodic rule); at a transmit opportunity, a message (seq, t, s) if one is due.
 
     Writes a row of ``vehicle.runtime.FORMATION_FIELDS`` (values at t_k before the step) into
     ``rows[k'/every − row0]`` for every k' divisible by ``every``, the per-step maxima of |τ| into
-    ``tmax``, and the messages sent, with the sender's position, into ``sends``. Returns (status,
+    ``tmax``, and the messages sent, with the sender's position and the steps the message waited
+    for its opportunity since the trigger fired, into ``sends``. Returns (status,
     step, messages written): :data:`OK`, or where the state (:data:`STATE_NOT_FINITE`, checked on
     recorded steps) or the path parameter to send (:data:`S_NOT_FINITE`) stopped being finite.
     """
     agent, is_leader, u_lead, formation, send_every, base, has_switch, switch_time, radius, \
-        iota0, iota1, hold = cfg  # fmt: skip
+        iota0, iota1, hold, trig, min_gap = cfg  # fmt: skip
+    periodic = trig[0] == PERIODIC
+    h = send_every / agent[0]
     rate = agent[0]
     k = int(z[_K])
     x = _t10(z, _X)
@@ -175,6 +191,10 @@ def run_window(
     phase, s_mid, seq = int(z[_PHASE]), float(z[_SMID]), int(z[_SEQ])
     path, nominal = _t11(z, _PATH), _t11(z, _NOMINAL)
     lead_t, lead_s = float(z[_LEAD_T]), float(z[_LEAD_S])
+    own_t, own_s, eta = float(z[_OWN_T]), float(z[_OWN_S]), float(z[_ETA])
+    due, due_k, last_tx, s_check = float(z[_DUE]), float(z[_DUE_K]), float(z[_LAST_TX]), float(z[_S_CHECK])
+    n_opp = opportunities.shape[0]
+    o = 0
     law_b = formation[0]
     tau_d = disturbance_at(agent[3], k / rate)  # then carried from the end of each step
     scratch = np.empty((3, 5))
@@ -230,14 +250,28 @@ def run_window(
             _put(r, 26, G_meas)
             _put(r, 31, G_hat)
             r[36], r[37], r[38] = s_hat, s_tilde, aoi
-        if k % send_every == 0:
-            if not math.isfinite(s):
-                status = S_NOT_FINITE
-                break
-            m = sends[n_sent]
-            m[0], m[1], m[2], m[3], m[4], m[5] = seq, t, s, x[0], x[1], x[2]
-            n_sent += 1
-            seq += 1
+        if not periodic and k % send_every == 0:
+            q = (s - s_check) * (s - s_check)  # the progress over the last check period, squared
+            s_check = s
+            if due == 0.0 and k - last_tx >= min_gap:
+                own_hat = own_s if hold else own_s + u_lead / path_geometry(nominal, own_s).rho * (t - own_t)
+                e = own_hat - s
+                if fires(trig, t, e, q, eta):
+                    due, due_k = 1.0, float(k)
+                else:
+                    eta = eta_step(trig, eta, e, q, h)
+        if o < n_opp and opportunities[o] == k:
+            o += 1
+            if periodic or due != 0.0:
+                if not math.isfinite(s):
+                    status = S_NOT_FINITE
+                    break
+                m = sends[n_sent]
+                m[0], m[1], m[2], m[3], m[4], m[5] = seq, t, s, x[0], x[1], x[2]
+                m[6] = 0.0 if periodic else k - due_k
+                own_t, own_s, last_tx, due = t, s, float(k), 0.0
+                n_sent += 1
+                seq += 1
         x, s, alpha_hat, beta_hat = x_next, s_next, a_next, b_next
         v_hat, G_hat, omega_hat, ctrl = vh, gh, om, ctrl_next
         k += 1
@@ -255,4 +289,6 @@ def run_window(
     _put(z, _PATH, path)
     _put(z, _NOMINAL, nominal)
     z[_LEAD_T], z[_LEAD_S] = lead_t, lead_s
+    z[_OWN_T], z[_OWN_S], z[_ETA] = own_t, own_s, eta
+    z[_DUE], z[_DUE_K], z[_LAST_TX], z[_S_CHECK] = due, due_k, last_tx, s_check
     return status, k, n_sent

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from channel.emulation import ChannelEvent, ChannelSpec, Inbox
+from channel.emulation import WAITED, ChannelEvent, ChannelSpec, Inbox
 from channel.wire import PathParam
 from vehicle.member import (
     LAYOUT,
@@ -160,9 +160,15 @@ class VehicleRuntime:
         record_every: int,
         who: str,
         keep: str = "all",
+        opportunities: np.ndarray | None = None,
     ) -> None:
+        """``opportunities``: the steps at which it may transmit (``channel.medium.opportunities``);
+        default every send period."""
         self.cfg = cfg
         self.inbox = inbox
+        self.opportunities = (
+            np.arange(0, steps, cfg.send_every, dtype=np.int64) if opportunities is None else opportunities
+        )
         self.state = member_init(cfg, x0, s0, inbox.latest[0].s if 0 in inbox.latest else 0.0)
         self.frac = frac_init(cfg)
         self.rec = SampleBuffer(steps, record_every, keep)
@@ -215,7 +221,8 @@ class VehicleRuntime:
         position at sending (for the receivers' channel layers). ``frontier``: the grant's, for the
         channel decision (``Inbox.decide``).
 
-        Returns the channel layer's decisions of the window (delivered, superseded), in order.
+        Returns the channel layer's decisions of the window (delivered, superseded, dropped), in
+        order, then the vehicle's own: each message that waited for its transmit opportunity.
         Raises ``SimulationDiverged`` when a state to record or an s to send is not finite.
         """
         if self.k != k0:
@@ -228,7 +235,9 @@ class VehicleRuntime:
         box.decide(k0, (float(x[0]), float(x[1]), float(x[2])), frontier)  # every message sent before k0
         arrivals = [(k, t, s) for k, src, t, s in box.deliver(k0, k1) if src == 0]
         leader = np.array(arrivals, dtype=np.float64).reshape(-1, 3)
-        sends = np.empty(((k1 - k0) // cfg.send_every + 1, SEND_FIELDS))
+        opp = self.opportunities
+        window_opp = opp[np.searchsorted(opp, k0) : np.searchsorted(opp, k1)]
+        sends = np.empty((len(window_opp) + 1, SEND_FIELDS))
         try:
             status, k, n = run_window(
                 self.state,
@@ -236,6 +245,7 @@ class VehicleRuntime:
                 k1,
                 self._packed,
                 leader,
+                window_opp,
                 rec.rows,
                 rec.base,
                 rec.every,
@@ -252,9 +262,16 @@ class VehicleRuntime:
             raise SimulationDiverged(
                 f"{self.who}: diverged in [{k0 / self._rate:.3f}, {k1 / self._rate:.3f}) s ({why})"
             ) from None
-        for seq, t, s, px, py, pz in sends[:n].tolist():
-            send(PathParam(cfg.index, int(seq), t, s), (px, py, pz))
+        waited = []
+        for seq, t, s, px, py, pz, wait in sends[:n].tolist():
+            m = PathParam(cfg.index, int(seq), t, s)
+            send(m, (px, py, pz))
+            box.transmitted(m)
             self.sent += 1
+            if wait > 0:
+                waited.append(
+                    ChannelEvent(cfg.index, int(seq), t, round(t * self._rate), WAITED, wait / self._rate)
+                )
         t = k / self._rate
         if status == STATE_NOT_FINITE:
             state = tuple(map(float, self.state[LAYOUT["x"]]))
@@ -266,7 +283,7 @@ class VehicleRuntime:
             raise SimulationDiverged(
                 f"{self.who}: diverged by t = {k1 / self._rate:.3f} s (state not finite)"
             )
-        return box.drain_events()
+        return box.drain_events() + waited
 
 
 @dataclass(frozen=True)
@@ -289,6 +306,7 @@ class VehicleSetup:
     record_every: int
     name: str
     checkpoint_steps: int = 0  # a checkpoint at the start of each window holding a multiple of it (0: none)
+    opportunities: np.ndarray | None = None  # the steps it may transmit at (None: every send period)
     resume: dict[str, Any] | None = None  # the checkpoint to continue from (VehicleService.checkpoint)
 
     @property
@@ -302,8 +320,9 @@ class VehicleSetup:
             self.index, self.member.agent.rate, self.channel, dict(enumerate(self.prior)), seed=self.seed
         )
         rt = VehicleRuntime(
-            self.member, self.x0, self.s0, inbox, self.steps, self.record_every, self.name, keep
-        )
+            self.member, self.x0, self.s0, inbox, self.steps, self.record_every, self.name, keep,
+            self.opportunities,
+        )  # fmt: skip
         if self.resume is not None:
             rt.restore(self.resume["runtime"])
         return rt
@@ -337,7 +356,8 @@ def warm_up() -> float:
     x0 = (45.0, 0.0, 0.0, 0.0, 1.6, 1.0, 0.0, 0.0, 0.0, 0.0)
     z, frac, rec = member_init(cfg, x0), frac_init(cfg), SampleBuffer(2, 1)
     arrivals = np.array([[1.0, 0.0, 0.1]])
-    run_window(z, frac, 2, cfg.packed(), arrivals, rec.rows, 0, 1, rec.tmax, np.empty((2, SEND_FIELDS)))
+    opp = np.arange(2, dtype=np.int64)
+    run_window(z, frac, 2, cfg.packed(), arrivals, opp, rec.rows, 0, 1, rec.tmax, np.empty((3, SEND_FIELDS)))
     path = Helix().packed()
     dist(0.5)
     path_point(path, 1.0)

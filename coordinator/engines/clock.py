@@ -1,9 +1,10 @@
 """Lockstep windows of simulated time (docs/design.md §5), and the real-time pacing of their grants.
 
 The window length is the lookahead of conservative parallel simulation: no message sent inside a
-window can be delivered inside it. With every vehicle sending at steps that are multiples of
-``send_every`` and the smallest possible delay ``min_delay`` steps, a window starting at k0 may
-end at ``next_send(k0) + min_delay``, never less than one step after k0.
+window can be delivered inside it. With every vehicle transmitting only at its opportunities
+(every send period, or its TDMA slots or ALOHA points, ``channel.medium``) and the smallest possible
+delay ``min_delay`` steps, a window starting at k0 may end at ``next_send(k0) + min_delay``, never
+less than one step after k0. On a shared medium the lookahead is one step.
 
 With the real-time clock a window starting at step k0 is granted no earlier than
 ``k0 / rate / speed`` wall seconds after the first grant (``Pacer``). A run whose vehicles cannot
@@ -19,34 +20,47 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
+import numpy as np
+
 if TYPE_CHECKING:
     from coordinator.scenario.spec import Scenario
 
 LAG_WARN_S = 0.25  # a real-time run more than this behind its wall-clock schedule is reported
 
 
-def windows(steps: int, send_every: int | Sequence[int], min_delay: int = 1) -> Iterator[tuple[int, int]]:
+def windows(
+    steps: int, send_every: int | Sequence[int] | Sequence[np.ndarray], min_delay: int = 1
+) -> Iterator[tuple[int, int]]:
     """Half-open step ranges [k0, k1) covering 0 ≤ k < steps (ideal channel: [0, 1), [1, 101), …).
 
-    ``send_every``: one send period in steps for every vehicle, or one per vehicle; the window
-    ends at the earliest next send of any vehicle plus ``min_delay``.
+    ``send_every``: one send period in steps for every vehicle, or one per vehicle, or each
+    vehicle's transmit opportunities (increasing steps, ``channel.medium.opportunities``); the
+    window ends at the earliest next opportunity of any vehicle plus ``min_delay`` (the lookahead).
     """
-    periods = [send_every] if isinstance(send_every, int) else list(send_every)
-    if not periods or min(periods) < 1 or min_delay < 1:
-        raise ValueError(f"send periods and min_delay must be >= 1 step, got {periods}, {min_delay}")
-    k0 = 0
+    given = [send_every] if isinstance(send_every, int) else list(send_every)
+    periods = [p for p in given if isinstance(p, int)]
+    if not given or min_delay < 1 or (periods and min(periods) < 1):
+        raise ValueError(f"send periods and min_delay must be >= 1 step, got {given}, {min_delay}")
+    opps = [
+        np.arange(0, steps, p, dtype=np.int64) if isinstance(p, int) else np.asarray(p, dtype=np.int64)
+        for p in given
+    ]
+    every = np.unique(np.concatenate(opps)).tolist() if opps else []  # sorted, each step once
+    k0, i = 0, 0
     while k0 < steps:
-        next_send = min(-(-k0 // p) * p for p in periods)
+        while i < len(every) and every[i] < k0:
+            i += 1
+        next_send = every[i] if i < len(every) else steps
         k1 = min(max(next_send + min_delay, k0 + 1), steps)
         yield k0, k1
         k0 = k1
 
 
 def lockstep_windows(sc: Scenario) -> list[tuple[int, int]]:
-    """The lockstep windows of a run of ``sc``: its send periods and its channel's smallest delay."""
-    rate = sc.run.rate
-    periods = [sc.send_every(i) for i in range(len(sc.vehicles))]
-    return list(windows(sc.run.steps, periods, sc.channel.min_delay_steps(rate)))
+    """The lockstep windows of a run of ``sc``: every vehicle's transmit opportunities and the
+    channel's lookahead (its smallest delay, or one step on a shared medium)."""
+    opps = [sc.opportunities(i) for i in range(len(sc.vehicles))]
+    return list(windows(sc.run.steps, opps, sc.channel.lookahead_steps(sc.run.rate)))
 
 
 class Clock(Protocol):

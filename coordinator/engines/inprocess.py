@@ -69,12 +69,13 @@ def run_single(sc: Scenario, observer: str, progress: Progress | None = None, ve
     frac = frac_init(cfg)
     rec = SampleBuffer(sc.run.steps, sc.run.rate // sc.run.record_rate)
     packed, none, sends = cfg.packed(), np.zeros((0, 3)), np.empty((1, SEND_FIELDS))
+    silent = np.zeros(0, dtype=np.int64)  # alone: nothing to send
     who = f"vehicle {spec.name} ({observer})"
     rate, steps = sc.run.rate, sc.run.steps
     t0 = time.perf_counter()
     for k0 in range(0, steps, rate):
         status, k, _ = run_window(
-            z, frac, min(k0 + rate, steps), packed, none, rec.rows, 0, rec.every, rec.tmax, sends
+            z, frac, min(k0 + rate, steps), packed, none, silent, rec.rows, 0, rec.every, rec.tmax, sends
         )
         if status != 0:
             raise SimulationDiverged(f"{who}: diverged at t = {k / rate:.3f} s")

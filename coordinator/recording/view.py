@@ -33,13 +33,24 @@ from typing import Any
 import numpy as np
 from mcap.writer import CompressionType, IndexType, Writer
 
+from channel.emulation import DELIVERED, SUPERSEDED, WAITED
 from vehicle.runtime import FIELD_UNITS
 
 TF_HZ = 20.0  # poses per second in /tf (the recorded rate is 100 Hz)
 SHAPE_HZ = 2.0  # formation shapes per second in /scene
 PATH_POINTS = 2000  # at most this many points per path line
 VEHICLE_SIZE = (1.6, 0.3, 0.3)  # m, the box drawn for a vehicle (length, width, height)
-OUTCOMES = ("delivered", "superseded", "out of range", "lost", "outage", "no link")
+OUTCOMES = (
+    "delivered",
+    "superseded",
+    "out of range",
+    "lost",
+    "outage",
+    "no link",
+    "lost to a collision",
+    "lost to half-duplex",
+    "waited for its transmit opportunity",
+)  # fmt: skip (channel.emulation's outcome codes)
 INFO, WARNING = 2, 3  # foxglove.Log levels
 
 _VEC3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
@@ -280,5 +291,8 @@ def event_log(
     text = f"{link}: message {seq} sent at t = {t_sent:.3f} s {what}"
     if outcome == 0:
         text += f" after {delay:.3f} s"
-    return ns, {"timestamp": _stamp(ns), "level": INFO if outcome <= 1 else WARNING, "message": text,
+    elif outcome == WAITED:
+        text = f"{link.split(' ->')[0]}: message {seq} sent at t = {t_sent:.3f} s {what} for {delay:.3f} s"
+    level = INFO if outcome in (DELIVERED, SUPERSEDED, WAITED) else WARNING
+    return ns, {"timestamp": _stamp(ns), "level": level, "message": text,
                 "name": f"channel {link}", "file": "", "line": 0}  # fmt: skip

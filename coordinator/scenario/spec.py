@@ -21,7 +21,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, Union
 
-from channel.emulation import ChannelSpec, LinkOverride
+import numpy as np
+
+from channel.emulation import MAX_PAYLOAD_BYTES, ChannelSpec, LinkOverride, on_air_bytes
+from channel.medium import airtime_steps, check_tdma, opportunities, steps_of, tdma_slot_s
 from coordinator.errors import ScenarioError
 from vehicle.control import IsmcGains
 from vehicle.formation import FormationGains
@@ -29,6 +32,7 @@ from vehicle.guidance import GuidanceGains
 from vehicle.model import CHANNELS, Disturbance, DisturbancePhase, VehicleParams
 from vehicle.observers import OBSERVERS, FosmoGains, Ndo, Smo
 from vehicle.paths import Circle, Helix, SCurve
+from vehicle.trigger import TriggerGains
 
 SCHEMA_VERSION = 1
 PATH_TYPES: dict[str, type] = {"helix": Helix, "scurve": SCurve, "circle": Circle}
@@ -186,6 +190,7 @@ class Scenario:
     smo: Smo = field(default_factory=Smo)
     ndo: Ndo = field(default_factory=Ndo)
     formation: FormationGains = field(default_factory=FormationGains)
+    trigger: TriggerGains = field(default_factory=TriggerGains)  # when s_i is sent (vehicle.trigger)
     channel: ChannelSpec = field(default_factory=ChannelSpec)
     actuators: ActuatorLimits = field(default_factory=ActuatorLimits)
     switch: SwitchSpec | None = None
@@ -260,6 +265,58 @@ class Scenario:
                     f"{key}: link {(src, dst)} names a vehicle the scenario lacks: "
                     f"vehicle indices must lie in 0..{n - 1}"
                 )
+        self._check_medium()
+        try:
+            self.trigger.check(self.send_every(0) / rate)
+        except ValueError as exc:
+            raise ValueError(f"trigger.{str(exc).removeprefix('TriggerGains.')}") from None
+
+    def _check_medium(self) -> None:
+        """A shared medium: one slot per vehicle, slots of whole steps that hold a frame (channel.medium)."""
+        medium, n, rate = self.channel.medium, len(self.vehicles), self.run.rate
+        if medium.slots and len(medium.slots) != n:
+            raise ValueError(
+                f"channel.medium.slots: must give one slot per vehicle ({n}), got {list(medium.slots)}"
+            )
+        if medium.access != "tdma":
+            return
+        try:
+            if medium.slot_s > 0:
+                steps_of(medium.slot_s, rate, "slot_s")
+        except ValueError as exc:
+            raise ValueError(f"channel.medium.{exc}") from None
+        model = self.channel.link_model()
+        try:
+            check_tdma(medium, model, on_air_bytes(model, MAX_PAYLOAD_BYTES), self.extent_m())
+        except ValueError as exc:
+            raise ValueError(f"channel.medium.{str(exc).removeprefix('MediumSpec.')}") from None
+
+    def extent_m(self) -> float:
+        """The formation's extent: the largest distance between two vehicles' formation vectors in
+        any phase (m), the worst-case distance a TDMA slot must cover."""
+        phases = len(self.vehicles[0].iota)
+        return max(
+            (
+                math.dist(a.iota[p], b.iota[p])
+                for p in range(phases)
+                for a in self.vehicles
+                for b in self.vehicles
+            ),
+            default=0.0,
+        )
+
+    def opportunities(self, i: int) -> np.ndarray:
+        """The steps at which vehicle i may transmit (``channel.medium.opportunities``)."""
+        busy, medium = 0, self.channel.medium
+        if medium.shared:
+            model = self.channel.link_model()
+            size = on_air_bytes(model, MAX_PAYLOAD_BYTES)
+            busy = airtime_steps(model, size, self.run.rate)
+            medium = replace(medium, slot_s=tdma_slot_s(medium, model, size, self.extent_m(), self.run.rate))
+        run = self.run
+        return opportunities(
+            medium, i, len(self.vehicles), self.send_every(i), run.rate, run.steps, run.seed, busy
+        )
 
     def send_every(self, i: int) -> int:
         """Vehicle i's send period in control steps (its own comm_period or the channel's)."""

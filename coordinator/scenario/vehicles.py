@@ -61,6 +61,7 @@ def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
             sc.formation,
             sc.send_every(i),
             sc.channel.estimate == "hold",
+            sc.trigger,
         )
         for i, v in enumerate(sc.vehicles)
     ]
@@ -90,6 +91,7 @@ def vehicle_setups(
             every,
             f"vehicle {v.name} ({observer})",
             steps,
+            sc.opportunities(i),
             None if resume is None else resume[i],
         )  # fmt: skip
         for i, (cfg, v) in enumerate(zip(member_configs(sc, observer), sc.vehicles, strict=True))

@@ -226,9 +226,17 @@ def test_gilbert_elliott_overrides_give_bursts() -> None:
         ChannelSpec(model="acoustic", drop_prob=0.1, p_good_to_bad=0.1, p_bad_to_good=0.2)
 
 
-def test_a_preset_whose_frames_cannot_carry_the_message_is_refused() -> None:
-    with pytest.raises(ValueError, match="carries frames of at most 32 B"):
-        ChannelSpec(model="acoustic", preset="micromodem_fsk_v1")
+def test_a_modem_with_small_frames_carries_the_message_packed() -> None:
+    """micromodem_fsk_v1 carries 32 B frames: the encoded message (up to 50 B) would not fit, the
+    packed 16 B of the preset do, and they are what its serialization time counts."""
+    from channel.emulation import MAX_PAYLOAD_BYTES, on_air_bytes
+    from channel.links import PRESETS, serialization_s
+
+    m = ChannelSpec(model="acoustic", preset="micromodem_fsk_v1").link_model()
+    with pytest.raises(ValueError, match="exceeds max_frame_bytes 32"):
+        serialization_s(m, MAX_PAYLOAD_BYTES)
+    assert on_air_bytes(m, MAX_PAYLOAD_BYTES) == 16 and serialization_s(m, 16) == pytest.approx(2.4)
+    assert on_air_bytes(PRESETS["short_range_fast_v1"], 43) == 43  # no packing: the encoded size
 
 
 def test_per_link_overrides_apply_to_their_link_only() -> None:

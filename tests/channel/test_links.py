@@ -422,7 +422,7 @@ def test_air_and_ideal_sound_speeds_only_when_asked() -> None:
 
 def test_presets_match_channels_md() -> None:
     assert set(PRESETS) == set(PRESET_BASIS) == {
-        "ideal_v1", "short_range_fast_v1", "micromodem_fsk_v1", "bursty_shallow_v1",
+        "ideal_v1", "short_range_fast_v1", "micromodem_fsk_v1", "micromodem_psk_v1", "bursty_shallow_v1",
     }  # fmt: skip
     ideal = PRESETS["ideal_v1"]
     assert ideal.loss == NoLoss() and ideal.range_m == math.inf and ideal.bitrate_bps == math.inf
@@ -439,7 +439,9 @@ def test_presets_match_channels_md() -> None:
     assert stationary_loss(s, 1000.5) == 1.0
 
     m = PRESETS["micromodem_fsk_v1"]
-    assert (m.sound_speed_mps, m.bitrate_bps, m.header_bytes, m.max_frame_bytes) == (1500.0, 80.0, 8, 32)
+    assert (m.sound_speed_mps, m.bitrate_bps, m.header_bytes, m.max_frame_bytes, m.payload_bytes) == (
+        1500.0, 80.0, 8, 32, 16,
+    )  # fmt: skip
     assert m.loss == RangeLoss(d50_m=5000.0, width_m=250.0, base=Bernoulli(0.10))
     assert min_delay_s(m, 24) == pytest.approx(3.2)  # 32 B on air at 80 bps
     assert delay_s(m, 5000.0, 24, 0.0) - min_delay_s(m, 24) == pytest.approx(10 / 3)

@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from coordinator.engines.clock import lockstep_windows
@@ -197,6 +198,35 @@ def test_acoustic_channel_with_loss_is_identical_in_both_engines(scenarios_dir: 
     dist = run_distributed(sc, "fosmo", tmp_path)
     dropped = sum(int((ev[:, 4] >= 2).sum()) for ev in ref.events.values())
     assert 40 < dropped < 110  # of 3 × 2 × 40 = 240 messages, about 30 % lost
+    for name, ev in ref.events.items():
+        assert dist.events[name].tobytes() == ev.tobytes(), name
+        for key, arr in ref.vehicles[name].traj.items():
+            assert dist.vehicles[name].traj[key].tobytes() == arr.tobytes(), (name, key)
+
+
+@pytest.mark.parametrize(
+    "medium",
+    [
+        ["channel.medium.access='tdma'", "channel.medium.slot_s=0.25", "trigger.rule='static'",
+         "trigger.c0=0.05"],
+        ["channel.medium.access='aloha'", "channel.comm_period=1.0", "trigger.rule='dynamic'",
+         "trigger.sigma=0.05", "trigger.lam=0.4", "trigger.delta=0.5"],
+    ],
+    ids=["tdma-static-trigger", "aloha-dynamic-trigger"],
+)  # fmt: skip
+def test_a_shared_medium_and_triggers_are_identical_in_both_engines(
+    scenarios_dir: Path, tmp_path: Path, medium: list[str]
+) -> None:
+    """A shared medium (slots or random access, collisions and half-duplex) with event-triggered
+    sending: the same transmissions, the same channel decisions and the same trajectories."""
+    sets = ["run.duration=10", "channel.model='acoustic'", "channel.preset='bursty_shallow_v1'", *medium]
+    sc = load(scenarios_dir / "case2.toml", sets)
+    ref = run_formation(sc, "fosmo")
+    dist = run_distributed(sc, "fosmo", tmp_path)
+    codes = np.concatenate([ev[:, 4] for ev in ref.events.values()])
+    assert (codes == 0).sum() > 3 and (codes == 8).sum() > 0  # delivered, and some waited for a slot …
+    if "tdma" in medium[0]:  # slots that hold a frame: nothing lost on the medium
+        assert not ((codes == 6) | (codes == 7)).any()
     for name, ev in ref.events.items():
         assert dist.events[name].tobytes() == ev.tobytes(), name
         for key, arr in ref.vehicles[name].traj.items():

@@ -7,11 +7,12 @@ ideal and on a lossy acoustic channel with the FOSMO (whose SOE memory is part o
 
 from __future__ import annotations
 
+import bisect
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from channel import keys, links, wire
@@ -86,6 +87,7 @@ def test_a_snapshot_refuses_undrained_events() -> None:
         box.snapshot((3, 0))
 
 
+@settings(deadline=None)
 @given(
     steps=st.integers(1, 5000),
     periods=st.lists(st.integers(1, 300), min_size=1, max_size=3),
@@ -98,7 +100,8 @@ def test_every_multiple_starts_exactly_one_checkpoint(
     ws = list(windows(steps, periods, delay))
     due = [k0 for k0, k1 in ws if checkpoint_due(k0, k1, every)]
     multiples = [m for m in range(every, steps, every)]
-    holders = [next(k0 for k0, k1 in ws if k0 <= m < k1) for m in multiples]
+    starts = [k0 for k0, _ in ws]
+    holders = [starts[bisect.bisect_right(starts, m) - 1] for m in multiples]
     assert due == sorted(set(holders) - {0})
     assert not any(checkpoint_due(k0, k1, 0) for k0, k1 in ws)
 

@@ -44,7 +44,8 @@ def run(cfg: MemberConfig, arrivals: list[tuple[int, float, float]], k1: int = 3
     z, frac, rec = member_init(cfg, X0, 0.0, 0.0), frac_init(cfg), SampleBuffer(k1, 1)
     sends = np.empty((k1 // cfg.send_every + 1, SEND_FIELDS))
     deliveries = np.array(arrivals, dtype=np.float64).reshape(-1, 3)
-    status, k, n = run_window(z, frac, k1, cfg.packed(), deliveries, rec.rows, 0, 1, rec.tmax, sends)
+    opp = np.arange(0, k1, cfg.send_every, dtype=np.int64)
+    status, k, n = run_window(z, frac, k1, cfg.packed(), deliveries, opp, rec.rows, 0, 1, rec.tmax, sends)
     assert (status, k) == (OK, k1)
     return rec.rows, sends[:n], z
 
@@ -69,7 +70,8 @@ def test_messages_every_send_period_carry_s_and_position_before_the_step() -> No
     for m in sends:
         k = round(m[1] * RATE)
         assert k % 7 == 0
-        assert m[2] == rows[k, COL["s"]] and tuple(m[3:]) == tuple(rows[k, COL["x"] : COL["x"] + 3])
+        assert m[2] == rows[k, COL["s"]] and tuple(m[3:6]) == tuple(rows[k, COL["x"] : COL["x"] + 3])
+        assert m[6] == 0.0  # periodic: never waits
 
 
 def test_a_window_boundary_is_exact() -> None:
@@ -79,9 +81,10 @@ def test_a_window_boundary_is_exact() -> None:
     z, frac, rec = member_init(cfg, X0, 0.0, 0.0), frac_init(cfg), SampleBuffer(30, 1)
     sends = np.empty((10, SEND_FIELDS))
     first = np.array([[10.0, 0.004, 5.0]])
-    run_window(z, frac, 13, cfg.packed(), first, rec.rows, 0, 1, rec.tmax, sends)
+    opp = np.arange(0, 30, cfg.send_every, dtype=np.int64)
+    run_window(z, frac, 13, cfg.packed(), first, opp[opp < 13], rec.rows, 0, 1, rec.tmax, sends)
     assert z[LAYOUT["k"]][0] == 13 and z[LAYOUT["lead_s"]][0] == 5.0
     second = np.array([[20.0, 0.015, 7.0]])
-    run_window(z, frac, 30, cfg.packed(), second, rec.rows, 0, 1, rec.tmax, sends)
+    run_window(z, frac, 30, cfg.packed(), second, opp[opp >= 13], rec.rows, 0, 1, rec.tmax, sends)
     assert rec.rows.tobytes() == whole.tobytes() and z.tobytes() == z_whole.tobytes()
     assert math.isfinite(float(z[LAYOUT["s"]][0]))

@@ -1,0 +1,198 @@
+"""A shared acoustic medium: when each vehicle may transmit, and what a receiver loses on it.
+
+docs/channels.md §13. Without a medium (``access = "none"``, the default) every directed link is
+modelled on its own (``channel.links``), as before. With one, all vehicles share one acoustic
+channel and one modem type (the channel-wide link model):
+
+* **Medium access** decides a vehicle's transmit opportunities (``opportunities``): ``tdma``, one
+  slot per vehicle (or per the ``slots`` map) in a cycle of ``slot_s``-long slots, transmitting at
+  the start of its slot; ``aloha``, at the points of a Poisson process of rate 1/comm period (pure,
+  unslotted ALOHA: "send when ready", with exponential gaps of at least one step drawn from the
+  vehicle's own stream). A vehicle sends its newest s_i at each opportunity (latest value), or,
+  with an event trigger (``vehicle.trigger``), at the first opportunity after the trigger fired.
+* **At a receiver** every transmission that reaches it (within ``range_m``, not in an outage)
+  occupies the medium over its on-air interval ``[t_arrive − T_pre − T_ser, t_arrive)`` in control
+  steps (``Medium``). A message whose interval overlaps another's is lost to a **collision** (both
+  are lost: no capture), and one that overlaps the receiver's own transmission
+  ``[t_send + T_fix, t_send + T_fix + T_pre + T_ser)`` is lost to **half-duplex**. Both are
+  decided when the message would arrive, in the window that delivers it: every transmission that
+  could overlap it was sent before that window started, because with a medium the lockstep
+  lookahead is one step (a window ends right after a transmit opportunity; docs/design.md §5).
+* A TDMA slot must hold a frame: ``T_fix + J + T_pre + T_ser + d_max/c + guard ≤ slot_s``, with
+  d_max the formation's extent; ``check_tdma`` refuses a schedule that cannot, with the numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from channel.links import LinkModel, serialization_s
+
+Access = Literal["none", "aloha", "tdma"]
+ACCESS: tuple[Access, ...] = ("none", "aloha", "tdma")
+ALOHA_STREAM = 2**32  # spawn key (vehicle, ALOHA_STREAM): apart from every link's (src, dst < 2**32)
+COLLISION, HALF_DUPLEX = "collision", "half_duplex"
+
+
+@dataclass(frozen=True, slots=True)
+class MediumSpec:
+    """The medium access scheme (module docstring); times in s."""
+
+    access: Access = "none"
+    slot_s: float = 0.0  # TDMA slot length; 0: the shortest that holds a frame (``tdma_slot_s``)
+    guard_s: float = 0.0  # TDMA guard time inside each slot (for the slot check)
+    slots: tuple[int, ...] = ()  # TDMA: vehicle i's slot; empty: vehicle i in slot i
+    half_duplex: bool = True  # a receiver loses what arrives while it transmits
+    collisions: bool = True  # overlapping receptions are lost
+
+    def __post_init__(self) -> None:
+        if self.access not in ACCESS:
+            raise ValueError(f"MediumSpec.access must be one of {list(ACCESS)}, got {self.access!r}")
+        for name in ("slot_s", "guard_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"MediumSpec.{name} must be a finite number of seconds >= 0, got {v!r}")
+        if any(s < 0 for s in self.slots) or len(set(self.slots)) != len(self.slots):
+            raise ValueError(
+                f"MediumSpec.slots: one distinct slot index >= 0 per vehicle, got {list(self.slots)}"
+            )
+
+    @property
+    def shared(self) -> bool:
+        return self.access != "none"
+
+    def slot_of(self, index: int, n: int) -> int:
+        if not self.slots:
+            return index
+        if len(self.slots) != n:
+            raise ValueError(f"MediumSpec.slots: must give one slot per vehicle ({n}), got {len(self.slots)}")
+        return self.slots[index]
+
+    def cycle_slots(self, n: int) -> int:
+        return max(self.slots) + 1 if self.slots else n
+
+
+def steps_of(seconds: float, rate: int, what: str) -> int:
+    """``seconds`` as a whole number of control steps; ``ValueError`` naming ``what`` otherwise."""
+    k = round(seconds * rate)
+    if k < 1 or abs(k - seconds * rate) > 1e-9 * rate:
+        raise ValueError(f"{what}: {seconds:g} s is not a whole number of steps at {rate} steps/s")
+    return k
+
+
+def opportunities(
+    medium: MediumSpec, index: int, n: int, period_steps: int, rate: int, steps: int, seed: int, busy: int
+) -> np.ndarray:
+    """The steps 0 ≤ k < steps at which vehicle ``index`` of ``n`` may transmit, increasing (int64).
+    ``busy``: steps its modem is busy with a frame (ALOHA waits that long, then an exponential time
+    of mean ``period_steps − busy``, so that it offers one frame per period and never two at once)."""
+    if medium.access == "tdma":
+        slot = steps_of(medium.slot_s, rate, "MediumSpec.slot_s")
+        cycle = slot * medium.cycle_slots(n)
+        return np.arange(slot * medium.slot_of(index, n), steps, cycle, dtype=np.int64)
+    if medium.access == "aloha":
+        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index, ALOHA_STREAM)))
+        out: list[np.ndarray] = []
+        k, first = 0, True
+        while True:
+            idle = max(period_steps - busy, 1)
+            gaps = np.rint(rng.exponential(idle, size=1024)).astype(np.int64) + max(busy, 1)
+            if first:  # a random phase: the first point is the idle time alone
+                gaps[0] -= max(busy, 1)
+            points = k + np.cumsum(gaps)
+            out.append(points[points < steps])
+            if points[-1] >= steps:
+                return np.concatenate(out)
+            k, first = int(points[-1]), False
+    return np.arange(0, steps, period_steps, dtype=np.int64)
+
+
+def airtime_s(model: LinkModel, payload_bytes: int) -> float:
+    """T_pre + T_ser: how long one frame of ``payload_bytes`` occupies the medium (s)."""
+    return model.preamble_s + serialization_s(model, payload_bytes)
+
+
+def airtime_steps(model: LinkModel, payload_bytes: int, rate: int) -> int:
+    """The on-air time in whole control steps (rounded up, at least one)."""
+    return max(1, math.ceil(airtime_s(model, payload_bytes) * rate - 1e-9))
+
+
+def slot_needed_s(medium: MediumSpec, model: LinkModel, payload_bytes: int, extent_m: float) -> float:
+    """T_fix + J + T_pre + T_ser + d_max/c + guard: the shortest TDMA slot that holds a frame (s)."""
+    return (
+        model.latency_s + model.jitter_s + airtime_s(model, payload_bytes) + extent_m / model.sound_speed_mps
+        + medium.guard_s
+    )  # fmt: skip
+
+
+def tdma_slot_s(
+    medium: MediumSpec, model: LinkModel, payload_bytes: int, extent_m: float, rate: int
+) -> float:
+    """The slot length in use: ``slot_s``, or with 0 the shortest that holds a frame, rounded up to
+    whole control steps."""
+    if medium.slot_s > 0:
+        return medium.slot_s
+    return math.ceil(slot_needed_s(medium, model, payload_bytes, extent_m) * rate - 1e-9) / rate
+
+
+def check_tdma(medium: MediumSpec, model: LinkModel, payload_bytes: int, extent_m: float) -> None:
+    """Refuse a TDMA slot that cannot hold a frame, its worst-case propagation over ``extent_m``
+    and the guard (module docstring), with the numbers."""
+    if medium.access != "tdma" or medium.slot_s == 0:  # 0: sized to hold one
+        return
+    need = slot_needed_s(medium, model, payload_bytes, extent_m)
+    if medium.slot_s < need:
+        air, flight = airtime_s(model, payload_bytes), extent_m / model.sound_speed_mps
+        frame = model.header_bytes + payload_bytes
+        raise ValueError(
+            f"MediumSpec.slot_s: a {medium.slot_s:g} s slot cannot hold a frame: "
+            f"latency {model.latency_s:g} s + jitter {model.jitter_s:g} s + airtime {air:.4g} s "
+            f"({frame} B at {model.bitrate_bps:g} bit/s, preamble {model.preamble_s:g} s) + propagation "
+            f"{flight:.4g} s over the formation's extent of {extent_m:.4g} m + guard {medium.guard_s:g} s "
+            f"= {need:.4g} s; it must be at least that long (or 0, the shortest that holds one)"
+        )
+
+
+class Medium:
+    """What one receiver's share of the medium holds: the on-air intervals [start, end) in steps of
+    every transmission that reached it and of its own (module docstring)."""
+
+    def __init__(self, spec: MediumSpec, longest: int, own_latency: int) -> None:
+        self.spec = spec
+        self.longest, self.own_latency = longest, own_latency
+        self.heard: list[tuple[int, int, int, int]] = []  # (start, end, src, seq)
+        self.own: list[tuple[int, int]] = []
+
+    def hear(self, start: int, end: int, src: int, seq: int) -> None:
+        self.heard.append((start, end, src, seq))
+
+    def transmitted(self, step: int, airtime: int) -> None:
+        """This vehicle sent a frame at ``step`` that is on air for ``airtime`` steps after its latency."""
+        start = step + self.own_latency
+        self.own.append((start, start + airtime))
+
+    def fate(self, start: int, end: int, src: int, seq: int) -> str | None:
+        """Why the reception [start, end) of (src, seq) is lost, or None if it is not."""
+        if self.spec.half_duplex and any(a < end and start < b for a, b in self.own):
+            return HALF_DUPLEX
+        if self.spec.collisions and any(
+            a < end and start < b and (s, q) != (src, seq) for a, b, s, q in self.heard
+        ):
+            return COLLISION
+        return None
+
+    def forget(self, before: int) -> None:
+        """Drop the intervals that ended before step ``before`` (nothing still to decide overlaps them)."""
+        self.heard = [h for h in self.heard if h[1] > before]
+        self.own = [o for o in self.own if o[1] > before]
+
+    def snapshot(self) -> dict[str, Any]:
+        return {"heard": [list(h) for h in self.heard], "own": [list(o) for o in self.own]}
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        self.heard = [(int(a), int(b), int(s), int(q)) for a, b, s, q in snap["heard"]]
+        self.own = [(int(a), int(b)) for a, b in snap["own"]]
