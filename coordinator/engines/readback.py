@@ -64,5 +64,6 @@ def read_back(
     }
     rejected = {"coordinator": rejected_by_coordinator, "recorder": log.rejected_counts()}
     rejected.update({v.name: log.rejections(i) for i, v in enumerate(sc.vehicles)})
+    sent_by = {v.name: outcome.acks[i].sent if i in outcome.acks else 0 for i, v in enumerate(sc.vehicles)}
     return FormationResult(observer, vehicles, channel, outcome.wall_s, events, tuple(problems),
-                           outcome.lost, rejected)  # fmt: skip
+                           outcome.lost, rejected, sent_by)  # fmt: skip

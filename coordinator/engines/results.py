@@ -59,6 +59,7 @@ class FormationResult:
     errors: tuple[str, ...] = ()  # problems found after the run (e.g. messages missing from the log)
     lost: tuple[Loss, ...] = ()  # vehicles that stopped early, in the order they stopped
     rejected: dict[str, dict[str, int]] = field(default_factory=dict)  # per process: dropped, by reason
+    sent: dict[str, int] = field(default_factory=dict)  # per vehicle: coordination messages it sent
 
 
 def events_array(rows: Sequence[Sequence[float]]) -> np.ndarray:

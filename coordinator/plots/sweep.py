@@ -12,7 +12,11 @@ file order) and each run's age-of-information samples, and writes:
 * ``delivery_ratio.png``: delivered / (delivered + dropped) against each swept non-seed key
   (one panel per key, lines and bands as above);
 * ``aoi_hist.png``: the followers' age of information, one panel per grid point (pooled over
-  seeds), or per value of the first non-seed key when there are more than ``MAX_AOI_PANELS`` points.
+  seeds), or per value of the first non-seed key when there are more than ``MAX_AOI_PANELS`` points;
+* when the message rate differs between runs (a swept comm period, an event trigger, a medium):
+  ``error_vs_messages.png``, the RMS distance error of every run against the messages per vehicle
+  and second it took, one colour per value of the first swept key, and ``inter_event_times.png``,
+  the leader's inter-event times per run (median and 5th–95th percentile) against its rate.
 
 Non-numeric values (strings, arrays) are placed at equal spacing and labelled. A failed run (no
 metrics) is left out of means and bands. Figures are ``matplotlib.figure.Figure`` objects, without
@@ -240,6 +244,76 @@ def plot_aoi_hist(
     return save_figure(fig, out / "aoi_hist.png")
 
 
+def _series(rows: Sequence[Row], grid: Grid, seed_key: str) -> list[tuple[str, list[Row]]]:
+    """The runs grouped by the value of the first swept non-seed key (one group if there is none)."""
+    keys = [k for k, _ in grid if k != seed_key]
+    if not keys:
+        return [("all runs", list(rows))]
+    return [(f"{short(keys[0])} = {_fmt(v)}", _select(rows, {keys[0]: v})) for v in dict(grid)[keys[0]]]
+
+
+def plot_error_vs_messages(rows: Sequence[Row], grid: Grid, out: Path, seed_key: str) -> Path:
+    """RMS distance error against the messages each vehicle sent per second: one marker per run,
+    one colour per value of the first swept key, each grid point's seeds joined by their mean."""
+    fig = Figure(figsize=(7.5, 4.8))
+    ax = fig.subplots()
+    for label, sel in _series(rows, grid, seed_key):
+        x = np.array([_metric(r, "msgs_per_s") for r in sel])
+        y = np.array([_metric(r, "dist_err_rms") for r in sel])
+        ok = np.isfinite(x) & np.isfinite(y) & (x > 0)
+        if not ok.any():
+            continue
+        order = np.argsort(x[ok], kind="stable")
+        (line,) = ax.plot(x[ok][order], y[ok][order], marker="o", linestyle="none", alpha=0.7, label=label)
+        by_x: dict[float, list[float]] = {}
+        for a, b in zip(x[ok], y[ok], strict=True):
+            by_x.setdefault(round(float(a), 6), []).append(float(b))
+        xs = sorted(by_x)
+        ax.plot(xs, [float(np.mean(by_x[v])) for v in xs], color=line.get_color(), linewidth=1, alpha=0.6)
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("coordination messages per vehicle and second")
+    ax.set_ylabel("RMS distance error (m)")
+    ax.grid(True, which="both", alpha=0.3)
+    legend(ax, fontsize=8)
+    fig.suptitle("Formation error against the messages it took (every run)")
+    fig.tight_layout()
+    return save_figure(fig, out / "error_vs_messages.png")
+
+
+def plot_inter_event(rows: Sequence[Row], grid: Grid, out: Path, seed_key: str) -> Path:
+    """The leader's inter-event times per run (median, 5th to 95th percentile) against its
+    messages per second, one colour per value of the first swept key."""
+    fig = Figure(figsize=(7.5, 4.8))
+    ax = fig.subplots()
+    for label, sel in _series(rows, grid, seed_key):
+        x = np.array([_metric(r, "leader_msgs_per_s") for r in sel])
+        q = np.array([[_metric(r, f"inter_event_p{p}_s") for p in ("05", "50", "95")] for r in sel]).reshape(
+            -1, 3
+        )
+        ok = np.isfinite(x) & np.isfinite(q).all(axis=1) & (x > 0)
+        if not ok.any():
+            continue
+        yerr = np.vstack([q[ok, 1] - q[ok, 0], q[ok, 2] - q[ok, 1]])
+        ax.errorbar(
+            x[ok], q[ok, 1], yerr=yerr, marker="o", linestyle="none", capsize=3, alpha=0.8, label=label
+        )
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("the leader's messages per second")
+    ax.set_ylabel("time between two of its messages (s)")
+    ax.grid(True, which="both", alpha=0.3)
+    legend(ax, fontsize=8)
+    fig.suptitle("Inter-event times of the leader per run: median, 5th to 95th percentile")
+    fig.tight_layout()
+    return save_figure(fig, out / "inter_event_times.png")
+
+
+def _varies(rows: Sequence[Row], metric: str) -> bool:
+    values = {round(_metric(r, metric), 9) for r in rows}
+    return len({v for v in values if math.isfinite(v)}) > 1
+
+
 def plot_sweep(
     rows: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out_dir: Path, seed_key: str = "run.seed"
 ) -> list[Path]:
@@ -261,4 +335,7 @@ def sweep_figures(
         figures.append((plot_heatmap, (rows, grid, keys[0], keys[1], out_dir)))
     figures.append((plot_delivery, (rows, grid, keys, out_dir, seed_key)))
     figures.append((plot_aoi_hist, (rows, grid, aoi, out_dir, seed_key)))
+    if _varies(rows, "msgs_per_s"):  # the message rate was swept, or set by a trigger or the medium
+        figures.append((plot_error_vs_messages, (rows, grid, out_dir, seed_key)))
+        figures.append((plot_inter_event, (rows, grid, out_dir, seed_key)))
     return figures

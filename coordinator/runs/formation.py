@@ -70,14 +70,22 @@ def run_variants(
     return run_many(variant_runs(variants), opts, run_dir, progress)
 
 
-OUTCOMES = {0: "delivered", 1: "superseded", 2: "range", 3: "loss", 4: "outage", 5: "topology"}
+OUTCOMES = {
+    0: "delivered", 1: "superseded", 2: "range", 3: "loss", 4: "outage", 5: "topology", 6: "collision",
+    7: "half_duplex",
+}  # fmt: skip
+MEDIUM_CODES = (6, 7)  # reported only for a run on a shared medium
 
 
-def link_metrics(res: FormationResult, names: Sequence[str]) -> dict[str, dict[str, Any]]:
+def link_metrics(
+    res: FormationResult, names: Sequence[str], shared: bool = False
+) -> dict[str, dict[str, Any]]:
     """Per directed link "src->dst", from the receiver's channel events: messages decided,
-    delivered, superseded, dropped by reason, delay mean and p95 of the delivered ones (s), and —
-    for links from the leader, whose parameter the followers use — the age of information mean and
-    p95 (s) of the follower's estimate."""
+    delivered, superseded, dropped by reason (on a ``shared`` medium also collisions and
+    half-duplex losses), delay mean and p95 of the delivered ones (s), and — for links from the
+    leader, whose parameter the followers use — the age of information mean and p95 (s) of the
+    follower's estimate."""
+    dropped_codes = (1, 2, 3, 4, 5, *(MEDIUM_CODES if shared else ()))
     out: dict[str, dict[str, Any]] = {}
     for dst, dname in enumerate(names):
         ev = res.events[dname]
@@ -90,7 +98,7 @@ def link_metrics(res: FormationResult, names: Sequence[str]) -> dict[str, dict[s
             m: dict[str, Any] = {
                 "sent": int(len(rows)),
                 "delivered": int((codes == 0).sum()),
-                "dropped": {OUTCOMES[c]: int((codes == c).sum()) for c in (1, 2, 3, 4, 5)},
+                "dropped": {OUTCOMES[c]: int((codes == c).sum()) for c in dropped_codes},
                 "delay_mean_s": float(delivered[:, 5].mean()) if len(delivered) else None,
                 "delay_p95_s": float(np.percentile(delivered[:, 5], 95)) if len(delivered) else None,
             }
@@ -98,6 +106,30 @@ def link_metrics(res: FormationResult, names: Sequence[str]) -> dict[str, dict[s
             if src == 0 and len(aoi):
                 m["aoi_mean_s"], m["aoi_p95_s"] = float(aoi.mean()), float(np.percentile(aoi, 95))
             out[f"{sname}->{dname}"] = m
+    return out
+
+
+def transmission_metrics(res: FormationResult, names: Sequence[str], duration_s: float) -> dict[str, Any]:
+    """Per vehicle: messages sent and per second, the inter-event times (mean, min, p95, s) of the
+    messages the others' channel layers decided (those still in flight at the end are not), and
+    how long due messages waited for their transmit opportunity (count, mean, max, s; from its own
+    events: ``vehicle.trigger``, ``channel.medium``)."""
+    out: dict[str, Any] = {}
+    for src, name in enumerate(names):
+        seen = [ev[ev[:, 0] == src] for dst, ev in res.events.items() if dst != name and len(ev)]
+        t = np.unique(np.concatenate([rows[:, 2] for rows in seen])) if seen else np.zeros(0)
+        own = res.events[name]
+        waited = own[(own[:, 0] == src) & (own[:, 4] == 8)][:, 5] if len(own) else np.zeros(0)
+        gaps = np.diff(t)
+        sent = res.sent.get(name, len(t))
+        out[name] = {
+            "sent": int(sent), "per_s": float(sent / duration_s),
+            "inter_event_mean_s": float(gaps.mean()) if len(gaps) else None,
+            "inter_event_min_s": float(gaps.min()) if len(gaps) else None,
+            "inter_event_p95_s": float(np.percentile(gaps, 95)) if len(gaps) else None,
+            "waited": int(len(waited)), "waited_mean_s": float(waited.mean()) if len(waited) else None,
+            "waited_max_s": float(waited.max()) if len(waited) else None,
+        }  # fmt: skip
     return out
 
 
@@ -221,7 +253,10 @@ def _analyse(
         )  # {}: nothing to analyse
         m["tau_max"] = {vname: r.tau_abs_max for vname, r in res.vehicles.items()}
         m["channel"] = res.channel
-        m["links"] = link_metrics(res, names)
+        shared = sc.channel.medium.shared
+        m["links"] = link_metrics(res, names, shared)
+        if shared or sc.trigger.rule != "periodic":
+            m["transmissions"] = transmission_metrics(res, names, sc.run.duration)
         m["engine"] = engine
         m["rejected"] = res.rejected
         if loss is not None:

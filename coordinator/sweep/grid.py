@@ -56,7 +56,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from channel.emulation import DELIVERED, DROP_RANGE, SUPERSEDED
+from channel.emulation import DELIVERED, DROP_COLLISION, DROP_HALF_DUPLEX, DROPPED, SUPERSEDED, WAITED
 from coordinator.engines.cluster import LOCAL, DaskCluster, dask_distributed
 from coordinator.engines.options import EngineOptions, run_engine
 from coordinator.engines.pool import Executor, LocalPool, run_parallel
@@ -70,6 +70,7 @@ from coordinator.scenario.spec import Scenario, ScenarioError, apply_override, f
 from coordinator.sweep.results import RESULTS, ResultsFile, appending, finish, read_finished
 
 SEED_KEY = "run.seed"
+MEDIUM_LOSSES = (DROP_COLLISION, DROP_HALF_DUPLEX)
 ENGINES = ("inprocess", "distributed")
 DEFAULT_SETTLE_S = 40.0
 #: Most age-of-information samples kept per run for the histograms.
@@ -95,6 +96,14 @@ METRIC_DOC: Mapping[str, str] = {
     "aoi_mean_s": "mean age of information of the followers (pooled), s",
     "aoi_p95_s": "95th percentile of the followers' age of information, s",
     "aoi_max_s": "largest age of information of a follower, s",
+    "msgs_per_s": "coordination messages sent per vehicle and second over the whole run (mean over vehicles)",
+    "leader_msgs_per_s": "the leader's messages per second over the whole run",
+    "inter_event_p05_s": "5th percentile of the time between two of the leader's messages (whole run), s",
+    "inter_event_p50_s": "median time between two of the leader's messages, s",
+    "inter_event_p95_s": "95th percentile of the time between two of the leader's messages, s",
+    "lost_on_medium": "messages lost to a collision or to half-duplex on a shared medium, all receivers",
+    "waited_mean_s": "mean wait of a due message for its transmit opportunity (event trigger under "
+    "TDMA), every vehicle, s",
     "s_tilde_rms_<f>": "RMS s̃ of follower f, rad",
     "s_tilde_max_<f>": "max |s̃| of follower f, rad",
     "dist_err_rms_<a-b>": "RMS distance error of the pair a-b, m",
@@ -406,7 +415,7 @@ def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointR
         # a drop is decided soon after sending, a delivery only on arrival: count a dropped message
         # only if it would have arrived within the run, so a long delay does not bias the ratio
         arrive = np.ceil((ev[:, 2] + ev[:, 5]) * sc.run.rate - 1e-9)
-        dropped_in_run = (outcome >= DROP_RANGE) & (arrive <= sc.run.steps - 1)
+        dropped_in_run = np.isin(outcome, DROPPED) & (arrive <= sc.run.steps - 1)
         d = int(np.count_nonzero(after & (outcome == DELIVERED)))
         x = int(np.count_nonzero(after & dropped_in_run))
         per[f"delivery_{n}"] = _ratio(d, x)
@@ -417,6 +426,18 @@ def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointR
         delays.append(ev[after & (outcome == DELIVERED), 5])
     delay = np.concatenate(delays)
 
+    lost_on_medium = sum(
+        int(np.count_nonzero((ev[:, 2] >= settle_s - T_EPS) & np.isin(ev[:, 4], MEDIUM_LOSSES)))
+        for ev in (res.events[n] for n in names)
+    )
+    waits = np.concatenate([ev[(ev[:, 4] == WAITED) & (ev[:, 0] == i), 5] for i, ev in
+                            enumerate(res.events[n] for n in names)])  # fmt: skip
+    leader_t = np.unique(
+        np.concatenate([ev[ev[:, 0] == 0, 2] for n, ev in res.events.items() if n != names[0]])
+    )
+    gaps = np.diff(leader_t)
+    sent = [res.sent.get(n, 0) for n in names]
+    quant = (lambda q: float(np.percentile(gaps, q))) if gaps.size else (lambda q: math.nan)
     aoi = np.concatenate([arr(f, "aoi") for f in followers])
     row: dict[str, Any] = {
         "s_tilde_rms": _rms(st_all),
@@ -433,6 +454,13 @@ def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointR
         "aoi_mean_s": float(np.mean(aoi)) if aoi.size else math.nan,
         "aoi_p95_s": float(np.percentile(aoi, 95)) if aoi.size else math.nan,
         "aoi_max_s": _max_abs(aoi),
+        "msgs_per_s": float(np.mean(sent)) / sc.run.duration,
+        "leader_msgs_per_s": sent[0] / sc.run.duration,
+        "inter_event_p05_s": quant(5),
+        "inter_event_p50_s": quant(50),
+        "inter_event_p95_s": quant(95),
+        "lost_on_medium": lost_on_medium,
+        "waited_mean_s": float(np.mean(waits)) if waits.size else math.nan,
         **per,
     }
     stride = max(1, math.ceil(aoi.size / AOI_SAMPLES_MAX))
