@@ -65,9 +65,8 @@ from coordinator.engines.lockstep import (
 from coordinator.engines.options import EngineOptions, launch_prefix
 from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed
-from coordinator.recording.header import run_header
 from coordinator.recording.live import open_live
-from coordinator.recording.resume import Resume, resumed_header
+from coordinator.recording.resume import Resume, run_identity
 from coordinator.recording.run_record import RunRecord, completed_status, record_path
 from coordinator.recording.runlog import read_log
 from coordinator.scenario.spec import Scenario
@@ -201,12 +200,7 @@ def run_distributed(
     and checkpoints (default: the embedded router and the lockstep clock); ``resume``: continue
     that interrupted run."""
     opts = opts or EngineOptions()
-    if resume is None:
-        run_id = secrets.token_hex(6)
-        header = run_header(sc, observer, run_id, "distributed")
-    else:
-        header = resumed_header(resume, "distributed")
-        run_id = str(header["run_id"])
+    run_id, header = run_identity(sc, observer, "distributed", resume)
     run_dir.mkdir(parents=True, exist_ok=True)
     header_path = run_dir / f"{log_name}.header.json"
     header_path.write_text(json.dumps(header, indent=2), encoding="utf-8")

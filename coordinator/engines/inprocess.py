@@ -13,7 +13,6 @@ else it stays in memory; the result is read back from it like a distributed run'
 from __future__ import annotations
 
 import json
-import secrets
 import sys
 import time
 from io import BytesIO
@@ -29,10 +28,9 @@ from coordinator.engines.lockstep import ControlPlane, Supervision
 from coordinator.engines.options import CHECKPOINT_EVERY_S
 from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed, RunResult
-from coordinator.recording.header import run_header
 from coordinator.recording.live import open_live
 from coordinator.recording.recorder import Recorder
-from coordinator.recording.resume import Resume, copy_prefix, resumed_header
+from coordinator.recording.resume import Resume, copy_prefix, run_identity
 from coordinator.recording.run_record import RunRecord, completed_status, record_path
 from coordinator.recording.runlog import LogWriter, parse_log, read_log
 from coordinator.scenario.spec import Scenario
@@ -123,12 +121,7 @@ def run_formation(
     on this port of 127.0.0.1 (``coordinator.recording.live``); ``checkpoint_every``: simulated s
     between the vehicles' checkpoints; ``resume``: continue that interrupted run."""
     key = auth.new_key()
-    if resume is None:
-        run_id = secrets.token_hex(6)
-        header = run_header(sc, observer, run_id, "inprocess")
-    else:
-        header = resumed_header(resume, "inprocess")
-        run_id = str(header["run_id"])
+    run_id, header = run_identity(sc, observer, "inprocess", resume)
     point = None if resume is None else resume.point
     stream: IO[bytes] = BytesIO() if log_path is None else open(log_path, "xb")  # noqa: SIM115 — closed below
     started = {"run_id": run_id, "engine": "inprocess", "start": time.time()}

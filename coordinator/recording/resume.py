@@ -16,12 +16,15 @@ is left out: the resumed run records it again.
 
 from __future__ import annotations
 
+import secrets
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from channel import keys, wire
+from coordinator.recording.header import run_header
 from coordinator.recording.runlog import LogWriter, RunLog
+from coordinator.scenario.spec import Scenario
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,18 @@ class Resume:
     @property
     def window(self) -> int:
         return 0 if self.point is None else self.point.window
+
+
+def run_identity(
+    sc: Scenario, observer: str, engine: str, resume: Resume | None
+) -> tuple[str, dict[str, Any]]:
+    """(run id, header) of a run on ``engine``: a fresh id and header, or those of the interrupted
+    run it resumes (``resumed_header``)."""
+    if resume is None:
+        run_id = secrets.token_hex(6)
+        return run_id, run_header(sc, observer, run_id, engine)
+    header = resumed_header(resume, engine)
+    return str(header["run_id"]), header
 
 
 def resumed_header(resume: Resume, engine: str) -> dict[str, Any]:
