@@ -76,6 +76,21 @@ def _alive(pid: int) -> bool:
     return stat.rsplit(") ", 1)[-1][0] != "Z"
 
 
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from /proc/<pid>/task/*/children)."""
+    out: list[int] = []
+    todo = [pid]
+    while todo:
+        for task in Path(f"/proc/{todo.pop()}/task").glob("*"):
+            try:
+                kids = [int(c) for c in (task / "children").read_text().split()]
+            except (FileNotFoundError, ProcessLookupError):
+                continue
+            out += kids
+            todo += kids
+    return out
+
+
 def _environ(pid: int) -> dict[str, str]:
     raw = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
     return dict(e.decode(errors="replace").split("=", 1) for e in raw if b"=" in e)
@@ -134,7 +149,8 @@ class Run:
         return (self.out / "logs" / f"run-{name}.log").read_text(errors="replace")
 
     def kill(self) -> None:
-        for pid in [self.coordinator, *self.children.values()]:
+        """SIGKILL every process below the reaper (whether or not run.json named it), then reap."""
+        for pid in [self.coordinator, *self.children.values(), *_descendants(self.reaper.pid)]:
             if _alive(pid):
                 os.kill(pid, signal.SIGKILL)
         try:
