@@ -6,7 +6,8 @@ Case 2 in process, side by side in one run: the paper's periodic exchange on ind
 then the shipped examples with TDMA (one window per slot), ALOHA (one window per frame) and a
 static trigger, and the default run without checkpoints. The table gives the lockstep windows,
 the best and median wall time of the whole run (log and read-back included) and the ratio of
-the best to the plain run's best (the machine is noisy: compare the ratios).
+the best to the plain run's best. The runs are interleaved, every case once per round (the
+machine is noisy and drifts: compare the ratios).
 """
 
 from __future__ import annotations
@@ -40,18 +41,17 @@ def main() -> None:
           f"{os.cpu_count()} cores")  # fmt: skip
     print("| run | windows | best (s) | median (s) | best / plain best |")
     print("|---|---|---|---|---|")
-    base = None
-    for label, name, every in CASES:
-        sc = load(resolve_scenario_path(name), [f"run.duration={args.duration}"])
-        walls = []
-        for _ in range(args.repeat):
+    scenarios = [load(resolve_scenario_path(name), [f"run.duration={args.duration}"]) for _, name, _ in CASES]
+    walls: list[list[float]] = [[] for _ in CASES]
+    for _ in range(args.repeat):  # interleaved: every case once per round, so drift hits them alike
+        for j, (sc, (_, _, every)) in enumerate(zip(scenarios, CASES, strict=True)):
             t0 = time.perf_counter()
             run_formation(sc, "fosmo", checkpoint_every=every)
-            walls.append(time.perf_counter() - t0)
-        best = min(walls)
-        base = base or best
-        print(f"| {label} | {len(lockstep_windows(sc))} | {best:.2f} | {statistics.median(walls):.2f} | "
-              f"{best / base:.2f} |")  # fmt: skip
+            walls[j].append(time.perf_counter() - t0)
+    base = min(walls[0])
+    for (label, _, _), sc, w in zip(CASES, scenarios, walls, strict=True):
+        print(f"| {label} | {len(lockstep_windows(sc))} | {min(w):.2f} | {statistics.median(w):.2f} | "
+              f"{min(w) / base:.2f} |")  # fmt: skip
 
 
 if __name__ == "__main__":
