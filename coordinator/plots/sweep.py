@@ -270,15 +270,10 @@ def plot_error_vs_messages(rows: Sequence[Row], grid: Grid, out: Path, seed_key:
             by_x.setdefault(round(float(a), 6), []).append(float(b))
         xs = sorted(by_x)
         ax.plot(xs, [float(np.mean(by_x[v])) for v in xs], color=line.get_color(), linewidth=1, alpha=0.6)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("coordination messages per vehicle and second")
-    ax.set_ylabel("RMS distance error (m)")
-    ax.grid(True, which="both", alpha=0.3)
-    legend(ax, fontsize=8)
-    fig.suptitle("Formation error against the messages it took (every run)")
-    fig.tight_layout()
-    return save_figure(fig, out / "error_vs_messages.png")
+    return _log_log(
+        fig, ax, "coordination messages per vehicle and second", "RMS distance error (m)",
+        "Formation error against the messages it took (every run)", out / "error_vs_messages.png",
+    )  # fmt: skip
 
 
 def plot_inter_event(rows: Sequence[Row], grid: Grid, out: Path, seed_key: str) -> Path:
@@ -298,15 +293,24 @@ def plot_inter_event(rows: Sequence[Row], grid: Grid, out: Path, seed_key: str) 
         ax.errorbar(
             x[ok], q[ok, 1], yerr=yerr, marker="o", linestyle="none", capsize=3, alpha=0.8, label=label
         )
+    return _log_log(
+        fig, ax, "the leader's messages per second", "time between two of its messages (s)",
+        "Inter-event times of the leader per run: median, 5th to 95th percentile",
+        out / "inter_event_times.png",
+    )  # fmt: skip
+
+
+def _log_log(fig: Figure, ax: Axes, xlabel: str, ylabel: str, title: str, path: Path) -> Path:
+    """Log scales on both axes, labels, grid, legend and title; the figure saved to ``path``."""
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ax.set_xlabel("the leader's messages per second")
-    ax.set_ylabel("time between two of its messages (s)")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.grid(True, which="both", alpha=0.3)
     legend(ax, fontsize=8)
-    fig.suptitle("Inter-event times of the leader per run: median, 5th to 95th percentile")
+    fig.suptitle(title)
     fig.tight_layout()
-    return save_figure(fig, out / "inter_event_times.png")
+    return save_figure(fig, path)
 
 
 def _varies(rows: Sequence[Row], metric: str) -> bool:
