@@ -479,11 +479,14 @@ def test_two_runs_at_once_do_not_meet(runs: list[Run], tmp_path: Path, router: s
 
 
 def _two_runs(runs: list[Run], tmp_path: Path, args: tuple[str, ...]) -> None:
-    a, b = Run(tmp_path, "a", [], args), Run(tmp_path, "b", [], args)
+    paced = (*args, "--clock", "realtime", "--speed", "2")  # 6 s each: both still run while they are read
+    a, b = Run(tmp_path, "a", [], paced), Run(tmp_path, "b", [], paced)
     runs += [a, b]
-    ia, ib = a.running(), b.running()
+    ia = a.running()
+    key_a = _environ(_pid(ia, "f1"))[auth.KEY_ENV]
+    ib = b.running()
     assert ia["run_id"] != ib["run_id"] and (args or ia["router"] != ib["router"])
-    assert _environ(_pid(ia, "f1"))[auth.KEY_ENV] != _environ(_pid(ib, "f1"))[auth.KEY_ENV]
+    assert key_a != _environ(_pid(ib, "f1"))[auth.KEY_ENV]
     assert a.wait() == 0, a.stderr()
     assert b.wait() == 0, b.stderr()
     for name in ("leader", "f1", "f2"):  # the same scenario and seed: the same trajectories
