@@ -18,6 +18,7 @@ garbage, forgeries and replays on every key. Checked:
 
 from __future__ import annotations
 
+import collections
 import json
 import os
 import queue
@@ -25,6 +26,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -223,14 +225,21 @@ def test_intruders_cannot_join_and_change_nothing(runs: list[Run], tmp_path: Pat
 
     run_id = info["run_id"]
     captured: list[Sample] = []
+    per_key: collections.Counter[str] = collections.Counter()
+    granted = threading.Event()  # a grant on record: every vehicle hears the clock, so each sees a replay
 
     def capture(s: zenoh.Sample) -> None:
-        if len(captured) < 200:
+        key = str(s.key_expr)
+        if per_key[key] < 20:
+            per_key[key] += 1
             att = s.attachment
-            captured.append((str(s.key_expr), s.payload.to_bytes(), None if att is None else att.to_bytes()))
+            captured.append((key, s.payload.to_bytes(), None if att is None else att.to_bytes()))
+        if key == keys.clock(run_id):
+            granted.set()
 
     with _session(locator, env) as intruder:  # holds the credentials, not the message key
         sub = intruder.declare_subscriber(f"{keys.root(run_id)}/**", capture)
+        assert granted.wait(WAIT_S), "no grant seen"
         _await_window(intruder, run_id, 0, 5, run)
         sub.undeclare()
         pubs: dict[str, zenoh.Publisher] = {}
