@@ -4,8 +4,10 @@
                                          [--interval 2] [--flat-mib 5] [--flat-pct 5]
 
 Runs ``shoal run SCENARIO --set run.duration=D -o OUT/run`` as a subprocess and samples, every
-``--interval`` wall seconds, VmRSS and VmHWM (peak) from /proc/<pid>/status of the coordinator
-and of every child listed in OUT/run/run.json (recorder, one process per AUV). Simulated time is
+``--interval`` wall seconds, VmRSS, VmHWM (peak) and RssAnon (anonymous memory: what is not
+reclaimable file pages) from /proc/<pid>/status of the coordinator and of every process under it:
+the children listed in OUT/run/run.json (recorder, one process per AUV) and the others (figure
+workers, multiprocessing's resource tracker), found by walking /proc. Simulated time is
 interpolated from the coordinator's progress lines (one per 10 %); the run proper is the lockstep
 phase, from the first progress line to the 100 % one or, when that is missing, to the final write
 of run.json (the children have exited, within a second of the last window), so the coordinator's
@@ -13,8 +15,9 @@ start-up and its read-back and figures afterwards count only in the peak (VmHWM 
 process life).
 
 Prints one row per process: RSS at 10 %, 50 % and 100 % of the simulated run, growth from 25 %
-to the end (MiB, and MiB per simulated hour, two-point and least-squares), peak VmHWM, and a
-verdict: "flat" when the growth is at most max(--flat-mib, --flat-pct % of the RSS at 25 %),
+to the end (MiB, and MiB per simulated hour, two-point and least-squares), peak VmHWM, the peak
+of the sampled RssAnon (a short peak between two samples is missed: use a small ``--interval``)
+and a verdict: "flat" when the growth is at most max(--flat-mib, --flat-pct % of the RSS at 25 %),
 else "GROWS". Writes OUT/soak_samples.csv and OUT/soak_rss.png. Exit status 0 when the shoal run
 returned 0, whatever the verdicts.
 """
@@ -48,10 +51,12 @@ class Proc:
     t: list[float] = field(default_factory=list)  # wall s since launch
     rss: list[float] = field(default_factory=list)  # MiB
     hwm: list[float] = field(default_factory=list)  # MiB
+    anon: list[float] = field(default_factory=list)  # MiB
 
 
-def read_status(pid: int, parent: int | None) -> tuple[float, float] | None:
-    """(VmRSS, VmHWM) in MiB, or None once the process is gone (or the pid is no longer our child)."""
+def read_status(pid: int, parent: int | None) -> tuple[float, float, float] | None:
+    """(VmRSS, VmHWM, RssAnon) in MiB, or None once the process is gone (or the pid is no longer
+    a child of ``parent``)."""
     try:
         text = Path(f"/proc/{pid}/status").read_text()
     except OSError:
@@ -59,7 +64,37 @@ def read_status(pid: int, parent: int | None) -> tuple[float, float] | None:
     f = dict(line.split(":", 1) for line in text.splitlines() if ":" in line)
     if "VmRSS" not in f or (parent is not None and int(f["PPid"]) != parent):
         return None  # a zombie has no VmRSS; a different PPid means the pid was reused
-    return int(f["VmRSS"].split()[0]) / 1024, int(f["VmHWM"].split()[0]) / 1024
+    return tuple(int(f[k].split()[0]) / 1024 for k in ("VmRSS", "VmHWM", "RssAnon"))  # type: ignore[return-value]
+
+
+def descendants(root: int) -> dict[int, tuple[int, str]]:
+    """Every live process under ``root``: pid -> (parent pid, label from its command line)."""
+    parents: dict[int, int] = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            parents[int(d.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    out: dict[int, tuple[int, str]] = {}
+    frontier = [root]
+    while frontier:
+        kids = [pid for pid, pp in parents.items() if pp in frontier and pid not in out]
+        for pid in kids:
+            out[pid] = (parents[pid], _label(pid))
+        frontier = kids
+    return out
+
+
+def _label(pid: int) -> str:
+    try:
+        cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return f"process {pid}"
+    if "resource_tracker" in cmd:
+        return "resource tracker"
+    return f"{'worker' if 'multiprocessing' in cmd else 'process'} {pid}"
 
 
 def read_record(path: Path) -> dict[str, Any] | None:
@@ -110,6 +145,7 @@ def main() -> None:
     for r in readers:
         r.start()
     procs = [Proc("coordinator", p.pid)]
+    named: dict[int, str] = {}  # pid -> role and name, from run.json
     have_children = False
     t_done: float | None = None  # when run.json left status "running": the children have exited
     next_sample = time.perf_counter()
@@ -117,18 +153,25 @@ def main() -> None:
         while p.poll() is None:
             if t_done is None and (rec := read_record(run_dir / "run.json")) is not None:
                 if not have_children:
-                    procs += [Proc(f"{c['role']} {c['name']}", c["pid"]) for c in rec.get("processes", [])]
+                    named.update({c["pid"]: f"{c['role']} {c['name']}" for c in rec.get("processes", [])})
                     have_children = True
                 if rec.get("status") != "running":
                     t_done = time.perf_counter() - t0
             now = time.perf_counter()
             if now >= next_sample:
+                known = {pr.pid: pr for pr in procs}
+                under = descendants(p.pid)
+                procs += [Proc(lab, pid) for pid, (_, lab) in under.items() if pid not in known]
                 for pr in procs:
-                    s = read_status(pr.pid, None if pr.pid == p.pid else p.pid)
+                    pr.label = named.get(pr.pid, pr.label)
+                    if pr.pid != p.pid and pr.pid not in under:
+                        continue  # gone (or its pid reused outside the run)
+                    s = read_status(pr.pid, None if pr.pid == p.pid else under[pr.pid][0])
                     if s is not None:
                         pr.t.append(now - t0)
                         pr.rss.append(s[0])
                         pr.hwm.append(s[1])
+                        pr.anon.append(s[2])
                 next_sample += args.interval
             # run.json appears once and there is no cross-process event to wait on: poll it at 10 Hz
             cap = 0.5 if have_children else 0.1
@@ -163,25 +206,27 @@ def report(
         pw, pf, t_end = np.array([0.0, wall]), np.array([0.0, 1.0]), wall
     with (out / "soak_samples.csv").open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["process", "pid", "wall_s", "sim_s", "phase", "rss_mib", "hwm_mib"])
+        w.writerow(["process", "pid", "wall_s", "sim_s", "phase", "rss_mib", "hwm_mib", "anon_mib"])
         for pr in procs:
-            for ts, rs, hs in zip(pr.t, pr.rss, pr.hwm, strict=True):
+            for ts, rs, hs, an in zip(pr.t, pr.rss, pr.hwm, pr.anon, strict=True):
                 phase = "startup" if ts < pw[0] else "run" if ts <= t_end else "after"
                 sim_s = f"{np.interp(ts, pw, pf) * dur:.1f}" if phase == "run" else ""
-                w.writerow([pr.label, pr.pid, f"{ts:.2f}", sim_s, phase, f"{rs:.2f}", f"{hs:.2f}"])
+                w.writerow(
+                    [pr.label, pr.pid, f"{ts:.2f}", sim_s, phase, f"{rs:.2f}", f"{hs:.2f}", f"{an:.2f}"]
+                )
     print()
     print(
         "| process | RSS at 10 % / 50 % / 100 % (MiB) | growth 25 % → end (MiB) | growth (MiB per sim-h) "
-        "| fit slope 25 % → end (MiB per sim-h) | peak VmHWM (MiB) | verdict |"
+        "| fit slope 25 % → end (MiB per sim-h) | peak VmHWM (MiB) | peak RssAnon sampled (MiB) | verdict |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     series: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for pr in procs:
         t, rss = np.array(pr.t), np.array(pr.rss)
         run = (t >= pw[0]) & (t <= t_end)
         sim, r = np.interp(t[run], pw, pf) * dur, rss[run]
         series[pr.label] = (sim, r)
-        peak = f"{max(pr.hwm):.1f}" if pr.hwm else "–"
+        peak = f"{max(pr.hwm):.1f} | {max(pr.anon):.1f}" if pr.hwm else "– | –"
         if len(sim) < 3 or sim[-1] < 0.9 * dur:
             print(f"| {pr.label} | – | – | – | – | {peak} | n/a ({len(sim)} samples in the run) |")
             continue

@@ -12,7 +12,7 @@ from __future__ import annotations
 from channel import keys, wire
 from coordinator.engines.clock import lockstep_windows
 from coordinator.engines.lockstep import LockstepOutcome
-from coordinator.engines.results import FormationResult, RunResult, events_array
+from coordinator.engines.results import FormationResult, RunResult
 from coordinator.recording.runlog import RunLog
 from coordinator.scenario.spec import Scenario
 from vehicle.runtime import FORMATION_FIELDS, TAU_NAMES
@@ -59,8 +59,7 @@ def read_back(
         for a in [outcome.acks.get(i, none)]
     }
     events = {
-        v.name: events_array(log.events(i, lost[i].window if i in lost else None))
-        for i, v in enumerate(sc.vehicles)
+        v.name: log.events_array(i, lost[i].window if i in lost else None) for i, v in enumerate(sc.vehicles)
     }
     rejected = {"coordinator": rejected_by_coordinator, "recorder": log.rejected_counts()}
     rejected.update({v.name: log.rejections(i) for i, v in enumerate(sc.vehicles)})

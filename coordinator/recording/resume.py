@@ -17,6 +17,7 @@ is left out: the resumed run records it again.
 from __future__ import annotations
 
 import secrets
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -78,16 +79,15 @@ def resumed_header(resume: Resume, engine: str) -> dict[str, Any]:
     return {**resume.header, "engine": engine, "resumed": [*resume.header.get("resumed", []), entry]}
 
 
-def _decoded(log: RunLog, key: str, kind: type) -> list[Any]:
-    out = []
-    for data in log.messages(key):
+def _decoded(log: RunLog, key: str, kind: type) -> Iterator[Any]:
+    """The messages of ``key`` that decode to a ``kind``, read from the log one at a time."""
+    for e in log.iter_entries(key):
         try:
-            m = wire.decode_runtime(data)
+            m = wire.decode_runtime(e.data)
         except wire.WireError:
             continue
         if isinstance(m, kind):
-            out.append(m)
-    return out
+            yield m
 
 
 def last_checkpoint(log: RunLog, n: int) -> ResumePoint | None:
@@ -99,7 +99,10 @@ def last_checkpoint(log: RunLog, n: int) -> ResumePoint | None:
         for c in _decoded(log, keys.checkpoint(run, i), wire.Checkpoint):
             if c.src == i and c.w > 0:
                 by_window.setdefault(c.w, {}).setdefault(i, c)
-    acks = {i: {a.w: a for a in _decoded(log, keys.ack(run, i), wire.Ack) if a.src == i} for i in range(n)}
+    acks = {  # only those of a window before a checkpoint
+        i: {a.w: a for a in _decoded(log, keys.ack(run, i), wire.Ack) if a.src == i and a.w + 1 in by_window}
+        for i in range(n)
+    }
     for w in sorted(by_window, reverse=True):
         got = by_window[w]
         if len(got) == n and all(w - 1 in acks[i] for i in range(n)):
@@ -138,10 +141,11 @@ def _keep(log: RunLog, key: str, data: bytes, point: ResumePoint) -> bool:
 
 def copy_prefix(log: RunLog, writer: LogWriter, point: ResumePoint) -> int:
     """Write into ``writer`` what ``log`` recorded before ``point``, key by key, each message with
-    its receipt time and attachment; returns the number of messages copied."""
+    its receipt time and attachment; returns the number of messages copied. The messages are read
+    from the old log one at a time (``RunLog.iter_with_attachments``): nothing of it is held."""
     copied = 0
     for key in log.key_exprs():
-        for e, att in zip(log.entries(key), log.attachments(key), strict=True):
+        for e, att in log.iter_with_attachments(key):
             if _keep(log, key, e.data, point):
                 writer.message(key, e.data, e.log_time, att)
                 copied += 1

@@ -54,9 +54,12 @@ import math
 import os
 import struct
 import time
+import weakref
 import zlib
-from collections.abc import Mapping
+from array import array
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
+from functools import partial
 from io import BytesIO
 from pathlib import Path
 from typing import IO, Any, NamedTuple
@@ -64,8 +67,8 @@ from typing import IO, Any, NamedTuple
 import mcap
 import numpy as np
 from mcap.data_stream import ReadDataStream
-from mcap.records import Attachment, Channel, Chunk, DataEnd, Message, Metadata
-from mcap.stream_reader import breakup_chunk
+from mcap.records import Attachment, Channel, Chunk, DataEnd, Metadata
+from mcap.stream_reader import get_chunk_data_stream
 from mcap.writer import CompressionType, IndexType, Writer
 
 from channel import keys, wire
@@ -251,9 +254,15 @@ def _wall_ns() -> int:
 
 
 # --- reading -------------------------------------------------------------------------------
+#
+# ``read_log`` makes one pass over the file in blocks of ``_BLOCK`` bytes and keeps an index, not
+# the payloads: per key and per message the payload's offset and size (and its chunk, for a
+# chunked file), 16 bytes a message in ``array`` buffers. Every method of ``RunLog`` then reads
+# the payloads it needs from the file (``os.pread``), one at a time, so what it holds is its
+# result plus one message (or one decompressed chunk); telemetry goes block by block straight into
+# preallocated columns.
 
-
-Chosen = tuple[int, "Entry", int, int]  # (window, entry, fields per row, bytes of rows)
+_BLOCK = 1 << 20  # bytes read at a time while indexing (about three of them in memory while the buffer grows)
 
 
 class Entry(NamedTuple):
@@ -265,6 +274,96 @@ class Entry(NamedTuple):
     data: bytes
 
 
+class _Refs:
+    """Where the messages of one channel are, in receipt order: per message the offset of its
+    payload (in the file, or in the uncompressed records of chunk ``chunk``), its size in bytes
+    and its chunk (-1: not in a chunk)."""
+
+    __slots__ = ("chunk", "pos", "size")
+
+    def __init__(self) -> None:
+        self.pos = array("q")
+        self.size = array("I")
+        self.chunk = array("i")
+
+    def add(self, pos: int, size: int, chunk: int) -> None:
+        self.pos.append(pos)
+        self.size.append(size)
+        self.chunk.append(chunk)
+
+    def __len__(self) -> int:
+        return len(self.pos)
+
+
+class _Source:
+    """Random reads from a run log: an open file (``os.pread``; it stays readable if the file is
+    renamed or removed) or bytes in memory. ``size``: its length in bytes when it was opened."""
+
+    def __init__(self, path: Path, data: bytes | None = None) -> None:
+        self._data = data
+        self._fd = -1
+        if data is None:
+            try:
+                self._fd = os.open(path, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+            except FileNotFoundError:
+                raise ValueError(f"{path}: no run log there") from None
+            except OSError as exc:
+                raise ValueError(f"{path}: cannot read the run log: {exc}") from None
+            weakref.finalize(self, os.close, self._fd)
+        self.size = len(data) if data is not None else os.fstat(self._fd).st_size
+
+    def read(self, offset: int, n: int) -> bytes:
+        """``n`` bytes at ``offset`` (fewer at the end of the source)."""
+        if self._data is not None:
+            return self._data[offset : offset + n]
+        return os.pread(self._fd, n, offset)
+
+
+class _Cursor:
+    """Reads a source front to back in blocks, keeping the CRC-32 of everything before its buffer."""
+
+    def __init__(self, src: _Source) -> None:
+        self._src = src
+        self.buf = b""
+        self.base = 0  # file offset of buf[0]
+        self.crc = 0  # CRC-32 of the bytes before base
+
+    def need(self, pos: int, n: int) -> memoryview | None:
+        """The bytes [pos, pos + n) (pos at or after ``base``), or None past the end of the source.
+        Bytes before ``pos`` are dropped from the buffer once it must grow."""
+        end = self.base + len(self.buf)
+        while pos + n > end:
+            if end >= self._src.size:
+                return None
+            drop = min(pos, end) - self.base
+            self.crc = zlib.crc32(memoryview(self.buf)[:drop], self.crc)
+            more = self._src.read(end, max(_BLOCK, pos + n - end))
+            self.buf = self.buf[drop:] + more
+            self.base += drop
+            end = self.base + len(self.buf)
+        return memoryview(self.buf)[pos - self.base : pos - self.base + n]
+
+    def take(self, pos: int, n: int) -> bytes:
+        """A copy of the bytes [pos, pos + n), or b"" past the end of the source."""
+        got = self.need(pos, n)
+        return bytes(got) if got is not None else b""
+
+    def crc_to(self, pos: int) -> int:
+        """The CRC-32 of the bytes before ``pos`` (which must be in the buffer)."""
+        return zlib.crc32(memoryview(self.buf)[: pos - self.base], self.crc)
+
+
+class _Chosen(NamedTuple):
+    """The blocks of a per-window key that count, in window order: window, index of the message
+    in the key's ``_Refs`` (``at``), and for telemetry the fields per row and bytes of rows (for events
+    the number of rows, and zeros)."""
+
+    window: np.ndarray
+    at: np.ndarray
+    n_fields: np.ndarray
+    n_bytes: np.ndarray
+
+
 @dataclass
 class RunLog:
     """What ``read_log`` found in a run log.
@@ -274,6 +373,9 @@ class RunLog:
     why, messages) of a finished file, else None. ``counts``: messages per key. ``liveliness``:
     (wall ns, token key, appeared?) in receipt order. ``valid_bytes``: the length of the prefix
     of whole records that was read; on a crashed file the rest is the torn tail.
+
+    Payloads are not held: each method reads what it needs from the file (module comment above
+    ``Entry``), so a ``RunLog`` costs 16 bytes per message plus the header and attachments.
     """
 
     path: Path
@@ -284,11 +386,13 @@ class RunLog:
     liveliness: list[tuple[int, str, bool]]
     valid_bytes: int
     attachments_raw: dict[str, bytes] = field(default_factory=dict, repr=False)
-    _entries: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
-    _zattach: dict[str, dict[int, bytes]] = field(default_factory=dict, repr=False)
-    _rejected: dict[str, list[Entry]] = field(default_factory=dict, repr=False)
-    _throttled: dict[str, bytes] = field(default_factory=dict, repr=False)  # key: its last counts
-    _chosen_cache: dict[int, list[Chosen]] = field(default_factory=dict, repr=False)
+    _src: _Source | None = field(default=None, repr=False)
+    _chunks: list[tuple[int, int]] = field(default_factory=list, repr=False)  # (start, stop) of each body
+    _index: dict[str, _Refs] = field(default_factory=dict, repr=False)
+    _zattach: dict[str, tuple[_Refs, array[int]]] = field(default_factory=dict, repr=False)  # + sequences
+    _rejected: dict[str, _Refs] = field(default_factory=dict, repr=False)
+    _throttled: dict[str, _Refs] = field(default_factory=dict, repr=False)  # the last message of each key
+    _chosen_cache: dict[tuple[str, int], _Chosen] = field(default_factory=dict, repr=False)
 
     @property
     def run_id(self) -> str:
@@ -296,20 +400,61 @@ class RunLog:
 
     def key_exprs(self) -> list[str]:
         """Every key that published at least one message, in order of first receipt."""
-        return list(self._entries)
+        return list(self._index)
+
+    def iter_entries(self, key: str) -> Iterator[Entry]:
+        """The messages of ``key`` with their times and sequence numbers, in receipt order, read
+        from the file one at a time."""
+        refs = self._index.get(key)
+        return self._read(refs, range(len(refs))) if refs is not None else iter(())
 
     def entries(self, key: str) -> list[Entry]:
-        """The messages of ``key`` with their times and sequence numbers, in receipt order."""
-        return list(self._entries.get(key, ()))
+        """``iter_entries`` as a list (every payload of ``key`` in memory at once)."""
+        return list(self.iter_entries(key))
 
     def messages(self, key: str) -> list[bytes]:
         """The raw payloads received on ``key``, in receipt order (empty if none)."""
-        return [e.data for e in self._entries.get(key, ())]
+        return [e.data for e in self.iter_entries(key)]
+
+    def iter_with_attachments(self, key: str) -> Iterator[tuple[Entry, bytes | None]]:
+        """Each message of ``key`` (as ``iter_entries``) with its Zenoh attachment, or None."""
+        refs, seqs = self._zattach.get(key, (_Refs(), array("I")))
+        order = np.argsort(np.frombuffer(seqs, dtype=np.uint32), kind="stable") if len(seqs) else None
+        sorted_seqs = np.frombuffer(seqs, dtype=np.uint32)[order] if order is not None else None
+        for e in self.iter_entries(key):
+            att = None
+            if order is not None and sorted_seqs is not None:
+                j = int(np.searchsorted(sorted_seqs, e.sequence, side="right")) - 1
+                if j >= 0 and sorted_seqs[j] == e.sequence:  # the last with that sequence
+                    att = next(self._read(refs, [int(order[j])])).data
+            yield e, att
 
     def attachments(self, key: str) -> list[bytes | None]:
         """The Zenoh attachment of each message of ``key`` (aligned with ``messages``), or None."""
-        att = self._zattach.get(key, {})
-        return [att.get(e.sequence) for e in self._entries.get(key, ())]
+        return [att for _, att in self.iter_with_attachments(key)]
+
+    def _read(self, refs: _Refs, which: Iterable[int]) -> Iterator[Entry]:
+        """The messages ``which`` (indices into ``refs``), read one at a time; a chunk is
+        decompressed when its first message is read and kept until a message of another one."""
+        assert self._src is not None
+        src, head = self._src, _MSG_HEAD.size
+        chunk_no, chunk = -1, b""
+        for j in which:
+            pos, size, c = refs.pos[j], refs.size[j], refs.chunk[j]
+            if c < 0:
+                raw = src.read(pos - head, head + size)
+            else:
+                if c != chunk_no:
+                    chunk_no, chunk = c, self._chunk_records(c)
+                raw = chunk[pos - head : pos + size]
+            _, seq, log_time, pub = _MSG_HEAD.unpack_from(raw)
+            yield Entry(log_time, pub, seq, raw[head:])
+
+    def _chunk_records(self, c: int) -> bytes:
+        """The uncompressed records of chunk ``c``."""
+        assert self._src is not None
+        start, stop = self._chunks[c]
+        return _chunk_data(Chunk.read(_stream(memoryview(self._src.read(start, stop - start)))), False)
 
     def _vehicle(self, vehicle: int) -> None:
         names = self.header.get("vehicles")
@@ -318,28 +463,45 @@ class RunLog:
         if not ok or (n is not None and vehicle >= n):
             raise ValueError(f"vehicle must be an index in [0, {n}), got {vehicle!r}")
 
-    def _chosen(self, vehicle: int, until_window: int | None = None) -> list[Chosen]:
-        """(window, entry, fields per row, bytes of rows) of the telemetry blocks that count, in
-        window order: the first copy of each window that decodes (a resent grant repeats a block), up to
-        ``until_window`` (excluded). Decoded one at a time and dropped, so a long run is never
-        held twice; the choice (entries and sizes only) is kept per vehicle."""
+    def _chosen(self, key: str, vehicle: int, until_window: int | None = None) -> _Chosen:
+        """The blocks of ``key`` (``auv/<vehicle>/telemetry`` or ``auv/<vehicle>/events``) that
+        count, up to window ``until_window`` (excluded): the first copy of each window that decodes
+        to a block of ``vehicle`` (a resent grant repeats a block). Each message is decoded once
+        and dropped; the choice (four integers per window) is kept per key."""
         self._vehicle(vehicle)
-        chosen = self._chosen_cache.get(vehicle)
+        chosen = self._chosen_cache.get((key, vehicle))
         if chosen is None:
-            first: dict[int, tuple[Entry, int, int]] = {}
-            for e in self._entries.get(keys.telemetry(self.run_id, vehicle), ()):
-                m = _telemetry(e)
-                if m is not None and m.src == vehicle and m.w not in first:
-                    first[m.w] = (e, m.n_fields, len(m.rows))
-            chosen = self._chosen_cache[vehicle] = [(w, *first[w]) for w in sorted(first)]
-        return [c for c in chosen if until_window is None or c[0] < until_window]
+            chosen = self._chosen_cache[(key, vehicle)] = self._choose(key, vehicle)
+        if until_window is None:
+            return chosen
+        m = int(np.searchsorted(chosen.window, until_window, side="left"))
+        return _Chosen(*(a[:m] for a in chosen))
 
-    def _blocks(self, vehicle: int, until_window: int | None = None) -> list[wire.Telemetry]:
-        return [b for _, e, _, _ in self._chosen(vehicle, until_window) if (b := _telemetry(e)) is not None]
+    def _choose(self, key: str, vehicle: int) -> _Chosen:
+        events = key == keys.events(self.run_id, vehicle)
+        cols: list[array[int]] = [array("q") for _ in range(4)]  # window, message, fields or rows, bytes
+        refs = self._index.get(key, _Refs())
+        for j, e in enumerate(self._read(refs, range(len(refs)))):
+            try:
+                m = wire.decode_runtime(e.data)
+            except wire.WireError:
+                continue
+            if not events and isinstance(m, wire.Telemetry) and m.src == vehicle:
+                _append(cols, (m.w, j, m.n_fields, len(m.rows)))
+            elif events and isinstance(m, wire.Events) and m.dst == vehicle:
+                _append(cols, (m.w, j, len(m.rows), 0))
+        arrays = [np.array(a, dtype=np.int64) for a in cols]
+        _, first = np.unique(arrays[0], return_index=True)  # sorted windows, the first copy of each
+        return _Chosen(*(a[first] for a in arrays))
+
+    def _blocks(self, key: str, chosen: _Chosen) -> Iterator[wire.RuntimeMessage]:
+        """The chosen blocks of ``key``, decoded again one at a time, in window order."""
+        for e in self._read(self._index.get(key, _Refs()), chosen.at.tolist()):
+            yield wire.decode_runtime(e.data)  # it decoded in _choose
 
     def windows(self, vehicle: int) -> np.ndarray:
         """Window indices of the telemetry blocks ``telemetry(vehicle)`` concatenates, in order."""
-        return np.array([c[0] for c in self._chosen(vehicle)], dtype=np.int64)
+        return self._chosen(keys.telemetry(self.run_id, vehicle), vehicle).window.copy()
 
     def telemetry(self, vehicle: int, until_window: int | None = None) -> dict[str, np.ndarray]:
         """Vehicle ``vehicle``'s recorded rows as one float64 array per ``header["fields"]`` entry.
@@ -347,25 +509,26 @@ class RunLog:
         Every Telemetry block of ``auv/<vehicle>/telemetry`` that decodes is used once per window
         index (the first copy wins), in window order, up to window ``until_window`` (excluded).
         ``"tau_abs_max"`` is the running maximum of |τ| (3 floats) from the last window, or zeros
-        if there is none.
+        if there is none. The blocks are read and decoded one at a time into the columns.
         """
         fields = self.header.get("fields")
         if not isinstance(fields, list) or not fields or not all(isinstance(f, str) for f in fields):
             raise ValueError(f"{self.path}: the header has no list of telemetry field names")
         nf = len(fields)
-        chosen = self._chosen(vehicle, until_window)
-        for w, _, n_fields, _ in chosen:
-            if n_fields != nf:
-                raise ValueError(
-                    f"{self.path}: vehicle {vehicle}, window {w}: {n_fields} fields per row, "
-                    f"the header names {nf}"
-                )
-        sizes = [n_bytes // (8 * nf) for _, _, _, n_bytes in chosen]
-        cols = np.empty((nf, sum(sizes)))  # C order: every column is contiguous
+        key = keys.telemetry(self.run_id, vehicle)
+        chosen = self._chosen(key, vehicle, until_window)
+        bad = np.flatnonzero(chosen.n_fields != nf)
+        if len(bad):
+            w, n_fields = chosen.window[bad[0]], chosen.n_fields[bad[0]]
+            raise ValueError(
+                f"{self.path}: vehicle {vehicle}, window {w}: {n_fields} fields per row, "
+                f"the header names {nf}"
+            )
+        sizes = chosen.n_bytes // (8 * nf)
+        cols = np.empty((nf, int(sizes.sum())))  # C order: every column is contiguous
         r, tmax = 0, (0.0, 0.0, 0.0)
-        for (_, e, _, _), n in zip(chosen, sizes, strict=True):  # decoded again, one block at a time
-            b = _telemetry(e)
-            assert b is not None  # it decoded in _chosen
+        for b, n in zip(self._blocks(key, chosen), sizes.tolist(), strict=True):
+            assert isinstance(b, wire.Telemetry)
             cols[:, r : r + n] = np.frombuffer(b.rows, dtype="<f8").reshape(n, nf).T
             r, tmax = r + n, b.tau_abs_max
         out = {name: cols[j] for j, name in enumerate(fields)}
@@ -377,38 +540,52 @@ class RunLog:
         names = self.header.get("state_fields")
         if not isinstance(names, list):
             raise ValueError(f"{self.path}: the header has no list of state field names")
-        rows = [b.state for b in self._blocks(vehicle) if len(b.state) == len(names)]
-        arr = np.array(rows, dtype=np.float64).reshape(-1, len(names))
-        return {name: arr[:, j].copy() for j, name in enumerate(names)}
+        key = keys.telemetry(self.run_id, vehicle)
+        chosen = self._chosen(key, vehicle)
+        arr = np.empty((len(chosen.window), len(names)))
+        k = 0
+        for b in self._blocks(key, chosen):
+            assert isinstance(b, wire.Telemetry)
+            if len(b.state) == len(names):
+                arr[k] = b.state
+                k += 1
+        return {name: arr[:k, j].copy() for j, name in enumerate(names)}
 
     def events(
         self, vehicle: int, until_window: int | None = None
     ) -> list[tuple[int, int, float, int, int, float]]:
         """Vehicle ``vehicle``'s channel events (src, seq, t_sent, step, outcome, delay), in window order,
         up to window ``until_window`` (excluded); the first copy of a repeated window wins."""
-        self._vehicle(vehicle)
-        seen: dict[int, wire.Events] = {}
-        for e in self._entries.get(keys.events(self.run_id, vehicle), ()):
-            try:
-                m = wire.decode_runtime(e.data)
-            except wire.WireError:
-                continue
-            if isinstance(m, wire.Events) and m.dst == vehicle and m.w not in seen:
-                seen[m.w] = m
-        return [row for w in sorted(seen) if until_window is None or w < until_window for row in seen[w].rows]
+        key = keys.events(self.run_id, vehicle)
+        chosen = self._chosen(key, vehicle, until_window)
+        return [row for b in self._blocks(key, chosen) if isinstance(b, wire.Events) for row in b.rows]
+
+    def events_array(self, vehicle: int, until_window: int | None = None) -> np.ndarray:
+        """``events`` as an (n, 6) float64 array (``engines.results.events_array`` of it, the same
+        values), filled block by block."""
+        key = keys.events(self.run_id, vehicle)
+        chosen = self._chosen(key, vehicle, until_window)
+        out = np.empty((int(chosen.n_fields.sum()), 6))
+        r = 0
+        for b, n in zip(self._blocks(key, chosen), chosen.n_fields.tolist(), strict=True):
+            assert isinstance(b, wire.Events)
+            out[r : r + n] = np.array(b.rows, dtype=np.float64).reshape(n, 6)
+            r += n
+        return out
 
     def rejections(self, vehicle: int) -> dict[str, int]:
         """What vehicle ``vehicle`` had dropped by its last telemetry block, by reason (``channel.auth``)."""
-        chosen = self._chosen(vehicle)
-        last = _telemetry(chosen[-1][1]) if chosen else None
-        return dict(last.rejected) if last is not None else {}
+        key = keys.telemetry(self.run_id, vehicle)
+        chosen = self._chosen(key, vehicle)
+        last = next(self._blocks(key, _Chosen(*(a[-1:] for a in chosen))), None)
+        return dict(last.rejected) if isinstance(last, wire.Telemetry) else {}
 
     def rejected(self) -> list[tuple[str, str, int, bytes, bytes | None]]:
         """Every sample the recorder refused, in order per key: (key, reason, payload size, the
         payload's first bytes, the attachment's first bytes or None; ``wire.REJECTED_KEEP_BYTES``)."""
         out = []
-        for key, entries in self._rejected.items():
-            for e in entries:
+        for key, refs in self._rejected.items():
+            for e in self._read(refs, range(len(refs))):
                 with contextlib.suppress(wire.WireError):
                     out.append((key, *wire.decode_rejected(e.data)))
         return out
@@ -416,7 +593,8 @@ class RunLog:
     def throttled(self) -> dict[str, dict[str, int]]:
         """Per key, the refused samples the recorder only counted (past its rate), by reason."""
         out: dict[str, dict[str, int]] = {}
-        for key, data in self._throttled.items():
+        for key, refs in self._throttled.items():
+            data = next(self._read(refs, [len(refs) - 1])).data
             with contextlib.suppress(ValueError):
                 counts = json.loads(data)
                 if isinstance(counts, dict):
@@ -437,31 +615,25 @@ class RunLog:
         """The coordination messages of vehicle ``vehicle`` that decode, in receipt order:
         ``seq`` (int64), ``t`` and ``s`` (float64), and ``log_time`` (wall ns at receipt, int64)."""
         self._vehicle(vehicle)
-        seq, t, s, lt = [], [], [], []
-        for e in self._entries.get(keys.path_param(self.run_id, vehicle), ()):
+        key = keys.path_param(self.run_id, vehicle)
+        n = self.counts.get(key, 0)
+        seq, lt = np.empty(n, np.int64), np.empty(n, np.int64)
+        t, s = np.empty(n), np.empty(n)
+        k = 0
+        for e in self.iter_entries(key):
             try:
                 m = wire.decode(e.data)
             except wire.WireError:
                 continue
-            if m.src != vehicle:
-                continue
-            seq.append(m.seq)
-            t.append(m.t)
-            s.append(m.s)
-            lt.append(e.log_time)
-        return {
-            "seq": np.array(seq, dtype=np.int64), "t": np.array(t, dtype=np.float64),
-            "s": np.array(s, dtype=np.float64), "log_time": np.array(lt, dtype=np.int64),
-        }  # fmt: skip
+            if m.src == vehicle:
+                seq[k], t[k], s[k], lt[k] = m.seq, m.t, m.s, e.log_time
+                k += 1
+        return {"seq": seq[:k].copy(), "t": t[:k].copy(), "s": s[:k].copy(), "log_time": lt[:k].copy()}
 
 
-def _telemetry(e: Entry) -> wire.Telemetry | None:
-    """The Telemetry block an entry holds, or None if it holds anything else."""
-    try:
-        m = wire.decode_runtime(e.data)
-    except wire.WireError:
-        return None
-    return m if isinstance(m, wire.Telemetry) else None
+def _append(cols: list[array[int]], values: tuple[int, int, int, int]) -> None:
+    for col, v in zip(cols, values, strict=True):
+        col.append(v)
 
 
 def run_logs(run_dir: Path) -> list[Path]:
@@ -473,78 +645,122 @@ def run_logs(run_dir: Path) -> list[Path]:
 def read_log(path: str | os.PathLike[str]) -> RunLog:
     """Read a run log written by ``LogWriter``; a file cut short by a crash is read up to its
     last whole record (``complete == False``). Raises ``ValueError`` when the file is missing,
-    is not MCAP, has no shoal header, or is complete but fails its data CRC."""
+    is not MCAP, has no shoal header, or is complete but fails its data CRC. The file is read
+    once in blocks and indexed; the ``RunLog`` keeps it open and reads payloads from it on demand."""
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise ValueError(f"{p}: no run log there") from None
-    except OSError as exc:
-        raise ValueError(f"{p}: cannot read the run log: {exc}") from None
-    return parse_log(data, p)
+    return _index_log(_Source(p), p)
 
 
 def parse_log(data: bytes, p: Path) -> RunLog:
     """``read_log`` of a run log held in memory; ``p`` names it in errors and in ``RunLog.path``."""
-    if data[:8] != _MAGIC:
-        raise ValueError(f"{p}: not an MCAP run log (bad magic)")
-    mv = memoryview(data)
-    n = len(data)
-    pos = 8
-    channels: dict[int, tuple[str, str]] = {}
-    entries: dict[str, list[Entry]] = {}
-    zattach: dict[str, dict[int, bytes]] = {}
-    rejected: dict[str, list[Entry]] = {}
-    throttled: dict[str, bytes] = {}
-    liveliness: list[tuple[int, str, bool]] = []
-    metadata: dict[str, dict[str, str]] = {}
-    attachments: dict[str, bytes] = {}
-    data_end: tuple[int, int] | None = None  # (offset, crc)
-    footer = False
+    return _index_log(_Source(p, data), p)
 
-    def on_message(cid: int, seq: int, log_time: int, pub: int, payload: bytes) -> None:
-        ch = channels.get(cid)
+
+Data = Callable[[], bytes]  # reads a payload while the index is built
+
+
+class _Indexer:
+    """The index ``read_log`` builds while it goes through the records (``RunLog``'s fields)."""
+
+    def __init__(self) -> None:
+        self.channels: dict[int, tuple[str, str]] = {}
+        self.index: dict[str, _Refs] = {}
+        self.zattach: dict[str, tuple[_Refs, array[int]]] = {}
+        self.rejected: dict[str, _Refs] = {}
+        self.throttled: dict[str, _Refs] = {}
+        self.liveliness: list[tuple[int, str, bool]] = []
+        self.metadata: dict[str, dict[str, str]] = {}
+        self.attachments: dict[str, bytes] = {}
+        self.chunks: list[tuple[int, int]] = []
+
+    def message(self, cid: int, seq: int, log_time: int, pos: int, size: int, chunk: int, data: Data) -> None:
+        """One message record: payload at ``pos`` (``size`` bytes, in ``chunk`` or the file);
+        ``data()`` reads it (only liveliness needs it now)."""
+        ch = self.channels.get(cid)
         if ch is None:
             return  # a message before its channel: not written by LogWriter; ignored
         topic, enc = ch
         if enc == ATTACHMENT_ENCODING:
-            zattach.setdefault(topic, {})[seq] = payload
+            refs, seqs = self.zattach.setdefault(topic, (_Refs(), array("I")))
+            refs.add(pos, size, chunk)
+            seqs.append(seq)
         elif enc == LIVELINESS_ENCODING:
-            liveliness.append((log_time, topic, payload == b"put"))
+            self.liveliness.append((log_time, topic, data() == b"put"))
         elif enc == REJECTED_ENCODING:
-            rejected.setdefault(topic, []).append(Entry(log_time, pub, seq, payload))
+            self.rejected.setdefault(topic, _Refs()).add(pos, size, chunk)
         elif enc == THROTTLED_ENCODING:
-            throttled[topic] = payload
+            self.throttled[topic] = last = _Refs()
+            last.add(pos, size, chunk)
         else:
-            entries.setdefault(topic, []).append(Entry(log_time, pub, seq, payload))
+            self.index.setdefault(topic, _Refs()).add(pos, size, chunk)
 
-    while pos + 9 <= n:
-        op, length = _REC_HEAD.unpack_from(data, pos)
+    def chunk(self, body: memoryview, start: int, stop: int) -> None:
+        """A chunk record (body at file offsets [start, stop)): its channels and messages, all or
+        none (a chunk that does not parse or fails its CRC raises)."""
+        data = _chunk_data(Chunk.read(_stream(body)), True)
+        c = len(self.chunks)
+        mv, n, pos = memoryview(data), len(data), 0
+        found: list[tuple[int, ...] | Channel] = []
+        while pos + 9 <= n:
+            op, length = _REC_HEAD.unpack_from(data, pos)
+            start_r, stop_r = pos + 9, pos + 9 + length
+            if stop_r > n:
+                raise ValueError("a chunk's record runs past its end")
+            if op == _OP_CHANNEL:
+                found.append(Channel.read(_stream(mv[start_r:stop_r])))
+            elif op == _OP_MESSAGE:
+                cid, seq, log_time, _ = _MSG_HEAD.unpack_from(data, start_r)
+                found.append(
+                    (cid, seq, log_time, start_r + _MSG_HEAD.size, stop_r - start_r - _MSG_HEAD.size)
+                )
+            pos = stop_r
+        self.chunks.append((start, stop))
+        for rec in found:
+            if isinstance(rec, Channel):
+                self.channels[rec.id] = (rec.topic, rec.message_encoding)
+            else:
+                cid, seq, log_time, at, size = rec
+                self.message(cid, seq, log_time, at, size, c, partial(_cut, data, at, size))
+
+
+def _index_log(src: _Source, p: Path) -> RunLog:
+    """One pass over ``src`` (module comment above ``Entry``): the ``RunLog`` with its index."""
+    cur = _Cursor(src)
+    if cur.take(0, 8) != _MAGIC:
+        raise ValueError(f"{p}: not an MCAP run log (bad magic)")
+    ix = _Indexer()
+    pos = 8
+    data_end: tuple[int, int] | None = None  # (data section CRC recorded, CRC of the bytes before DataEnd)
+    footer = False
+    while (head := cur.need(pos, 9)) is not None:
+        op, length = _REC_HEAD.unpack_from(head)
         start, stop = pos + 9, pos + 9 + length
-        if stop > n:
+        if stop > src.size:
             break  # torn last record
         try:
             if op == _OP_MESSAGE:
-                cid, seq, log_time, pub = _MSG_HEAD.unpack_from(data, start)
-                on_message(cid, seq, log_time, pub, bytes(mv[start + _MSG_HEAD.size : stop]))
-            elif op == _OP_CHANNEL:
-                ch = Channel.read(_stream(mv[start:stop]))
-                channels[ch.id] = (ch.topic, ch.message_encoding)
-            elif op == _OP_METADATA:
-                md = Metadata.read(_stream(mv[start:stop]))
-                metadata.setdefault(md.name, md.metadata)
-            elif op == _OP_ATTACHMENT:
-                at = Attachment.read(_stream(mv[start:stop]))
-                attachments.setdefault(at.name, at.data)
-            elif op == _OP_CHUNK:
-                chunk = Chunk.read(_stream(mv[start:stop]))
-                for rec in breakup_chunk(chunk, validate_crc=True):
-                    if isinstance(rec, Channel):
-                        channels[rec.id] = (rec.topic, rec.message_encoding)
-                    elif isinstance(rec, Message):
-                        on_message(rec.channel_id, rec.sequence, rec.log_time, rec.publish_time, rec.data)
-            elif op == _OP_DATA_END:
-                data_end = (pos, DataEnd.read(_stream(mv[start:stop])).data_section_crc)
+                mhead = cur.need(start, _MSG_HEAD.size)
+                assert mhead is not None  # within the record
+                cid, seq, log_time, _ = _MSG_HEAD.unpack_from(mhead)
+                at, size = start + _MSG_HEAD.size, length - _MSG_HEAD.size
+                ix.message(cid, seq, log_time, at, size, -1, partial(cur.take, at, size))
+            elif op in (_OP_CHANNEL, _OP_METADATA, _OP_ATTACHMENT, _OP_CHUNK, _OP_DATA_END):
+                whole = cur.need(pos, 9 + length)  # from the record's start: crc_to(pos) needs it
+                assert whole is not None  # within the file
+                body = whole[9:]
+                if op == _OP_CHANNEL:
+                    ch = Channel.read(_stream(body))
+                    ix.channels[ch.id] = (ch.topic, ch.message_encoding)
+                elif op == _OP_METADATA:
+                    md = Metadata.read(_stream(body))
+                    ix.metadata.setdefault(md.name, md.metadata)
+                elif op == _OP_ATTACHMENT:
+                    at_rec = Attachment.read(_stream(body))
+                    ix.attachments.setdefault(at_rec.name, at_rec.data)
+                elif op == _OP_CHUNK:
+                    ix.chunk(body, start, stop)
+                else:
+                    data_end = (DataEnd.read(_stream(body)).data_section_crc, cur.crc_to(pos))
             elif op == _OP_FOOTER:
                 footer = True
         except Exception:  # a record that does not parse: treat it as the end of the readable log
@@ -552,16 +768,27 @@ def parse_log(data: bytes, p: Path) -> RunLog:
         pos = stop
         if footer:
             break
-    complete = footer and data_end is not None and data[pos : pos + 8] == _MAGIC
-    if complete and data_end is not None and data_end[1] not in (0, zlib.crc32(mv[: data_end[0]])):
+    complete = footer and data_end is not None and cur.take(pos, 8) == _MAGIC
+    if complete and data_end is not None and data_end[0] not in (0, data_end[1]):
         raise ValueError(f"{p}: the run log is corrupt (data section CRC mismatch)")
-    header = _header(p, metadata, attachments)
-    end = metadata.get(END_METADATA)
-    counts = {k: len(v) for k, v in entries.items()}
+    header = _header(p, ix.metadata, ix.attachments)
+    end = ix.metadata.get(END_METADATA)
+    counts = {k: len(v) for k, v in ix.index.items()}
     return RunLog(
-        p, header, complete, dict(end) if end is not None else None, counts, liveliness,
-        pos if not complete else n, attachments, entries, zattach, rejected, throttled,
+        p, header, complete, dict(end) if end is not None else None, counts, ix.liveliness,
+        pos if not complete else src.size, ix.attachments, src, ix.chunks, ix.index, ix.zattach,
+        ix.rejected, ix.throttled,
     )  # fmt: skip
+
+
+def _cut(data: bytes, at: int, size: int) -> bytes:
+    return data[at : at + size]
+
+
+def _chunk_data(chunk: Chunk, validate_crc: bool) -> bytes:
+    """The uncompressed records of a chunk (zstd, lz4 or none); checks its CRC if ``validate_crc``."""
+    stream, n = get_chunk_data_stream(chunk, validate_crc=validate_crc)
+    return stream.read(n)
 
 
 def _stream(buf: memoryview) -> ReadDataStream:

@@ -62,9 +62,9 @@ def _last_acks(log: RunLog, n: int, lost: dict[int, Loss]) -> dict[int, wire.Ack
     acks: dict[int, wire.Ack] = {}
     for i in range(n):
         until = lost[i].window if i in lost else math.inf
-        for data in log.messages(keys.ack(log.run_id, i)):
+        for e in log.iter_entries(keys.ack(log.run_id, i)):
             try:
-                a = wire.decode_runtime(data)
+                a = wire.decode_runtime(e.data)
             except wire.WireError:
                 continue
             if isinstance(a, wire.Ack) and a.src == i and a.w < until and (i not in acks or a.w > acks[i].w):
