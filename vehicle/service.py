@@ -82,6 +82,8 @@ class VehicleService:
         self._last_ack: wire.Ack | None = None  # a repeated grant can only be for the last window acked
         self._pending: dict[int, wire.Grant] = {}
         self._next_w = 0
+        self._short_w = -1  # the grant whose senders still short _short holds: (sender, count needed)
+        self._short: list[tuple[int, int]] = []
         self._coordinator_seen = False
         self._n_fields = len(rt.rec.fields)
         if resume is not None:  # rt is restored from it already (VehicleSetup.runtime)
@@ -171,16 +173,22 @@ class VehicleService:
                 self._pending[msg.w] = msg
             self._serve()
 
-    def _holds(self, frontier: tuple[int, ...]) -> bool:
-        got = self.rt.inbox.stats.received_from
-        return all(got.get(j, 0) >= n for j, n in enumerate(frontier) if j != self.index)
+    def _holds(self, g: wire.Grant) -> bool:
+        """Whether the inbox holds ``g.frontier[j]`` messages of every other sender j. The senders
+        still short are kept per grant and dropped as they fill, so a check costs O(1) however
+        many vehicles there are, rather than O(N) for each of the N − 1 messages of a window."""
+        if self._short_w != g.w:
+            self._short_w = g.w
+            self._short = [(j, n) for j, n in enumerate(g.frontier) if j != self.index and n > 0]
+        got, short = self.rt.inbox.stats.received_from, self._short
+        while short and got.get(short[-1][0], 0) >= short[-1][1]:
+            short.pop()
+        return not short
 
     def _serve(self) -> None:
         """Simulate every granted window whose inputs are complete, in order."""
         while (
-            self.exit is None
-            and self._next_w in self._pending
-            and self._holds(self._pending[self._next_w].frontier)
+            self.exit is None and self._next_w in self._pending and self._holds(self._pending[self._next_w])
         ):
             self._window(self._pending.pop(self._next_w))
 

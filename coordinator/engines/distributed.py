@@ -13,7 +13,7 @@ every message of the window's frontier.
 
 Security (docs/design.md §10, docs/zenoh.md §13): the embedded router listens on 127.0.0.1 only and admits
 only clients with the run's credentials, a random user and password made at launch; every message
-carries an HMAC under a random per-run key (``channel.auth``). Both reach the children in their
+carries a keyed MAC under a random per-run key (``channel.auth``). Both reach the children in their
 environment (``SHOAL_ZENOH_USER``, ``SHOAL_ZENOH_PASSWORD``, ``SHOAL_RUN_KEY``), never on a command
 line. The router's credential file lives in a private temporary directory (0700, file 0600)
 only until the router has read it, when its session opens, so not even a kill -9 leaves it
@@ -145,9 +145,14 @@ class Processes:
     def __init__(self, children: list[Child], watch: heartbeat.Watch | None = None, run_id: str = "") -> None:
         self.children = children
         self.watch, self.run_id = watch, run_id  # the children's heartbeats, if watched
+        self._by_index: dict[int, Child] = {}
+        self._indexed = 0  # how many children _by_index has seen
 
     def _vehicle(self, i: int) -> Child | None:
-        return next((c for c in self.children if c.role == "auv" and c.index == i), None)
+        if self._indexed != len(self.children):  # children are appended as they start
+            self._by_index = {c.index: c for c in self.children if c.role == "auv"}
+            self._indexed = len(self.children)
+        return self._by_index.get(i)
 
     def exited(self, i: int) -> int | None:
         c = self._vehicle(i)

@@ -42,7 +42,7 @@ from coordinator.scenario.spec import Scenario
 READY_TIMEOUT_S = 60.0
 RESEND_AFTER_S = 2.0
 
-POLL_S = 0.05  # how often the loop looks at the processes while it waits
+POLL_S = 0.05  # how often (s) the loop looks at the processes and heartbeats while it waits
 RECORDER = -1  # the recorder where ``Members.silent`` names a member
 
 
@@ -223,9 +223,11 @@ class _Windows:
         got: dict[int, wire.Ack] = {}
         plane.publish(keys.clock(plane.run_id), grant)  # on the in-memory bus: every vehicle has served it
         sent_at = granted_at = time.monotonic()  # so the hang timeout counts from the grant's delivery
+        checked_at = -math.inf  # the processes: once a window, then every POLL_S (not per ack: O(N²))
         while any(i not in got and i not in self.lost for i in range(self.n)):
             ev = plane.next_event(POLL_S)
-            late = time.monotonic() - granted_at > policy.hang_timeout
+            now = time.monotonic()
+            late = now - granted_at > policy.hang_timeout
             if ev is not None and ev[0] == "msg":
                 self._message(ev[1], ev[2], w, k0, k1, got, late)
             elif ev is not None and not ev[2]:  # a liveliness token went
@@ -233,7 +235,9 @@ class _Windows:
                     self._lose(self.index_of[ev[1]], "its liveliness token went", w, k0, k1, got)
                 elif ev[1] == self.recorder_key:
                     raise RunFailed(f"the recorder died at t = {k0 / rate:.3f} s; {self.stopped}")
-            self._check_processes(w, k0, k1, got)
+            if ev is None or now - checked_at >= POLL_S:
+                self._check_processes(w, k0, k1, got)
+                checked_at = now
             if late:  # alive, but its main loop answers no more
                 for i in [i for i in range(self.n) if i not in got and i not in self.lost]:
                     self._lose(i, f"no ack {policy.hang_timeout:g} s after its grant: hung", w, k0, k1, got)
