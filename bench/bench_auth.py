@@ -4,11 +4,15 @@
 
 Times ``Signer.seal`` and ``Verifier.open`` for a coordination message (the 51-byte s with its
 24-byte position) and for a telemetry block of one 0.1 s window (10 rows of 39 float64, plus the
-msgpack framing: about 3 kB) and of a 1 s window (about 31 kB).
+msgpack framing: about 3 kB) and of a 1 s window (about 31 kB); and, side by side, the bare MAC
+that ``channel.auth`` uses (keyed BLAKE2b, 128 bits) against HMAC-SHA256 truncated to 128 bits,
+which it used before.
 """
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import timeit
 
 from channel import auth
@@ -33,13 +37,26 @@ def time_one(key: bytes, size: int) -> tuple[float, float]:
     return seal, opened
 
 
+def time_macs(key: bytes, size: int) -> tuple[float, float]:
+    """Seconds per tag of a ``size``-byte message: keyed BLAKE2b-128, HMAC-SHA256/128."""
+    msg = b"x" * (size + 60)  # the payload and the length-prefixed topic, counter and position
+    n = 20_000 if size < 10_000 else 2_000
+    blake = timeit.timeit(lambda: hashlib.blake2b(msg, key=key, digest_size=16).digest(), number=n) / n
+    sha = timeit.timeit(lambda: hmac.digest(key, msg, hashlib.sha256)[:16], number=n) / n
+    return blake, sha
+
+
 def main() -> None:
     key = auth.new_key()
-    print("| message | seal (µs) | open (µs) |")
-    print("|---|---|---|")
+    print("| message | seal (µs) | open (µs) | keyed BLAKE2b (µs) | HMAC-SHA256 (µs) | ratio |")
+    print("|---|---|---|---|---|---|")
     for name, size in CASES.items():
         seal, opened = time_one(key, size)
-        print(f"| {name} | {seal * 1e6:.1f} | {opened * 1e6:.1f} |")
+        blake, sha = time_macs(key, size)
+        print(
+            f"| {name} | {seal * 1e6:.1f} | {opened * 1e6:.1f} | {blake * 1e6:.2f} | {sha * 1e6:.2f} "
+            f"| {sha / blake:.2f} |"
+        )
 
 
 if __name__ == "__main__":

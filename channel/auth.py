@@ -1,4 +1,4 @@
-"""Message authentication of a distributed run: an HMAC under a per-run key, in the Zenoh attachment.
+"""Message authentication of a distributed run: a keyed MAC under a per-run key, in the Zenoh attachment.
 
 docs/design.md §4 and §10. The router keeps out processes without the run's credentials; this layer
 keeps out messages that no process of the run wrote, from whoever reached the bus anyway. Every
@@ -6,8 +6,11 @@ message a shoal process publishes on ``shoal/<run>/**`` carries, in its attachme
 
     tag (16 bytes) | counter (8 bytes, big-endian) | extra (the sender's position on auv/<i>/s, or nothing)
 
-``tag`` is HMAC-SHA256, truncated to 128 bits (RFC 2104 §5), of the key expression, the counter,
-the extra bytes and the payload, each length-prefixed, so no byte can move between fields. The
+``tag`` is keyed BLAKE2b with a 128-bit output (RFC 7693 §2.5, BLAKE2's own MAC mode) of the key
+expression, the counter, the extra bytes and the payload, each length-prefixed, so no byte can move
+between fields. It is one call into the hash library: for the small messages that make most of the
+traffic (path parameters, grants, acks, heartbeats; every receiver checks each) it costs a third of
+HMAC-SHA256, for a 3 kB telemetry block about the same (BENCHMARKS.md §11). The
 counter counts the messages of one publisher on one key from 1, so a receiver refuses a replayed
 copy of an authentic message: each key has exactly one publisher in a run, and Zenoh delivers the
 messages of one publisher in order (docs/zenoh.md §12). The key is 32 random bytes per run, handed to
@@ -69,7 +72,7 @@ def key_from_env(environ: dict[str, str] | None = None) -> bytes:
 def _tag(key: bytes, topic: str, counter: bytes, extra: bytes, payload: bytes) -> bytes:
     t = topic.encode()
     msg = b"".join((len(t).to_bytes(4, "big"), t, counter, len(extra).to_bytes(4, "big"), extra, payload))
-    return hmac.digest(key, msg, hashlib.sha256)[:TAG_BYTES]
+    return hashlib.blake2b(msg, key=key, digest_size=TAG_BYTES).digest()
 
 
 class Signer:

@@ -265,9 +265,8 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
         raise WireError(f"{kind}: expected keys {sorted(expected[kind])}, got {sorted(map(str, obj))}")
     if kind == "clock":
         front = obj["front"]
-        if not isinstance(front, list) or not all(
-            isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in front
-        ):
+        # type(x) is int: msgpack gives plain ints, and it excludes bool; checked by every receiver
+        if not isinstance(front, list) or not all(type(x) is int for x in front) or min(front, default=0) < 0:
             raise WireError("front: must be a list of non-negative integers")
         k0, k1 = _int(obj, "k0"), _int(obj, "k1")
         if k1 <= k0:
@@ -285,7 +284,7 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
         if not isinstance(tmax, list) or len(tmax) != 3 or not all(isinstance(x, float) for x in tmax):
             raise WireError("tmax: must be a list of 3 floats")
         st = obj["st"]
-        if not isinstance(st, list) or len(st) > 4096 or not all(isinstance(x, float) for x in st):
+        if not isinstance(st, list) or len(st) > 4096 or not all(type(x) is float for x in st):
             raise WireError("st: must be a list of floats")
         rej = obj["rej"]
         if (
@@ -304,8 +303,8 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
     if kind == "ev":
         rows = obj["rows"]
         ok = isinstance(rows, list) and all(
-            isinstance(r, list) and len(r) == 6 and isinstance(r[2], float) and isinstance(r[5], float)
-            and all(isinstance(r[i], int) and not isinstance(r[i], bool) for i in (0, 1, 3, 4))
+            type(r) is list and len(r) == 6 and type(r[2]) is float and type(r[5]) is float
+            and type(r[0]) is int and type(r[1]) is int and type(r[3]) is int and type(r[4]) is int
             for r in rows
         )  # fmt: skip
         if not ok:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import sys
 import time
+from array import array
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
@@ -121,7 +122,7 @@ class Pacer:
     lag_final_s: float | None = None
     late_windows: int = 0  # grants more than warn_after_s late
     warned: bool = False
-    _grants: int = field(default=0, repr=False)
+    _lags: array[float] = field(default_factory=lambda: array("d"), repr=False)  # s, one per grant
 
     def start(self, k: int = 0) -> None:
         """The schedule starts now at step k (a resumed run is due from where it resumed)."""
@@ -137,7 +138,7 @@ class Pacer:
         if delay > 0:
             self.sleep(delay)  # pacing to the wall clock is the point of this mode
         lag = max(0.0, self.now() - self.due(k0))
-        self._grants += 1
+        self._lags.append(lag)
         self.lag_max_s = max(self.lag_max_s, lag)
         if lag > self.warn_after_s:
             self.late_windows += 1
@@ -163,13 +164,18 @@ class Pacer:
         )
 
     def figures(self) -> dict[str, Any]:
-        """The lag figures for run.json and metrics.json (seconds of wall time)."""
+        """The lag figures for run.json and metrics.json (seconds of wall time): the largest, the
+        final, the median and the 99th percentile of the grants' lags (linear interpolation)."""
+        lags = np.frombuffer(self._lags, dtype=np.float64) if self._lags else np.zeros(1)
+        p50, p99 = np.percentile(lags, [50, 99]).tolist()
         return {
             "speed": self.speed,
             "lag_max_s": round(self.lag_max_s, 6),
             "lag_final_s": None if self.lag_final_s is None else round(self.lag_final_s, 6),
+            "lag_p50_s": round(p50, 6),
+            "lag_p99_s": round(p99, 6),
             "late_windows": self.late_windows,
-            "windows": self._grants,
+            "windows": len(self._lags),
             "behind": self.lag_max_s > self.warn_after_s,
             "lag_warn_s": self.warn_after_s,
         }

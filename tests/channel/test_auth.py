@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import hashlib
-import hmac
 
 import pytest
 
@@ -19,13 +18,13 @@ def test_a_sealed_message_opens_with_its_extra_bytes() -> None:
     assert auth.Verifier(KEY).open(TOPIC, b"payload", att, 64) == b"position"
 
 
-def test_the_tag_is_hmac_sha256_of_every_field_length_prefixed() -> None:
+def test_the_tag_is_keyed_blake2b_of_every_field_length_prefixed() -> None:
     """An independent computation of the tag from the module docstring's layout."""
     att = auth.Signer(KEY).seal(TOPIC, b"p", b"xy")
     counter = (1).to_bytes(8, "big")
     t = TOPIC.encode()
     msg = len(t).to_bytes(4, "big") + t + counter + (2).to_bytes(4, "big") + b"xy" + b"p"
-    assert att == hmac.new(KEY, msg, hashlib.sha256).digest()[:16] + counter + b"xy"
+    assert att == hashlib.blake2b(msg, key=KEY, digest_size=16).digest() + counter + b"xy"
 
 
 @pytest.mark.parametrize(

@@ -52,7 +52,8 @@ def test_a_run_that_keeps_up_is_granted_on_schedule_and_reports_no_lag() -> None
     assert clock.slept == pytest.approx([0.0015, 0.15, 0.15])
     assert p.finish(301) == 0.0  # done at 0.452 s, due at 0.602 s
     assert lines == [] and p.figures() == {
-        "speed": 0.5, "lag_max_s": 0.0, "lag_final_s": 0.0, "late_windows": 0, "windows": 4,
+        "speed": 0.5, "lag_max_s": 0.0, "lag_final_s": 0.0, "lag_p50_s": 0.0, "lag_p99_s": 0.0,
+        "late_windows": 0, "windows": 4,
         "behind": False, "lag_warn_s": p.warn_after_s,
     }  # fmt: skip
 
@@ -74,6 +75,7 @@ def test_a_run_that_cannot_keep_up_reports_its_lag_once() -> None:
     f = p.figures()
     assert f["behind"] and f["lag_max_s"] == pytest.approx(0.9) and f["lag_final_s"] == pytest.approx(0.9)
     assert f["late_windows"] == sum(lag > p.warn_after_s for lag in lags) == 7
+    assert f["lag_p50_s"] == pytest.approx(0.405) and f["lag_p99_s"] == pytest.approx(0.8019)  # 0.09 w, w < 10
     assert len(lines) == 1
     assert "behind real time at --speed 10" in lines[0] and "t = 0.300 s" in lines[0], lines
 
