@@ -4,8 +4,10 @@ The figures of a run are independent PNGs, each a second or more of matplotlib l
 rendering; drawn one after the other in the coordinator they made the longest wait at the end of
 a run. :class:`FigureWorkers` starts its processes when a run starts, so that their import of
 matplotlib overlaps the simulation, and draws each figure in whichever worker is free. The
-trajectories go to the workers through ``.npz`` files in a private temporary directory, written
-once per figure set: nothing large is pickled. Processes are spawned, never forked (the
+trajectories go to the workers through ``.npy`` files (one per vehicle and field) in a private
+temporary directory, written once per figure set: nothing large is pickled, and a worker maps the
+files (copy on write) instead of reading them, so the columns it uses are page cache, not its own
+memory. Processes are spawned, never forked (the
 coordinator may hold Zenoh's threads), and end with their parent (``coordinator.engines.pool``).
 """
 
@@ -41,12 +43,14 @@ def _warm() -> None:
 
 
 def _draw(
-    fn: Callable[..., Path], traj_files: Mapping[str, Path], args: tuple[Any, ...], style: FigureStyle
+    fn: Callable[..., Path],
+    traj_files: Mapping[str, Mapping[str, Path]],
+    args: tuple[Any, ...],
+    style: FigureStyle,
 ) -> Path:
-    trajs = {}
-    for name, path in traj_files.items():
-        with np.load(path) as f:
-            trajs[name] = {k: f[k] for k in f.files}
+    trajs = {
+        name: {k: np.load(p, mmap_mode="c") for k, p in files.items()} for name, files in traj_files.items()
+    }
     return _styled_call(style, fn, (trajs, *args))
 
 
@@ -81,10 +85,11 @@ class FigureWorkers:
         d = self._tmp / str(self._sets)
         self._sets += 1
         d.mkdir()
-        files = {}
+        files: dict[str, dict[str, Path]] = {}
         for i, (name, traj) in enumerate(trajs.items()):
-            files[name] = d / f"{i}.npz"
-            np.savez(files[name], **traj)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
+            files[name] = {k: d / f"{i}-{j}.npy" for j, k in enumerate(traj)}
+            for k, col in traj.items():
+                np.save(files[name][k], col)
         return [self._pool.submit(_draw, fn, files, args, self.style) for fn, args in figures]
 
     def submit(self, figures: Sequence[Figure]) -> list[Future[Path]]:

@@ -39,6 +39,7 @@ from vehicle.runtime import FIELD_UNITS
 TF_HZ = 20.0  # poses per second in /tf (the recorded rate is 100 Hz)
 SHAPE_HZ = 2.0  # formation shapes per second in /scene
 PATH_POINTS = 2000  # at most this many points per path line
+SIGNAL_ROWS = 4096  # samples turned into JSON text at a time (bounds the Python floats held at once)
 VEHICLE_SIZE = (1.6, 0.3, 0.3)  # m, the box drawn for a vehicle (length, width, height)
 OUTCOMES = (
     "delivered",
@@ -169,18 +170,26 @@ def write_view(
 
 
 def _signals(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None:
+    """One message per sample and vehicle, made ``SIGNAL_ROWS`` samples at a time."""
     for name, tr in trajs.items():
         fields = [f for f in tr if f in FIELD_UNITS]
         cid = view.channel(f"/{name}/signals", "shoal.Signals", signals_schema(fields))
-        columns = np.stack([np.asarray(tr[f], np.float64) for f in fields], axis=1)
-        finite = np.all(np.isfinite(columns), axis=1, keepdims=False).reshape(-1)
         template = signal_template(fields)
-        for row, ok in zip(columns.tolist(), finite.tolist(), strict=True):
-            if ok:
-                view.put(cid, _ns(row[0]), (template % tuple(row)).encode())
-            else:  # JSON has no inf or nan: null, which no viewer misreads as a number
-                sample = dict(zip(fields, row, strict=True))
-                view.put(cid, _ns(row[0]), {f: v if math.isfinite(v) else None for f, v in sample.items()})
+        for a in range(0, len(tr["t"]), SIGNAL_ROWS):
+            cols = [np.asarray(tr[f][a : a + SIGNAL_ROWS], np.float64) for f in fields]
+            _signal_rows(view, cid, fields, template, cols)
+
+
+def _signal_rows(view: _View, cid: int, fields: list[str], template: str, cols: list[np.ndarray]) -> None:
+    """The messages of one block of samples (one column per field)."""
+    rows = np.stack(cols, axis=1)
+    finite = np.all(np.isfinite(rows), axis=1, keepdims=False).reshape(-1)
+    for row, ok in zip(rows.tolist(), finite.tolist(), strict=True):
+        if ok:
+            view.put(cid, _ns(row[0]), (template % tuple(row)).encode())
+        else:  # JSON has no inf or nan: null, which no viewer misreads as a number
+            sample = dict(zip(fields, row, strict=True))
+            view.put(cid, _ns(row[0]), {f: v if math.isfinite(v) else None for f, v in sample.items()})
 
 
 def _transforms(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None:
