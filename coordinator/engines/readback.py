@@ -2,12 +2,21 @@
 
 Each vehicle's trajectory is the concatenation of its telemetry blocks, window by window, up to
 the first window missing from the log; a lost vehicle's ends with the last window it completed.
+For a log on disk the trajectories live in a file beside it, mapped and already unlinked
+(``file_backed``): their pages are the page cache's, which the kernel writes back and reclaims
+under memory pressure, so the coordinator's anonymous memory does not grow with the run.
 The channel counts come from the last acks, the channel decisions from the events blocks, and
 what each process refused (``channel.auth``) from the coordinator, the recorder and the last
 telemetry block of each vehicle.
 """
 
 from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
 
 from channel import keys, wire
 from coordinator.engines.clock import lockstep_windows
@@ -16,6 +25,19 @@ from coordinator.engines.results import FormationResult, RunResult
 from coordinator.recording.runlog import RunLog
 from coordinator.scenario.spec import Scenario
 from vehicle.runtime import FORMATION_FIELDS, TAU_NAMES
+
+
+def file_backed(directory: Path) -> Callable[[tuple[int, int]], np.ndarray]:
+    """An allocator of float64 arrays (zeros) mapped from an unlinked temporary file in ``directory``."""
+
+    def empty(shape: tuple[int, int]) -> np.ndarray:
+        if not shape[0] * shape[1]:
+            return np.zeros(shape)  # nothing to map
+        with tempfile.TemporaryFile(dir=directory) as f:
+            f.truncate(shape[0] * shape[1] * 8)
+            return np.memmap(f, dtype=np.float64, mode="r+", shape=shape)  # the mapping outlives f
+
+    return empty
 
 
 def read_back(
@@ -39,7 +61,7 @@ def read_back(
             problems.append(f"vehicle {v.name}: the log lacks its telemetry from window {whole} on, "
                             f"which it acked; its trajectory ends there")  # fmt: skip
             until = whole
-        tel = log.telemetry(i, until)
+        tel = log.telemetry(i, until, file_backed(log.path.parent) if log.path.is_file() else np.empty)
         traj = {k: tel[k] for k in FORMATION_FIELDS}
         if i in lost:
             rows = -(-round(lost[i].t_s * rate) // every)

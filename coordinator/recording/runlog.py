@@ -43,7 +43,8 @@ Crash safety: the file is **not chunked** and not compressed. Each record goes s
 file's buffer, and ``flush()`` hands it to the OS. Nothing is ever rewritten, so after a kill -9 the
 file holds every record written before the last flush (and usually more). The reader stops at
 the torn last record and reports ``complete == False``. Chunks would add a per-chunk CRC and an
-index, but they keep unflushed messages in memory and need a chunk cut at every flush.
+index, but they keep unflushed messages in memory and need a chunk cut at every flush. The
+reader reads chunked files too (zstd, lz4 or uncompressed chunks, as other MCAP tools write them).
 """
 
 from __future__ import annotations
@@ -353,6 +354,9 @@ class _Cursor:
         return zlib.crc32(memoryview(self.buf)[: pos - self.base], self.crc)
 
 
+Empty = Callable[[tuple[int, int]], np.ndarray]  # allocates a float64 array of that shape
+
+
 class _Chosen(NamedTuple):
     """The blocks of a per-window key that count, in window order: window, index of the message
     in the key's ``_Refs`` (``at``), and for telemetry the fields per row and bytes of rows (for events
@@ -417,17 +421,16 @@ class RunLog:
         return [e.data for e in self.iter_entries(key)]
 
     def iter_with_attachments(self, key: str) -> Iterator[tuple[Entry, bytes | None]]:
-        """Each message of ``key`` (as ``iter_entries``) with its Zenoh attachment, or None."""
+        """Each message of ``key`` (as ``iter_entries``) with its Zenoh attachment, or None: the
+        last attachment recorded with the message's sequence number."""
         refs, seqs = self._zattach.get(key, (_Refs(), array("I")))
-        order = np.argsort(np.frombuffer(seqs, dtype=np.uint32), kind="stable") if len(seqs) else None
-        sorted_seqs = np.frombuffer(seqs, dtype=np.uint32)[order] if order is not None else None
+        seq = np.array(seqs, dtype=np.uint32)
+        order = np.argsort(seq, kind="stable")
+        ordered = seq[order]
         for e in self.iter_entries(key):
-            att = None
-            if order is not None and sorted_seqs is not None:
-                j = int(np.searchsorted(sorted_seqs, e.sequence, side="right")) - 1
-                if j >= 0 and sorted_seqs[j] == e.sequence:  # the last with that sequence
-                    att = next(self._read(refs, [int(order[j])])).data
-            yield e, att
+            j = int(np.searchsorted(ordered, e.sequence, side="right")) - 1
+            found = j >= 0 and ordered[j] == e.sequence
+            yield e, next(self._read(refs, [int(order[j])])).data if found else None
 
     def attachments(self, key: str) -> list[bytes | None]:
         """The Zenoh attachment of each message of ``key`` (aligned with ``messages``), or None."""
@@ -503,13 +506,16 @@ class RunLog:
         """Window indices of the telemetry blocks ``telemetry(vehicle)`` concatenates, in order."""
         return self._chosen(keys.telemetry(self.run_id, vehicle), vehicle).window.copy()
 
-    def telemetry(self, vehicle: int, until_window: int | None = None) -> dict[str, np.ndarray]:
+    def telemetry(
+        self, vehicle: int, until_window: int | None = None, empty: Empty = np.empty
+    ) -> dict[str, np.ndarray]:
         """Vehicle ``vehicle``'s recorded rows as one float64 array per ``header["fields"]`` entry.
 
         Every Telemetry block of ``auv/<vehicle>/telemetry`` that decodes is used once per window
         index (the first copy wins), in window order, up to window ``until_window`` (excluded).
         ``"tau_abs_max"`` is the running maximum of |τ| (3 floats) from the last window, or zeros
-        if there is none. The blocks are read and decoded one at a time into the columns.
+        if there is none. The blocks are read and decoded one at a time into the columns, rows of
+        one float64 array of shape (fields, samples) that ``empty`` allocates.
         """
         fields = self.header.get("fields")
         if not isinstance(fields, list) or not fields or not all(isinstance(f, str) for f in fields):
@@ -525,7 +531,7 @@ class RunLog:
                 f"the header names {nf}"
             )
         sizes = chosen.n_bytes // (8 * nf)
-        cols = np.empty((nf, int(sizes.sum())))  # C order: every column is contiguous
+        cols = empty((nf, int(sizes.sum())))  # C order: every column is contiguous
         r, tmax = 0, (0.0, 0.0, 0.0)
         for b, n in zip(self._blocks(key, chosen), sizes.tolist(), strict=True):
             assert isinstance(b, wire.Telemetry)

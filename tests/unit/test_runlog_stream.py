@@ -18,6 +18,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from channel import keys, wire
+from coordinator.engines.readback import file_backed
 from coordinator.engines.results import events_array
 from coordinator.recording import runlog
 from coordinator.recording.runlog import LogWriter, read_log
@@ -241,3 +242,15 @@ def test_an_in_memory_log_reads_the_same(tmp_path: Path) -> None:
     check_against(log, reference(path))
     with pytest.raises(ValueError, match="bad magic"):
         runlog.parse_log(b"nope" * 4, Path("<in memory>"))
+
+
+def test_file_backed_columns_hold_the_same_values_and_leave_no_file(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    write_log(path, 6)
+    log = read_log(path)
+    mapped = log.telemetry(1, empty=file_backed(tmp_path))
+    assert isinstance(mapped["x"].base, np.memmap)
+    plain = log.telemetry(1)
+    assert all(np.array_equal(mapped[k], plain[k]) for k in plain)
+    assert log.telemetry(1, 0, empty=file_backed(tmp_path))["t"].size == 0
+    assert list(tmp_path.iterdir()) == [path]  # the file is unlinked as soon as it is mapped
