@@ -18,6 +18,8 @@
    (waiting for the grant and the inputs, and simulating), from there to the last telemetry block,
    to the last ack, and from the last ack to the next grant (the coordinator's bookkeeping and the
    grant's hop). Medians over the windows of 0.1 s (the first window is one step and is left out).
+   The CPU of a window is that of every process of the run (user and system), from a run of the
+   full duration less one of a third of it, over the difference in windows.
 
 3. **Real time** (``--realtime 30``): the same distributed runs paced at ``--clock realtime --speed 1``;
    the lag of each grant behind its wall-clock schedule, from ``run.json``: median, 99th
@@ -190,6 +192,10 @@ def main() -> None:
         ROOT / "coordinator" / "scenarios" / "case2.toml",
         [f"run.duration={args.duration}", "run.observers=['ndo']"],
     )
+    third = load(
+        ROOT / "coordinator" / "scenarios" / "case2.toml",
+        [f"run.duration={args.duration / 3}", "run.observers=['ndo']"],
+    )
     warm = load(
         ROOT / "coordinator" / "scenarios" / "case2.toml", ["run.duration=1", "run.observers=['ndo']"]
     )
@@ -211,7 +217,11 @@ def main() -> None:
             d = Path(tmp) / f"n{n}"
             cpu0 = _cpu()
             res = run_distributed(sc, "ndo", d, None)
-            cpu = (_cpu() - cpu0) / nw * 1e3
+            cpu1 = _cpu()
+            short = line_abreast(third, n)
+            run_distributed(short, "ndo", Path(tmp) / f"n{n}-short", None)
+            # the marginal CPU of a window: start-up, read-back and exit cancel out
+            cpu = ((cpu1 - cpu0) - (_cpu() - cpu1)) / (nw - len(lockstep_windows(short))) * 1e3
             p = phases(d / "run.mcap", n)
             print(
                 f"| {n} | {b0:.2f} | {b1:.2f} | {inproc:.2f} | {p['window']:.2f} | {p['grant to s']:.2f} "
