@@ -167,3 +167,24 @@ def test_forged_and_replayed_commands_are_refused_and_counted(sc: Scenario) -> N
     assert v.verifier.counts() == {auth.UNAUTHENTICATED: 1, auth.REPLAYED: 1}
     assert v.rt.k == 1  # the authentic grant was served once
     plane.close()
+
+
+def test_a_vehicle_simulates_a_window_only_once_it_holds_the_whole_frontier(sc: Scenario) -> None:
+    """docs/design.md §5: granted window 1 with frontier (2, 1, 0), vehicle 2 waits for two messages
+    of vehicle 0 and one of vehicle 1, whatever order they come in, and acks as soon as the last one
+    is there (the senders still short are kept per grant, ``VehicleService._holds``)."""
+    bus = MemoryTransport()
+    acks: list[int] = []
+    bus.subscribe(keys.ack(RUN, 2), lambda _k, payload, _a: acks.append(wire.decode_runtime(payload).w))
+    setup = vehicle_setups(sc, "ndo")[2]
+    svc = VehicleService(setup.runtime(), 2, RUN, bus, KEY)
+    (w0, w1), clock = lockstep_windows(sc)[:2], keys.clock(RUN)
+    svc.on_command(clock, wire.encode_runtime(wire.Grant(0, *w0, (0, 0, 0))), b"")
+    assert acks == [0]
+    svc.on_command(clock, wire.encode_runtime(wire.Grant(1, *w1, (2, 1, 0))), b"")
+    arrivals = [(1, 0), (0, 0), (0, 1)]  # (sender, seq): the last one completes the frontier
+    for n, (src, seq) in enumerate(arrivals, start=1):
+        assert acks == [0], f"simulated window 1 holding only {arrivals[: n - 1]}"
+        payload = wire.encode(wire.PathParam(src, seq, 0.0, 0.0))
+        svc.on_path_param(keys.path_param(RUN, src), payload, wire.encode_position((0.0, 0.0, 0.0)))
+    assert acks == [0, 1]
