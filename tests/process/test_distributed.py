@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from proctree import descendants
 
 from coordinator.engines.clock import lockstep_windows
 from coordinator.engines.distributed import run_distributed
@@ -50,22 +51,6 @@ def _wait_gone(pids: list[int], timeout: float) -> list[int]:
             return []
         time.sleep(0.02)
     return [p for p in pids if _alive(p)]
-
-
-def _descendants(pid: int) -> list[int]:
-    """Every process below ``pid`` (from /proc/<pid>/task/*/children), children first."""
-    out: list[int] = []
-    todo = [pid]
-    while todo:
-        p = todo.pop()
-        for task in Path(f"/proc/{p}/task").glob("*"):
-            try:
-                kids = [int(c) for c in (task / "children").read_text().split()]
-            except (FileNotFoundError, ProcessLookupError):
-                continue
-            out += kids
-            todo += kids
-    return out
 
 
 def _kill_and_wait_gone(p: subprocess.Popen[bytes], pids: list[int], timeout: float) -> list[int]:
@@ -151,7 +136,7 @@ def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path, sig
     p, out = _start_run(tmp_path, 300)
     try:
         run = _wait_running(p, out)
-        pids = sorted({c["pid"] for c in run["processes"]} | set(_descendants(p.pid)))
+        pids = sorted({c["pid"] for c in run["processes"]} | set(descendants(p.pid)))
         assert len(pids) > len(run["processes"])  # the figure workers too
         p.send_signal(sig)
         p.wait(timeout=10)
@@ -175,7 +160,7 @@ def test_vehicles_and_recorder_exit_when_the_coordinator_is_killed(tmp_path: Pat
     p, out = _start_run(tmp_path, 300)
     try:
         run = _wait_running(p, out)
-        pids = sorted({c["pid"] for c in run["processes"]} | set(_descendants(p.pid)))
+        pids = sorted({c["pid"] for c in run["processes"]} | set(descendants(p.pid)))
         assert len(pids) > len(run["processes"])  # the figure workers too
         assert _kill_and_wait_gone(p, pids, 2.0) == [], "children outlived the coordinator by more than 2 s"
     finally:
@@ -241,10 +226,10 @@ def test_inprocess_worker_processes_end_with_a_killed_coordinator(tmp_path: Path
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 60.0
-        while len(_descendants(p.pid)) < 4 and time.monotonic() < deadline:  # 2 run + 2 figure workers
+        while len(descendants(p.pid)) < 4 and time.monotonic() < deadline:  # 2 run + 2 figure workers
             assert p.poll() is None
             time.sleep(0.05)
-        pids = _descendants(p.pid)
+        pids = descendants(p.pid)
         assert len(pids) >= 4, pids
         assert _kill_and_wait_gone(p, pids, 2.0) == [], "worker processes outlived the coordinator by 2 s"
     finally:

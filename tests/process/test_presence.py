@@ -36,6 +36,7 @@ from typing import IO, Any
 import msgpack
 import pytest
 import zenoh
+from proctree import descendants
 
 from channel import auth, heartbeat, keys
 from channel.zconfig import listen_locators, local_config
@@ -74,21 +75,6 @@ def _alive(pid: int) -> bool:
     except FileNotFoundError:
         return False
     return stat.rsplit(") ", 1)[-1][0] != "Z"
-
-
-def _descendants(pid: int) -> list[int]:
-    """Every process below ``pid`` (from /proc/<pid>/task/*/children)."""
-    out: list[int] = []
-    todo = [pid]
-    while todo:
-        for task in Path(f"/proc/{todo.pop()}/task").glob("*"):
-            try:
-                kids = [int(c) for c in (task / "children").read_text().split()]
-            except (FileNotFoundError, ProcessLookupError):
-                continue
-            out += kids
-            todo += kids
-    return out
 
 
 def _environ(pid: int) -> dict[str, str]:
@@ -150,7 +136,7 @@ class Run:
 
     def kill(self) -> None:
         """SIGKILL every process below the reaper (whether or not run.json named it), then reap."""
-        for pid in [self.coordinator, *self.children.values(), *_descendants(self.reaper.pid)]:
+        for pid in [self.coordinator, *self.children.values(), *descendants(self.reaper.pid)]:
             if _alive(pid):
                 os.kill(pid, signal.SIGKILL)
         try:
