@@ -89,10 +89,12 @@ class _Entry:
 
     def __init__(self, owner: list[Any], item: Any, on_end: Callable[[], None] | None = None) -> None:
         self._owner, self.item, self._on_end = owner, item, on_end
+        self.live = True
         owner.append(self)
 
     def undeclare(self) -> None:
-        if self in self._owner:
+        if self.live:
+            self.live = False
             self._owner.remove(self)
             if self._on_end is not None:
                 self._on_end()
@@ -107,6 +109,7 @@ class MemoryTransport:
 
     def __init__(self) -> None:
         self._subs: list[_Entry] = []
+        self._routes: dict[str, tuple[_Entry, ...]] = {}  # key → its subscribers, until they change
         self._tokens: list[_Entry] = []
         self._watchers: list[_Entry] = []
         self._closed = False
@@ -116,13 +119,16 @@ class MemoryTransport:
         if self._closed:
             raise RuntimeError("publish on a closed MemoryTransport")
         self.published += 1
-        for e in tuple(self._subs):
-            expr, cb = e.item
-            if key_matches(expr, key) and e in self._subs:
-                cb(key, payload, attachment)
+        route = self._routes.get(key)
+        if route is None:
+            route = self._routes[key] = tuple(e for e in self._subs if key_matches(e.item[0], key))
+        for e in route:
+            if e.live:
+                e.item[1](key, payload, attachment)
 
     def subscribe(self, key_expr: str, callback: Callback) -> Declared:
-        return _Entry(self._subs, (key_expr, callback))
+        self._routes.clear()
+        return _Entry(self._subs, (key_expr, callback), self._routes.clear)
 
     def declare_token(self, key: str) -> Declared:
         entry = _Entry(self._tokens, key, lambda: self._presence(key, False))
@@ -139,7 +145,7 @@ class MemoryTransport:
     def _presence(self, key: str, alive: bool) -> None:
         for e in tuple(self._watchers):
             expr, cb = e.item
-            if key_matches(expr, key) and e in self._watchers:
+            if key_matches(expr, key) and e.live:
                 cb(key, alive)
 
     def wait_subscribed(self, key: str, timeout: float) -> bool:
@@ -150,6 +156,7 @@ class MemoryTransport:
 
     def close(self) -> None:
         self._closed = True
+        self._routes.clear()
         self._subs.clear()
         self._watchers.clear()
         self._tokens.clear()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Any
 
 import pytest
 
@@ -90,6 +91,27 @@ def test_memory_transport_delivers_to_matching_subscribers_in_order() -> None:
     bus.close()
     with pytest.raises(RuntimeError):
         bus.publish("shoal/r1/auv/0/s", b"y")
+
+
+def test_memory_transport_routes_follow_subscriptions() -> None:
+    """The subscribers of a key are cached once it is published: a later subscription must still
+    receive it, and one undeclared (even by another subscriber's callback mid-delivery) must not."""
+    bus = MemoryTransport()
+    got: list[str] = []
+    key = keys.path_param("r", 1)
+    late: list[Any] = []
+    first = bus.subscribe(key, lambda k, p, a: (got.append("first"), late and late[0].undeclare()))
+    bus.publish(key, b"x")
+    late.append(bus.subscribe(keys.all_path_params("r"), lambda k, p, a: got.append("second")))
+    bus.publish(key, b"y")  # first's callback undeclares second before its turn
+    assert got == ["first", "first"]
+    bus.publish(key, b"y")
+    bus.subscribe("shoal/r/**", lambda k, p, a: got.append("third"))
+    bus.publish(key, b"z")
+    assert got == ["first", "first", "first", "first", "third"]
+    first.undeclare()
+    bus.publish(key, b"z")
+    assert got == ["first", "first", "first", "first", "third", "third"]
 
 
 @pytest.mark.parametrize(
