@@ -1,4 +1,4 @@
-"""channel/auth.py: the keyed MAC in the attachment (docs/design.md §4, §10) — what passes and what is refused."""
+"""channel/auth.py: the keyed MAC in the attachment (docs/design.md §4, §10), what passes and what fails."""
 
 from __future__ import annotations
 

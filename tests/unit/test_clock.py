@@ -75,7 +75,7 @@ def test_a_run_that_cannot_keep_up_reports_its_lag_once() -> None:
     f = p.figures()
     assert f["behind"] and f["lag_max_s"] == pytest.approx(0.9) and f["lag_final_s"] == pytest.approx(0.9)
     assert f["late_windows"] == sum(lag > p.warn_after_s for lag in lags) == 7
-    assert f["lag_p50_s"] == pytest.approx(0.405) and f["lag_p99_s"] == pytest.approx(0.8019)  # 0.09 w, w < 10
+    assert f["lag_p50_s"] == pytest.approx(0.405) and f["lag_p99_s"] == pytest.approx(0.8019)  # 0.09 w
     assert len(lines) == 1
     assert "behind real time at --speed 10" in lines[0] and "t = 0.300 s" in lines[0], lines
 
