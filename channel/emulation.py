@@ -27,6 +27,7 @@ MIN_PAYLOAD_BYTES = len(encode(PathParam(0, 0, 0.0, 0.0)))  # the smallest coord
 MAX_PAYLOAD_BYTES = len(encode(PathParam(1023, 2**53 - 1, 0.0, 0.0)))  # the largest
 
 Estimate = Literal["extrapolate", "hold"]
+Listen = Literal["all", "leader"]
 
 
 _OVERRIDES = ("latency_s", "sound_speed_mps", "bitrate_bps", "range_m", "payload_bytes")
@@ -108,6 +109,7 @@ class ChannelSpec:
     topology: tuple[tuple[int, int], ...] = ()  # directed (src, dst) links that exist; empty: all
     per_link: tuple[LinkOverride, ...] = ()  # per-link overrides of any of the values above
     medium: MediumSpec = MediumSpec()  # a shared medium and its access scheme (channel.medium); none: off
+    listen: Listen = "all"  # whose messages a vehicle receives: every other's, or the leader's only
 
     def __post_init__(self) -> None:
         if self.model not in ("ideal", "acoustic"):
@@ -116,6 +118,8 @@ class ChannelSpec:
             raise ValueError(f"ChannelSpec.comm_period must be > 0 s, got {self.comm_period}")
         if self.estimate not in ("extrapolate", "hold"):
             raise ValueError(f"ChannelSpec.estimate must be 'extrapolate' or 'hold', got {self.estimate!r}")
+        if self.listen not in ("all", "leader"):
+            raise ValueError(f"ChannelSpec.listen must be 'all' or 'leader', got {self.listen!r}")
         if self.preset not in links.PRESETS:
             raise ValueError(
                 f"ChannelSpec.preset must be one of {sorted(links.PRESETS)}, got {self.preset!r}"
@@ -141,6 +145,11 @@ class ChannelSpec:
                         f"a coordination message needs up to {on_air_bytes(m, MAX_PAYLOAD_BYTES)} B"
                     )
         if self.medium.shared:
+            if self.listen != "all":
+                raise ValueError(
+                    "ChannelSpec.listen: on a shared medium every vehicle hears every transmission "
+                    "(they collide), so listen must be 'all'"
+                )
             if self.model != "acoustic":
                 raise ValueError("ChannelSpec.medium: a shared medium needs model = 'acoustic'")
             timing = ("latency_s", "bitrate_bps")
@@ -183,6 +192,16 @@ class ChannelSpec:
         """The lockstep lookahead (docs/design.md §5): the smallest delay, or one step with a shared
         medium (a reception's fate then depends on transmissions up to its arrival, ``channel.medium``)."""
         return 1 if self.medium.shared else self.min_delay_steps(rate)
+
+    def heard(self, dst: int, n: int) -> tuple[int, ...]:
+        """The senders whose coordination messages vehicle ``dst`` of ``n`` receives at all: every
+        other vehicle, or with ``listen = "leader"`` only the leader (vehicle 0), the one parameter
+        the followers' speed law uses (docs/math.md §7.2), so that the leader receives nothing.
+        The links left out are not modelled: no decision, no event, no random draw (each link
+        has its own stream, so the links kept are realised exactly as with ``"all"``)."""
+        if self.listen == "leader":
+            return () if dst == 0 else (0,)
+        return tuple(j for j in range(n) if j != dst)
 
     def hears(self, src: int, dst: int) -> bool:
         return not self.topology or (src, dst) in self.topology

@@ -313,6 +313,12 @@ class VehicleSetup:
     def index(self) -> int:
         return self.member.index
 
+    @property
+    def heard(self) -> tuple[int, ...] | None:
+        """The senders whose coordination messages this vehicle receives (``ChannelSpec.heard``);
+        None when it hears every other vehicle."""
+        return None if self.channel.listen == "all" else self.channel.heard(self.index, len(self.prior))
+
     def runtime(self, keep: str = "window") -> VehicleRuntime:
         """A fresh runtime, or with ``resume`` one restored from that checkpoint; ``keep``: the rows
         of the whole run (``"all"``) or of one window."""

@@ -70,8 +70,12 @@ class VehicleService:
         on_failure: Callable[[str], None] | None = None,
         checkpoint_steps: int = 0,
         resume: dict[str, Any] | None = None,
+        heard: tuple[int, ...] | None = None,
     ) -> None:
+        """``heard``: the senders whose coordination messages it subscribes to and waits for
+        (``ChannelSpec.heard``); None: every vehicle's."""
         self.rt, self.index, self.run_id, self.bus = rt, index, run_id, bus
+        self.heard = heard
         self.verifier = auth.Verifier(key)
         self.checkpoint_steps = checkpoint_steps
         self._out = Sealed(bus, auth.Signer(key))
@@ -101,19 +105,24 @@ class VehicleService:
     ) -> VehicleService:
         """The service of the vehicle of ``setup`` (restored from ``setup.resume`` if it has one)."""
         return cls(
-            setup.runtime(), setup.index, run_id, bus, key, on_failure, setup.checkpoint_steps, setup.resume
-        )
+            setup.runtime(), setup.index, run_id, bus, key, on_failure, setup.checkpoint_steps, setup.resume,
+            setup.heard,
+        )  # fmt: skip
 
     def open(self, deliver: Deliver = lambda f: f) -> None:
         """Subscribe, then declare the liveliness token. Every callback goes through ``deliver``:
         a process queues it for its main thread, the in-process engine calls it at once."""
         r, bus, door = self.run_id, self.bus, self._door
+        path_params = door(wire.MAX_MESSAGE_BYTES, deliver(self.on_path_param))
         self._declared = [
             bus.subscribe(keys.clock(r), door(wire.MAX_COMMAND_BYTES, deliver(self.on_command))),
             bus.subscribe(keys.control(r), door(wire.MAX_COMMAND_BYTES, deliver(self.on_command))),
             bus.subscribe_presence(keys.alive(r, "coordinator"), deliver(self.on_coordinator)),
-            bus.subscribe(keys.all_path_params(r), door(wire.MAX_MESSAGE_BYTES, deliver(self.on_path_param))),
         ]
+        if self.heard is None:
+            self._declared.append(bus.subscribe(keys.all_path_params(r), path_params))
+        else:  # one subscription per sender heard: the others' messages never reach this process
+            self._declared += [bus.subscribe(keys.path_param(r, j), path_params) for j in self.heard]
         self._declared.append(bus.declare_token(keys.alive(r, "auv", self.index)))  # last: "ready"
 
     def close(self) -> None:
@@ -174,12 +183,14 @@ class VehicleService:
             self._serve()
 
     def _holds(self, g: wire.Grant) -> bool:
-        """Whether the inbox holds ``g.frontier[j]`` messages of every other sender j. The senders
+        """Whether the inbox holds ``g.frontier[j]`` messages of every other sender j it hears. The senders
         still short are kept per grant and dropped as they fill, so a check costs O(1) however
         many vehicles there are, rather than O(N) for each of the N − 1 messages of a window."""
         if self._short_w != g.w:
             self._short_w = g.w
-            self._short = [(j, n) for j, n in enumerate(g.frontier) if j != self.index and n > 0]
+            heard = range(len(g.frontier)) if self.heard is None else self.heard
+            need = g.frontier
+            self._short = [(j, need[j]) for j in heard if j != self.index and j < len(need) and need[j] > 0]
         got, short = self.rt.inbox.stats.received_from, self._short
         while short and got.get(short[-1][0], 0) >= short[-1][1]:
             short.pop()

@@ -1,6 +1,6 @@
 """The acoustic channel on the in-process engine: the ideal_v1 preset reproduces the ideal channel,
-the channel's realisation is the same for every controller variant, per-link metrics add up, bad
-specs are refused."""
+the channel's realisation is the same for every controller variant, per-link metrics add up,
+listening to the leader alone changes no trajectory, bad specs are refused."""
 
 from __future__ import annotations
 
@@ -60,6 +60,34 @@ def test_outage_and_sparse_topology_examples(scenarios_dir: Path) -> None:
     assert sparse.vehicles["f2"].traj["aoi"][-1] == pytest.approx(2.99)  # F2 never hears the leader
 
 
+def test_listening_to_the_leader_alone_changes_nothing_the_controllers_use(scenarios_dir: Path) -> None:
+    """``channel.listen = "leader"``: a follower receives only the leader's messages and the leader
+    none, so the follower-to-follower and follower-to-leader links vanish from the events and the
+    link metrics, while every trajectory, and every decision on a link from the leader (each link
+    has its own random stream), stays bit for bit what it is when everyone hears everyone."""
+    sets = [*SHORT, "run.duration=12", "channel.drop_prob=0.3"]
+    sc = load(scenarios_dir / "case2_bursty.toml", sets)
+    names = [v.name for v in sc.vehicles]
+    every = run_formation(sc, "ndo")
+    leader = run_formation(
+        load(scenarios_dir / "case2_bursty.toml", [*sets, "channel.listen='leader'"]), "ndo"
+    )
+    assert {n: set(ev[:, 0].astype(int).tolist()) for n, ev in every.events.items()} == {
+        "leader": {1, 2}, "f1": {0, 2}, "f2": {0, 1}
+    }  # fmt: skip
+    assert len(leader.events["leader"]) == 0
+    for name in ("f1", "f2"):
+        ev = every.events[name]
+        assert leader.events[name].tobytes() == ev[ev[:, 0] == 0].tobytes(), name
+    lost = sum(int((ev[:, 4] >= 2).sum()) for ev in leader.events.values())
+    assert lost > 20  # the links from the leader really lose messages
+    for name, r in every.vehicles.items():
+        for key, arr in r.traj.items():
+            assert leader.vehicles[name].traj[key].tobytes() == arr.tobytes(), (name, key)
+    assert set(link_metrics(leader, names)) == {"leader->f1", "leader->f2"}
+    assert link_metrics(leader, names)["leader->f1"] == link_metrics(every, names)["leader->f1"]
+
+
 @pytest.mark.parametrize(
     ("override", "message"),
     [
@@ -73,9 +101,15 @@ def test_outage_and_sparse_topology_examples(scenarios_dir: Path) -> None:
         ),
         ("channel.outages=[[5.0, 1.0]]", "t_end_s must be > t_start_s"),
         ("channel.sound_speed_mps=343.0", "sound_speed_mps"),
+        ("channel.listen='neighbours'", "channel.listen: must be one of ['all', 'leader']"),
+        (
+            "channel.medium.access='aloha'",  # with listen = 'leader' below
+            "channel.listen: on a shared medium every vehicle hears every transmission",
+        ),
     ],
 )
 def test_bad_channel_specifications_are_refused(scenarios_dir: Path, override: str, message: str) -> None:
+    extra = ["channel.listen='leader'"] if override.startswith("channel.medium") else []
     with pytest.raises(ScenarioError) as info:
-        load(scenarios_dir / "case2_short_range.toml", [override])
+        load(scenarios_dir / "case2_short_range.toml", [override, *extra])
     assert message in str(info.value) and "channel" in str(info.value)

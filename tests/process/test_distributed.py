@@ -168,21 +168,31 @@ def test_vehicles_and_recorder_exit_when_the_coordinator_is_killed(tmp_path: Pat
             p.kill()
 
 
-def test_acoustic_channel_with_loss_is_identical_in_both_engines(scenarios_dir: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("listen", ["all", "leader"])
+def test_acoustic_channel_with_loss_is_identical_in_both_engines(
+    scenarios_dir: Path, tmp_path: Path, listen: str
+) -> None:
     """Delay from distance and serialization, Bernoulli loss on per-link streams: the same
-    realisation of the channel and the same trajectories, whichever engine runs it."""
+    realisation of the channel and the same trajectories, whichever engine runs it; with
+    ``listen = "leader"`` the followers subscribe to the leader's key alone and decide nothing else."""
     sets = [
         "run.duration=4",
         "channel.model='acoustic'",
         "channel.preset='short_range_fast_v1'",
         "channel.drop_prob=0.3",
+        f"channel.listen='{listen}'",
     ]
     sc = load(scenarios_dir / "case2.toml", sets)
     assert sc.channel.min_delay_steps(sc.run.rate) > 50  # 5 ms preamble + 48 B at 4800 bps: longer windows
     ref = run_formation(sc, "fosmo")
     dist = run_distributed(sc, "fosmo", tmp_path)
     dropped = sum(int((ev[:, 4] >= 2).sum()) for ev in ref.events.values())
-    assert 40 < dropped < 110  # of 3 × 2 × 40 = 240 messages, about 30 % lost
+    if listen == "all":
+        assert 40 < dropped < 110  # of 3 × 2 × 40 = 240 messages, about 30 % lost
+    else:
+        assert 10 < dropped < 45  # of 2 × 40 = 80 messages from the leader
+        heard = {n: set(ev[:, 0].astype(int).tolist()) for n, ev in dist.events.items()}
+        assert heard == {"leader": set(), "f1": {0}, "f2": {0}}
     for name, ev in ref.events.items():
         assert dist.events[name].tobytes() == ev.tobytes(), name
         for key, arr in ref.vehicles[name].traj.items():
