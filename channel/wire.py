@@ -330,6 +330,32 @@ def decode_runtime(data: bytes) -> RuntimeMessage:
 REJECTED_KEEP_BYTES = 256  # of a refused payload and attachment: enough to tell what it was
 
 
+_PEEK_BYTES = 64  # a grant's or telemetry block's entries up to k0 take at most 48 bytes
+_PEEK_KINDS = ("clock", "tel")
+
+
+def peek_start(data: bytes) -> int | None:
+    """The first step k0 of a grant or telemetry block, read from the first entries of its map
+    without decoding or checking the rest; None for any other message or for garbage.
+
+    For stamping a run log with simulated time, where a full ``decode_runtime`` of every telemetry
+    block would cost more than writing it; nothing may act on a message seen only through this."""
+    u = msgpack.Unpacker(raw=False, strict_map_key=True, max_buffer_size=_PEEK_BYTES)
+    u.feed(bytes(data[:_PEEK_BYTES]))
+    head: dict[object, object] = {}
+    try:
+        for _ in range(min(u.read_map_header(), 6)):
+            key = u.unpack()
+            head[key] = u.unpack()
+            if key == "k0":
+                break
+    except Exception:  # truncated, not msgpack, not a map: msgpack raises several kinds
+        return None
+    k0 = head.get("k0")
+    ok = head.get("v") == SCHEMA_VERSION and type(head.get("v")) is int and head.get("k") in _PEEK_KINDS
+    return k0 if ok and type(k0) is int and 0 <= k0 < MAX_SEQ else None
+
+
 def encode_rejected(reason: str, payload: bytes, attachment: bytes | None) -> bytes:
     """[reason, payload size, its first bytes, the attachment's first bytes or None]: a flood of
     huge payloads cannot fill the log."""

@@ -240,11 +240,11 @@ class LogWriter:
             if kind == "s":
                 ns = round(wire.decode(payload).t * 1e9)
             else:
-                m = wire.decode_runtime(payload)
-                if self._rate is None or not isinstance(m, wire.Grant | wire.Telemetry):
+                k0 = wire.peek_start(payload)  # a telemetry block is checked when it is read back
+                if self._rate is None or k0 is None:
                     return None
                 rate = self._rate
-                ns = m.k0 * 1_000_000_000 // rate if isinstance(rate, int) else round(m.k0 / rate * 1e9)
+                ns = k0 * 1_000_000_000 // rate if isinstance(rate, int) else round(k0 / rate * 1e9)
         except (wire.WireError, OverflowError, ValueError):
             return None
         return ns if 0 <= ns <= _NS_MAX else None

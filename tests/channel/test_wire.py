@@ -88,3 +88,30 @@ def test_runtime_messages_round_trip_and_reject_garbage() -> None:
     for payload in bad:
         with pytest.raises(WireError):
             decode_runtime(payload)
+
+
+def test_peek_start_reads_k0_of_grants_and_telemetry_only() -> None:
+    """The log's simulated-time stamp: k0 of a grant or telemetry block from the first bytes,
+    exactly what a full decode gives; nothing for other messages, truncated or foreign bytes."""
+    from channel.wire import Ack, Events, Grant, Telemetry, decode_runtime, encode_runtime, peek_start
+
+    for m in (
+        Grant(3, 101, 201, (2, 5, 0)),
+        Grant(2**31, 2**52, 2**53 - 1, tuple(range(1024))),
+        Telemetry(1023, 2**40, 7, 8, 2, b"\x00" * 4096, (1.0, 2.0, 3.0), (0.5,) * 40),
+    ):
+        data = encode_runtime(m)
+        assert peek_start(data) == decode_runtime(data).k0  # type: ignore[union-attr]
+    for data in (
+        encode_runtime(Ack(1, 3, 9, 18, 1, 0)),
+        encode_runtime(Events(1, 4, ())),
+        encode_runtime(Grant(3, 101, 201, (2,)))[:12],  # cut before k0
+        msgpack.packb({"v": 2, "k": "clock", "w": 0, "k0": 5}),  # another schema
+        msgpack.packb({"v": True, "k": "tel", "src": 0, "w": 0, "k0": 5}),
+        msgpack.packb({"v": 1, "k": "tel", "src": 0, "w": 0, "k0": -1}),
+        msgpack.packb({"v": 1, "k": "tel", "src": 0, "w": 0, "k0": 1.5}),
+        msgpack.packb([1, "clock", 0, 5]),
+        b"",
+        b"\xc1" * 64,
+    ):
+        assert peek_start(data) is None, data
