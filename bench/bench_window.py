@@ -1,6 +1,7 @@
 """Benchmark: where a lockstep window's wall time goes, against a bare Zenoh barrier (not a test).
 
     .venv/bin/python bench/bench_window.py [--scale 3,10,30] [--duration 60] [--ticks 2000]
+        [--listen all] [--realtime 30]
 
 1. **Bare barriers**, on the transport of a run (the coordinator's session is the router, every
    worker a client on loopback, the same QoS) with no simulation and no authentication, each
@@ -10,9 +11,13 @@
    * *barrier*: one tick out, N acks back;
    * *barrier + exchange*: on each tick every worker also publishes one small message that all the
      others receive, and acks once it holds the N − 1 others' messages of the tick (the pattern of a
-     lockstep window of the ideal channel, where every vehicle broadcasts its path parameter).
+     lockstep window of the ideal channel, where every vehicle broadcasts its path parameter); with
+     ``--listen leader`` every worker still publishes, but only worker 0's message reaches the
+     others, and each acks once it holds it.
 
-2. **shoal**: a distributed run of N AUVs line abreast (NDO), and the same scenario in-process.
+2. **shoal**: a distributed run of N AUVs line abreast (NDO), and the same scenario in-process,
+   with ``channel.listen`` as given (``all``: every vehicle hears every other; ``leader``: only the
+   leader's messages, docs/channels.md §15).
    Each window's phases are read from the run log's receive times (the recorder's clock, so one
    hop later than the senders'): from the grant to the last vehicle's coordination message
    (waiting for the grant and the inputs, and simulating), from there to the last telemetry block,
@@ -56,15 +61,18 @@ from coordinator.recording.runlog import read_log  # noqa: E402
 from coordinator.scenario.spec import Scenario, load  # noqa: E402
 
 
-def worker(locator: str, index: int, n: int, exchange: bool) -> None:
-    """One bare worker: answers every tick with an ack (after the others' messages if ``exchange``)."""
+def worker(locator: str, index: int, n: int, exchange: str) -> None:
+    """One bare worker: answers every tick with an ack, after the messages of the tick it listens to:
+    none (``exchange`` empty), every other worker's (``all``) or worker 0's (``leader``)."""
     import zenoh
 
     work: queue.SimpleQueue[tuple[str, bytes]] = queue.SimpleQueue()
     with zenoh.open(local_config("client", connect=[locator])) as s:
         subs = [s.declare_subscriber("bare/tick", lambda smp: work.put(("t", smp.payload.to_bytes())))]
-        if exchange:
-            subs.append(s.declare_subscriber("bare/x/*", lambda smp: work.put(("x", smp.payload.to_bytes()))))
+        heard = {"all": "bare/x/*", "leader": "bare/x/0" if index else ""}.get(exchange, "")
+        need = {"all": n - 1, "leader": 1 if index else 0}.get(exchange, 0)
+        if heard:
+            subs.append(s.declare_subscriber(heard, lambda smp: work.put(("x", smp.payload.to_bytes()))))
         ack = reliable_publisher(s, f"bare/ack/{index}", bulk=True)
         mine = reliable_publisher(s, f"bare/x/{index}")
         token = s.liveliness().declare_token(f"bare/alive/{index}")
@@ -81,7 +89,7 @@ def worker(locator: str, index: int, n: int, exchange: bool) -> None:
                     mine.put(data[:4] + index.to_bytes(4, "big"))
             elif int.from_bytes(data[4:8], "big") != index:
                 held[w] = held.get(w, 0) + 1
-            if tick >= 0 and (not exchange or held.get(tick, 0) == n - 1):
+            if tick >= 0 and held.get(tick, 0) == need:
                 held.pop(tick, None)
                 ack.put(tick.to_bytes(4, "big"))
                 tick = -1
@@ -90,7 +98,7 @@ def worker(locator: str, index: int, n: int, exchange: bool) -> None:
             sub.undeclare()
 
 
-def bare(n: int, ticks: int, exchange: bool) -> float:
+def bare(n: int, ticks: int, exchange: str) -> float:
     """Median wall time (ms) of one tick of a bare barrier of ``n`` workers."""
     import zenoh
 
@@ -106,9 +114,7 @@ def bare(n: int, ticks: int, exchange: bool) -> float:
             "bare/alive/*", lambda smp: alive.put(str(smp.key_expr)), history=True
         )
         tick = reliable_publisher(s, "bare/tick")
-        cmd = [sys.executable, __file__, "--worker", locator, "--n", str(n)] + (
-            ["--exchange"] if exchange else []
-        )
+        cmd = [sys.executable, __file__, "--worker", locator, "--n", str(n), "--exchange", exchange]
         procs = [subprocess.Popen([*cmd, "--index", str(i)]) for i in range(n)]
         try:
             for _ in range(n):
@@ -179,10 +185,11 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--ticks", type=int, default=2000)
     ap.add_argument("--realtime", default="", help="N,... to run paced at real time (speed 1)")
+    ap.add_argument("--listen", default="all", choices=("all", "leader"), help="channel.listen of the runs")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     ap.add_argument("--index", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--n", type=int, help=argparse.SUPPRESS)
-    ap.add_argument("--exchange", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--exchange", default="", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
         worker(args.worker, args.index, args.n, args.exchange)
@@ -190,16 +197,19 @@ def main() -> None:
     scale = [int(x) for x in args.scale.split(",")]
     base = load(
         ROOT / "coordinator" / "scenarios" / "case2.toml",
-        [f"run.duration={args.duration}", "run.observers=['ndo']"],
+        [f"run.duration={args.duration}", "run.observers=['ndo']", f"channel.listen='{args.listen}'"],
     )
     third = load(
         ROOT / "coordinator" / "scenarios" / "case2.toml",
-        [f"run.duration={args.duration / 3}", "run.observers=['ndo']"],
+        [f"run.duration={args.duration / 3}", "run.observers=['ndo']", f"channel.listen='{args.listen}'"],
     )
     warm = load(
         ROOT / "coordinator" / "scenarios" / "case2.toml", ["run.duration=1", "run.observers=['ndo']"]
     )
-    print(f"# Lockstep windows, N AUVs line abreast (NDO), {args.duration:g} s; {os.cpu_count()} cores")
+    print(
+        f"# Lockstep windows, N AUVs line abreast (NDO), {args.duration:g} s, listen = {args.listen}; "
+        f"{os.cpu_count()} cores"
+    )
     print("| N | bare barrier (ms) | bare barrier + exchange (ms) | in-process per window (ms) "
           "| shoal window (ms) | grant to s | s to telemetry | telemetry to ack | ack to next grant "
           "| windows/s | CPU per window, all processes (ms) |")  # fmt: skip
@@ -208,8 +218,8 @@ def main() -> None:
         for n in scale:
             sc = line_abreast(base, n)
             nw = len(lockstep_windows(sc))
-            b0 = bare(n, args.ticks, exchange=False)
-            b1 = bare(n, args.ticks, exchange=True)
+            b0 = bare(n, args.ticks, exchange="")
+            b1 = bare(n, args.ticks, exchange=args.listen)
             run_formation(line_abreast(warm, n), "ndo")  # the kernels loaded
             t0 = time.perf_counter()
             run_formation(sc, "ndo")
