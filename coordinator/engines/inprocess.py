@@ -7,15 +7,15 @@ only the transport differs from the distributed engine. On the in-memory bus a g
 by every vehicle before its ``publish`` returns, in vehicle order, which is one of the orders the
 distributed engine may see; no message sent inside a window is delivered inside it, so the
 order does not matter (docs/design.md §5). The run log goes to ``log_path`` when one is given,
-else it stays in memory; the result is read back from it like a distributed run's.
+else to a scratch file deleted once read; the result is read back from it like a distributed run's.
 """
 
 from __future__ import annotations
 
 import json
 import sys
+import tempfile
 import time
-from io import BytesIO
 from pathlib import Path
 from typing import IO
 
@@ -32,7 +32,7 @@ from coordinator.recording.live import open_live
 from coordinator.recording.recorder import Recorder
 from coordinator.recording.resume import Resume, copy_prefix, run_identity
 from coordinator.recording.run_record import RunRecord, completed_status, record_path
-from coordinator.recording.runlog import LogWriter, parse_log, read_log
+from coordinator.recording.runlog import LogWriter, read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import initial_state, make_agent_config, vehicle_setups
 from vehicle import compiled
@@ -116,23 +116,45 @@ def run_formation(
     resume: Resume | None = None,
 ) -> FormationResult:
     """Run every vehicle of ``sc`` in this process; the run log goes to ``log_path`` (which must not
-    exist; ``run.json`` beside it, ``coordinator.recording.run_record``) or stays in memory.
+    exist; ``run.json`` beside it, ``coordinator.recording.run_record``) or, without one, to a
+    scratch file deleted once it is read back: the read-back reads a log on demand and maps the
+    trajectories, so memory does not grow with the run's length either way.
     ``policy``: supervision (default: the scenario's loss policy); ``live``: serve the run to Foxglove
     on this port of 127.0.0.1 (``coordinator.recording.live``); ``checkpoint_every``: simulated s
     between the vehicles' checkpoints; ``resume``: continue that interrupted run."""
+    if log_path is not None:
+        return _run_logged(sc, observer, progress, log_path, True, policy, live, checkpoint_every, resume)
+    with tempfile.TemporaryDirectory(prefix="shoal-run-") as scratch:
+        path = Path(scratch) / "run.mcap"
+        return _run_logged(sc, observer, progress, path, False, policy, live, checkpoint_every, resume)
+
+
+def _run_logged(
+    sc: Scenario,
+    observer: str,
+    progress: Progress | None,
+    path: Path,
+    keep: bool,
+    policy: Supervision | None,
+    live: int | None,
+    checkpoint_every: float,
+    resume: Resume | None,
+) -> FormationResult:
+    """``run_formation`` with its log at ``path``; ``keep``: a run's own log (with ``run.json``, and
+    fsynced), not a scratch one."""
     key = auth.new_key()
     run_id, header = run_identity(sc, observer, "inprocess", resume)
     point = None if resume is None else resume.point
-    stream: IO[bytes] = BytesIO() if log_path is None else open(log_path, "xb")  # noqa: SIM115 — closed below
+    stream: IO[bytes] = open(path, "xb")  # noqa: SIM115 — closed below
     started = {"run_id": run_id, "engine": "inprocess", "start": time.time()}
     if resume is not None:
         started["resumed"] = header["resumed"]
-    record = None if log_path is None else RunRecord(record_path(log_path), started)
+    record = RunRecord(record_path(path), started) if keep else None
     bus = MemoryTransport()
     status = "failed"
     view = None
     try:
-        writer = LogWriter(stream, header, json.dumps(header, indent=2).encode(), run_id)
+        writer = LogWriter(stream, header, json.dumps(header, indent=2).encode(), run_id, durable=keep)
         if resume is not None and point is not None:
             copy_prefix(read_log(resume.source), writer, point)
         recorder = Recorder(writer, run_id, key)
@@ -166,7 +188,6 @@ def run_formation(
             if status != "ok":
                 plane.abort("coordinator stopping")
             recorder.finish("stop" if status == "ok" else "abort", recorder.stop[1] if recorder.stop else "")
-        data = stream.getvalue() if isinstance(stream, BytesIO) else b""
     finally:
         if view is not None:
             view.close()
@@ -178,8 +199,7 @@ def run_formation(
                 record.data.update({"lost": [x.as_dict() for x in outcome.lost], "wall_s": outcome.wall_s,
                                     "rejected": plane.verifier.counts()})  # fmt: skip
             record.write()
-    log = read_log(log_path) if log_path is not None else parse_log(data, Path("<in-memory run log>"))
-    result = read_back(sc, observer, log, outcome, plane.verifier.counts())
+    result = read_back(sc, observer, read_log(path), outcome, plane.verifier.counts())
     if record is not None:
         record.data.update({"status": completed_status(len(result.lost), len(result.errors)),
                             "errors": list(result.errors)})  # fmt: skip

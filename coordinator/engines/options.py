@@ -109,8 +109,8 @@ def run_engine(
 ) -> FormationResult:
     """Run ``sc`` with ``observer`` on the engine of ``opts``. With a ``run_dir`` the run log is
     ``RUN_DIR/<log_name>.mcap`` (the distributed engine needs one, and writes its processes' logs
-    and ``run.json`` there too); without, an in-process run keeps its log in memory. ``resume``:
-    continue the interrupted run it names (``coordinator.recording.resume``)."""
+    and ``run.json`` there too); without, an in-process run writes a scratch log, deleted once read
+    back. ``resume``: continue the interrupted run it names (``coordinator.recording.resume``)."""
     from coordinator.engines.lockstep import Supervision
 
     policy = Supervision(sc.run.on_vehicle_loss, opts.hang_timeout)

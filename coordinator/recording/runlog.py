@@ -101,6 +101,8 @@ class LogWriter:
 
     ``stream`` is a binary file opened for writing; the writer never closes it. The header and
     its attachments are written and flushed at construction, so a log that exists has a header.
+    ``durable``: fsync where ``flush`` is asked to (a scratch log that is read back and deleted
+    within the same process need not be).
     """
 
     def __init__(
@@ -109,8 +111,10 @@ class LogWriter:
         header: Mapping[str, Any],
         header_json: bytes | None = None,
         run_id: str | None = None,
+        durable: bool = True,
     ) -> None:
         self._stream = stream
+        self._durable = durable
         self.run_id = str(run_id if run_id is not None else header["run_id"])
         self._root = keys.root(self.run_id) + "/"
         rate = header.get("rate")
@@ -204,7 +208,7 @@ class LogWriter:
     def flush(self, sync: bool = False) -> None:
         """Hand everything written so far to the OS (enough for kill -9); ``sync`` also fsyncs."""
         self._stream.flush()
-        if sync:
+        if sync and self._durable:
             with contextlib.suppress(AttributeError, OSError, ValueError):  # BytesIO, pipe: nothing to sync
                 os.fsync(self._stream.fileno())
         self.dirty = False
@@ -297,26 +301,21 @@ class _Refs:
 
 
 class _Source:
-    """Random reads from a run log: an open file (``os.pread``; it stays readable if the file is
-    renamed or removed) or bytes in memory. ``size``: its length in bytes when it was opened."""
+    """Random reads from a run log's open file (``os.pread``; it stays readable if the file is
+    renamed or removed). ``size``: its length in bytes when it was opened."""
 
-    def __init__(self, path: Path, data: bytes | None = None) -> None:
-        self._data = data
-        self._fd = -1
-        if data is None:
-            try:
-                self._fd = os.open(path, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
-            except FileNotFoundError:
-                raise ValueError(f"{path}: no run log there") from None
-            except OSError as exc:
-                raise ValueError(f"{path}: cannot read the run log: {exc}") from None
-            weakref.finalize(self, os.close, self._fd)
-        self.size = len(data) if data is not None else os.fstat(self._fd).st_size
+    def __init__(self, path: Path) -> None:
+        try:
+            self._fd = os.open(path, os.O_RDONLY | getattr(os, "O_CLOEXEC", 0))
+        except FileNotFoundError:
+            raise ValueError(f"{path}: no run log there") from None
+        except OSError as exc:
+            raise ValueError(f"{path}: cannot read the run log: {exc}") from None
+        weakref.finalize(self, os.close, self._fd)
+        self.size = os.fstat(self._fd).st_size
 
     def read(self, offset: int, n: int) -> bytes:
         """``n`` bytes at ``offset`` (fewer at the end of the source)."""
-        if self._data is not None:
-            return self._data[offset : offset + n]
         return os.pread(self._fd, n, offset)
 
 
@@ -655,11 +654,6 @@ def read_log(path: str | os.PathLike[str]) -> RunLog:
     once in blocks and indexed; the ``RunLog`` keeps it open and reads payloads from it on demand."""
     p = Path(path)
     return _index_log(_Source(p), p)
-
-
-def parse_log(data: bytes, p: Path) -> RunLog:
-    """``read_log`` of a run log held in memory; ``p`` names it in errors and in ``RunLog.path``."""
-    return _index_log(_Source(p, data), p)
 
 
 Data = Callable[[], bytes]  # reads a payload while the index is built

@@ -45,7 +45,7 @@ class RunSize:
         runs = f"{self.runs} run(s) of " if self.runs > 1 else ""
         log, view, memory = _bytes(self.log_bytes), _bytes(self.view_bytes), _bytes(self.memory_bytes)
         logs = f"a run log of about {log} (and {view} of view.mcap)" if self.view_bytes else (
-            f"run logs of about {log} each" if self.log_bytes else "run logs held in memory"
+            f"run logs of about {log} each" if self.log_bytes else "no run logs kept"
         )  # fmt: skip
         return (f"{runs}{self.vehicles} vehicle(s) × {self.steps:.3g} steps, {self.samples:.3g} recorded "
                 f"samples per vehicle, {logs}, about {memory} of memory, and about "
@@ -85,15 +85,16 @@ def estimate(sc: Scenario, engine: str, runs: int = 1) -> RunSize:
 
 def sweep_size(scenarios: Sequence[Scenario], engine: str, jobs: int) -> RunSize:
     """The size of a sweep of ``scenarios`` run ``jobs`` at a time on ``engine``: the largest run's
-    counts, its memory times ``jobs`` (an in-process run also holds its log in memory), the logs
-    the distributed engine writes to disk (``runs × log_bytes`` is their sum; in-process ones stay
-    in memory), no view.mcap, and the wall time of every run shared among the jobs."""
+    counts, its memory times ``jobs``, the logs the distributed engine writes to disk
+    (``runs × log_bytes`` is their sum; an in-process run's log is a scratch file in the temporary
+    directory, deleted once read back), no view.mcap, and the wall time of every run shared among
+    the jobs."""
     sizes = [estimate(sc, engine) for sc in scenarios]
-    in_memory = engine == "inprocess"
-    per_job = max(s.memory_bytes + (s.log_bytes if in_memory else 0.0) for s in sizes)
+    scratch = engine == "inprocess"
+    per_job = max(s.memory_bytes for s in sizes)
     return RunSize(
         len(sizes), max(s.vehicles for s in sizes), max(s.steps for s in sizes),
-        max(s.samples for s in sizes), 0.0 if in_memory else sum(s.log_bytes for s in sizes) / len(sizes),
+        max(s.samples for s in sizes), 0.0 if scratch else sum(s.log_bytes for s in sizes) / len(sizes),
         0.0, jobs * per_job, sum(s.seconds for s in sizes) / jobs,
     )  # fmt: skip
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import tomllib
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -143,3 +144,42 @@ def test_cli_rejects_a_bad_variant_before_running(tmp_path: Path) -> None:
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "--compare 'C-sigmoid'" in res.stderr
     assert not out.exists()
+
+
+def test_a_run_without_a_log_path_keeps_its_log_on_disk_and_leaves_nothing(
+    scenarios_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A sweep's in-process run writes its log to a scratch file that the read-back reads on
+    demand, so its traced memory grows with the run by well under the log's own growth (an
+    in-memory log grows it by about twice that: the buffer and its copy), and the file is gone
+    afterwards, whether the run succeeded or failed."""
+    import tempfile
+    import tracemalloc
+
+    from coordinator.engines.results import RunFailed
+
+    def case2(duration: float, *extra: str) -> Any:
+        return load(
+            scenarios_dir / "case2.toml", [f"run.duration={duration}", "run.observers=['ndo']", *extra]
+        )
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    run_formation(case2(1), "ndo")  # kernels and imports loaded
+    logged, peak = {}, {}
+    for d in (10, 40):
+        run_formation(case2(d), "ndo", log_path=tmp_path / f"run{d}.mcap")
+        logged[d] = (tmp_path / f"run{d}.mcap").stat().st_size
+        tracemalloc.start()
+        try:
+            run_formation(case2(d), "ndo")
+            peak[d] = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+    assert peak[40] - peak[10] < 0.75 * (logged[40] - logged[10]), (peak, logged)
+    with pytest.raises(RunFailed):
+        diverge = "vehicles.2.initial_velocity=[1000.0, 0.0, 0.0, 0.0, 0.0]"
+        run_formation(
+            load(scenarios_dir / "case2.toml", ["run.duration=2", diverge, "run.on_vehicle_loss='abort'"])
+        )
+    kept = {f"run{d}{ext}" for d in (10, 40) for ext in (".mcap", ".run.json")}
+    assert {p.name for p in tmp_path.iterdir()} == kept  # no scratch directory left behind

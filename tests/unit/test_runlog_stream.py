@@ -235,15 +235,6 @@ def test_reading_takes_memory_that_does_not_grow_with_the_log(tmp_path: Path) ->
     assert index_b < 4 * runlog._BLOCK + 0.03 * big.stat().st_size  # a few blocks and the index
 
 
-def test_an_in_memory_log_reads_the_same(tmp_path: Path) -> None:
-    path = tmp_path / "run.mcap"
-    write_log(path, 6)
-    log = runlog.parse_log(path.read_bytes(), Path("<in memory>"))
-    check_against(log, reference(path))
-    with pytest.raises(ValueError, match="bad magic"):
-        runlog.parse_log(b"nope" * 4, Path("<in memory>"))
-
-
 def test_file_backed_columns_hold_the_same_values_and_leave_no_file(tmp_path: Path) -> None:
     path = tmp_path / "run.mcap"
     write_log(path, 6)

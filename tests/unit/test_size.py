@@ -69,8 +69,8 @@ def test_a_sweep_beyond_the_machine_is_refused_before_anything_is_written(
     short, long = (load(resolve_scenario_path("case2"), [f"run.duration={d}"]) for d in (10, 300))
     size = sweep_size([short, long, short], "inprocess", jobs=2)
     one = estimate(long, "inprocess")
-    assert (size.runs, size.steps, size.log_bytes) == (3, 300_000, 0.0)  # in-process logs stay in memory
-    assert size.memory_bytes == pytest.approx(2 * (one.memory_bytes + one.log_bytes))
+    assert (size.runs, size.steps, size.log_bytes) == (3, 300_000, 0.0)  # in-process logs: scratch files
+    assert size.memory_bytes == pytest.approx(2 * one.memory_bytes)
     assert size.seconds == pytest.approx((2 * estimate(short, "inprocess").seconds + one.seconds) / 2)
     dist = sweep_size([short, long], "distributed", jobs=1)
     assert 2 * dist.log_bytes == pytest.approx(estimate(short, "distributed").log_bytes + one.log_bytes)
