@@ -134,6 +134,12 @@ class ChannelSpec:
         pairs = [(o.src, o.dst) for o in self.per_link]
         if len(set(pairs)) != len(pairs):
             raise ValueError(f"ChannelSpec.per_link: one entry per directed link, got {pairs}")
+        unheard = [(a, b) for a, b in pairs if self.listen == "leader" and a != 0]
+        if unheard:
+            raise ValueError(
+                f"ChannelSpec.per_link: with listen = 'leader' only the links from the leader "
+                f"(vehicle 0) are modelled, so the entries for {unheard} would change nothing"
+            )
         if self.model == "acoustic":
             candidates: list[tuple[int | None, int | None]] = [(None, None), *pairs]
             for a, b in candidates:

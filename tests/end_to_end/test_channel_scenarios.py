@@ -106,10 +106,15 @@ def test_listening_to_the_leader_alone_changes_nothing_the_controllers_use(scena
             "channel.medium.access='aloha'",  # with listen = 'leader' below
             "channel.listen: on a shared medium every vehicle hears every transmission",
         ),
+        (
+            "channel.per_link=[{src=1, dst=2, latency_s=1.0}]",  # with listen = 'leader' below
+            "channel.per_link: with listen = 'leader' only the links from the leader",
+        ),
     ],
 )
 def test_bad_channel_specifications_are_refused(scenarios_dir: Path, override: str, message: str) -> None:
-    extra = ["channel.listen='leader'"] if override.startswith("channel.medium") else []
+    leader_only = "listen = 'leader'" in message or "shared medium" in message  # refused with it only
+    extra = ["channel.listen='leader'"] if leader_only else []
     with pytest.raises(ScenarioError) as info:
         load(scenarios_dir / "case2_short_range.toml", [override, *extra])
     assert message in str(info.value) and "channel" in str(info.value)
