@@ -26,18 +26,18 @@ Public API
 * Checks and references for tests: :func:`kernel_relative_error`, :func:`gl_full_memory`
   (Grünwald–Letnikov, §5), :func:`trapezoid_full_memory` (full-memory product trapezoid, §4.1).
 
-This module imports only numpy and scipy (no zenoh, no msgpack: docs/design.md §2).
+This module imports only numpy and scipy (no zenoh, no msgpack: docs/design.md §2), and scipy only
+when a kernel is built (``_special``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.special import gamma as gamma_fn
-from scipy.special import gammainccinv, gammaln, loggamma
 
 from vehicle import compiled
 
@@ -72,6 +72,15 @@ _HU_MAX = 5.0
 # --------------------------------------------------------------------------------------------
 # Argument checks
 # --------------------------------------------------------------------------------------------
+
+
+def _special() -> Any:
+    """``scipy.special``, imported only when a kernel is built or a reference computed: its import
+    (0.2 s, numpy.f2py included, through scipy's array-API layer) is spared every vehicle process,
+    whose observer arrives built in its setup."""
+    import scipy.special
+
+    return scipy.special
 
 
 def _check_args(m: float, dt: float, horizon: float, eps: float) -> None:
@@ -157,11 +166,13 @@ def _solve_h_u(gamma: float, eps: float) -> float:
     float
         h_u (dimensionless step in u = ln s).
     """
+    sp = _special()
     target = math.log(eps / 3.0)
-    lg0 = float(gammaln(gamma))
+    lg0 = float(sp.gammaln(gamma))
 
     def g(h: float) -> float:
-        return math.log(2.0) + float(np.real(loggamma(complex(gamma, 2.0 * math.pi / h)))) - lg0 - target
+        lg = float(np.real(sp.loggamma(complex(gamma, 2.0 * math.pi / h))))
+        return math.log(2.0) + lg - lg0 - target
 
     g_lo, g_hi = g(_HU_MIN), g(_HU_MAX)
     if g_hi <= 0.0:
@@ -303,8 +314,9 @@ class SOEKernel:
         gam = 1.0 + m  # γ = 1 − ν
         h = dt
         h_u = _solve_h_u(gam, eps)
-        u_hi = math.log(float(gammainccinv(gam, eps / 3.0)) / dt)
-        lg = float(gammaln(gam))
+        sp = _special()
+        u_hi = math.log(float(sp.gammainccinv(gam, eps / 3.0)) / dt)
+        lg = float(sp.gammaln(gam))
         u_lo = (math.log(eps / 3.0) + lg + math.log1p(gam) - (1.0 + gam) * math.log(horizon)) / (1.0 + gam)
         n_nodes = max(1, math.ceil((u_hi - u_lo) / h_u))
         u = u_lo + h_u * (np.arange(n_nodes, dtype=np.float64) + 0.5)
@@ -320,8 +332,8 @@ class SOEKernel:
         A1 = h * _f1(y)
         c2 = E * A1  # weight of x_{n-2} in the history update
         c1 = E * (A0 - A1)  # weight of x_{n-1}
-        wf = w / float(gamma_fn(nu))  # weights of the kernel τ^{ν−1}/Γ(ν)
-        local_new = h**nu / float(gamma_fn(nu + 2.0))
+        wf = w / float(sp.gamma(nu))  # weights of the kernel τ^{ν−1}/Γ(ν)
+        local_new = h**nu / float(sp.gamma(nu + 2.0))
         local_prev = nu * local_new
 
         return cls(
@@ -342,8 +354,8 @@ class SOEKernel:
             wf=_readonly(wf),
             local_prev=local_prev,
             local_new=local_new,
-            tau_coef=h**nu / float(gamma_fn(nu + 1.0)),
-            sigma_coef=h ** (-(1.0 - nu)) / float(gamma_fn(nu)),
+            tau_coef=h**nu / float(sp.gamma(nu + 1.0)),
+            sigma_coef=h ** (-(1.0 - nu)) / float(sp.gamma(nu)),
         )
 
     # -- scalar start-value corrections (docs/fractional.md §4.2) ----------------------------------
@@ -795,5 +807,5 @@ def trapezoid_full_memory(x: npt.ArrayLike, nu: float, dt: float) -> FloatArray:
     y = np.zeros_like(xs)
     if n > 1:
         y[1:] = a0[1:, None] * xs[0] + conv[1:] - c[1:, None] * xs[0]
-    y *= dt**nu / float(gamma_fn(nu + 2.0))
+    y *= dt**nu / float(_special().gamma(nu + 2.0))
     return y[:, 0] if flat else y

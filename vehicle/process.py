@@ -118,6 +118,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"shoal vehicle: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    warm_up()  # compile the kernels (or load them from the disk cache) before joining: window 0 runs at speed
+    warm_up((setup.member, setup.x0))  # the kernels from the disk cache before joining: window 0 at speed
     user, password = os.environ.get("SHOAL_ZENOH_USER"), os.environ.get("SHOAL_ZENOH_PASSWORD")
     return serve(setup, args.run_id, args.connect, key, user, password)

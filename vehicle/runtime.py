@@ -334,12 +334,15 @@ class VehicleSetup:
         return rt
 
 
-def warm_up() -> float:
+def warm_up(own: tuple[MemberConfig, State] | None = None) -> float:
     """Compile the kernels a run calls (or load them from the disk cache); returns the seconds taken.
 
     One two-step window of a FOSMO vehicle on a helix compiles the whole loop: the three observers
     share its types, so it serves every scenario. Then the path and disturbance kernels that
     Python code calls directly (the scenario checks, the path plan, a member's initial state).
+    ``own``: a vehicle's own configuration and initial state, to take that window with instead (a
+    vehicle process: its observer arrives built in its setup, so nothing here builds an SOE kernel,
+    which would import scipy).
     """
     import time
 
@@ -354,12 +357,15 @@ def warm_up() -> float:
     t0 = time.perf_counter()
     rate = 1000
     dist = Disturbance([DisturbancePhase(0.0, tau_u="sin(t)")])
-    agent = AgentConfig(
-        rate, VehicleParams(), (0.0, 0.0, 0.0), dist, GuidanceGains(), IsmcGains(),
-        Fosmo(FosmoGains(), 1.0 / rate, 1.0),
-    )  # fmt: skip
-    cfg = MemberConfig(1, agent, PathPlan(Helix()), ((0.0, -1.0, 0.0),), 2.0, FormationGains(), 1)
-    x0 = (45.0, 0.0, 0.0, 0.0, 1.6, 1.0, 0.0, 0.0, 0.0, 0.0)
+    if own is None:
+        agent = AgentConfig(
+            rate, VehicleParams(), (0.0, 0.0, 0.0), dist, GuidanceGains(), IsmcGains(),
+            Fosmo(FosmoGains(), 1.0 / rate, 1.0),
+        )  # fmt: skip
+        cfg = MemberConfig(1, agent, PathPlan(Helix()), ((0.0, -1.0, 0.0),), 2.0, FormationGains(), 1)
+        x0: State = (45.0, 0.0, 0.0, 0.0, 1.6, 1.0, 0.0, 0.0, 0.0, 0.0)
+    else:
+        cfg, x0 = own
     z, frac, rec = member_init(cfg, x0), frac_init(cfg), SampleBuffer(2, 1)
     arrivals = np.array([[1.0, 0.0, 0.1]])
     opp = np.arange(2, dtype=np.int64)

@@ -24,6 +24,31 @@ def test_numerics_do_not_import_transport() -> None:
     assert out.stdout.strip() == "[]"
 
 
+def test_a_vehicle_process_never_imports_scipy_special(tmp_path: Path) -> None:
+    """What a vehicle process does before its first window (import its shell, read its setup, load
+    the kernels with its own configuration, build its runtime) leaves out ``scipy.special``: the
+    observer arrives built, and that import alone costs each vehicle process 0.2 s of start-up."""
+    import pickle
+
+    from coordinator.scenario.spec import load
+    from coordinator.scenario.vehicles import vehicle_setups
+
+    setup = tmp_path / "f1.setup"
+    sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", ["run.duration=1"])
+    setup.write_bytes(pickle.dumps(vehicle_setups(sc, "fosmo")[1]))
+    code = (
+        "import pickle, sys, vehicle.process\n"
+        "from vehicle.runtime import warm_up\n"
+        f"s = pickle.loads(open({str(setup)!r}, 'rb').read())\n"
+        "warm_up((s.member, s.x0)); s.runtime()\n"
+        "print(sorted(m for m in sys.modules if m.startswith('scipy.special')))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT, timeout=300
+    )
+    assert out.stdout.strip() == "[]", out.stdout[:200]
+
+
 def _top_level_imports(f: Path) -> set[str]:
     tops = set()
     for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
