@@ -22,7 +22,10 @@ from coordinator.scenario.spec import Scenario
 FIELDS = 39  # recorded fields per sample (vehicle.runtime.FORMATION_FIELDS)
 BYTES_PER_SAMPLE = 8 * FIELDS * 1.1  # telemetry rows plus their share of message framing
 VIEW_BYTES_PER_SAMPLE = 900  # one JSON line per sample in view.mcap, before compression (~2× smaller)
-READ_BACK_FACTOR = 3.0  # the log read whole, its entries, and the trajectories decoded from it
+# peak resident memory of the coordinator reading a run back, per byte of its log, mapped pages
+# included: 617 MiB for the 442 MB log of 60 simulated minutes (BENCHMARKS.md §13); the streaming
+# reader keeps an index and maps the trajectories (3.0 when the log was read whole)
+READ_BACK_FACTOR = 1.5
 STEP_S = {"inprocess": 7.5e-6, "distributed": 12.0e-6}  # wall s per vehicle-step, Case 2 (BENCHMARKS.md)
 MAX_HOURS = 24.0
 MEMORY_SHARE = 0.5  # of the physical memory

@@ -30,10 +30,10 @@ def test_a_run_beyond_the_machine_is_refused_with_the_numbers(tmp_path: Path) ->
     size = estimate(sc, "inprocess")
     check(sc, size, tmp_path, memory=1e12, disk=1e12)  # fits
     with pytest.raises(ScenarioError) as info:
-        check(sc, size, tmp_path, memory=100e6, disk=1e12)
+        check(sc, size, tmp_path, memory=60e6, disk=1e12)
     msg = str(info.value)
     assert msg.startswith("case2: this run is too large for this machine: 3 vehicle(s) × 3e+05 steps")
-    assert "more than half of this machine's 100 MB of memory" in msg and "--allow-large" in msg
+    assert "more than half of this machine's 60 MB of memory" in msg and "--allow-large" in msg
     with pytest.raises(ScenarioError, match="more than the 10 MB free on disk"):
         check(sc, size, tmp_path, memory=1e12, disk=10e6)
     long = load(resolve_scenario_path("case2"), ["run.duration=1e7"])  # 62 h in-process
