@@ -2,12 +2,13 @@
 
     .venv/bin/python bench/bench_startup.py [--repeat 5] [--scenario coordinator/scenarios/case2.toml]
 
-Times, in a fresh interpreter each time, what a vehicle process does before its first window
-and the window itself: importing the engine and the process shell (numpy, scipy, zenoh, and numba
-when compiled), loading and checking the scenario, building follower 1's runtime (its SOE kernel
-included), loading the compiled kernels (``warm_up``), and one window of one step. Prints a
-Markdown table of the best and the median of ``--repeat`` runs, wall and CPU (user + sys) seconds,
-and the peak resident memory, for the compiled kernels (warm cache) and for ``SHOAL_JIT=0``.
+Times, in a fresh interpreter each time, what ``python -m vehicle`` does before its first window
+and the window itself: importing the process shell (numpy, zenoh, msgpack, and numba when
+compiled), reading follower 1's setup (pickled by this script as ``shoal run`` does, its SOE kernel
+built), loading the compiled kernels with its own configuration (``warm_up``), building its runtime
+and one window of one step. Prints a Markdown table of the best and the median of ``--repeat``
+runs, wall and CPU (user + sys) seconds, and the peak resident memory, for the compiled kernels
+(warm cache) and for ``SHOAL_JIT=0``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,13 +27,12 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = """
 import json, resource, sys, time
 t0 = time.perf_counter()
-from coordinator.scenario.vehicles import vehicle_setups
-from coordinator.scenario.spec import load
 import vehicle.process  # the process shell: zenoh
 from vehicle.runtime import warm_up
-sc = load(sys.argv[1], [])
-rt = vehicle_setups(sc, "fosmo")[1].runtime()
-warm_up()
+with open(sys.argv[1], "rb") as f:
+    setup = vehicle.process.read_setup(f, sys.argv[1])
+warm_up((setup.member, setup.x0))
+rt = setup.runtime()
 rt.run(0, 1, lambda m, p: None)
 u = resource.getrusage(resource.RUSAGE_SELF)
 print(json.dumps({"wall": time.perf_counter() - t0, "cpu": u.ru_utime + u.ru_stime,
@@ -39,12 +40,22 @@ print(json.dumps({"wall": time.perf_counter() - t0, "cpu": u.ru_utime + u.ru_sti
 """
 
 
-def measure(scenario: Path, jit: str, repeat: int) -> list[dict[str, float]]:
+SETUP = """
+import pickle, sys
+from coordinator.scenario.spec import load
+from coordinator.scenario.vehicles import vehicle_setups
+setup = vehicle_setups(load(sys.argv[1]), "fosmo")[1]
+with open(sys.argv[2], "wb") as f:
+    pickle.dump(setup, f, protocol=pickle.HIGHEST_PROTOCOL)
+"""
+
+
+def measure(setup: Path, jit: str, repeat: int) -> list[dict[str, float]]:
     env = {**os.environ, "SHOAL_JIT": jit}
     out = []
     for _ in range(repeat):
         p = subprocess.run(
-            [sys.executable, "-c", CHILD, str(scenario)], env=env, capture_output=True, text=True, timeout=600
+            [sys.executable, "-c", CHILD, str(setup)], env=env, capture_output=True, text=True, timeout=600
         )
         if p.returncode != 0:
             raise SystemExit(f"bench_startup: the child failed: {p.stderr.strip().splitlines()[-1:]}")
@@ -62,8 +73,17 @@ def main() -> None:
           f"follower 1, FOSMO; best / median of {args.repeat}")  # fmt: skip
     print("| kernels | wall (s) | CPU (s) | peak RSS (MiB) |")
     print("|---|---|---|---|")
+    with tempfile.TemporaryDirectory() as tmp:
+        setup = Path(tmp) / "f1.setup"
+        # written by another interpreter: a child's peak RSS would include this one's (Linux keeps
+        # the larger of the two across fork and exec)
+        subprocess.run([sys.executable, "-c", SETUP, str(args.scenario), str(setup)], check=True, timeout=600)
+        table(setup, args.repeat)
+
+
+def table(setup: Path, repeat: int) -> None:
     for name, jit in (("compiled (warm cache)", "1"), ("interpreted (SHOAL_JIT=0)", "0")):
-        rows = measure(args.scenario, jit, args.repeat)
+        rows = measure(setup, jit, repeat)
         w, c = [r["wall"] for r in rows], [r["cpu"] for r in rows]
         rss = max(r["rss"] for r in rows)
         wall = f"{min(w):.2f} / {statistics.median(w):.2f}"
