@@ -1,12 +1,12 @@
 """One vehicle serving the lockstep clock over a transport: the same code in a vehicle process and
 in the in-process engine (docs/design.md §3–§5).
 
-The service subscribes to the clock, the control key, the coordinator's liveliness and every
-vehicle's path parameter, then declares its own liveliness token (which means "ready"), and
-serves grants:
+The service subscribes to the clock, the control key, the coordinator's liveliness and the path
+parameters of the vehicles it hears (every other's, or with ``channel.listen = "leader"`` the
+leader's alone), then declares its own liveliness token (which means "ready"), and serves grants:
 
 * a grant (w, k0, k1, frontier) is simulated once the inbox holds ``frontier[j]`` messages of
-  every other sender j (docs/design.md §5), so no result depends on the transport's timing;
+  every other sender j it hears (docs/design.md §5), so no result depends on the transport's timing;
 * the window's coordination messages go out on ``auv/<i>/s``; then its recorded rows on
   ``auv/<i>/telemetry``, its channel decisions on ``auv/<i>/events`` and an ack on ``auv/<i>/ack``
   (all three bulk: the ack never overtakes its telemetry); a repeated grant is answered with the
