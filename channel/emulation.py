@@ -199,15 +199,15 @@ class ChannelSpec:
         medium (a reception's fate then depends on transmissions up to its arrival, ``channel.medium``)."""
         return 1 if self.medium.shared else self.min_delay_steps(rate)
 
-    def heard(self, dst: int, n: int) -> tuple[int, ...]:
-        """The senders whose coordination messages vehicle ``dst`` of ``n`` receives at all: every
+    def heard(self, dst: int) -> tuple[int, ...] | None:
+        """The senders whose coordination messages vehicle ``dst`` receives at all: None for every
         other vehicle, or with ``listen = "leader"`` only the leader (vehicle 0), the one parameter
         the followers' speed law uses (docs/math.md §7.2), so that the leader receives nothing.
         The links left out are not modelled: no decision, no event, no random draw (each link
         has its own stream, so the links kept are realised exactly as with ``"all"``)."""
         if self.listen == "leader":
             return () if dst == 0 else (0,)
-        return tuple(j for j in range(n) if j != dst)
+        return None
 
     def hears(self, src: int, dst: int) -> bool:
         return not self.topology or (src, dst) in self.topology

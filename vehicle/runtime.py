@@ -317,7 +317,7 @@ class VehicleSetup:
     def heard(self) -> tuple[int, ...] | None:
         """The senders whose coordination messages this vehicle receives (``ChannelSpec.heard``);
         None when it hears every other vehicle."""
-        return None if self.channel.listen == "all" else self.channel.heard(self.index, len(self.prior))
+        return self.channel.heard(self.index)
 
     def runtime(self, keep: str = "window") -> VehicleRuntime:
         """A fresh runtime, or with ``resume`` one restored from that checkpoint; ``keep``: the rows
