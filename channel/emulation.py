@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
 from channel import links
+from channel.events import ChannelEvent, Outcome
 from channel.medium import COLLISION, Medium, MediumSpec, airtime_steps
 from channel.wire import PathParam, WireError, decode, decode_position, encode
 
@@ -227,22 +228,7 @@ class ChannelStats:
     half_duplex: int = 0  # lost on a shared medium while this vehicle transmitted
 
 
-DELIVERED, SUPERSEDED, DROP_RANGE, DROP_LOSS, DROP_OUTAGE, DROP_TOPOLOGY = range(6)  # event outcome codes
-DROP_COLLISION, DROP_HALF_DUPLEX = 6, 7  # a shared medium (channel.medium)
-WAITED = 8  # the sender's own event: a due message waited this long for its transmit opportunity
-DROPPED = (DROP_RANGE, DROP_LOSS, DROP_OUTAGE, DROP_TOPOLOGY, DROP_COLLISION, DROP_HALF_DUPLEX)
-DROP_CODES = {"range": DROP_RANGE, "loss": DROP_LOSS, "outage": DROP_OUTAGE}
-
-
-class ChannelEvent(NamedTuple):
-    """One decision of the channel layer about one message (docs/design.md §6: logged for the recorder)."""
-
-    src: int
-    seq: int
-    t_sent: float  # s
-    step: int  # control step at which it was decided (delivered, superseded, or dropped)
-    outcome: int  # DELIVERED, SUPERSEDED or one of the DROP_ codes
-    delay: float  # s, the channel delay the model gave it (also for a dropped message)
+DROP_CODES = {"range": Outcome.RANGE, "loss": Outcome.LOSS, "outage": Outcome.OUTAGE}  # by links' reason
 
 
 class _Known(NamedTuple):
@@ -380,7 +366,7 @@ class Inbox:
             heard = self.spec.hears(r.src, self.dst)  # checked after the draws: streams stay aligned
             if not heard or not d.delivered:
                 self.stats.dropped += 1
-                code = DROP_CODES[d.reason] if heard else DROP_TOPOLOGY
+                code = DROP_CODES[d.reason] if heard else Outcome.TOPOLOGY
                 self._events.append(ChannelEvent(r.src, r.seq, r.msg.t, k0, code, d.delay_s))
             else:
                 heapq.heappush(
@@ -411,17 +397,17 @@ class Inbox:
                     self.stats.collided += 1
                 else:
                     self.stats.half_duplex += 1
-                code = DROP_COLLISION if lost == COLLISION else DROP_HALF_DUPLEX
+                code = Outcome.COLLISION if lost == COLLISION else Outcome.HALF_DUPLEX
                 self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, code, p.delay))
                 continue
             old = self.latest.get(p.src)
             if old is not None and old.seq >= p.seq:
                 self.stats.superseded += 1
-                self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, SUPERSEDED, p.delay))
+                self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, Outcome.SUPERSEDED, p.delay))
                 continue
             self.latest[p.src] = _Known(p.seq, p.msg.t, p.msg.s)
             self.stats.delivered += 1
-            self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, DELIVERED, p.delay))
+            self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, Outcome.DELIVERED, p.delay))
 
     def deliver(self, k0: int, k1: int) -> list[tuple[int, int, float, float]]:
         """``advance`` at every step k0 ≤ k < k1 where something arrives; returns, in order, the

@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from channel.emulation import WAITED, ChannelEvent, ChannelSpec, Inbox
+from channel.emulation import ChannelSpec, Inbox
+from channel.events import ChannelEvent, Outcome
 from channel.wire import PathParam
 from vehicle.member import (
     LAYOUT,
@@ -269,9 +270,8 @@ class VehicleRuntime:
             box.transmitted(m)
             self.sent += 1
             if wait > 0:
-                waited.append(
-                    ChannelEvent(cfg.index, int(seq), t, round(t * self._rate), WAITED, wait / self._rate)
-                )
+                k_sent, waited_s = round(t * self._rate), wait / self._rate
+                waited.append(ChannelEvent(cfg.index, int(seq), t, k_sent, Outcome.WAITED, waited_s))
         t = k / self._rate
         if status == STATE_NOT_FINITE:
             state = tuple(map(float, self.state[LAYOUT["x"]]))

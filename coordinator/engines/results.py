@@ -7,7 +7,7 @@ sampled every ``rate // record_rate`` steps with the values at t_k before the st
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,13 +55,8 @@ class FormationResult:
     vehicles: dict[str, RunResult]
     channel: dict[str, dict[str, int]]  # per receiver: delivered, superseded, invalid counts
     wall_s: float
-    events: dict[str, np.ndarray]  # per receiver: rows (src, seq, t_sent, step, outcome), channel decisions
+    events: dict[str, np.ndarray]  # per receiver: its channel decisions (channel.events.EVENT_DTYPE)
     errors: tuple[str, ...] = ()  # problems found after the run (e.g. messages missing from the log)
     lost: tuple[Loss, ...] = ()  # vehicles that stopped early, in the order they stopped
     rejected: dict[str, dict[str, int]] = field(default_factory=dict)  # per process: dropped, by reason
     sent: dict[str, int] = field(default_factory=dict)  # per vehicle: coordination messages it sent
-
-
-def events_array(rows: Sequence[Sequence[float]]) -> np.ndarray:
-    """Channel events as an (n, 6) float64 array: src, seq, t_sent (s), step, outcome, delay (s)."""
-    return np.array(rows, dtype=np.float64).reshape(-1, 6)

@@ -73,6 +73,7 @@ from mcap.stream_reader import get_chunk_data_stream
 from mcap.writer import CompressionType, IndexType, Writer
 
 from channel import keys, wire
+from channel.events import EVENT_DTYPE, events_array
 
 FORMAT = "shoal-runlog"
 FORMAT_VERSION = 1
@@ -566,15 +567,14 @@ class RunLog:
         return [row for b in self._blocks(key, chosen) if isinstance(b, wire.Events) for row in b.rows]
 
     def events_array(self, vehicle: int, until_window: int | None = None) -> np.ndarray:
-        """``events`` as an (n, 6) float64 array (``engines.results.events_array`` of it, the same
-        values), filled block by block."""
+        """``events`` as a structured array of ``channel.events.EVENT_DTYPE``, filled block by block."""
         key = keys.events(self.run_id, vehicle)
         chosen = self._chosen(key, vehicle, until_window)
-        out = np.empty((int(chosen.n_fields.sum()), 6))
+        out = np.empty(int(chosen.n_fields.sum()), dtype=EVENT_DTYPE)
         r = 0
         for b, n in zip(self._blocks(key, chosen), chosen.n_fields.tolist(), strict=True):
             assert isinstance(b, wire.Events)
-            out[r : r + n] = np.array(b.rows, dtype=np.float64).reshape(n, 6)
+            out[r : r + n] = events_array(b.rows)
             r += n
         return out
 

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from mcap.writer import CompressionType, IndexType, Writer
 
-from channel.emulation import DELIVERED, SUPERSEDED, WAITED
+from channel.events import Outcome
 from vehicle.runtime import FIELD_UNITS
 
 TF_HZ = 20.0  # poses per second in /tf (the recorded rate is 100 Hz)
@@ -41,17 +41,17 @@ SHAPE_HZ = 2.0  # formation shapes per second in /scene
 PATH_POINTS = 2000  # at most this many points per path line
 SIGNAL_ROWS = 4096  # samples turned into JSON text at a time (bounds the Python floats held at once)
 VEHICLE_SIZE = (1.6, 0.3, 0.3)  # m, the box drawn for a vehicle (length, width, height)
-OUTCOMES = (
-    "delivered",
-    "superseded",
-    "out of range",
-    "lost",
-    "outage",
-    "no link",
-    "lost to a collision",
-    "lost to half-duplex",
-    "waited for its transmit opportunity",
-)  # fmt: skip (channel.emulation's outcome codes)
+PHRASES = {
+    Outcome.DELIVERED: "delivered",
+    Outcome.SUPERSEDED: "superseded",
+    Outcome.RANGE: "out of range",
+    Outcome.LOSS: "lost",
+    Outcome.OUTAGE: "outage",
+    Outcome.TOPOLOGY: "no link",
+    Outcome.COLLISION: "lost to a collision",
+    Outcome.HALF_DUPLEX: "lost to half-duplex",
+    Outcome.WAITED: "waited for its transmit opportunity",
+}  # what the log line says of each outcome
 INFO, WARNING = 2, 3  # foxglove.Log levels
 
 _VEC3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
@@ -275,8 +275,8 @@ def _events(view: _View, events: Mapping[str, np.ndarray], names: Sequence[str],
     cid = view.channel("/channel/events", "foxglove.Log", SCHEMAS["foxglove.Log"])
     rows = []
     for dst, ev in events.items():
-        for src, seq, t_sent, step, outcome, delay in np.asarray(ev).reshape(-1, 6).tolist():
-            rows.append((int(step), dst, int(src), int(seq), t_sent, int(outcome), delay))
+        for src, seq, t_sent, step, outcome, delay in ev.tolist():
+            rows.append((step, dst, src, seq, t_sent, outcome, delay))
     rows.sort(key=lambda r: r[0])
     for row in rows:
         view.put(cid, *event_log(*row, names, rate))
@@ -296,12 +296,12 @@ def event_log(
     """(time in ns, ``foxglove.Log``) of one channel decision of receiver ``dst`` at ``step``."""
     ns = step * 1_000_000_000 // rate
     link = f"{names[src] if 0 <= src < len(names) else src} -> {dst}"
-    what = OUTCOMES[outcome] if 0 <= outcome < len(OUTCOMES) else f"outcome {outcome}"
+    what = PHRASES.get(outcome, f"outcome {outcome}")  # type: ignore[call-overload]  # an int finds its Outcome
     text = f"{link}: message {seq} sent at t = {t_sent:.3f} s {what}"
-    if outcome == 0:
+    if outcome == Outcome.DELIVERED:
         text += f" after {delay:.3f} s"
-    elif outcome == WAITED:
+    elif outcome == Outcome.WAITED:
         text = f"{link.split(' ->')[0]}: message {seq} sent at t = {t_sent:.3f} s {what} for {delay:.3f} s"
-    level = INFO if outcome in (DELIVERED, SUPERSEDED, WAITED) else WARNING
+    level = INFO if outcome in (Outcome.DELIVERED, Outcome.SUPERSEDED, Outcome.WAITED) else WARNING
     return ns, {"timestamp": _stamp(ns), "level": level, "message": text,
                 "name": f"channel {link}", "file": "", "line": 0}  # fmt: skip

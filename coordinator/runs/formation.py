@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from channel.events import DROPPED, MEDIUM_LOSSES, Outcome
 from coordinator.engines.options import EngineOptions, run_many
 from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, Loss
@@ -70,13 +71,6 @@ def run_variants(
     return run_many(variant_runs(variants), opts, run_dir, progress)
 
 
-OUTCOMES = {
-    0: "delivered", 1: "superseded", 2: "range", 3: "loss", 4: "outage", 5: "topology", 6: "collision",
-    7: "half_duplex",
-}  # fmt: skip
-MEDIUM_CODES = (6, 7)  # reported only for a run on a shared medium
-
-
 def link_metrics(
     res: FormationResult, names: Sequence[str], shared: bool = False
 ) -> dict[str, dict[str, Any]]:
@@ -85,22 +79,22 @@ def link_metrics(
     half-duplex losses), delay mean and p95 of the delivered ones (s), and — for links from the
     leader, whose parameter the followers use — the age of information mean and p95 (s) of the
     follower's estimate."""
-    dropped_codes = (1, 2, 3, 4, 5, *(MEDIUM_CODES if shared else ()))
+    reasons = [o for o in (Outcome.SUPERSEDED, *DROPPED) if shared or o not in MEDIUM_LOSSES]
     out: dict[str, dict[str, Any]] = {}
     for dst, dname in enumerate(names):
         ev = res.events[dname]
         for src, sname in enumerate(names):
-            rows = ev[ev[:, 0] == src] if len(ev) else ev
+            rows = ev[ev["src"] == src]
             if src == dst or not len(rows):
                 continue
-            codes = rows[:, 4].astype(int)
-            delivered = rows[codes == 0]
+            codes = rows["outcome"]
+            delivered = rows[codes == Outcome.DELIVERED]["delay"]
             m: dict[str, Any] = {
                 "sent": int(len(rows)),
-                "delivered": int((codes == 0).sum()),
-                "dropped": {OUTCOMES[c]: int((codes == c).sum()) for c in dropped_codes},
-                "delay_mean_s": float(delivered[:, 5].mean()) if len(delivered) else None,
-                "delay_p95_s": float(np.percentile(delivered[:, 5], 95)) if len(delivered) else None,
+                "delivered": int((codes == Outcome.DELIVERED).sum()),
+                "dropped": {o.label: int((codes == o).sum()) for o in reasons},
+                "delay_mean_s": float(delivered.mean()) if len(delivered) else None,
+                "delay_p95_s": float(np.percentile(delivered, 95)) if len(delivered) else None,
             }
             aoi = res.vehicles[dname].traj["aoi"]
             if src == 0 and len(aoi):
@@ -116,10 +110,10 @@ def transmission_metrics(res: FormationResult, names: Sequence[str], duration_s:
     events: ``vehicle.trigger``, ``channel.medium``)."""
     out: dict[str, Any] = {}
     for src, name in enumerate(names):
-        seen = [ev[ev[:, 0] == src] for dst, ev in res.events.items() if dst != name and len(ev)]
-        t = np.unique(np.concatenate([rows[:, 2] for rows in seen])) if seen else np.zeros(0)
+        seen = [ev[ev["src"] == src] for dst, ev in res.events.items() if dst != name and len(ev)]
+        t = np.unique(np.concatenate([rows["t_sent"] for rows in seen])) if seen else np.zeros(0)
         own = res.events[name]
-        waited = own[(own[:, 0] == src) & (own[:, 4] == 8)][:, 5] if len(own) else np.zeros(0)
+        waited = own[(own["src"] == src) & (own["outcome"] == Outcome.WAITED)]["delay"]
         gaps = np.diff(t)
         sent = res.sent.get(name, len(t))
         out[name] = {

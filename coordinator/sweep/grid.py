@@ -56,7 +56,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from channel.emulation import DELIVERED, DROP_COLLISION, DROP_HALF_DUPLEX, DROPPED, SUPERSEDED, WAITED
+from channel.events import DROPPED, MEDIUM_LOSSES, Outcome
 from coordinator.engines.cluster import LOCAL, DaskCluster, dask_distributed
 from coordinator.engines.options import EngineOptions, run_engine
 from coordinator.engines.pool import Executor, LocalPool, run_parallel
@@ -70,7 +70,6 @@ from coordinator.scenario.spec import Scenario, ScenarioError, apply_override, f
 from coordinator.sweep.results import RESULTS, ResultsFile, appending, finish, read_finished
 
 SEED_KEY = "run.seed"
-MEDIUM_LOSSES = (DROP_COLLISION, DROP_HALF_DUPLEX)
 ENGINES = ("inprocess", "distributed")
 DEFAULT_SETTLE_S = 40.0
 #: Most age-of-information samples kept per run for the histograms.
@@ -410,30 +409,30 @@ def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointR
     delays: list[np.ndarray] = []
     for n in names:
         ev = res.events[n]
-        outcome = ev[:, 4]
-        after = ev[:, 2] >= settle_s - T_EPS
+        outcome = ev["outcome"]
+        after = ev["t_sent"] >= settle_s - T_EPS
         # a drop is decided soon after sending, a delivery only on arrival: count a dropped message
         # only if it would have arrived within the run, so a long delay does not bias the ratio
-        arrive = np.ceil((ev[:, 2] + ev[:, 5]) * sc.run.rate - 1e-9)
+        arrive = np.ceil((ev["t_sent"] + ev["delay"]) * sc.run.rate - 1e-9)
         dropped_in_run = np.isin(outcome, DROPPED) & (arrive <= sc.run.steps - 1)
-        d = int(np.count_nonzero(after & (outcome == DELIVERED)))
+        d = int(np.count_nonzero(after & (outcome == Outcome.DELIVERED)))
         x = int(np.count_nonzero(after & dropped_in_run))
         per[f"delivery_{n}"] = _ratio(d, x)
         delivered, dropped = delivered + d, dropped + x
-        superseded += int(np.count_nonzero(after & (outcome == SUPERSEDED)))
-        all_delivered += int(np.count_nonzero(outcome == DELIVERED))
+        superseded += int(np.count_nonzero(after & (outcome == Outcome.SUPERSEDED)))
+        all_delivered += int(np.count_nonzero(outcome == Outcome.DELIVERED))
         all_dropped += int(np.count_nonzero(dropped_in_run))
-        delays.append(ev[after & (outcome == DELIVERED), 5])
+        delays.append(ev[after & (outcome == Outcome.DELIVERED)]["delay"])
     delay = np.concatenate(delays)
 
     lost_on_medium = sum(
-        int(np.count_nonzero((ev[:, 2] >= settle_s - T_EPS) & np.isin(ev[:, 4], MEDIUM_LOSSES)))
+        int(np.count_nonzero((ev["t_sent"] >= settle_s - T_EPS) & np.isin(ev["outcome"], MEDIUM_LOSSES)))
         for ev in (res.events[n] for n in names)
     )
-    waits = np.concatenate([ev[(ev[:, 4] == WAITED) & (ev[:, 0] == i), 5] for i, ev in
+    waits = np.concatenate([ev[(ev["outcome"] == Outcome.WAITED) & (ev["src"] == i)]["delay"] for i, ev in
                             enumerate(res.events[n] for n in names)])  # fmt: skip
     leader_t = np.unique(
-        np.concatenate([ev[ev[:, 0] == 0, 2] for n, ev in res.events.items() if n != names[0]])
+        np.concatenate([ev[ev["src"] == 0]["t_sent"] for n, ev in res.events.items() if n != names[0]])
     )
     gaps = np.diff(leader_t)
     sent = [res.sent.get(n, 0) for n in names]

@@ -134,7 +134,7 @@ def test_run_id_must_be_one_chunk() -> None:
 
 
 def test_every_decision_is_an_event_in_order() -> None:
-    from channel.emulation import DELIVERED, SUPERSEDED
+    from channel.events import Outcome
 
     box = Inbox(1, RATE, ChannelSpec(), prior={0: 0.0})
     box.on_payload(encode(PathParam(0, 0, 0.0, 1.0)))
@@ -143,9 +143,9 @@ def test_every_decision_is_an_event_in_order() -> None:
     step(box, 200)
     events = box.drain_events()
     assert [(e.seq, e.step, e.outcome) for e in events] == [
-        (0, 200, DELIVERED),
-        (0, 200, SUPERSEDED),
-        (1, 200, DELIVERED),
+        (0, 200, Outcome.DELIVERED),
+        (0, 200, Outcome.SUPERSEDED),
+        (1, 200, Outcome.DELIVERED),
     ]
     assert box.drain_events() == []
 
@@ -178,7 +178,7 @@ def test_acoustic_delay_from_distance_and_serialization() -> None:
 
 
 def test_acoustic_range_cutoff_outage_and_topology_drop_with_reasons() -> None:
-    from channel.emulation import DROP_OUTAGE, DROP_RANGE, DROP_TOPOLOGY
+    from channel.events import Outcome
 
     spec = ChannelSpec(
         model="acoustic",
@@ -194,12 +194,17 @@ def test_acoustic_range_cutoff_outage_and_topology_drop_with_reasons() -> None:
     _send(box, 2, 4.0, (10.0, 0.0, 0.0))  # 0 -> 1 is not in the topology
     step(box, 5000)
     codes = [(e.src, e.seq, e.outcome) for e in box.drain_events()]
-    assert codes == [(0, 0, DROP_TOPOLOGY), (0, 1, DROP_TOPOLOGY), (2, 0, DROP_OUTAGE), (0, 2, DROP_TOPOLOGY)]
+    assert codes == [
+        (0, 0, Outcome.TOPOLOGY),
+        (0, 1, Outcome.TOPOLOGY),
+        (2, 0, Outcome.OUTAGE),
+        (0, 2, Outcome.TOPOLOGY),
+    ]
     box2 = Inbox(1, RATE, replace(spec, topology=()), prior={0: 0.0})
     _send(box2, 0, 1.0, (1500.0, 0.0, 0.0))
     _send(box2, 1, 2.5, (10.0, 0.0, 0.0))
     step(box2, 5000)
-    assert [e.outcome for e in box2.drain_events()] == [DROP_RANGE, DROP_OUTAGE]
+    assert [e.outcome for e in box2.drain_events()] == [Outcome.RANGE, Outcome.OUTAGE]
     assert box2.stats.dropped == 2
 
 
@@ -262,7 +267,8 @@ def test_a_modem_with_small_frames_carries_the_message_packed() -> None:
 
 
 def test_per_link_overrides_apply_to_their_link_only() -> None:
-    from channel.emulation import DROP_OUTAGE, MIN_PAYLOAD_BYTES, LinkOverride
+    from channel.emulation import MIN_PAYLOAD_BYTES, LinkOverride
+    from channel.events import Outcome
 
     spec = ChannelSpec(
         model="acoustic", preset="short_range_fast_v1", drop_prob=0.0,
@@ -287,7 +293,7 @@ def test_per_link_overrides_apply_to_their_link_only() -> None:
     ev_slow = sorted(slow.drain_events(), key=lambda e: e.seq)
     ev_fast = sorted(fast.drain_events(), key=lambda e: e.seq)
     assert ev_slow[0].delay > 2.0 and ev_fast[0].delay < 0.2
-    assert ev_slow[1].outcome == DROP_OUTAGE and ev_fast[1].outcome == 0
+    assert ev_slow[1].outcome == Outcome.OUTAGE and ev_fast[1].outcome == Outcome.DELIVERED
     with pytest.raises(ValueError, match="one entry per directed link"):
         ChannelSpec(per_link=(LinkOverride(0, 1), LinkOverride(0, 1)))
     with pytest.raises(ValueError, match="two different vehicles"):

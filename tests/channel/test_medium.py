@@ -11,15 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from channel.emulation import (
-    DELIVERED,
-    DROP_COLLISION,
-    DROP_HALF_DUPLEX,
-    MAX_PAYLOAD_BYTES,
-    ChannelSpec,
-    Inbox,
-    on_air_bytes,
-)  # fmt: skip
+from channel.emulation import MAX_PAYLOAD_BYTES, ChannelSpec, Inbox, on_air_bytes
+from channel.events import Outcome  # fmt: skip
 from channel.medium import MediumSpec, airtime_s, airtime_steps, check_tdma, opportunities
 from channel.wire import PathParam, encode, encode_position
 
@@ -56,7 +49,7 @@ def test_airtime_and_arrival_equal_the_formulas() -> None:
     box = Inbox(1, RATE, sp, {0: 0.0})
     feed(box, 0, 0, 0.5, (0.0, 0.0, 0.0))
     got = outcomes(box, (600.0, 0.0, 0.0), 1500)
-    assert got[(0, 0)] == (DELIVERED, math.ceil((0.5 + air + 600.0 / 1500.0) * RATE))
+    assert got[(0, 0)] == (Outcome.DELIVERED, math.ceil((0.5 + air + 600.0 / 1500.0) * RATE))
 
 
 def test_two_senders_at_once_collide_where_their_arrivals_overlap_and_nowhere_else() -> None:
@@ -69,12 +62,12 @@ def test_two_senders_at_once_collide_where_their_arrivals_overlap_and_nowhere_el
         feed(box, 0, 0, 1.0, a)
         feed(box, 1, 0, 1.0, b)
         got = outcomes(box, where, 4000)
-        want = DROP_COLLISION if lost else DELIVERED
+        want = Outcome.COLLISION if lost else Outcome.DELIVERED
         assert got[(0, 0)][0] == got[(1, 0)][0] == want, where
     box = Inbox(2, RATE, spec(collisions=False), {0: 0.0, 1: 0.0})  # switched off: both arrive
     feed(box, 0, 0, 1.0, a)
     feed(box, 1, 0, 1.0, b)
-    assert {o for o, _ in outcomes(box, (750.0, 0.0, 0.0), 4000).values()} == {DELIVERED}
+    assert {o for o, _ in outcomes(box, (750.0, 0.0, 0.0), 4000).values()} == {Outcome.DELIVERED}
 
 
 def test_a_half_duplex_receiver_loses_exactly_what_arrives_while_it_transmits() -> None:
@@ -97,8 +90,8 @@ def test_a_half_duplex_receiver_loses_exactly_what_arrives_while_it_transmits() 
         box.transmitted(own)
         feed(box, 0, 0, t, (150.0, 0.0, 0.0))
         got.append(outcomes(box, (0.0, 0.0, 0.0), 3500)[(0, 0)][0])
-        assert box.stats.collided == 0 and box.stats.half_duplex == (got[-1] == DROP_HALF_DUPLEX)
-    assert got == [DELIVERED, DROP_HALF_DUPLEX, DROP_HALF_DUPLEX, DELIVERED]
+        assert box.stats.collided == 0 and box.stats.half_duplex == (got[-1] == Outcome.HALF_DUPLEX)
+    assert got == [Outcome.DELIVERED, Outcome.HALF_DUPLEX, Outcome.HALF_DUPLEX, Outcome.DELIVERED]
 
 
 def test_tdma_slots_that_hold_a_frame_never_collide() -> None:

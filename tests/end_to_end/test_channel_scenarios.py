@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from channel.events import DROPPED
 from coordinator.engines.inprocess import run_formation
 from coordinator.runs.formation import link_metrics
 from coordinator.scenario.spec import ScenarioError, load
@@ -72,14 +73,14 @@ def test_listening_to_the_leader_alone_changes_nothing_the_controllers_use(scena
     leader = run_formation(
         load(scenarios_dir / "case2_bursty.toml", [*sets, "channel.listen='leader'"]), "ndo"
     )
-    assert {n: set(ev[:, 0].astype(int).tolist()) for n, ev in every.events.items()} == {
+    assert {n: set(ev["src"].tolist()) for n, ev in every.events.items()} == {
         "leader": {1, 2}, "f1": {0, 2}, "f2": {0, 1}
     }  # fmt: skip
     assert len(leader.events["leader"]) == 0
     for name in ("f1", "f2"):
         ev = every.events[name]
-        assert leader.events[name].tobytes() == ev[ev[:, 0] == 0].tobytes(), name
-    lost = sum(int((ev[:, 4] >= 2).sum()) for ev in leader.events.values())
+        assert leader.events[name].tobytes() == ev[ev["src"] == 0].tobytes(), name
+    lost = sum(int(np.isin(ev["outcome"], DROPPED).sum()) for ev in leader.events.values())
     assert lost > 20  # the links from the leader really lose messages
     for name, r in every.vehicles.items():
         for key, arr in r.traj.items():

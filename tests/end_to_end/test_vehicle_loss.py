@@ -33,7 +33,7 @@ def test_a_diverging_vehicle_stops_and_the_others_go_on(scenarios_dir: Path) -> 
     f2 = res.vehicles["f2"].traj
     assert len(f2["t"]) == -(-round(loss.t_s * 1000) // 10) and f2["t"][-1] < loss.t_s
     assert all(np.isfinite(col).all() for col in f2.values())  # nothing non-finite was kept
-    assert np.all(res.events["f2"][:, 3] < round(loss.t_s * 1000))  # its channel decisions end with it too
+    assert np.all(res.events["f2"]["step"] < round(loss.t_s * 1000))  # its channel decisions end with it too
 
 
 def test_with_abort_divergence_fails_the_run(scenarios_dir: Path) -> None:

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 from proctree import descendants
 
+from channel.events import DROPPED, MEDIUM_LOSSES, Outcome
 from coordinator.engines.clock import lockstep_windows
 from coordinator.engines.distributed import run_distributed
 from coordinator.engines.inprocess import run_formation
@@ -186,12 +187,12 @@ def test_acoustic_channel_with_loss_is_identical_in_both_engines(
     assert sc.channel.min_delay_steps(sc.run.rate) > 50  # 5 ms preamble + 48 B at 4800 bps: longer windows
     ref = run_formation(sc, "fosmo")
     dist = run_distributed(sc, "fosmo", tmp_path)
-    dropped = sum(int((ev[:, 4] >= 2).sum()) for ev in ref.events.values())
+    dropped = sum(int(np.isin(ev["outcome"], DROPPED).sum()) for ev in ref.events.values())
     if listen == "all":
         assert 40 < dropped < 110  # of 3 × 2 × 40 = 240 messages, about 30 % lost
     else:
         assert 10 < dropped < 45  # of 2 × 40 = 80 messages from the leader
-        heard = {n: set(ev[:, 0].astype(int).tolist()) for n, ev in dist.events.items()}
+        heard = {n: set(ev["src"].tolist()) for n, ev in dist.events.items()}
         assert heard == {"leader": set(), "f1": {0}, "f2": {0}}
     for name, ev in ref.events.items():
         assert dist.events[name].tobytes() == ev.tobytes(), name
@@ -218,10 +219,12 @@ def test_a_shared_medium_and_triggers_are_identical_in_both_engines(
     sc = load(scenarios_dir / "case2.toml", sets)
     ref = run_formation(sc, "fosmo")
     dist = run_distributed(sc, "fosmo", tmp_path)
-    codes = np.concatenate([ev[:, 4] for ev in ref.events.values()])
-    assert (codes == 0).sum() > 3 and (codes == 8).sum() > 0  # delivered, and some waited for a slot …
+    codes = np.concatenate([ev["outcome"] for ev in ref.events.values()])
+    assert (codes == Outcome.DELIVERED).sum() > 3 and (
+        codes == Outcome.WAITED
+    ).sum() > 0  # delivered, and some waited for a slot …
     if "tdma" in medium[0]:  # slots that hold a frame: nothing lost on the medium
-        assert not ((codes == 6) | (codes == 7)).any()
+        assert not np.isin(codes, MEDIUM_LOSSES).any()
     for name, ev in ref.events.items():
         assert dist.events[name].tobytes() == ev.tobytes(), name
         for key, arr in ref.vehicles[name].traj.items():

@@ -18,8 +18,8 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from channel import keys, wire
+from channel.events import events_array
 from coordinator.engines.readback import file_backed
-from coordinator.engines.results import events_array
 from coordinator.recording import runlog
 from coordinator.recording.runlog import LogWriter, read_log
 

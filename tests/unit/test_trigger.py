@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from channel.emulation import WAITED
+from channel.events import Outcome
 from coordinator.engines.inprocess import run_formation
 from coordinator.engines.results import FormationResult
 from coordinator.errors import ScenarioError
@@ -135,9 +135,9 @@ def test_a_due_message_waits_for_its_tdma_slot(tmp_path: Path) -> None:
     k = np.round(msgs[0]["t"] * 1000).astype(int)
     assert len(k) > 5 and (k % 750 == 0).all()
     ev = res.events["leader"]
-    waited = ev[(ev[:, 4] == WAITED) & (ev[:, 0] == 0)]
-    assert len(waited) > 0 and (waited[:, 5] > 0).all() and (waited[:, 5] < 0.75).all()
-    fired = np.round((waited[:, 2] - waited[:, 5]) * 1000).astype(int)  # sent minus waited: a check
+    waited = ev[(ev["outcome"] == Outcome.WAITED) & (ev["src"] == 0)]
+    assert len(waited) > 0 and (waited["delay"] > 0).all() and (waited["delay"] < 0.75).all()
+    fired = np.round((waited["t_sent"] - waited["delay"]) * 1000).astype(int)  # sent minus waited: a check
     assert (fired % 100 == 0).all()
 
 
