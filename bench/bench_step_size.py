@@ -21,8 +21,8 @@ import time
 from pathlib import Path
 
 from coordinator.engines.inprocess import run_single
-from coordinator.reports.observers import observer_run_metrics
 from coordinator.scenario.spec import load
+from coordinator.studies.observers.report import observer_run_metrics
 from vehicle.runtime import warm_up
 
 ROOT = Path(__file__).resolve().parents[1]

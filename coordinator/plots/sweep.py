@@ -37,7 +37,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
-from coordinator.plots.observers import legend, save_figure
+from coordinator.plots.drawing import legend, save_figure
 
 Row = Mapping[str, Any]
 Grid = Sequence[tuple[str, Sequence[Any]]]

@@ -216,8 +216,8 @@ def _analyse(
 ) -> tuple[dict[str, Any], list[Future[Path]], list[str]]:
     """Trajectories saved, metrics per variant, figures handed to ``workers``; returns (metrics,
     the figures' futures, the run's errors)."""
-    from coordinator.plots import formation as formation_plots
-    from coordinator.reports import formation as formation_analysis
+    from coordinator.studies.formation import figures as formation_plots
+    from coordinator.studies.formation import report as formation_analysis
 
     names = [v.name for v in sc.vehicles]
     switch = None if sc.switch is None else sc.switch.time
@@ -272,7 +272,7 @@ def _analyse(
 
 def _write_metrics(metrics: dict[str, Any], run_dir: Path) -> None:
     """metrics.json and comparison.md of a Case 2 run."""
-    from coordinator.reports import formation as formation_analysis
+    from coordinator.studies.formation import report as formation_analysis
 
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     analysed = {n: m for n, m in metrics["variants"].items() if "distances" in m}

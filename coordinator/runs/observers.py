@@ -19,10 +19,10 @@ from coordinator.engines.results import FormationResult, RunFailed, RunResult
 from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.recording.view import write_view
-from coordinator.reports import observers as analysis
 from coordinator.runs.phases import run_then_analyse
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario
+from coordinator.studies.observers import report as analysis
 from vehicle.runtime import FIELDS
 
 
@@ -82,7 +82,7 @@ def analyse_observers(
 ) -> dict[str, Any]:
     """Save the trajectories, write metrics.json and comparison.md while ``workers`` draw the
     figures; returns a short summary. The same for a fresh run and for ``shoal analyze``."""
-    from coordinator.plots import observers as plots
+    from coordinator.studies.observers import figures as plots
 
     say(f"shoal: analysing {len(results)} run(s): trajectories, metrics and figures into {run_dir}")
     save_trajectories(results, run_dir)

@@ -63,10 +63,10 @@ from coordinator.engines.pool import Executor, LocalPool, run_parallel
 from coordinator.engines.results import FormationResult
 from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
-from coordinator.reports.formation import pair_label, path_error, phase_at, target_distances
-from coordinator.reports.observers import T_EPS
 from coordinator.scenario.size import check, sweep_size
 from coordinator.scenario.spec import Scenario, ScenarioError, apply_override, from_dict, toml_value
+from coordinator.studies.formation.report import pair_label, path_error, phase_at, target_distances
+from coordinator.studies.statistics import T_EPS
 from coordinator.sweep.results import RESULTS, ResultsFile, appending, finish, read_finished
 
 SEED_KEY = "run.seed"

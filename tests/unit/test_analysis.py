@@ -1,4 +1,4 @@
-"""Tests of coordinator.reports.observers (Case 1 metrics, claims) and a smoke test of its figures.
+"""Tests of coordinator.studies.observers.report (Case 1 metrics, claims) and a smoke test of its figures.
 
 Synthetic trajectories with closed-form answers; no simulation is run.
 """
@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.reports.observers import (
+from coordinator.studies.observers.report import (
     OBSERVER_WINDOWS,
     comparison_markdown,
     observer_run_metrics,
@@ -293,7 +293,7 @@ def test_comparison_markdown_rows_in_given_order() -> None:
 
 
 def test_plot_case1_writes_pngs(tmp_path: Path) -> None:
-    from coordinator.plots.observers import plot_observer_runs
+    from coordinator.studies.observers.figures import plot_observer_runs
 
     trajs = {
         k: make_traj(t_end=20.0, err=(e, e, e)) for k, e in (("fosmo", 0.001), ("smo", 0.002), ("ndo", 0.004))

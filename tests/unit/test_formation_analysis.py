@@ -1,5 +1,5 @@
-"""Tests of coordinator.reports.formation (Case 2 metrics, claims) and a smoke test of
-coordinator.plots.formation.
+"""Tests of coordinator.studies.formation.report (Case 2 metrics, claims) and a smoke test of
+coordinator.studies.formation.figures.
 
 Synthetic formations with closed-form answers: a leader on a straight line until the switch and
 on a 60 m starboard circle after it, followers placed exactly at p_l + R(ψ) ι of the phase; no
@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.reports.formation import (
+from coordinator.studies.formation.report import (
     fit_circle,
     formation_claims,
     formation_comparison_markdown,
@@ -348,8 +348,8 @@ def test_comparison_markdown(full_metrics: dict) -> None:
 
 
 def test_plot_case2_writes_pngs(tmp_path: Path) -> None:
-    from coordinator.plots.formation import plot_formation_runs
     from coordinator.plots.style import STYLE, FigureStyle
+    from coordinator.studies.formation.figures import plot_formation_runs
 
     trajs = make_formation(t_end=200.0, dt=0.5)
     token = STYLE.set(FigureStyle("png", 30))  # a smoke test: small files, fast

@@ -71,8 +71,8 @@ def test_imports_point_down() -> None:
 
 # coordinator's sub-packages, ranked: a module may import from its own rank or below only
 SUB_RANK = {
-    "errors": 0, "scenarios": 0, "scenario": 1, "recording": 2, "reports": 2, "engines": 3, "plots": 3,
-    "runs": 4, "sweep": 5, "cli": 6,
+    "errors": 0, "scenarios": 0, "scenario": 1, "recording": 2, "engines": 3, "plots": 3, "studies": 4,
+    "runs": 5, "sweep": 6, "cli": 7,
 }  # fmt: skip
 
 

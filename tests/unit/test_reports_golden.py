@@ -16,8 +16,8 @@ import pytest
 from test_analysis import TAU, make_traj
 from test_formation_analysis import IOTAS, SW, make_formation
 
-from coordinator.reports.formation import formation_comparison_markdown, formation_metrics
-from coordinator.reports.observers import comparison_markdown, observer_run_metrics
+from coordinator.studies.formation.report import formation_comparison_markdown, formation_metrics
+from coordinator.studies.observers.report import comparison_markdown, observer_run_metrics
 
 
 def _flat(x: Any, prefix: str = "") -> list[tuple[str, object]]:

@@ -5,11 +5,11 @@ from __future__ import annotations
 from test_analysis import TAU, make_traj
 from test_formation_analysis import IOTAS, SW, make_formation
 
-from coordinator.reports.claims import Outcome, Verdict
-from coordinator.reports.formation import formation_claims, formation_metrics
-from coordinator.reports.formation_records import FormationMetrics
-from coordinator.reports.observer_records import ObserverMetrics
-from coordinator.reports.observers import observer_run_metrics, paper_claims
+from coordinator.studies.claims import ClaimOutcome, Verdict
+from coordinator.studies.formation.metrics import FormationMetrics
+from coordinator.studies.formation.report import formation_claims, formation_metrics
+from coordinator.studies.observers.metrics import ObserverMetrics
+from coordinator.studies.observers.report import observer_run_metrics, paper_claims
 
 
 def test_observer_metrics_round_trip() -> None:
@@ -23,7 +23,7 @@ def test_formation_metrics_round_trip_ignores_the_runs_keys() -> None:
 
 
 def test_both_checkers_use_the_shared_verdict_words() -> None:
-    words = {o.value for o in Outcome}
+    words = {o.value for o in ClaimOutcome}
     runs = {
         "fosmo": observer_run_metrics(make_traj(t_end=60.0), TAU),
         "ndo": observer_run_metrics(make_traj(t_end=60.0), TAU),
@@ -34,6 +34,6 @@ def test_both_checkers_use_the_shared_verdict_words() -> None:
 
 
 def test_verdict_of_parts() -> None:
-    assert Verdict.of_parts([True, True], "").outcome is Outcome.REPRODUCED
-    assert Verdict.of_parts([True, False], "").outcome is Outcome.PARTLY
-    assert Verdict.of_parts([False, False], "").outcome is Outcome.NOT_REPRODUCED
+    assert Verdict.of_parts([True, True], "").outcome is ClaimOutcome.REPRODUCED
+    assert Verdict.of_parts([True, False], "").outcome is ClaimOutcome.PARTLY
+    assert Verdict.of_parts([False, False], "").outcome is ClaimOutcome.NOT_REPRODUCED

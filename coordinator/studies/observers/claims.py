@@ -2,7 +2,7 @@
 
 ``PAPER_CLAIMS`` is the registry, in the order of comparison.md. Every claim is checked on an
 ``ObserverRuns`` (the metrics of the fosmo, smo and ndo runs, found by name) with the thresholds of
-``ObserverThresholds``; verdict words in ``coordinator.reports.claims``.
+``ObserverThresholds``; verdict words in ``coordinator.studies.claims``.
 """
 
 from __future__ import annotations
@@ -10,10 +10,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from coordinator.reports.claims import Claim, Outcome, Verdict, yes_no
-from coordinator.reports.markdown import fmt
-from coordinator.reports.observer_records import ObserverMetrics
-from coordinator.reports.statistics import PATH_ERROR_KEYS, T_EPS, window_start
+from coordinator.studies.claims import Claim, ClaimOutcome, Verdict, yes_no
+from coordinator.studies.markdown import fmt
+from coordinator.studies.observers.metrics import ObserverMetrics
+from coordinator.studies.statistics import PATH_ERROR_KEYS, T_EPS, window_start
 
 
 @dataclass(frozen=True)
@@ -123,7 +123,7 @@ def _position_errors_differ(runs: ObserverRuns, th: ObserverThresholds) -> Verdi
     if all(order_ok):
         return Verdict.holds(True, f"they differ in {', '.join(differ)}, ordered {names}; {spread_txt}.")
     return Verdict(
-        Outcome.PARTLY,
+        ClaimOutcome.PARTLY,
         f"they differ in {', '.join(differ)}, but not always in the order {names} ({tol_txt}); {spread_txt}.",
     )
 

@@ -1,8 +1,8 @@
 """Window statistics shared by the reports: half-open time windows, max and RMS, trajectory checks.
 
 Pure functions on numpy arrays. A trajectory is a ``dict[str, np.ndarray]`` of 1-D float arrays of
-one length N sampled at the step times t_k, s (keys and units in ``coordinator.reports.observers``
-and ``coordinator.reports.formation``).
+one length N sampled at the step times t_k, s (keys and units in ``coordinator.studies.observers.report``
+and ``coordinator.studies.formation.report``).
 
 Conventions
 -----------

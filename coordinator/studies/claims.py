@@ -23,7 +23,7 @@ from enum import StrEnum
 from typing import Generic, TypeVar
 
 
-class Outcome(StrEnum):
+class ClaimOutcome(StrEnum):
     """The verdict words (see the module docstring)."""
 
     REPRODUCED = "reproduced"
@@ -34,28 +34,28 @@ class Outcome(StrEnum):
 
 @dataclass(frozen=True)
 class Verdict:
-    """Outcome of checking one claim and the reason: the numbers compared, as a sentence."""
+    """The outcome of checking one claim and the reason: the numbers compared, as a sentence."""
 
-    outcome: Outcome
+    outcome: ClaimOutcome
     reason: str
 
     @classmethod
     def holds(cls, ok: bool, reason: str) -> Verdict:
         """``reproduced`` if ok, else ``not reproduced``."""
-        return cls(Outcome.REPRODUCED if ok else Outcome.NOT_REPRODUCED, reason)
+        return cls(ClaimOutcome.REPRODUCED if ok else ClaimOutcome.NOT_REPRODUCED, reason)
 
     @classmethod
     def of_parts(cls, parts: Sequence[bool], reason: str) -> Verdict:
         """``reproduced`` if every part holds (also for no parts), ``not reproduced`` if none does,
         else ``partly reproduced``."""
         if all(parts):
-            return cls(Outcome.REPRODUCED, reason)
-        return cls(Outcome.NOT_REPRODUCED if not any(parts) else Outcome.PARTLY, reason)
+            return cls(ClaimOutcome.REPRODUCED, reason)
+        return cls(ClaimOutcome.NOT_REPRODUCED if not any(parts) else ClaimOutcome.PARTLY, reason)
 
     @classmethod
     def skipped(cls, reason: str) -> Verdict:
         """Not checked, for the given reason (what the runs lack)."""
-        return cls(Outcome.SKIPPED, reason)
+        return cls(ClaimOutcome.SKIPPED, reason)
 
 
 #: What a claim is checked on (e.g. the metrics of one run, or of several runs to compare).

@@ -1,7 +1,7 @@
 """Metrics of a single-vehicle observer run as typed records (docs/math.md §8 scenario, §13.1).
 
 ``observer_metrics`` computes an ``ObserverMetrics`` from a trajectory (keys and units in
-``coordinator.reports.observers``); ``ObserverMetrics.as_dict`` gives the JSON of metrics.json and
+``coordinator.studies.observers.report``); ``ObserverMetrics.as_dict`` gives the JSON of metrics.json and
 ``ObserverMetrics.from_dict`` reads it back. Error units: m/s² for the u channel, rad/s² for q and r.
 """
 
@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.reports.statistics import (
+from coordinator.studies.statistics import (
     OBSERVER_CHANNELS,
     PATH_ERROR_KEYS,
     T_EPS,

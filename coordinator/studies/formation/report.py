@@ -4,13 +4,13 @@ The entry points of the formation comparison: ``formation_metrics`` (one variant
 entry), ``formation_claims`` and ``formation_comparison_markdown`` (comparison.md), and the
 geometry the sweep and the figures share (``pair_label``, ``path_error``, ``phase_at``,
 ``target_distances``, ``fit_circle``). Pure functions on numpy arrays and dicts: no files, no
-clock, no plotting. The typed records are in ``coordinator.reports.formation_records``, the claims
-in ``coordinator.reports.formation_claims``, the table in ``coordinator.reports.formation_markdown``.
+clock, no plotting. The typed records are in ``coordinator.studies.formation.metrics``, the claims
+in ``coordinator.studies.formation.claims``, the table in ``coordinator.studies.formation.markdown``.
 
 Input is one *trajectory* per vehicle, as produced by ``coordinator.engines.inprocess.run_formation``:
 ``{vehicle name: traj}`` ordered leader first, then the followers. Each ``traj`` is a
 ``dict[str, np.ndarray]`` of 1-D float arrays of one length N, sampled every 10 ms at the step
-times t_k (values before the step), with the keys of ``coordinator.reports.observers`` plus:
+times t_k (values before the step), with the keys of ``coordinator.studies.observers.report`` plus:
 
 ========================  =====================================================================
 ``t``                     time, s (the same samples for every vehicle)
@@ -29,7 +29,7 @@ The formation vectors ``iotas`` are ``{vehicle name: (ι phase 0, ι phase 1, ..
 3-vector in the path frame, m (docs/math.md §2.6, §9); phase 0 applies up to the switch time, phase 1
 after it.
 
-Conventions (as ``coordinator.reports.observers``)
+Conventions (as ``coordinator.studies.observers.report``)
 -------------------------------------------------
 * Every window is half-open, [a, b) in s, edges snapped by ``T_EPS``. A window that holds no sample
   is **omitted**; a window the run covers only partly is kept under its nominal label.
@@ -38,7 +38,7 @@ Conventions (as ``coordinator.reports.observers``)
   exactly the switch time still has the phase-0 targets.
 * All returned numbers are plain Python floats, so the metrics dict can be written with
   ``json.dumps``. A diverged run gives NaN/inf values, which are reported, not hidden.
-* Verdict words of the claims: ``coordinator.reports.claims``.
+* Verdict words of the claims: ``coordinator.studies.claims``.
 """
 
 from __future__ import annotations
@@ -46,15 +46,15 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from coordinator.reports.claims import Verdict
-from coordinator.reports.formation_claims import (
+from coordinator.studies.claims import Verdict
+from coordinator.studies.formation.claims import (
     LAW_CLAIMS,
     VARIANT_CLAIMS,
     FormationThresholds,
     LawComparison,
     pair_variants,
 )
-from coordinator.reports.formation_geometry import (
+from coordinator.studies.formation.geometry import (
     Traj,
     Vec3,
     fit_circle,
@@ -63,8 +63,8 @@ from coordinator.reports.formation_geometry import (
     phase_at,
     target_distances,
 )
-from coordinator.reports.formation_markdown import formation_comparison
-from coordinator.reports.formation_records import (
+from coordinator.studies.formation.markdown import formation_comparison
+from coordinator.studies.formation.metrics import (
     CIRCLE_WINDOW,
     DISTANCE_WINDOWS,
     PATH_ERROR_WINDOWS,
@@ -76,7 +76,7 @@ from coordinator.reports.formation_records import (
     FormationMetrics,
     formation_record,
 )
-from coordinator.reports.statistics import OBSERVER_CHANNELS
+from coordinator.studies.statistics import OBSERVER_CHANNELS
 
 __all__ = [
     "CIRCLE_WINDOW",
@@ -220,7 +220,7 @@ def formation_claims(
     -------
     list of dict
         ``{"id", "claim", "variant", "verdict", "detail"}``, verdict one of ``"reproduced"``,
-        ``"not reproduced"``, ``"skipped"`` (``coordinator.reports.claims``) and the reason as
+        ``"not reproduced"``, ``"skipped"`` (``coordinator.studies.claims``) and the reason as
         detail; ``variant`` is ``""`` for claim (g) if there is no law-B / law-A pair.
     """
     th = FormationThresholds(

@@ -11,7 +11,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from coordinator.reports.statistics import T_EPS
+from coordinator.studies.statistics import T_EPS
 
 Vec3 = Sequence[float]
 Traj = Mapping[str, np.ndarray]

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 
-from coordinator.reports.claims import Verdict
-from coordinator.reports.formation_records import (
+from coordinator.studies.claims import Verdict
+from coordinator.studies.formation.metrics import (
     CIRCLE_WINDOW,
     DISTANCE_WINDOWS,
     PATH_ERROR_WINDOWS,
@@ -19,8 +19,8 @@ from coordinator.reports.formation_records import (
     DistanceWindow,
     FormationMetrics,
 )
-from coordinator.reports.markdown import fmt_fine, slash, vehicle_label
-from coordinator.reports.statistics import OBSERVER_CHANNELS, MaxRms, Span, window_label
+from coordinator.studies.markdown import fmt_fine, slash, vehicle_label
+from coordinator.studies.statistics import OBSERVER_CHANNELS, MaxRms, Span, window_label
 
 #: A row: its label and the cell of one variant.
 Row = tuple[str, Callable[[FormationMetrics], str]]

@@ -3,8 +3,8 @@
 The entry points of the observer comparison: ``observer_run_metrics`` (one run's metrics.json entry),
 ``paper_claims`` and ``comparison_markdown`` (comparison.md). Pure functions on numpy arrays and
 dicts: no files, no clock, no plotting. The typed records are in
-``coordinator.reports.observer_records``, the claims in ``coordinator.reports.observer_claims``,
-the tables in ``coordinator.reports.observer_markdown``.
+``coordinator.studies.observers.metrics``, the claims in ``coordinator.studies.observers.claims``,
+the tables in ``coordinator.studies.observers.markdown``.
 
 Input is a helix-run *trajectory* as produced by ``coordinator.engines.inprocess``: a
 ``dict[str, np.ndarray]`` of 1-D float arrays of one length N, sampled every 10 ms at the step
@@ -22,7 +22,7 @@ times t_k (values before the step). The keys used here and their units:
 Conventions
 -----------
 * Every window is half-open, [a, b) in s, edges snapped by ``T_EPS``
-  (``coordinator.reports.statistics``).
+  (``coordinator.studies.statistics``).
 * A window that holds no sample (it starts after the last sample) is **omitted** from the output,
   never filled with NaN. A window the run covers only partly is kept, under its nominal label.
 * The estimation error is G − Ĝ. Its statistics use t > 5 s (the start-up transient is excluded,
@@ -32,7 +32,7 @@ Conventions
   (``excluding_jumps``). Every key says which.
 * All returned numbers are plain Python floats (or ``None``), so the metrics dict can be written
   with ``json.dumps``. A diverged run gives NaN/inf values, which are reported, not hidden.
-* Verdict words of the claims: ``coordinator.reports.claims``.
+* Verdict words of the claims: ``coordinator.studies.claims``.
 """
 
 from __future__ import annotations
@@ -42,18 +42,18 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.reports.claims import Verdict
-from coordinator.reports.markdown import fmt
-from coordinator.reports.observer_claims import PAPER_CLAIMS, ObserverRuns, ObserverThresholds
-from coordinator.reports.observer_markdown import observer_comparison
-from coordinator.reports.observer_records import (
+from coordinator.studies.claims import Verdict
+from coordinator.studies.markdown import fmt
+from coordinator.studies.observers.claims import PAPER_CLAIMS, ObserverRuns, ObserverThresholds
+from coordinator.studies.observers.markdown import observer_comparison
+from coordinator.studies.observers.metrics import (
     DISTURBANCE_JUMPS,
     OBSERVER_WINDOWS,
     ObserverMetrics,
     observer_metrics,
     surge_settling_time,
 )
-from coordinator.reports.statistics import (
+from coordinator.studies.statistics import (
     OBSERVER_CHANNELS,
     PATH_ERROR_KEYS,
     T_EPS,
@@ -186,7 +186,7 @@ def paper_claims(
     list of dict
         ``{"id", "claim", "verdict", "detail"}`` in the order of ``PAPER_CLAIMS``, with verdict one
         of ``"reproduced"``, ``"partly reproduced"``, ``"not reproduced"``, ``"skipped"``
-        (``coordinator.reports.claims``) and the reason as detail.
+        (``coordinator.studies.claims``) and the reason as detail.
     """
     runs = ObserverRuns.of(_records(metrics_by_observer))
     th = ObserverThresholds(after_s, agree_abs, agree_rel, converged_m)

@@ -2,7 +2,7 @@
 
 ``VARIANT_CLAIMS`` are checked on the ``FormationMetrics`` of each variant, ``LAW_CLAIMS`` on a
 ``LawComparison`` of a law-B and a law-A variant (None if the runs lack one); both use the thresholds of
-``FormationThresholds``. Verdict words in ``coordinator.reports.claims``.
+``FormationThresholds``. Verdict words in ``coordinator.studies.claims``.
 """
 
 from __future__ import annotations
@@ -10,8 +10,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from coordinator.reports.claims import Claim, Verdict, yes_no
-from coordinator.reports.formation_records import (
+from coordinator.studies.claims import Claim, Verdict, yes_no
+from coordinator.studies.formation.metrics import (
     CIRCLE_WINDOW,
     DISTANCE_WINDOWS,
     PATH_ERROR_WINDOWS,
@@ -19,9 +19,9 @@ from coordinator.reports.formation_records import (
     SURGE_WINDOWS,
     FormationMetrics,
 )
-from coordinator.reports.markdown import fmt_fine as _fmt
-from coordinator.reports.markdown import vehicle_label as _short
-from coordinator.reports.statistics import window_label
+from coordinator.studies.markdown import fmt_fine as _fmt
+from coordinator.studies.markdown import vehicle_label as _short
+from coordinator.studies.statistics import window_label
 
 W_CIRCLE = window_label(*CIRCLE_WINDOW)
 W_INITIAL = window_label(*PATH_ERROR_WINDOWS[0])

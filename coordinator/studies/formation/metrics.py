@@ -1,7 +1,7 @@
 """Metrics of a formation run as typed records (docs/math.md §9 scenario, §13.2 magnitudes).
 
 ``formation_record`` computes a ``FormationMetrics`` from the trajectories (keys and units in
-``coordinator.reports.formation``); ``FormationMetrics.as_dict`` gives the JSON of metrics.json and
+``coordinator.studies.formation.report``); ``FormationMetrics.as_dict`` gives the JSON of metrics.json and
 ``FormationMetrics.from_dict`` reads it back (ignoring the keys the runs add, such as ``tau_max``).
 Windows the run does not cover are absent from every mapping.
 """
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.reports.formation_geometry import (
+from coordinator.studies.formation.geometry import (
     Traj,
     Vec3,
     fit_circle,
@@ -24,7 +24,7 @@ from coordinator.reports.formation_geometry import (
     phase_at,
     target_distances,
 )
-from coordinator.reports.statistics import (
+from coordinator.studies.statistics import (
     OBSERVER_CHANNELS,
     PATH_ERROR_KEYS,
     T_EPS,
@@ -369,7 +369,7 @@ def formation_record(
     channels: Sequence[str] = OBSERVER_CHANNELS,
     sample_period: float | None = None,
 ) -> FormationMetrics:
-    """``FormationMetrics`` of one run; parameters as ``coordinator.reports.formation.formation_metrics``."""
+    """``FormationMetrics`` of one run; parameters as ``studies.formation.report.formation_metrics``."""
     names = list(trajs)
     followers = names[1:]
     keys = ["t", "x", "y", "z", "xe", "ye", "ze", "u", "xf", "yf", "s_tilde", "aoi"]

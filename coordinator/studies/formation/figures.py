@@ -2,7 +2,7 @@
 
 ``plot_formation_runs`` takes one trajectory per vehicle, ``{vehicle name: traj}`` ordered leader first (the
 ``dict[str, np.ndarray]`` of ``coordinator.engines.inprocess.run_formation``; keys and units in
-``coordinator.reports.formation``), the formation vectors per phase and the switch time, writes
+``coordinator.studies.formation.report``), the formation vectors per phase and the switch time, writes
 PNG files into a directory and returns the paths written. The paper's figures were not available
 (docs/math.md §10); the figure numbers follow the order in which its text describes them.
 
@@ -23,7 +23,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from coordinator.plots.observers import (
+from coordinator.plots.drawing import (
     G_UNITS,
     MAX_POINTS,
     colour_map,
@@ -33,7 +33,7 @@ from coordinator.plots.observers import (
     save_figure,
     stride_for,
 )
-from coordinator.reports.formation import pair_label, phase_at, target_distances
+from coordinator.studies.formation.report import pair_label, phase_at, target_distances
 
 Traj = Mapping[str, np.ndarray]
 Vec3 = Sequence[float]

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from coordinator.reports.claims import Verdict
-from coordinator.reports.markdown import capitalised, fmt
-from coordinator.reports.observer_records import ObserverMetrics
+from coordinator.studies.claims import Verdict
+from coordinator.studies.markdown import capitalised, fmt
+from coordinator.studies.observers.metrics import ObserverMetrics
 
 Runs = Sequence[tuple[str, ObserverMetrics]]
 
