@@ -1,6 +1,7 @@
 """Benchmark of the online fractional operators (vehicle/fractional.py; docs/fractional.md §6 "Cost").
 
-Not a test: prints a Markdown table of µs per step of ``soe_step`` and ``SOEOperator.step`` for
+Not a test: prints a Markdown table of µs per step of ``soe_step`` and ``SOEOperator.step`` (the
+Python driver of the recursion that the tests use, tests/unit/fractional_driver.py) for
 5 channels at dt = 1 ms and 10 ms (ε = 1e-9, horizon 300 s), with the number of SOE terms P, and
 the memory (tracemalloc and RSS) before and after 100 000 steps, which must stay flat.
 
@@ -21,9 +22,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path[:0] = [ROOT, os.path.join(ROOT, "tests", "unit")]  # the driver as the tests import it
 
-from vehicle.fractional import SOEKernel, SOEOperator, SOEState, soe_init, soe_step  # noqa: E402 (path set above)
+from fractional_driver import SOEOperator, soe_init, soe_step  # noqa: E402 (path set above)
+
+from vehicle.fractional import SOEKernel, SOEState  # noqa: E402
 
 CHANNELS = 5
 HORIZON = 300.0  # s

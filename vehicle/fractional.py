@@ -20,11 +20,12 @@ negative order, ``integral_order`` = ν = −m > 0 and ``derivative_order`` = a 
 
 Public API
 ----------
-* Pure functional core (state in, state out): :class:`SOEKernel` (``SOEKernel.build``),
-  :class:`SOEState`, :func:`soe_init`, :func:`soe_step`.
-* Object wrapper: :class:`SOEOperator` with ``step(x) -> (D^m x, D^(m+1) x)``.
-* Checks and references for tests: :func:`kernel_relative_error`, :func:`gl_full_memory`
-  (Grünwald–Letnikov, §5), :func:`trapezoid_full_memory` (full-memory product trapezoid, §4.1).
+* :class:`SOEKernel` (``SOEKernel.build``): the SOE of the kernel and the per-step coefficients.
+* :class:`SOEState`: the memory after n samples, one float64 array.
+* :func:`soe_advance`: the compiled step that the FOSMO runs (``vehicle/observers.py``), in place.
+
+The tests drive the recursion step by step from Python (``tests/unit/fractional_driver.py``) and
+compare it with full-memory references (``tests/unit/fractional_reference.py``).
 
 This module imports only numpy and scipy (no zenoh, no msgpack: docs/design.md §2), and scipy only
 when a kernel is built (``_special``).
@@ -41,20 +42,11 @@ import numpy.typing as npt
 
 from vehicle import compiled
 
-__all__ = [
-    "SOEKernel",
-    "SOEOperator",
-    "SOEState",
-    "gl_full_memory",
-    "kernel_relative_error",
-    "soe_init",
-    "soe_step",
-    "trapezoid_full_memory",
-]
+__all__ = ["PackedKernel", "SOEKernel", "SOEState", "soe_advance"]
 
 FloatArray = npt.NDArray[np.float64]
 
-# Layout of the state array Z, shape (channels, P + _EXTRA): columns 0..P-1 are the history modes
+# Layout of the state array Z, shape (channels, P + 6): columns 0..P-1 are the history modes
 # H_j, then the columns below, counted from the end.
 _XA = -6  # x_{n-2}: the sample before the last one
 _XB = -5  # x_{n-1}: the last sample
@@ -62,7 +54,6 @@ _IA = -4  # I_{n-2}
 _IB = -3  # I_{n-1}
 _D = -2  # BDF2 of I at the last step (an output; not read by the next step)
 _X0 = -1  # x_0, the first sample
-_EXTRA = 6
 
 # Bracket for the quadrature step h_u in u = ln s (docs/fractional.md §3.2).
 _HU_MIN = 0.05
@@ -75,9 +66,9 @@ _HU_MAX = 5.0
 
 
 def _special() -> Any:
-    """``scipy.special``, imported only when a kernel is built or a reference computed: its import
-    (0.2 s, numpy.f2py included, through scipy's array-API layer) is spared every vehicle process,
-    whose observer arrives built in its setup."""
+    """``scipy.special``, imported only when a kernel is built: its import (0.2 s, numpy.f2py
+    included, through scipy's array-API layer) is spared every vehicle process, whose observer
+    arrives built in its setup."""
     import scipy.special
 
     return scipy.special
@@ -408,7 +399,9 @@ def soe_advance(
     """Consume the samples x_n (one per channel) into the memory ``Z`` **in place** (docs/fractional.md §4).
 
     ``Z`` (channels × P + 6) holds the memory after n samples; afterwards it holds the memory
-    after n + 1. ``dm`` and ``dm1`` receive D^m x(t_n) and RL D^(m+1) x(t_n) (see :func:`soe_step`).
+    after n + 1. ``dm`` and ``dm1`` receive D^m x(t_n) = I^ν x(t_n), ν = −m (0 at n = 0), and
+    RL D^(m+1) x(t_n), backward Euler at n = 1; at n = 0 it is 0 where x_0 = 0 and NaN where
+    x_0 ≠ 0 (the RL derivative is infinite there; never feed it to an observer).
     For n ≥ 2, per channel (§4.1, §4.2, §4.5):
 
         H_j ← E_j H_j + c2_j x_{n−2} + c1_j x_{n−1},
@@ -460,7 +453,7 @@ def soe_advance(
 
 
 # --------------------------------------------------------------------------------------------
-# State and step (the pure functional core)
+# State
 # --------------------------------------------------------------------------------------------
 
 
@@ -471,7 +464,7 @@ class SOEState:
     Attributes
     ----------
     n : int
-        Number of samples consumed; the next call of :func:`soe_step` is at t_n = n·dt.
+        Number of samples consumed; the next call of :func:`soe_advance` is at t_n = n·dt.
     Z : ndarray, shape (channels, P + 6)
         Packed memory: the history modes H_j (columns 0..P−1, unit of x times s) followed by
         x_{n−2}, x_{n−1}, I_{n−2}, I_{n−1}, the last BDF2 value and x_0. Use the properties below
@@ -526,286 +519,3 @@ class SOEState:
     def I_prev2(self) -> FloatArray:
         """I_{n−2}."""
         return self.Z[:, _IA]
-
-
-def soe_init(kernel: SOEKernel, channels: int) -> SOEState:
-    """Empty memory for ``channels`` signals; the next :func:`soe_step` is t = 0 (docs/fractional.md §4.4).
-
-    Parameters
-    ----------
-    kernel : SOEKernel
-    channels : int
-        Number of independent channels (≥ 1), e.g. 5 for v_r.
-
-    Returns
-    -------
-    SOEState
-    """
-    if isinstance(channels, bool) or not isinstance(channels, (int, np.integer)) or channels < 1:
-        raise ValueError(f"channels must be an integer >= 1, got channels={channels!r}")
-    ch = int(channels)
-    return SOEState(n=0, Z=_readonly(np.zeros((ch, kernel.P + _EXTRA))))
-
-
-def soe_step(kernel: SOEKernel, state: SOEState, x: npt.ArrayLike) -> tuple[FloatArray, FloatArray, SOEState]:
-    """One step of the online operators: (D^m x, D^(m+1) x) at t_n, RL sense (docs/fractional.md §4).
-
-    Pure: ``state`` is not modified; the returned arrays are fresh. Cost and memory per step are
-    independent of n (a recursion over the P modes per channel, :func:`soe_advance`).
-
-    Parameters
-    ----------
-    kernel : SOEKernel
-        Built for the same m and dt as the previous steps.
-    state : SOEState
-        Memory after n samples (from :func:`soe_init` or a previous call).
-    x : array_like, shape (channels,)
-        The sample x_n = x(t_n), t_n = n·dt (unit of x).
-
-    Returns
-    -------
-    Dm : ndarray, shape (channels,)
-        D^m x(t_n) = I^ν x(t_n), ν = −m, by the product trapezoid (§4.1; Diethelm, Ford & Freed
-        2002). Unit of x times s^ν. 0 at n = 0.
-    Dm1 : ndarray, shape (channels,)
-        RL D^(m+1) x(t_n), order a = m + 1: BDF2 of I^ν(x − x_0) plus x_0 t^{−a}/Γ(1−a) (§4.2);
-        backward Euler at n = 1. Unit of x times s^−a. At n = 0: 0 where x_0 = 0 and NaN where
-        x_0 ≠ 0 (the RL derivative is infinite there; never feed it to an observer).
-    state : SOEState
-        Memory after n + 1 samples.
-
-    Raises
-    ------
-    ValueError
-        If ``x`` does not have shape (channels,).
-    """
-    if np.shape(x) != state.x0.shape:
-        raise ValueError(f"x must have shape {state.x0.shape}, got {np.shape(x)}")
-    z = state.Z.copy()
-    dm, dm1 = np.empty(z.shape[0]), np.empty(z.shape[0])
-    soe_advance(z, state.n, np.asarray(x, dtype=np.float64), kernel.packed, dm, dm1)
-    return dm, dm1, SOEState(state.n + 1, _readonly(z))
-
-
-# --------------------------------------------------------------------------------------------
-# Object API
-# --------------------------------------------------------------------------------------------
-
-
-class SOEOperator:
-    """Streaming RL operators D^m and D^(m+1), −1 < m < 0, for a vector of channels.
-
-    A thin stateful wrapper around :func:`soe_step` (docs/fractional.md §4; docs/math.md §4.2): it holds a
-    :class:`SOEKernel` and the current :class:`SOEState`.
-
-    Parameters
-    ----------
-    m : float
-        Order, −1 < m < 0: ``step`` returns the integral of order −m and the derivative of order
-        m + 1.
-    dt : float
-        Fixed time step (s); the first call of ``step`` is t = 0, the k-th is t = (k − 1)·dt.
-    horizon : float
-        Longest time (s) for which the kernel error bound holds (≥ run length).
-    eps : float, optional
-        Relative SOE kernel error (default 1e-9).
-    channels : int, optional
-        Number of channels; if omitted, taken from the first sample.
-
-    Examples
-    --------
-    >>> op = SOEOperator(m=-0.5, dt=0.01, horizon=10.0)
-    >>> for k in range(101):
-    ...     i_half, d_half = op.step(np.array([1.0]))
-    >>> round(float(i_half[0]), 6), round(2 * (1.0 / np.pi) ** 0.5, 6)  # I^0.5 1 = 2 sqrt(t/pi)
-    (1.128379, 1.128379)
-    """
-
-    def __init__(
-        self, m: float, dt: float, horizon: float, eps: float = 1e-9, channels: int | None = None
-    ) -> None:
-        self.kernel = SOEKernel.build(m, dt, horizon, eps)
-        self._channels = channels
-        self.state: SOEState | None = None if channels is None else soe_init(self.kernel, channels)
-
-    @property
-    def integral_order(self) -> float:
-        """ν = −m > 0, the order of the first output."""
-        return self.kernel.integral_order
-
-    @property
-    def derivative_order(self) -> float:
-        """a = m + 1 ∈ (0, 1), the order of the second output."""
-        return self.kernel.derivative_order
-
-    @property
-    def n(self) -> int:
-        """Number of samples consumed so far."""
-        return 0 if self.state is None else self.state.n
-
-    @property
-    def t(self) -> float:
-        """Time (s) of the next sample, n·dt."""
-        return self.n * self.kernel.dt
-
-    def reset(self) -> None:
-        """Forget the history; the next ``step`` is t = 0 again."""
-        self.state = None if self._channels is None else soe_init(self.kernel, self._channels)
-
-    def step(self, x: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
-        """Consume x(t_n) and return (D^m x(t_n), RL D^(m+1) x(t_n)); see :func:`soe_step`.
-
-        Parameters
-        ----------
-        x : array_like, shape (channels,)
-            Sample at the next time step.
-
-        Returns
-        -------
-        tuple of ndarray
-            The integral of order −m and the RL derivative of order m + 1, one value per channel.
-        """
-        state = self.state
-        if state is None:
-            shape = np.shape(x)
-            if len(shape) != 1:
-                raise ValueError(f"x must be a 1-D array (one value per channel), got shape {shape}")
-            state = soe_init(self.kernel, shape[0])
-        dm, dm1, self.state = soe_step(self.kernel, state, x)
-        return dm, dm1
-
-
-# --------------------------------------------------------------------------------------------
-# Checks and full-memory references (for tests; O(N²))
-# --------------------------------------------------------------------------------------------
-
-
-def kernel_relative_error(kernel: SOEKernel, tau: npt.ArrayLike) -> FloatArray:
-    """Relative error |Σ_j w_j e^{−s_j τ}·τ^γ − 1| of the SOE at lags τ (docs/fractional.md §3, §8).
-
-    Parameters
-    ----------
-    kernel : SOEKernel
-    tau : array_like
-        Lags τ > 0 (s). The bound ``kernel.eps`` holds on [kernel.dt, kernel.horizon].
-
-    Returns
-    -------
-    ndarray
-        Relative error at each τ (same shape as ``tau``).
-    """
-    t = np.asarray(tau, dtype=np.float64)
-    flat = t.reshape(-1)
-    approx = np.exp(-np.multiply.outer(flat, kernel.s)) @ kernel.w
-    err = np.abs(approx * flat**kernel.gamma - 1.0)
-    return err.reshape(t.shape)
-
-
-def _as_2d(x: npt.ArrayLike) -> tuple[FloatArray, bool]:
-    a = np.asarray(x, dtype=np.float64)
-    if a.ndim == 1:
-        return a[:, None], True
-    if a.ndim != 2:
-        raise ValueError(f"x must have shape (N,) or (N, channels), got {a.shape}")
-    return a, False
-
-
-def _causal_convolve(c: FloatArray, x: FloatArray) -> FloatArray:
-    """y_n = Σ_{k=0}^{n} c_k x_{n−k} per column of x (N, ch), exact direct sums (np.convolve)."""
-    n = x.shape[0]
-    return np.stack([np.convolve(c, x[:, j])[:n] for j in range(x.shape[1])], axis=1)
-
-
-def gl_full_memory(x: npt.ArrayLike, order: float, dt: float) -> FloatArray:
-    """Full-memory Grünwald–Letnikov D^order x at every sample (docs/fractional.md §5; Podlubny 1999).
-
-    D^α x(t_n) ≈ h^{−α} Σ_{j=0}^{n} g_j x_{n−j}, g_0 = 1, g_j = g_{j−1}(1 − (α+1)/j). First order;
-    RL sense. A negative ``order`` gives the integral of order −order. O(N²): a test reference only.
-
-    Parameters
-    ----------
-    x : array_like, shape (N,) or (N, channels)
-        Samples at t_n = n·dt, n = 0..N−1.
-    order : float
-        α, of either sign (α = −0.5: I^{0.5}; α = 0.5: RL D^{0.5}).
-    dt : float
-        Step h > 0 (s).
-
-    Returns
-    -------
-    ndarray, same shape as ``x``
-    """
-    if not dt > 0:
-        raise ValueError(f"dt must be > 0, got dt={dt!r}")
-    xs, flat = _as_2d(x)
-    n = xs.shape[0]
-    g = np.ones(n)
-    if n > 1:
-        j = np.arange(1, n, dtype=np.float64)
-        g[1:] = np.cumprod(1.0 - (order + 1.0) / j)
-    y = dt ** (-order) * _causal_convolve(g, xs)
-    return y[:, 0] if flat else y
-
-
-def _binom_tail(p: float, u: FloatArray, start: int, step: int, terms: int) -> FloatArray:
-    """Σ_{k} |C(p, k)| u^k for k = start, start+step, …, `terms` terms (all terms positive here)."""
-    out = np.zeros_like(u)
-    coef = 1.0
-    for k in range(1, start + step * (terms - 1) + 1):
-        coef *= (p - k + 1) / k  # C(p, k)
-        if k >= start and (k - start) % step == 0:
-            out += abs(coef) * u**k
-    return out
-
-
-def trapezoid_full_memory(x: npt.ArrayLike, nu: float, dt: float) -> FloatArray:
-    """Full-memory product-trapezoid I^ν x (Diethelm, Ford & Freed 2002; docs/fractional.md §4.1).
-
-    I_n = h^ν/Γ(ν+2)·[a_{0,n} x_0 + Σ_{k=0}^{n−1} c_k x_{n−k}], c_0 = 1,
-    c_k = (k+1)^{ν+1} − 2k^{ν+1} + (k−1)^{ν+1}, a_{0,n} = (n−1)^{ν+1} − (n−ν−1) n^ν, I_0 = 0.
-    This is the scheme of :func:`soe_step` with the exact kernel. c_k and a_{0,n} are evaluated
-    by their positive binomial series for k ≥ 8 (the closed forms lose ~k² ulp to cancellation).
-    O(N²); a test reference only.
-
-    Parameters
-    ----------
-    x : array_like, shape (N,) or (N, channels)
-        Samples at t_n = n·dt.
-    nu : float
-        Integral order ν ∈ (0, 1) (= −m).
-    dt : float
-        Step h > 0 (s).
-
-    Returns
-    -------
-    ndarray, same shape as ``x``
-        I^ν x at t_n (unit of x times s^ν).
-    """
-    if not 0.0 < nu < 1.0:
-        raise ValueError(f"nu must satisfy 0 < nu < 1, got nu={nu!r}")
-    if not dt > 0:
-        raise ValueError(f"dt must be > 0, got dt={dt!r}")
-    xs, flat = _as_2d(x)
-    n = xs.shape[0]
-    p = nu + 1.0
-    k = np.arange(n, dtype=np.float64)
-    c = np.ones(n)
-    a0 = np.zeros(n)
-    kmin = 8
-    small = (k >= 1) & (k < kmin)
-    ks = k[small]
-    c[small] = (ks + 1) ** p - 2 * ks**p + (ks - 1) ** p
-    a0[small] = (ks - 1) ** p - (ks - nu - 1) * ks**nu
-    big = k >= kmin
-    if np.any(big):
-        kb = k[big]
-        u = 1.0 / kb
-        # (1+u)^p + (1−u)^p − 2 = 2 Σ_{j≥1} C(p, 2j) u^{2j};  (1−u)^p − 1 + p u = Σ_{j≥2} |C(p, j)| u^j
-        c[big] = kb**p * 2.0 * _binom_tail(p, u, start=2, step=2, terms=14)
-        a0[big] = kb**p * _binom_tail(p, u, start=2, step=1, terms=24)
-    conv = _causal_convolve(c, xs)
-    y = np.zeros_like(xs)
-    if n > 1:
-        y[1:] = a0[1:, None] * xs[0] + conv[1:] - c[1:, None] * xs[0]
-    y *= dt**nu / float(_special().gamma(nu + 2.0))
-    return y[:, 0] if flat else y

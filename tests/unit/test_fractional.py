@@ -1,5 +1,8 @@
 """Tests of the online fractional operators (vehicle/fractional.py) against docs/fractional.md §3–§9.
 
+The recursion is driven from Python by ``fractional_driver`` and compared with the full-memory
+schemes of ``fractional_reference``.
+
 Tolerances are about 3× the error measured for the scheme (docs/fractional.md §8), on t ∈ [1, T] with
 the §6 metric: pointwise relative error for t², max|error|/max|reference| for the other channels,
 absolute error where the reference is identically zero. Measured values are quoted beside each
@@ -15,22 +18,13 @@ import sys
 
 import numpy as np
 import pytest
+from fractional_driver import SOEOperator, soe_init, soe_step
+from fractional_reference import gl_full_memory, kernel_relative_error, trapezoid_full_memory
 from scipy.integrate import quad
 from scipy.special import dawsn, fresnel, gammainccinv
 from scipy.special import gamma as gamma_fn
 
-from vehicle.fractional import (
-    SOEKernel,
-    SOEOperator,
-    SOEState,
-    _f0,
-    _f1,
-    gl_full_memory,
-    kernel_relative_error,
-    soe_init,
-    soe_step,
-    trapezoid_full_memory,
-)
+from vehicle.fractional import SOEKernel, SOEState, _f0, _f1
 
 SQPI = math.sqrt(math.pi)
 H = 0.01  # s, step of the closed-form tests
