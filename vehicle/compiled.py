@@ -12,6 +12,11 @@ kernels, so an edit of any of them makes a fresh cache (numba itself only watche
 compiles, not the files of its callees). The cache lives in ``$SHOAL_CACHE_DIR`` or, by default,
 ``$XDG_CACHE_HOME/shoal`` (``~/.cache/shoal``). ``shoal compile`` fills it ahead of time.
 
+Importing this module (or a module of kernels) changes nothing process-wide: ``SHOAL_JIT`` is only
+read, numba's configuration is left alone, and each kernel's disk cache is found, and its
+directory made, when the kernel is first compiled or loaded (:class:`_KernelCache`), not when it
+is decorated.
+
 Numerics rules that keep the two modes identical: no ``fastmath`` (so no reassociation and no
 fused multiply-add), IEEE results instead of Python exceptions for float errors
 (``error_model="numpy"``: 1/0 is inf, sqrt(−1) is nan; the runtime checks the state for
@@ -21,6 +26,7 @@ finiteness), and only math functions whose compiled version calls the same C lib
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from collections.abc import Callable
@@ -37,6 +43,7 @@ JIT: bool = os.environ.get("SHOAL_JIT", "1").strip() not in ("0", "false", "no",
 _SOURCES = Path(__file__).resolve().parent
 
 
+@functools.cache
 def _source_hash() -> str:
     """A hash of every ``vehicle/`` module that defines kernels (numba itself checks its version)."""
     h = hashlib.sha256()
@@ -63,18 +70,78 @@ def cache_is_warm() -> bool:
 
 if JIT:
     import numba
-    import numba.core.config
+    from numba.core import caching
 
-    numba.core.config.CACHE_DIR = str(cache_dir())  # type: ignore[attr-defined]
+    class _KernelLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+        """numba's cache locator for a kernel: a subdirectory of :func:`cache_dir` per source directory.
+
+        numba's own ``UserProvidedCacheLocator`` reads the directory from its global configuration
+        (``NUMBA_CACHE_DIR``); this one asks :func:`cache_dir` instead, so that nothing global is set.
+        """
+
+        def __init__(self, py_func: Callable[..., Any], py_file: str) -> None:
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            self._cache_path = str(cache_dir() / self.get_suitable_cache_subpath(py_file))
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+    class _KernelCacheImpl(caching.CompileResultCacheImpl):
+        _locator_classes = [_KernelLocator]
+
+    class _KernelCache(caching.FunctionCache):
+        """numba's disk cache of one kernel, opened at the kernel's first compile or load.
+
+        numba opens a function's cache (finds its directory, makes it, reads the source stamp) when
+        the function is decorated, that is when its module is imported; this one waits until numba
+        first asks it for a compiled version or hands it one to keep.
+        """
+
+        _impl_class = _KernelCacheImpl
+
+        def __init__(self, py_func: Callable[..., Any]) -> None:
+            self._py_func = py_func
+            self._name = repr(py_func)
+            self._opened = False
+
+        def _open(self) -> None:
+            if not self._opened:
+                super().__init__(self._py_func)
+                self._opened = True
+
+        @property
+        def cache_path(self) -> str:
+            self._open()
+            return cast(str, self._cache_path)
+
+        def load_overload(self, sig: Any, target_context: Any) -> Any:
+            self._open()
+            return super().load_overload(sig, target_context)
+
+        def save_overload(self, sig: Any, data: Any) -> None:
+            self._open()
+            super().save_overload(sig, data)
+
+        def flush(self) -> None:
+            self._open()
+            super().flush()
+
+    def _njit(fn: F, **options: Any) -> F:
+        """``numba.njit(cache=True, ...)`` with the cache of :class:`_KernelCache` (the dispatcher's
+        ``enable_caching`` with shoal's cache in place of numba's)."""
+        dispatcher = numba.njit(error_model="numpy", nogil=True, **options)(fn)
+        dispatcher._cache = _KernelCache(fn)
+        return cast(F, dispatcher)
 
     def kernel(fn: F) -> F:
         """Compile ``fn`` with numba (nopython, cached on disk, IEEE float errors, no fastmath)."""
-        return cast(F, numba.njit(cache=True, error_model="numpy", nogil=True)(fn))
+        return _njit(fn)
 
     def inlined(fn: F) -> F:
         """:func:`kernel`, inlined into its callers by numba itself: for small kernels that take
         arrays, whose calls would otherwise pay numba's reference counting of every array."""
-        return cast(F, numba.njit(cache=True, error_model="numpy", nogil=True, inline="always")(fn))
+        return _njit(fn, inline="always")
 
 else:
 

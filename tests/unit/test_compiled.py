@@ -76,3 +76,40 @@ def test_kernels_run_interpreted_when_asked() -> None:
     env = {**os.environ, "SHOAL_JIT": "0"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
     assert out.stdout.split() == ["False", "function"], out.stderr
+
+
+_CACHED = """
+import json, os, sys
+import numba.core.config
+from vehicle import compiled, model
+
+at_import = {"cache dir made": os.path.exists(sys.argv[1]), "numba CACHE_DIR": numba.core.config.CACHE_DIR}
+model.sgn(2.0)
+stats = model.sgn.stats
+print(json.dumps({**at_import, "path": stats.cache_path, "hits": sum(stats.cache_hits.values()),
+                  "misses": sum(stats.cache_misses.values()), "warm": compiled.cache_is_warm()}))
+"""
+
+
+def test_kernels_are_cached_in_shoals_directory_opened_at_first_compile(tmp_path: Path) -> None:
+    """Importing sets no numba configuration and makes no directory; the first call compiles into
+    ``$SHOAL_CACHE_DIR/kernels-<hash>``, and a second process loads the kernel from there."""
+    root = tmp_path / "kernels"
+    env = {**os.environ, "SHOAL_CACHE_DIR": str(root)}
+    for name in ("SHOAL_JIT", "NUMBA_CACHE_DIR"):
+        env.pop(name, None)
+    runs = [
+        json.loads(
+            subprocess.run(
+                [sys.executable, "-c", _CACHED, str(root)],
+                env=env, capture_output=True, text=True, check=True, timeout=120,
+            ).stdout
+        )
+        for _ in range(2)
+    ]  # fmt: skip
+    first, second = runs
+    assert first["cache dir made"] is False and first["numba CACHE_DIR"] == ""
+    path = Path(first["path"])
+    assert path.parent.parent == root and path.parent.name.startswith("kernels-")
+    assert (first["misses"], first["hits"], first["warm"]) == (1, 0, True)
+    assert (second["misses"], second["hits"], second["path"]) == (0, 1, first["path"])

@@ -1,13 +1,15 @@
 """Importing a module of shoal changes no process-wide state.
 
 A library module that chose matplotlib's backend, added a warnings filter, installed a signal
-handler or wrote to ``os.environ`` when imported would change the program that imports it (a
-notebook, a test runner, another tool). Such settings belong in the functions that a command's
-``main`` calls. The check runs in two fresh interpreters. The first imports every module of
-``vehicle``, ``channel`` and ``coordinator`` and lists the other modules that this loaded. The
-second imports those first (what numpy, scipy, numba, Zenoh or matplotlib do when imported is
-theirs: scipy.special adds a warnings filter, for one), takes a snapshot of the process-wide
-settings, imports every module of shoal and compares.
+handler, wrote to ``os.environ`` or set numba's configuration when imported would change the
+program that imports it (a notebook, a test runner, another tool). Such settings belong in the
+functions that a command's ``main`` calls. The check runs in two fresh interpreters. The first
+imports every module of ``vehicle``, ``channel`` and ``coordinator`` and lists the other modules
+that this loaded. The second imports those first (what numpy, scipy, numba, Zenoh or matplotlib do
+when imported is theirs: scipy.special adds a warnings filter, for one), takes a snapshot of the
+process-wide settings, imports every module of shoal and compares. A module that cannot be
+imported fails the check with its error. The check is itself checked on a package made to break
+these rules.
 """
 
 from __future__ import annotations
@@ -31,11 +33,8 @@ ours = lambda name: name.split(".", 1)[0] in tops
 loaded_at_start = set(sys.modules)
 if mode == "check":
     for name in json.loads(sys.stdin.read()):
-        try:
-            importlib.import_module(name)
-        except Exception:  # a private module that cannot be imported by itself: loaded below
-            pass
-import matplotlib, numpy
+        importlib.import_module(name)
+import matplotlib, numpy, numba.core.config
 
 
 def snapshot():
@@ -53,6 +52,7 @@ def snapshot():
         # digests, so that a report names the variables changed and shows none of the values
         "os.environ": {k: hashlib.sha256(v.encode()).hexdigest()[:12] for k, v in os.environ.items()},
         "numpy error handling": numpy.geterr(),
+        "numba config": {k: repr(v) for k, v in vars(numba.core.config).items() if k.isupper()},
         "root logger": [root.level, [repr(h) for h in root.handlers]],
         "sys.excepthook": repr(sys.excepthook),
         "threading.excepthook": repr(threading.excepthook),
@@ -83,14 +83,14 @@ print(json.dumps({"imported": imported, "changed": changed, "others": others}, d
 """
 
 
-def _probe(mode: str, preload: list[str]) -> dict:
+def _probe(mode: str, preload: list[str], packages: tuple[str, ...] = PACKAGES, cwd: Path = ROOT) -> dict:
     env = {k: v for k, v in os.environ.items() if k != "MPLBACKEND"}  # else "Agg" is set beforehand
     out = subprocess.run(
-        [sys.executable, "-c", _PROBE, mode, *PACKAGES],
+        [sys.executable, "-c", _PROBE, mode, *packages],
         input=json.dumps(preload),
         capture_output=True,
         text=True,
-        cwd=ROOT,
+        cwd=cwd,
         env=env,
         timeout=240,
     )
@@ -128,3 +128,22 @@ def test_importing_every_module_changes_no_global_state() -> None:
                 f"  {what}: {_lines(diff['after'], diff['before'])}" for what, diff in changed.items()
             )
         )
+
+
+def test_the_check_sees_numba_config_and_environment_set_at_import(tmp_path: Path) -> None:
+    pkg = tmp_path / "rulebreaker"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "settings.py").write_text(
+        "import os\nimport numba.core.config\n"
+        "numba.core.config.CACHE_DIR = '/nowhere'\nos.environ['RULEBREAKER'] = '1'\n"
+    )
+    changed = _probe("check", [], ("rulebreaker",), tmp_path)["changed"]
+    assert changed.keys() == {"numba config", "os.environ"}, changed
+    assert "RULEBREAKER" in _lines(changed["os.environ"]["after"], changed["os.environ"]["before"])
+    assert "CACHE_DIR" in _lines(changed["numba config"]["after"], changed["numba config"]["before"])
+
+
+def test_the_check_reports_a_module_that_cannot_be_imported(tmp_path: Path) -> None:
+    with pytest.raises(AssertionError, match="no_such_module"):
+        _probe("check", ["no_such_module"], ("json",), tmp_path)
