@@ -88,7 +88,8 @@ if JIT:
             return self._cache_path
 
     class _KernelCacheImpl(caching.CompileResultCacheImpl):
-        _locator_classes = [_KernelLocator]
+        # numba's own locators after shoal's, for a source that is no file (shoal run from a zip)
+        _locator_classes = [_KernelLocator, *caching.CompileResultCacheImpl._locator_classes]
 
     class _KernelCache(caching.FunctionCache):
         """numba's disk cache of one kernel, opened at the kernel's first compile or load.
