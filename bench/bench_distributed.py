@@ -94,7 +94,7 @@ def main() -> None:
         return
     cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as tmp:
-        sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", [f"run.duration={args.duration}"])
+        sc = load(ROOT / "scenarios" / "case2.toml", [f"run.duration={args.duration}"])
         print(f"# Case 2, 3 AUVs, FOSMO, {args.duration:g} s; {cores} cores")
         print("| listen | engine | wall (s) | ratio to in-process | start-up (s) | bit-identical |")
         print("|---|---|---|---|---|---|")
@@ -119,7 +119,7 @@ def main() -> None:
         )
         print("|---|---|---|---|---|---|---|---|---|")
         base = load(
-            ROOT / "coordinator" / "scenarios" / "case2.toml",
+            ROOT / "scenarios" / "case2.toml",
             [f"run.duration={args.scale_duration}", "run.observers=['ndo']"],
         )
         for n in (int(x) for x in args.scale.split(",")):
@@ -155,7 +155,7 @@ def latency_table(duration: float) -> None:
                 ["channel.model='acoustic'", "channel.preset='ideal_v1'", "channel.latency_s=1.0"],
             ),
         ):
-            sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", [f"run.duration={duration}", *sets])
+            sc = load(ROOT / "scenarios" / "case2.toml", [f"run.duration={duration}", *sets])
             nw = len(lockstep_windows(sc))
             res = run_distributed(sc, "fosmo", Path(tmp) / str(nw))
             base = base or res.wall_s

@@ -1,6 +1,6 @@
 """Benchmark: the start-up of one vehicle process, compiled and interpreted (not a test).
 
-    .venv/bin/python bench/bench_startup.py [--repeat 5] [--scenario coordinator/scenarios/case2.toml]
+    .venv/bin/python bench/bench_startup.py [--repeat 5] [--scenario scenarios/case2.toml]
 
 Times, in a fresh interpreter each time, what ``python -m vehicle`` does before its first window
 and the window itself: importing the process shell (numpy, zenoh, msgpack, and numba when
@@ -66,7 +66,7 @@ def measure(setup: Path, jit: str, repeat: int) -> list[dict[str, float]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--scenario", type=Path, default=ROOT / "coordinator" / "scenarios" / "case2.toml")
+    ap.add_argument("--scenario", type=Path, default=ROOT / "scenarios" / "case2.toml")
     args = ap.parse_args()
     subprocess.run([sys.executable, "-m", "coordinator.cli", "compile"], check=True, capture_output=True)
     print(f"# bench_startup: a vehicle process up to and through its first window, {args.scenario.name}, "

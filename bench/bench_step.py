@@ -39,7 +39,7 @@ def main() -> None:
     )
     args = ap.parse_args()
     warm = warm_up()  # compile or load the kernels first: the runs below measure the steps only
-    sc = load(ROOT / "coordinator" / "scenarios" / "case1.toml", [f"run.duration={args.duration}"])
+    sc = load(ROOT / "scenarios" / "case1.toml", [f"run.duration={args.duration}"])
     print(
         f"# bench_step: Case 1, {args.duration:g} s at dt = {sc.run.dt * 1e3:g} ms, one vehicle, in-process"
     )
@@ -63,7 +63,7 @@ def main() -> None:
         per_step[name] = wall / sc.run.steps * 1e6
         print(f"| {name} | {wall:.2f} | {args.duration / wall:.1f} | {per_step[name]:.1f} | {mem} |")
     if args.case2 > 0:
-        sc2 = load(ROOT / "coordinator" / "scenarios" / "case2.toml", [f"run.duration={args.case2}"])
+        sc2 = load(ROOT / "scenarios" / "case2.toml", [f"run.duration={args.case2}"])
         t0 = time.perf_counter()
         res = run_formation(sc2, "fosmo")
         wall = time.perf_counter() - t0

@@ -32,7 +32,7 @@ CHANNELS = ("u", "q", "r")
 
 def run(h_ms: float, observer: str) -> tuple[dict, float]:
     rate = round(1000.0 / h_ms)
-    sc = load(ROOT / "coordinator" / "scenarios" / "case1.toml", [f"run.rate={rate}", "run.record_rate=50"])
+    sc = load(ROOT / "scenarios" / "case1.toml", [f"run.rate={rate}", "run.record_rate=50"])
     t0 = time.perf_counter()
     r = run_single(sc, observer)
     wall = time.perf_counter() - t0

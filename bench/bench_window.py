@@ -196,15 +196,15 @@ def main() -> None:
         return
     scale = [int(x) for x in args.scale.split(",")]
     base = load(
-        ROOT / "coordinator" / "scenarios" / "case2.toml",
+        ROOT / "scenarios" / "case2.toml",
         [f"run.duration={args.duration}", "run.observers=['ndo']", f"channel.listen='{args.listen}'"],
     )
     third = load(
-        ROOT / "coordinator" / "scenarios" / "case2.toml",
+        ROOT / "scenarios" / "case2.toml",
         [f"run.duration={args.duration / 3}", "run.observers=['ndo']", f"channel.listen='{args.listen}'"],
     )
     warm = load(
-        ROOT / "coordinator" / "scenarios" / "case2.toml", ["run.duration=1", "run.observers=['ndo']"]
+        ROOT / "scenarios" / "case2.toml", ["run.duration=1", "run.observers=['ndo']"]
     )
     print(
         f"# Lockstep windows, N AUVs line abreast (NDO), {args.duration:g} s, listen = {args.listen}; "

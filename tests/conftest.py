@@ -1,4 +1,4 @@
-"""Shared fixtures: the directory of the built-in scenarios (coordinator/scenarios/), and a check
+"""Shared fixtures: the directory of the built-in scenarios (scenarios/), and a check
 that no test leaves a shoal process behind."""
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="session")
 def scenarios_dir() -> Path:
-    return ROOT / "coordinator" / "scenarios"
+    return ROOT / "scenarios"
 
 
 SESSION_MARK = f"SHOAL_TEST_SESSION={uuid.uuid4().hex}"

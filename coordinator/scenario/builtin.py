@@ -1,11 +1,16 @@
 """The built-in scenarios shipped with shoal, found by name (``case1``, ``case2``, …).
 
-They are package data: the ``*.toml`` files of the package ``coordinator.scenarios``, found with
-``importlib.resources``, so that they are there wherever shoal is installed from (the source tree,
-a wheel, a zip archive). Scenario and sweep files are read by path (a sweep names its base
-scenario relative to its own directory), so :func:`builtin_dir` gives a directory on the file
-system: the package's own, or, when the package is inside an archive, a copy of its files in a
-temporary directory made on first use and removed when the process exits.
+In the repository they are the ``*.toml`` files of ``scenarios/``, beside ``vehicle/``,
+``channel/`` and ``coordinator/``. A wheel installs them as package data, in
+``coordinator/scenarios/`` (pyproject.toml maps that package to ``scenarios/``; there is no
+top-level package ``scenarios``, a name taken by another distribution). :func:`_root` looks in the
+installed place first, with ``importlib.resources`` (so a wheel, a zip archive or any other
+installation finds its own files), and otherwise in the source tree that ``coordinator`` is
+imported from (a checkout on ``PYTHONPATH`` or an editable install). Scenario and sweep files are
+read by path (a sweep names its base scenario relative to its own directory), so
+:func:`builtin_dir` gives a directory on the file system: that directory itself, or, when it is
+inside an archive, a copy of its files in a temporary directory made on first use and removed when
+the process exits.
 """
 
 from __future__ import annotations
@@ -20,12 +25,25 @@ from pathlib import Path
 
 from coordinator.errors import ScenarioError
 
-PACKAGE = "coordinator.scenarios"
 SUFFIX = ".toml"
+_CHECKOUT = Path(__file__).resolve().parents[2]
+
+
+def _tomls(d: Traversable) -> list[Traversable]:
+    return [f for f in d.iterdir() if f.name.endswith(SUFFIX) and f.is_file()] if d.is_dir() else []
+
+
+@functools.cache
+def _root() -> Traversable:
+    """Where the built-in files are: installed with shoal, else in ``scenarios/`` of the source tree."""
+    installed = resources.files("coordinator") / "scenarios"
+    if _tomls(installed) or not (_CHECKOUT / "pyproject.toml").is_file():
+        return installed
+    return _CHECKOUT / "scenarios"
 
 
 def _files() -> list[Traversable]:
-    return [f for f in resources.files(PACKAGE).iterdir() if f.name.endswith(SUFFIX) and f.is_file()]
+    return _tomls(_root())
 
 
 def builtin_names() -> list[str]:
@@ -44,7 +62,7 @@ def _extracted() -> Path:
 
 def builtin_dir() -> Path:
     """A directory of the file system that holds the built-in scenario files (module docstring)."""
-    root = resources.files(PACKAGE)
+    root = _root()
     return root if isinstance(root, Path) else _extracted()
 
 

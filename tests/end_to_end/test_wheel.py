@@ -24,6 +24,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import tomllib
 import zipfile
 from importlib import metadata
 from pathlib import Path
@@ -33,7 +34,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("vehicle", "channel", "coordinator")
-SOURCES = ("pyproject.toml", "README.md", *PACKAGES)
+SOURCES = ("pyproject.toml", "README.md", *PACKAGES, "scenarios")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 _PROBE = r"""
@@ -47,7 +48,7 @@ for top in ("vehicle", "channel", "coordinator"):
     for info in pkgutil.walk_packages(pkg.__path__, top + "."):
         if not info.name.endswith(".__main__"):
             files[info.name] = importlib.import_module(info.name).__file__
-scenarios = resources.files("coordinator.scenarios")
+scenarios = resources.files("coordinator") / "scenarios"
 print(json.dumps({
     "files": files,
     "scenarios": sorted(f.name for f in scenarios.iterdir() if f.name.endswith(".toml")),
@@ -106,6 +107,21 @@ print(sc.name, sweep.base.name, builtin_dir())
 """
 
 
+def test_every_package_is_listed_for_the_wheel() -> None:
+    """pyproject.toml lists shoal's packages one by one (it maps ``coordinator.scenarios`` to the
+    top-level ``scenarios/``): the list is every package of the tree, and ``scenarios/`` is no
+    package of its own (a top-level ``scenarios`` would clash with another distribution)."""
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    on_disk = {
+        ".".join(f.parent.relative_to(ROOT).parts)
+        for pkg in PACKAGES
+        for f in (ROOT / pkg).rglob("__init__.py")
+    }
+    assert set(setuptools["packages"]) == on_disk | {"coordinator.scenarios"}
+    assert setuptools["package-dir"] == {"coordinator.scenarios": "scenarios"}
+    assert not (ROOT / "scenarios" / "__init__.py").exists()
+
+
 @pytest.mark.timeout(120)
 def test_builtin_scenarios_load_from_a_zip_archive(tmp_path: Path) -> None:
     """From a zip, the built-in files are copied once into a temporary directory, removed at exit."""
@@ -113,8 +129,10 @@ def test_builtin_scenarios_load_from_a_zip_archive(tmp_path: Path) -> None:
     with zipfile.ZipFile(archive, "w") as z:
         for pkg in PACKAGES:
             for f in sorted((ROOT / pkg).rglob("*")):
-                if f.suffix in (".py", ".toml"):
+                if f.suffix == ".py":
                     z.write(f, f.relative_to(ROOT).as_posix())
+        for f in sorted((ROOT / "scenarios").glob("*.toml")):  # where a wheel installs them
+            z.write(f, f"coordinator/scenarios/{f.name}")
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")} | {"PYTHONPATH": str(archive)}
     res = _run([sys.executable, "-c", _ZIPPED, archive], cwd=tmp_path, env=env, timeout=100)
     name, base, extracted = res.stdout.split()
@@ -146,7 +164,7 @@ def test_installed_wheel_runs_case1_outside_the_repository(tmp_path: Path) -> No
     with zipfile.ZipFile(wheel) as z:
         names = set(z.namelist())
     expected = {p.relative_to(src).as_posix() for pkg in PACKAGES for p in (src / pkg).rglob("*.py")}
-    expected |= {p.relative_to(src).as_posix() for p in (src / "coordinator" / "scenarios").glob("*.toml")}
+    expected |= {f"coordinator/scenarios/{p.name}" for p in (src / "scenarios").glob("*.toml")}
     assert "coordinator/scenarios/case1.toml" in expected
     assert expected <= names, f"missing from the wheel: {sorted(expected - names)}"
 

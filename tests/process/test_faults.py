@@ -140,7 +140,7 @@ def _await_window(session: zenoh.Session, run_id: str, vehicle: int, w: int, run
 
 
 def _reference(overrides: list[str]) -> dict[str, dict[str, np.ndarray]]:
-    sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", overrides)
+    sc = load(ROOT / "scenarios" / "case2.toml", overrides)
     return {n: r.traj for n, r in run_formation(sc, "fosmo").vehicles.items()}
 
 
@@ -434,7 +434,7 @@ def test_a_killed_leader_leaves_the_followers_extrapolating(runs: list[Run], tmp
         assert np.ptp(rate) < 1e-9 * rate.mean()
         s_m = s_hat - rate.mean() * aoi
         assert np.ptp(s_m) < 1e-9 * abs(s_m.mean())  # the same last message throughout
-        sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", run.overrides)
+        sc = load(ROOT / "scenarios" / "case2.toml", run.overrides)
         u_l, rho = sc.vehicles[0].speed, sc.path.build().geometry(float(s_m[0])).rho  # before the switch
         assert rate.mean() == pytest.approx(u_l / rho, rel=1e-9)
     assert loss["analysed_span"]["until_s"] < lost["t_s"]
@@ -462,7 +462,7 @@ def test_a_diverging_vehicle_stops_alone_exactly_as_in_process(runs: list[Run], 
         "shoal vehicle 2: stopped: vehicle f2 (fosmo): diverged"
         in (run.out / "logs" / "run-f2.log").read_text()
     )
-    ref = run_formation(load(ROOT / "coordinator" / "scenarios" / "case2.toml", run.overrides), "fosmo")
+    ref = run_formation(load(ROOT / "scenarios" / "case2.toml", run.overrides), "fosmo")
     assert [x.as_dict()["t_s"] for x in ref.lost] == [loss["t_s"]]
     for name, r in ref.vehicles.items():  # f2 cut at the same window, the others untouched
         got = run.trajectory(name)

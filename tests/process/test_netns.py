@@ -198,7 +198,7 @@ def net() -> Iterator[Net]:
 
 @pytest.fixture(scope="module")
 def reference() -> dict[str, dict[str, np.ndarray]]:
-    sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", OVERRIDES)
+    sc = load(ROOT / "scenarios" / "case2.toml", OVERRIDES)
     return {n: r.traj for n, r in run_formation(sc, "fosmo").vehicles.items()}
 
 

@@ -675,7 +675,7 @@ def test_a_missing_telemetry_window_is_an_error_not_a_silent_gap(tmp_path: Path)
     from coordinator.engines.readback import read_back
     from coordinator.scenario.spec import load
 
-    sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", ["run.duration=0.5"])
+    sc = load(ROOT / "scenarios" / "case2.toml", ["run.duration=0.5"])
     windows = lockstep_windows(sc)
     run_id, every = "gap" + os.urandom(3).hex(), sc.run.rate // sc.run.record_rate
     path = tmp_path / "run.mcap"

@@ -1,1 +1,0 @@
-"""The built-in scenario files (``*.toml``), package data read by ``coordinator.scenario.builtin``."""
