@@ -197,6 +197,19 @@ class Scenario:
     provenance: tuple[tuple[str, str], ...] = ()  # written with the resolved scenario, ignored on input
 
     def __post_init__(self) -> None:
+        """Check what no single section can check alone; the first failed check raises, in this order."""
+        self._check_header()
+        self._check_vehicles()
+        self._check_periods()
+        self._check_links()
+        self._check_medium()
+        try:
+            self.trigger.check(self.send_every(0) / self.run.rate)
+        except ValueError as exc:
+            raise ValueError(f"trigger.{str(exc).removeprefix('TriggerGains.')}") from None
+
+    def _check_header(self) -> None:
+        """The name, the schema, at least one vehicle, and the disturbance over the run."""
         if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", self.name):
             raise ValueError(
                 f"name: must be letters, digits, '_', '-' and '.' (it names the run directory), "
@@ -213,6 +226,10 @@ class Scenario:
         except ValueError as exc:
             raise ValueError(f"disturbance: {exc}") from None
         _check_disturbance(self.disturbance, self.run.duration)
+
+    def _check_vehicles(self) -> None:
+        """Unique names, one formation vector per path phase, the leader on the nominal path, and
+        one observer for a formation."""
         seen: dict[str, int] = {}
         for i, v in enumerate(self.vehicles):
             if v.name in seen:
@@ -238,6 +255,9 @@ class Scenario:
                 "run.observers: a formation run uses one observer on every vehicle, need exactly one, "
                 f"got {list(self.run.observers)}"
             )
+
+    def _check_periods(self) -> None:
+        """The channel's and every vehicle's comm period: whole numbers of control steps."""
         rate = self.run.rate
         try:
             self.channel.period_steps(rate)
@@ -254,6 +274,9 @@ class Scenario:
                     f"vehicles[{i}].comm_period: must be a whole number of control steps (1/{rate} s), "
                     f"got {v.comm_period} s"
                 ) from None
+
+    def _check_links(self) -> None:
+        """Every link of the topology and of the per-link settings between vehicles that exist."""
         n = len(self.vehicles)
         named = [
             *(("channel.topology", link) for link in self.channel.topology),
@@ -265,11 +288,6 @@ class Scenario:
                     f"{key}: link {(src, dst)} names a vehicle the scenario lacks: "
                     f"vehicle indices must lie in 0..{n - 1}"
                 )
-        self._check_medium()
-        try:
-            self.trigger.check(self.send_every(0) / rate)
-        except ValueError as exc:
-            raise ValueError(f"trigger.{str(exc).removeprefix('TriggerGains.')}") from None
 
     def _check_medium(self) -> None:
         """A shared medium: one slot per vehicle, slots of whole steps that hold a frame (channel.medium)."""
