@@ -203,9 +203,7 @@ def main() -> None:
         ROOT / "scenarios" / "case2.toml",
         [f"run.duration={args.duration / 3}", "run.observers=['ndo']", f"channel.listen='{args.listen}'"],
     )
-    warm = load(
-        ROOT / "scenarios" / "case2.toml", ["run.duration=1", "run.observers=['ndo']"]
-    )
+    warm = load(ROOT / "scenarios" / "case2.toml", ["run.duration=1", "run.observers=['ndo']"])
     print(
         f"# Lockstep windows, N AUVs line abreast (NDO), {args.duration:g} s, listen = {args.listen}; "
         f"{os.cpu_count()} cores"
