@@ -34,7 +34,7 @@ def test_a_vehicle_process_never_imports_scipy_special(tmp_path: Path) -> None:
     from coordinator.scenario.vehicles import vehicle_setups
 
     setup = tmp_path / "f1.setup"
-    sc = load(ROOT / "coordinator" / "scenarios" / "case2.toml", ["run.duration=1"])
+    sc = load(ROOT / "scenarios" / "case2.toml", ["run.duration=1"])
     setup.write_bytes(pickle.dumps(vehicle_setups(sc, "fosmo")[1]))
     code = (
         "import pickle, sys, vehicle.process\n"
@@ -71,7 +71,7 @@ def test_imports_point_down() -> None:
 
 # coordinator's sub-packages, ranked: a module may import from its own rank or below only
 SUB_RANK = {
-    "errors": 0, "scenarios": 0, "scenario": 1, "recording": 2, "engines": 3, "plots": 3, "studies": 4,
+    "errors": 0, "scenario": 1, "recording": 2, "engines": 3, "plots": 3, "studies": 4,
     "runs": 5, "sweep": 6, "cli": 7,
 }  # fmt: skip
 
