@@ -647,11 +647,18 @@ def run_logs(run_dir: Path) -> list[Path]:
     return sorted(p for p in run_dir.glob("run*.mcap") if p.stem == "run" or p.stem.startswith("run-"))
 
 
+class LogNotReady(ValueError):
+    """A run log that another process has only begun to write: shorter than its magic bytes, or
+    without its header yet. It is not a foreign file: read it again once it has grown."""
+
+
 def read_log(path: str | os.PathLike[str]) -> RunLog:
     """Read a run log written by ``LogWriter``; a file cut short by a crash is read up to its
-    last whole record (``complete == False``). Raises ``ValueError`` when the file is missing,
-    is not MCAP, has no shoal header, or is complete but fails its data CRC. The file is read
-    once in blocks and indexed; the ``RunLog`` keeps it open and reads payloads from it on demand."""
+    last whole record (``complete == False``). Raises ``LogNotReady`` for a log whose writer has
+    not yet written its magic bytes and header, and ``ValueError`` when the file is missing, is
+    not MCAP, is complete without a shoal header, or is complete but fails its data CRC. The file
+    is read once in blocks and indexed; the ``RunLog`` keeps it open and reads payloads from it
+    on demand."""
     p = Path(path)
     return _index_log(_Source(p), p)
 
@@ -726,7 +733,10 @@ class _Indexer:
 def _index_log(src: _Source, p: Path) -> RunLog:
     """One pass over ``src`` (module comment above ``Entry``): the ``RunLog`` with its index."""
     cur = _Cursor(src)
-    if cur.take(0, 8) != _MAGIC:
+    magic = cur.take(0, 8)
+    if magic != _MAGIC:
+        if _MAGIC.startswith(magic) and src.size < len(_MAGIC):
+            raise LogNotReady(f"{p}: a run log still being started ({src.size} bytes, no header yet)")
         raise ValueError(f"{p}: not an MCAP run log (bad magic)")
     ix = _Indexer()
     pos = 8
@@ -771,6 +781,8 @@ def _index_log(src: _Source, p: Path) -> RunLog:
     complete = footer and data_end is not None and cur.take(pos, 8) == _MAGIC
     if complete and data_end is not None and data_end[0] not in (0, data_end[1]):
         raise ValueError(f"{p}: the run log is corrupt (data section CRC mismatch)")
+    if not complete and HEADER_METADATA not in ix.metadata and "header.json" not in ix.attachments:
+        raise LogNotReady(f"{p}: a run log still being started ({src.size} bytes, no header yet)")
     header = _header(p, ix.metadata, ix.attachments)
     end = ix.metadata.get(END_METADATA)
     counts = {k: len(v) for k, v in ix.index.items()}

@@ -9,6 +9,7 @@ interrupted with SIGINT and resumed the same way.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -22,7 +23,7 @@ import pytest
 
 from coordinator.cli import main
 from coordinator.recording.resume import last_checkpoint
-from coordinator.recording.runlog import read_log
+from coordinator.recording.runlog import LogNotReady, read_log
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(300)]
 RUN = ["run", "case2", "-q", "--set", "run.duration=120"]
@@ -49,8 +50,8 @@ def _await_checkpoint(out: Path, proc: subprocess.Popen[str], window: int, timeo
     while time.monotonic() < deadline:
         assert proc.poll() is None, "the run ended before it could be interrupted"
         log = out / "run.mcap"
-        if log.is_file():
-            point = last_checkpoint(read_log(log), 3)
+        with contextlib.suppress(LogNotReady):  # a log its writer has only begun
+            point = None if not log.is_file() else last_checkpoint(read_log(log), 3)
             if point is not None and point.window >= window:
                 return
         time.sleep(0.05)  # polling a file that another process writes

@@ -245,3 +245,23 @@ def test_file_backed_columns_hold_the_same_values_and_leave_no_file(tmp_path: Pa
     assert all(np.array_equal(mapped[k], plain[k]) for k in plain)
     assert log.telemetry(1, 0, empty=file_backed(tmp_path))["t"].size == 0
     assert list(tmp_path.iterdir()) == [path]  # the file is unlinked as soon as it is mapped
+
+
+def test_a_log_only_begun_is_not_ready_and_a_foreign_file_is_refused(tmp_path: Path) -> None:
+    """A log its writer has only begun (fewer bytes than the magic, or no header record yet) is
+    ``LogNotReady``, a ``ValueError`` to read again later; a foreign file stays a plain error."""
+    path = tmp_path / "run.mcap"
+    write_log(path, 2, finish=False)
+    data = path.read_bytes()
+    header_end = data.index(b"header") + 1  # inside the header record: not whole yet
+    for cut in (0, 3, 8, header_end):
+        young = tmp_path / f"young{cut}.mcap"
+        young.write_bytes(data[:cut])
+        with pytest.raises(runlog.LogNotReady, match="still being started"):
+            read_log(young)
+    foreign = tmp_path / "foreign.mcap"
+    foreign.write_bytes(b"PK\x03\x04" + data[4:])
+    with pytest.raises(ValueError, match="bad magic") as exc:
+        read_log(foreign)
+    assert not isinstance(exc.value, runlog.LogNotReady)
+    assert read_log(path).header["run_id"] == RUN  # the whole header: ready
