@@ -6,9 +6,11 @@ scenario's own law is always run first. Variants run in parallel processes. RUN_
 metrics, ``channel``: delivery counts), ``comparison.md`` and ``figures/`` (the first variant at the
 top level, the others in ``figures/<variant>/``).
 
-A run that lost vehicles (``run.on_vehicle_loss = "continue"``) keeps every trajectory as far as
-it goes; ``vehicle_loss`` in the metrics says who was lost when and why, and which part of the run
-the formation metrics and figures cover (``analysed_span``).
+This module orchestrates: it runs the variants, saves their trajectories, and hands them to the
+formation study (``coordinator.studies.formation.report``: metrics.json and comparison.md) and
+its figures to the figure workers. A run that lost vehicles (``run.on_vehicle_loss =
+"continue"``) keeps every trajectory as far as it goes; ``vehicle_loss`` in the metrics says who
+was lost when and why, and which part of the run the formation metrics and figures cover.
 """
 
 from __future__ import annotations
@@ -22,16 +24,16 @@ from typing import Any
 
 import numpy as np
 
-from channel.events import DROPPED, MEDIUM_LOSSES, Outcome
 from coordinator.engines.options import EngineOptions, run_many
 from coordinator.engines.pool import NamedProgress
-from coordinator.engines.results import FormationResult, Loss
+from coordinator.engines.results import FormationResult
 from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.recording.view import write_view
 from coordinator.runs.phases import run_then_analyse
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario, ScenarioError
+from coordinator.studies.formation.report import analyse_variant, comparison_text, formation_report
 from vehicle.formation import FormationGains
 
 
@@ -69,91 +71,6 @@ def run_variants(
 ) -> dict[str, FormationResult]:
     """Every variant, each its own run logged as ``run.mcap`` (one variant) or ``run-<variant>.mcap``."""
     return run_many(variant_runs(variants), opts, run_dir, progress)
-
-
-def link_metrics(
-    res: FormationResult, names: Sequence[str], shared: bool = False
-) -> dict[str, dict[str, Any]]:
-    """Per directed link "src->dst", from the receiver's channel events: messages decided,
-    delivered, superseded, dropped by reason (on a ``shared`` medium also collisions and
-    half-duplex losses), delay mean and p95 of the delivered ones (s), and — for links from the
-    leader, whose parameter the followers use — the age of information mean and p95 (s) of the
-    follower's estimate."""
-    reasons = [o for o in (Outcome.SUPERSEDED, *DROPPED) if shared or o not in MEDIUM_LOSSES]
-    out: dict[str, dict[str, Any]] = {}
-    for dst, dname in enumerate(names):
-        ev = res.events[dname]
-        for src, sname in enumerate(names):
-            rows = ev[ev["src"] == src]
-            if src == dst or not len(rows):
-                continue
-            codes = rows["outcome"]
-            delivered = rows[codes == Outcome.DELIVERED]["delay"]
-            m: dict[str, Any] = {
-                "sent": int(len(rows)),
-                "delivered": int((codes == Outcome.DELIVERED).sum()),
-                "dropped": {o.label: int((codes == o).sum()) for o in reasons},
-                "delay_mean_s": float(delivered.mean()) if len(delivered) else None,
-                "delay_p95_s": float(np.percentile(delivered, 95)) if len(delivered) else None,
-            }
-            aoi = res.vehicles[dname].traj["aoi"]
-            if src == 0 and len(aoi):
-                m["aoi_mean_s"], m["aoi_p95_s"] = float(aoi.mean()), float(np.percentile(aoi, 95))
-            out[f"{sname}->{dname}"] = m
-    return out
-
-
-def transmission_metrics(res: FormationResult, names: Sequence[str], duration_s: float) -> dict[str, Any]:
-    """Per vehicle: messages sent and per second, the inter-event times (mean, min, p95, s) of the
-    messages the others' channel layers decided (those still in flight at the end are not), and
-    how long due messages waited for their transmit opportunity (count, mean, max, s; from its own
-    events: ``vehicle.trigger``, ``channel.medium``)."""
-    out: dict[str, Any] = {}
-    for src, name in enumerate(names):
-        seen = [ev[ev["src"] == src] for dst, ev in res.events.items() if dst != name and len(ev)]
-        t = np.unique(np.concatenate([rows["t_sent"] for rows in seen])) if seen else np.zeros(0)
-        own = res.events[name]
-        waited = own[(own["src"] == src) & (own["outcome"] == Outcome.WAITED)]["delay"]
-        gaps = np.diff(t)
-        sent = res.sent.get(name, len(t))
-        out[name] = {
-            "sent": int(sent), "per_s": float(sent / duration_s),
-            "inter_event_mean_s": float(gaps.mean()) if len(gaps) else None,
-            "inter_event_min_s": float(gaps.min()) if len(gaps) else None,
-            "inter_event_p95_s": float(np.percentile(gaps, 95)) if len(gaps) else None,
-            "waited": int(len(waited)), "waited_mean_s": float(waited.mean()) if len(waited) else None,
-            "waited_max_s": float(waited.max()) if len(waited) else None,
-        }  # fmt: skip
-    return out
-
-
-def analysed_span(
-    trajs: dict[str, dict[str, np.ndarray]], lost: Sequence[Loss]
-) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, Any]]:
-    """The trajectories the formation metrics and figures use after vehicles were lost, and the
-    ``vehicle_loss`` metrics: ``lost`` (who, when, why), ``analysed_span`` and, for the followers,
-    the age of information of their estimate of the leader's s at the end (it grows once the
-    leader is gone: they extrapolate its last message).
-
-    With the leader alive: the vehicles that completed the run, over the whole run. With the
-    leader lost: every vehicle, up to the earliest loss (the formation has no reference after it).
-    """
-    names = list(trajs)
-    gone = {x.vehicle for x in lost}
-    if names[0] not in gone:
-        use = {n: t for n, t in trajs.items() if n not in gone}
-    else:
-        rows = min(len(t["t"]) for t in trajs.values())
-        use = {n: {k: col[:rows] for k, col in t.items()} for n, t in trajs.items()}
-    ends = [float(t["t"][-1]) for t in use.values() if len(t["t"])]
-    aoi = {n: t["aoi"] for n, t in trajs.items() if n != names[0] and n not in gone and len(t["aoi"])}
-    info = {
-        "lost": [x.as_dict() for x in lost],
-        "analysed_span": {"vehicles": list(use), "until_s": min(ends) if ends else 0.0},
-        "leader_aoi_at_end_s": {n: float(a[-1]) for n, a in aoi.items()},
-        "leader_aoi_max_s": {n: float(a.max()) for n, a in aoi.items()},
-    }
-    return use, info
 
 
 def run_formation_variants(
@@ -206,6 +123,15 @@ def view_name(run: str, runs: int) -> str:
     return "view.mcap" if runs == 1 else f"view-{run}.mcap"
 
 
+def _save_trajectories(results: dict[str, FormationResult], run_dir: Path) -> None:
+    """``trajectories/<variant>/<vehicle>.npz`` of every variant."""
+    for name, res in results.items():
+        tdir = run_dir / "trajectories" / name
+        tdir.mkdir(parents=True, exist_ok=True)
+        for vname, r in res.vehicles.items():
+            np.savez(tdir / f"{vname}.npz", **r.traj)  # type: ignore[arg-type]  # numpy's stub: **kwds as bool
+
+
 def _analyse(
     sc: Scenario,
     results: dict[str, FormationResult],
@@ -214,70 +140,26 @@ def _analyse(
     workers: FigureWorkers,
     say: Say,
 ) -> tuple[dict[str, Any], list[Future[Path]], list[str]]:
-    """Trajectories saved, metrics per variant, figures handed to ``workers``; returns (metrics,
-    the figures' futures, the run's errors)."""
-    from coordinator.studies.formation import figures as formation_plots
-    from coordinator.studies.formation import report as formation_analysis
+    """Trajectories saved, the study's metrics of every variant, figures handed to ``workers``;
+    returns (metrics.json, the figures' futures, the run's errors)."""
+    from coordinator.studies.formation.figures import formation_figures
 
-    names = [v.name for v in sc.vehicles]
-    switch = None if sc.switch is None else sc.switch.time
-    metrics: dict[str, Any] = {
-        "scenario": sc.name,
-        "duration_s": sc.run.duration,
-        "dt_s": sc.run.dt,
-        "variants": {},
-    }
+    _save_trajectories(results, run_dir)
+    variants = {name: analyse_variant(sc, res, engine) for name, res in results.items()}
     figures: list[Future[Path]] = []
-    errors: list[str] = []
-    for i, (name, res) in enumerate(results.items()):
-        tdir = run_dir / "trajectories" / name
-        tdir.mkdir(parents=True, exist_ok=True)
-        for vname, r in res.vehicles.items():
-            np.savez(tdir / f"{vname}.npz", **r.traj)  # type: ignore[arg-type]  # numpy's stub: **kwds as bool
-        trajs = {vname: r.traj for vname, r in res.vehicles.items()}
-        loss: dict[str, Any] | None = None
-        if res.lost:
-            trajs, loss = analysed_span(trajs, res.lost)
-        iotas = {vname: v.iota for vname, v in zip(names, sc.vehicles, strict=True) if vname in trajs}
-        rows = min(len(t["t"]) for t in trajs.values())
-        if res.errors:  # a trajectory cut short where the log lacks telemetry: the common span only
-            trajs = {vname: {k: col[:rows] for k, col in t.items()} for vname, t in trajs.items()}
-        m = (
-            formation_analysis.formation_metrics(trajs, iotas, switch) if rows else {}
-        )  # {}: nothing to analyse
-        m["tau_max"] = {vname: r.tau_abs_max for vname, r in res.vehicles.items()}
-        m["channel"] = res.channel
-        shared = sc.channel.medium.shared
-        m["links"] = link_metrics(res, names, shared)
-        if shared or sc.trigger.rule != "periodic":
-            m["transmissions"] = transmission_metrics(res, names, sc.run.duration)
-        m["engine"] = engine
-        m["rejected"] = res.rejected
-        if loss is not None:
-            m["vehicle_loss"] = loss
-        m["errors"] = list(res.errors) + [
-            f"vehicle {x.vehicle} lost at t = {x.t_s:.3f} s: {x.reason}" for x in res.lost
-        ]
-        errors += [f"{name}: {e}" for e in m["errors"]]
-        m["wall_s"] = round(res.wall_s, 3)
-        metrics["variants"][name] = m
+    for i, (name, v) in enumerate(variants.items()):
         fig_dir = run_dir / "figures" if i == 0 else run_dir / "figures" / name
-        if len(trajs) >= 2 and rows >= 2:
-            figures += workers.draw(formation_plots.formation_figures(iotas, switch, fig_dir), trajs)
+        if len(v.trajs) >= 2 and v.samples >= 2:
+            switch = None if sc.switch is None else sc.switch.time
+            figures += workers.draw(formation_figures(v.iotas, v.pairs, switch, fig_dir), dict(v.trajs))
         else:
-            say(f"shoal: {name}: no formation figures: the analysed span has {len(trajs)} vehicle(s) "
-                f"and {rows} sample(s)")  # fmt: skip
-    return metrics, figures, errors
+            say(f"shoal: {name}: no formation figures: the analysed span has {len(v.trajs)} vehicle(s) "
+                f"and {v.samples} sample(s)")  # fmt: skip
+    errors = [f"{name}: {e}" for name, v in variants.items() for e in v.metrics["errors"]]
+    return formation_report(sc, variants), figures, errors
 
 
 def _write_metrics(metrics: dict[str, Any], run_dir: Path) -> None:
     """metrics.json and comparison.md of a Case 2 run."""
-    from coordinator.studies.formation import report as formation_analysis
-
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    analysed = {n: m for n, m in metrics["variants"].items() if "distances" in m}
-    (run_dir / "comparison.md").write_text(
-        formation_analysis.formation_comparison_markdown(analysed) if analysed
-        else "No formation metrics: every variant lost its leader before the first sample.\n",
-        encoding="utf-8",
-    )  # fmt: skip
+    (run_dir / "comparison.md").write_text(comparison_text(metrics), encoding="utf-8")

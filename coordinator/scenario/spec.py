@@ -141,6 +141,15 @@ class SwitchSpec:
 
 
 @dataclass(frozen=True, slots=True)
+class AnalysisSpec:
+    """What the analysis of a formation run covers ``[analysis]`` (``coordinator.studies.formation``)."""
+
+    # vehicle pairs of the distance metrics and figures: "neighbours" (leader-follower and
+    # formation-neighbour pairs, O(N)) or "all" (every pair, N(N-1)/2)
+    pairs: Literal["neighbours", "all"] = "neighbours"
+
+
+@dataclass(frozen=True, slots=True)
 class ActuatorLimits:
     """Actuator limits ``[actuators]``: |τ_X| ≤ tau_max[0] N, |τ_M| ≤ tau_max[1] N·m, |τ_N| ≤ tau_max[2] N·m.
 
@@ -194,6 +203,7 @@ class Scenario:
     channel: ChannelSpec = field(default_factory=ChannelSpec)
     actuators: ActuatorLimits = field(default_factory=ActuatorLimits)
     switch: SwitchSpec | None = None
+    analysis: AnalysisSpec = field(default_factory=AnalysisSpec)
     provenance: tuple[tuple[str, str], ...] = ()  # written with the resolved scenario, ignored on input
 
     def __post_init__(self) -> None:

@@ -56,7 +56,6 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from channel.events import DROPPED, MEDIUM_LOSSES, Outcome
 from coordinator.engines.cluster import LOCAL, DaskCluster, dask_distributed
 from coordinator.engines.options import EngineOptions, run_engine
 from coordinator.engines.pool import Executor, LocalPool, run_parallel
@@ -65,8 +64,9 @@ from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.scenario.size import check, sweep_size
 from coordinator.scenario.spec import Scenario, ScenarioError, apply_override, from_dict, toml_value
-from coordinator.studies.formation.report import pair_label, path_error, phase_at, target_distances
-from coordinator.studies.statistics import T_EPS
+from coordinator.studies.formation.geometry import analysis_pairs, pair_label
+from coordinator.studies.formation.links import RunSteps, Tally, ratio, receiver_tallies, sender_stats
+from coordinator.studies.formation.settled import SettledMetrics, settled_metrics
 from coordinator.sweep.results import RESULTS, ResultsFile, appending, finish, read_finished
 
 SEED_KEY = "run.seed"
@@ -82,14 +82,16 @@ ANALYSIS_KEYS = ("settle_s", "engine")
 METRIC_DOC: Mapping[str, str] = {
     "s_tilde_rms": "RMS of the coordination error s̃ over every follower's samples, rad",
     "s_tilde_max": "max |s̃| over the followers, rad",
-    "dist_err_rms": "RMS over every vehicle pair of |p_a − p_b| − |ι_a − ι_b| (phase target), m",
+    "dist_err_rms": "RMS over the analysed vehicle pairs (scenario [analysis] pairs) of |p_a − p_b| − "
+    "|ι_a − ι_b| (phase target), m",
     "dist_err_max": "max |distance error| over the pairs, m",
     "path_err_rms": "RMS over the vehicles of max(|x_e|, |y_e|, |z_e|), m",
     "delivery": "delivered / (delivered + dropped) over every receiver",
     "delivery_whole_run": "the same over every message of the run",
     "delivered": "messages delivered, all receivers",
-    "dropped": "messages dropped by the channel (range, loss, outage, topology) that would have "
-    "arrived before the end of the run (a message still under way at the end is neither), all receivers",
+    "dropped": "messages dropped by the channel or the medium (range, loss, outage, topology, collision, "
+    "half-duplex) that would have arrived before the end of the run (a message still under way at the "
+    "end is neither), all receivers",
     "superseded": "messages that arrived after a newer one of the same sender, all receivers",
     "delay_mean_s": "mean channel delay of the delivered messages, s",
     "aoi_mean_s": "mean age of information of the followers (pooled), s",
@@ -160,7 +162,10 @@ def metric_columns(sc: Scenario) -> list[str]:
     metrics, then per follower RMS and max s̃, per pair RMS distance error, per vehicle delivery."""
     names = [v.name for v in sc.vehicles]
     per_follower = [f"{m}_{f}" for f in names[1:] for m in ("s_tilde_rms", "s_tilde_max")]
-    pairs = [f"dist_err_rms_{pair_label(a, b)}" for a, b in itertools.combinations(names, 2)]
+    pairs = [
+        f"dist_err_rms_{pair_label(a, b)}"
+        for a, b in analysis_pairs({v.name: v.iota for v in sc.vehicles}, sc.analysis.pairs)
+    ]
     return [*SWEEP_METRICS, *per_follower, *pairs, *(f"delivery_{n}" for n in names)]
 
 
@@ -360,110 +365,69 @@ def sweep_toml(spec: SweepSpec, provenance: Mapping[str, str] = {}) -> str:  # n
 # --- one run -------------------------------------------------------------------------------------
 
 
-def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) if x.size else math.nan
+def _quantile(x: np.ndarray, q: float) -> float:
+    """The q-th percentile of x, NaN for an empty array."""
+    return float(np.percentile(x, q)) if x.size else math.nan
 
 
-def _max_abs(x: np.ndarray) -> float:
-    return float(np.max(np.abs(x))) if x.size else math.nan
+def _mean(x: np.ndarray) -> float:
+    """The mean of x, NaN for an empty array."""
+    return float(np.mean(x)) if x.size else math.nan
 
 
-def _ratio(a: int, b: int) -> float:
-    return a / (a + b) if a + b else math.nan
+def _formation_columns(st: SettledMetrics) -> dict[str, float]:
+    """The trajectory columns of ``METRIC_DOC`` from the study's settled statistics."""
+    aoi = st.aoi
+    return {
+        "s_tilde_rms": st.s_tilde_all.rms, "s_tilde_max": st.s_tilde_all.max,
+        "dist_err_rms": st.distance_error_all.rms, "dist_err_max": st.distance_error_all.max,
+        "path_err_rms": st.path_error_all.rms,
+        "aoi_mean_s": _mean(aoi), "aoi_p95_s": _quantile(aoi, 95),
+        "aoi_max_s": float(np.max(np.abs(aoi))) if aoi.size else math.nan,
+        **{f"s_tilde_{k}_{f}": getattr(m, k) for f, m in st.s_tilde.items() for k in ("rms", "max")},
+        **{f"dist_err_rms_{p}": m.rms for p, m in st.distance_error.items()},
+    }  # fmt: skip
+
+
+def _channel_columns(sc: Scenario, res: FormationResult, settle_s: float) -> dict[str, Any]:
+    """The channel columns of ``METRIC_DOC`` from the study's tallies (``studies.formation.links``)."""
+    names = [v.name for v in sc.vehicles]
+    steps = RunSteps(sc.run.rate, sc.run.steps)
+    window = receiver_tallies(res.events, names, steps, settle_s)
+    whole = receiver_tallies(res.events, names, steps)
+    senders = sender_stats(res.events, names)
+    gaps = senders[names[0]].gaps
+    sent = [res.sent.get(n, len(senders[n].send_times)) for n in names]
+    waits = np.concatenate([w.waits for w in sender_stats(res.events, names, settle_s).values()])
+
+    def total(tallies: Mapping[str, Tally], count: str) -> int:
+        return sum(getattr(x, count) for x in tallies.values())
+
+    return {
+        "delivery": ratio(total(window, "delivered"), total(window, "dropped_total")),
+        "delivery_whole_run": ratio(total(whole, "delivered"), total(whole, "dropped_total")),
+        "delivered": total(window, "delivered"), "dropped": total(window, "dropped_total"),
+        "superseded": total(window, "superseded"),
+        "delay_mean_s": _mean(np.concatenate([x.delays for x in window.values()])),
+        "msgs_per_s": float(np.mean(sent)) / sc.run.duration, "leader_msgs_per_s": sent[0] / sc.run.duration,
+        "inter_event_p05_s": _quantile(gaps, 5), "inter_event_p50_s": _quantile(gaps, 50),
+        "inter_event_p95_s": _quantile(gaps, 95),
+        "lost_on_medium": total(window, "lost_on_medium"), "waited_mean_s": _mean(waits),
+        **{f"delivery_{n}": x.delivery for n, x in window.items()},
+    }  # fmt: skip
 
 
 def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointResult:
-    """The metrics of one run over t >= ``settle_s`` (``METRIC_DOC``), and the AoI samples kept."""
+    """The metrics of one run (``METRIC_DOC``): the formation study's statistics over t ≥
+    ``settle_s`` (``studies.formation.settled``, ``studies.formation.links``), and the AoI samples kept."""
     names = [v.name for v in sc.vehicles]
-    followers = names[1:]
-    trajs = {n: res.vehicles[n].traj for n in names}
-    t = np.asarray(trajs[names[0]]["t"], dtype=float)
-    keep = t >= settle_s - T_EPS
-
-    def arr(n: str, key: str) -> np.ndarray:
-        return np.asarray(trajs[n][key], dtype=float)[keep]
-
-    per: dict[str, float] = {}
-    st = {f: arr(f, "s_tilde") for f in followers}
-    for f in followers:
-        per[f"s_tilde_rms_{f}"] = _rms(st[f])
-        per[f"s_tilde_max_{f}"] = _max_abs(st[f])
-    st_all = np.concatenate(list(st.values()))
-
-    switch = None if sc.switch is None else sc.switch.time
     iotas = {v.name: v.iota for v in sc.vehicles}
-    targets = [target_distances(iotas, p) for p in range(1 if switch is None else 2)]
-    phase = phase_at(t[keep], switch)
-    pos = {n: np.stack([arr(n, k) for k in ("x", "y", "z")]) for n in names}
-    errs = []
-    for a, b in itertools.combinations(names, 2):
-        p = pair_label(a, b)
-        tgt = np.array([tg[p] for tg in targets])[phase]
-        e = np.linalg.norm(pos[a] - pos[b], axis=0) - tgt
-        per[f"dist_err_rms_{p}"] = _rms(e)
-        errs.append(e)
-    dist_all = np.concatenate(errs)
-    path_all = np.concatenate([path_error(trajs[n])[keep] for n in names])
-
-    delivered = dropped = superseded = all_delivered = all_dropped = 0
-    delays: list[np.ndarray] = []
-    for n in names:
-        ev = res.events[n]
-        outcome = ev["outcome"]
-        after = ev["t_sent"] >= settle_s - T_EPS
-        # a drop is decided soon after sending, a delivery only on arrival: count a dropped message
-        # only if it would have arrived within the run, so a long delay does not bias the ratio
-        arrive = np.ceil((ev["t_sent"] + ev["delay"]) * sc.run.rate - 1e-9)
-        dropped_in_run = np.isin(outcome, DROPPED) & (arrive <= sc.run.steps - 1)
-        d = int(np.count_nonzero(after & (outcome == Outcome.DELIVERED)))
-        x = int(np.count_nonzero(after & dropped_in_run))
-        per[f"delivery_{n}"] = _ratio(d, x)
-        delivered, dropped = delivered + d, dropped + x
-        superseded += int(np.count_nonzero(after & (outcome == Outcome.SUPERSEDED)))
-        all_delivered += int(np.count_nonzero(outcome == Outcome.DELIVERED))
-        all_dropped += int(np.count_nonzero(dropped_in_run))
-        delays.append(ev[after & (outcome == Outcome.DELIVERED)]["delay"])
-    delay = np.concatenate(delays)
-
-    lost_on_medium = sum(
-        int(np.count_nonzero((ev["t_sent"] >= settle_s - T_EPS) & np.isin(ev["outcome"], MEDIUM_LOSSES)))
-        for ev in (res.events[n] for n in names)
-    )
-    waits = np.concatenate([ev[(ev["outcome"] == Outcome.WAITED) & (ev["src"] == i)]["delay"] for i, ev in
-                            enumerate(res.events[n] for n in names)])  # fmt: skip
-    leader_t = np.unique(
-        np.concatenate([ev[ev["src"] == 0]["t_sent"] for n, ev in res.events.items() if n != names[0]])
-    )
-    gaps = np.diff(leader_t)
-    sent = [res.sent.get(n, 0) for n in names]
-    quant = (lambda q: float(np.percentile(gaps, q))) if gaps.size else (lambda q: math.nan)
-    aoi = np.concatenate([arr(f, "aoi") for f in followers])
-    row: dict[str, Any] = {
-        "s_tilde_rms": _rms(st_all),
-        "s_tilde_max": _max_abs(st_all),
-        "dist_err_rms": _rms(dist_all),
-        "dist_err_max": _max_abs(dist_all),
-        "path_err_rms": _rms(path_all),
-        "delivery": _ratio(delivered, dropped),
-        "delivery_whole_run": _ratio(all_delivered, all_dropped),
-        "delivered": delivered,
-        "dropped": dropped,
-        "superseded": superseded,
-        "delay_mean_s": float(np.mean(delay)) if delay.size else math.nan,
-        "aoi_mean_s": float(np.mean(aoi)) if aoi.size else math.nan,
-        "aoi_p95_s": float(np.percentile(aoi, 95)) if aoi.size else math.nan,
-        "aoi_max_s": _max_abs(aoi),
-        "msgs_per_s": float(np.mean(sent)) / sc.run.duration,
-        "leader_msgs_per_s": sent[0] / sc.run.duration,
-        "inter_event_p05_s": quant(5),
-        "inter_event_p50_s": quant(50),
-        "inter_event_p95_s": quant(95),
-        "lost_on_medium": lost_on_medium,
-        "waited_mean_s": float(np.mean(waits)) if waits.size else math.nan,
-        **per,
-    }
-    stride = max(1, math.ceil(aoi.size / AOI_SAMPLES_MAX))
-    return PointResult(row, aoi[::stride].astype(np.float32))
+    switch = None if sc.switch is None else sc.switch.time
+    trajs = {n: res.vehicles[n].traj for n in names}
+    st = settled_metrics(trajs, iotas, analysis_pairs(iotas, sc.analysis.pairs), switch, settle_s)
+    row = {**_formation_columns(st), **_channel_columns(sc, res, settle_s)}
+    stride = max(1, math.ceil(st.aoi.size / AOI_SAMPLES_MAX))
+    return PointResult(row, st.aoi[::stride].astype(np.float32))
 
 
 def run_point(

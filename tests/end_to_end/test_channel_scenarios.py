@@ -12,11 +12,18 @@ import pytest
 
 from channel.events import DROPPED
 from coordinator.engines.inprocess import run_formation
-from coordinator.runs.formation import link_metrics
-from coordinator.scenario.spec import ScenarioError, load
+from coordinator.engines.results import FormationResult
+from coordinator.scenario.spec import Scenario, ScenarioError, load
+from coordinator.studies.formation.links import RunSteps, link_metrics
 
 pytestmark = pytest.mark.slow
 SHORT = ["run.duration=3", "run.observers=['ndo']"]
+
+
+def links(sc: Scenario, res: FormationResult) -> dict[str, dict[str, object]]:
+    """metrics.json ``links`` of a run of ``sc``."""
+    aoi = {n: r.traj["aoi"] for n, r in res.vehicles.items()}
+    return link_metrics(res.events, aoi, [v.name for v in sc.vehicles], RunSteps(sc.run.rate, sc.run.steps))
 
 
 def test_zero_loss_zero_delay_preset_reproduces_the_ideal_channel(scenarios_dir: Path) -> None:
@@ -41,14 +48,15 @@ def test_the_channel_realisation_is_the_same_for_every_controller_variant(scenar
 def test_per_link_metrics_add_up(scenarios_dir: Path) -> None:
     sc = load(scenarios_dir / "case2_short_range.toml", [*SHORT, "channel.drop_prob=0.3"])
     res = run_formation(sc, "ndo")
-    links = link_metrics(res, [v.name for v in sc.vehicles])
-    assert set(links) == {
+    per_link = links(sc, res)
+    assert set(per_link) == {
         f"{a}->{b}" for a in ("leader", "f1", "f2") for b in ("leader", "f1", "f2") if a != b
     }
-    for name, m in links.items():
-        assert m["delivered"] + sum(m["dropped"].values()) == m["sent"] > 0, name
+    for name, m in per_link.items():
+        decided = m["delivered"] + m["superseded"] + sum(m["dropped"].values()) + m["in_flight_at_end"]
+        assert decided == m["sent"] > 0, name
         assert 0.085 < m["delay_mean_s"] < 0.1  # 5 ms preamble + serialization at 4800 bps + a few metres
-    assert "aoi_mean_s" in links["leader->f1"] and "aoi_mean_s" not in links["f1->f2"]
+    assert "aoi_mean_s" in per_link["leader->f1"] and "aoi_mean_s" not in per_link["f1->f2"]
 
 
 def test_outage_and_sparse_topology_examples(scenarios_dir: Path) -> None:
@@ -68,7 +76,6 @@ def test_listening_to_the_leader_alone_changes_nothing_the_controllers_use(scena
     has its own random stream), stays bit for bit what it is when everyone hears everyone."""
     sets = [*SHORT, "run.duration=12", "channel.drop_prob=0.3"]
     sc = load(scenarios_dir / "case2_bursty.toml", sets)
-    names = [v.name for v in sc.vehicles]
     every = run_formation(sc, "ndo")
     leader = run_formation(
         load(scenarios_dir / "case2_bursty.toml", [*sets, "channel.listen='leader'"]), "ndo"
@@ -85,8 +92,8 @@ def test_listening_to_the_leader_alone_changes_nothing_the_controllers_use(scena
     for name, r in every.vehicles.items():
         for key, arr in r.traj.items():
             assert leader.vehicles[name].traj[key].tobytes() == arr.tobytes(), (name, key)
-    assert set(link_metrics(leader, names)) == {"leader->f1", "leader->f2"}
-    assert link_metrics(leader, names)["leader->f1"] == link_metrics(every, names)["leader->f1"]
+    assert set(links(sc, leader)) == {"leader->f1", "leader->f2"}
+    assert links(sc, leader)["leader->f1"] == links(sc, every)["leader->f1"]
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""Tests of coordinator.studies.formation.report (Case 2 metrics, claims) and a smoke test of
+"""Tests of coordinator.studies.formation (Case 2 metrics, claims, comparison.md) and a smoke test of
 coordinator.studies.formation.figures.
 
 Synthetic formations with closed-form answers: a leader on a straight line until the switch and
@@ -15,15 +15,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.studies.formation.report import (
-    fit_circle,
-    formation_claims,
-    formation_comparison_markdown,
-    formation_metrics,
-    path_error,
-    phase_at,
-    target_distances,
-)
+from coordinator.studies.formation.claims import formation_claims
+from coordinator.studies.formation.geometry import fit_circle, path_error, phase_at, target_distances
+from coordinator.studies.formation.markdown import formation_comparison_markdown
+from coordinator.studies.formation.metrics import formation_record
 
 DT = 0.1  # s: coarser than the engine's 10 ms, to keep the tests fast
 SW = 150.0  # s, switch time
@@ -135,7 +130,7 @@ def full() -> dict[str, dict[str, np.ndarray]]:
 
 @pytest.fixture(scope="module")
 def full_metrics(full: dict[str, dict[str, np.ndarray]]) -> dict:
-    return formation_metrics(full, IOTAS, SW)
+    return formation_record(full, IOTAS, SW).as_dict()
 
 
 # ------------------------------------------------------------------------------- geometry
@@ -227,7 +222,7 @@ def test_path_error_surge_radius_observer(full_metrics: dict) -> None:
 
 
 def test_short_run_omits_windows() -> None:
-    m = formation_metrics(make_formation(t_end=100.0), IOTAS, SW)
+    m = formation_record(make_formation(t_end=100.0), IOTAS, SW).as_dict()
     json.dumps(m)
     assert list(m["s_tilde"]["f1"]) == ["20-75", "75-150"]  # 75-150 only partly covered: kept
     assert list(m["path_error"]["leader"]) == ["0-20"]
@@ -250,7 +245,7 @@ def test_short_run_omits_windows() -> None:
 
 def test_no_switch_uses_phase_0_targets() -> None:
     tr = make_formation(t_end=140.0)
-    m = formation_metrics(tr, {n: v[:1] for n, v in IOTAS.items()}, None)
+    m = formation_record(tr, {n: v[:1] for n, v in IOTAS.items()}, None).as_dict()
     assert list(m["targets"]) == ["0"]
     assert "130-150" not in m["path_error"]["leader"]
     assert m["distances"]["f1-f2"]["at_end"]["target"] == pytest.approx(10.0)
@@ -261,8 +256,8 @@ def test_sample_period_drops_off_grid_samples() -> None:
     for n in ("f1", "f2"):
         tr[n]["s_tilde"] = tr[n]["s_tilde"].copy()
         tr[n]["s_tilde"][3005] = 1.0  # t = 30.05 s: not a multiple of 0.1 s
-    assert formation_metrics(tr, IOTAS, SW)["s_tilde"]["f1"]["20-75"]["max"] == pytest.approx(1.0)
-    m = formation_metrics(tr, IOTAS, SW, sample_period=0.1)
+    assert formation_record(tr, IOTAS, SW).as_dict()["s_tilde"]["f1"]["20-75"]["max"] == pytest.approx(1.0)
+    m = formation_record(tr, IOTAS, SW, sample_period=0.1).as_dict()
     assert m["s_tilde"]["f1"]["20-75"]["max"] == pytest.approx(0.0)
     assert m["run"]["dt"] == pytest.approx(0.1)
     assert m["run"]["n_samples"] == 400
@@ -271,13 +266,13 @@ def test_sample_period_drops_off_grid_samples() -> None:
 def test_bad_input_is_reported() -> None:
     tr = make_formation(t_end=30.0)
     with pytest.raises(KeyError, match="formation vectors"):
-        formation_metrics(tr, {"leader": IOTAS["leader"]}, SW)
+        formation_record(tr, {"leader": IOTAS["leader"]}, SW).as_dict()
     tr["f2"] = {k: v[:-1] for k, v in tr["f2"].items()}
     with pytest.raises(ValueError, match="not sampled at the leader's times"):
-        formation_metrics(tr, IOTAS, SW)
+        formation_record(tr, IOTAS, SW).as_dict()
     del tr["f1"]["aoi"]
     with pytest.raises(KeyError, match="aoi"):
-        formation_metrics(tr, IOTAS, SW)
+        formation_record(tr, IOTAS, SW).as_dict()
 
 
 # --------------------------------------------------------------------------------- claims
@@ -296,33 +291,33 @@ def test_claims_all_reproduced_on_ideal_formation(full_metrics: dict) -> None:
 
 
 def test_claim_formation_held_flips_with_a_lagging_follower(full_metrics: dict) -> None:
-    lag = formation_metrics(make_formation(f1_lag=8.0), IOTAS, SW)
+    lag = formation_record(make_formation(f1_lag=8.0), IOTAS, SW).as_dict()
     assert lag["distances"]["leader-f1"]["230-300"]["min"] == pytest.approx(math.hypot(13, 5))
     assert _verdicts({"A": lag})[("a", "A")] == "not reproduced"
     assert _verdicts({"B": full_metrics})[("a", "B")] == "reproduced"
 
 
 def test_claim_initial_errors_flips() -> None:
-    m = formation_metrics(make_formation(t_end=30.0, init_amp=(4.0, 8.0, 4.0)), IOTAS, SW)
+    m = formation_record(make_formation(t_end=30.0, init_amp=(4.0, 8.0, 4.0)), IOTAS, SW).as_dict()
     assert _verdicts({"x": m})[("b", "x")] == "not reproduced"
 
 
 def test_claim_switch_rise_flips() -> None:
-    m = formation_metrics(make_formation(switch_bump=False), IOTAS, SW)
+    m = formation_record(make_formation(switch_bump=False), IOTAS, SW).as_dict()
     c = next(c for c in formation_claims({"x": m}) if c["id"] == "c")
     assert c["verdict"] == "not reproduced"
     assert "each ×1.5 or more: no" in c["detail"]
 
 
 def test_claim_law_b_vs_a() -> None:
-    b = formation_metrics(
+    b = formation_record(
         make_formation(s_tilde={"f1": {(230.0, 300.0): 0.02}, "f2": {(230.0, 300.0): -0.02}}), IOTAS, SW
-    )
-    a = formation_metrics(
+    ).as_dict()
+    a = formation_record(
         make_formation(f1_lag=8.0, s_tilde={"f1": {(230.0, 300.0): 0.2}, "f2": {(230.0, 300.0): -0.2}}),
         IOTAS,
         SW,
-    )
+    ).as_dict()
     v = _verdicts({"B-tanh": b, "A-tanh": a, "B-arctan": b})
     assert v[("g", "B-tanh vs A-tanh")] == "reproduced"
     # The same runs with the labels swapped: "law A" now holds the triangle.
@@ -338,7 +333,9 @@ def test_comparison_markdown(full_metrics: dict) -> None:
     assert "B-tanh: **reproduced**" in md
     # Identical variants: law A does not leave a larger s̃.
     assert "B-tanh vs A-tanh: **not reproduced**" in md
-    short = formation_comparison_markdown({"only": formation_metrics(make_formation(t_end=30.0), IOTAS, SW)})
+    short = formation_comparison_markdown(
+        {"only": formation_record(make_formation(t_end=30.0), IOTAS, SW).as_dict()}
+    )
     assert "230-300" not in short.split("## Paper claims")[0]
     assert "**skipped**" in short
     assert formation_comparison_markdown({}).endswith("No runs.\n")

@@ -16,7 +16,8 @@ import pytest
 from test_analysis import TAU, make_traj
 from test_formation_analysis import IOTAS, SW, make_formation
 
-from coordinator.studies.formation.report import formation_comparison_markdown, formation_metrics
+from coordinator.studies.formation.markdown import formation_comparison_markdown
+from coordinator.studies.formation.metrics import formation_record
 from coordinator.studies.observers.report import comparison_markdown, observer_run_metrics
 
 
@@ -53,7 +54,10 @@ def formation_runs() -> dict[str, dict[str, Any]]:
     """Law B holds the triangle with a small s̃; law A lets F1 lag 8 m with a steady s̃ of 0.2 rad."""
     b = make_formation(s_tilde={"f1": {(230.0, 300.0): 0.02}, "f2": {(230.0, 300.0): -0.02}})
     a = make_formation(f1_lag=8.0, s_tilde={"f1": {(230.0, 300.0): 0.2}, "f2": {(230.0, 300.0): -0.2}})
-    return {"B-tanh": formation_metrics(b, IOTAS, SW), "A-tanh": formation_metrics(a, IOTAS, SW)}
+    return {
+        "B-tanh": formation_record(b, IOTAS, SW).as_dict(),
+        "A-tanh": formation_record(a, IOTAS, SW).as_dict(),
+    }
 
 
 def test_observer_metrics_json() -> None:
@@ -73,7 +77,7 @@ def test_formation_markdown() -> None:
 
 
 def test_formation_markdown_of_a_run_that_ends_after_the_switch() -> None:
-    short = formation_metrics(make_formation(t_end=160.0), IOTAS, SW)
+    short = formation_record(make_formation(t_end=160.0), IOTAS, SW).as_dict()
     assert formation_comparison_markdown({"B-tanh": short}) == "\n".join(FORMATION_MARKDOWN_SHORT)
 
 

@@ -6,8 +6,8 @@ from test_analysis import TAU, make_traj
 from test_formation_analysis import IOTAS, SW, make_formation
 
 from coordinator.studies.claims import ClaimOutcome, Verdict
-from coordinator.studies.formation.metrics import FormationMetrics
-from coordinator.studies.formation.report import formation_claims, formation_metrics
+from coordinator.studies.formation.claims import formation_claims
+from coordinator.studies.formation.metrics import FormationMetrics, formation_record
 from coordinator.studies.observers.metrics import ObserverMetrics
 from coordinator.studies.observers.report import observer_run_metrics, paper_claims
 
@@ -18,7 +18,7 @@ def test_observer_metrics_round_trip() -> None:
 
 
 def test_formation_metrics_round_trip_ignores_the_runs_keys() -> None:
-    d = formation_metrics(make_formation(t_end=240.0), IOTAS, SW)
+    d = formation_record(make_formation(t_end=240.0), IOTAS, SW).as_dict()
     assert FormationMetrics.from_dict({**d, "tau_max": {}, "engine": "inprocess"}).as_dict() == d
 
 
@@ -29,7 +29,7 @@ def test_both_checkers_use_the_shared_verdict_words() -> None:
         "ndo": observer_run_metrics(make_traj(t_end=60.0), TAU),
     }
     assert {c["verdict"] for c in paper_claims(runs)} <= words
-    m = formation_metrics(make_formation(t_end=160.0), IOTAS, SW)
+    m = formation_record(make_formation(t_end=160.0), IOTAS, SW).as_dict()
     assert {c["verdict"] for c in formation_claims({"B": m, "A": m})} <= words
 
 

@@ -2,12 +2,13 @@
 
 ``VARIANT_CLAIMS`` are checked on the ``FormationMetrics`` of each variant, ``LAW_CLAIMS`` on a
 ``LawComparison`` of a law-B and a law-A variant (None if the runs lack one); both use the thresholds of
-``FormationThresholds``. Verdict words in ``coordinator.studies.claims``.
+``FormationThresholds``; ``formation_claims`` checks them all. Verdict words in
+``coordinator.studies.claims``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 from coordinator.studies.claims import Claim, Verdict, yes_no
@@ -18,6 +19,7 @@ from coordinator.studies.formation.metrics import (
     SURGE_RANGE_WINDOW,
     SURGE_WINDOWS,
     FormationMetrics,
+    Metrics,
 )
 from coordinator.studies.markdown import fmt_fine as _fmt
 from coordinator.studies.markdown import vehicle_label as _short
@@ -323,3 +325,76 @@ LAW_CLAIMS: tuple[Claim[LawComparison | None, FormationThresholds], ...] = (
         _law_b_keeps_triangle,
     ),
 )
+
+
+def as_records(metrics_by_variant: Mapping[str, Metrics | FormationMetrics]) -> dict[str, FormationMetrics]:
+    """The metrics as records (metrics.json entries are read back with ``FormationMetrics.from_dict``)."""
+    return {
+        k: m if isinstance(m, FormationMetrics) else FormationMetrics.from_dict(m)
+        for k, m in metrics_by_variant.items()
+    }
+
+
+def verdicts(
+    variants: Mapping[str, FormationMetrics], th: FormationThresholds
+) -> list[tuple[str, str, str, Verdict]]:
+    """(id, statement, variant, verdict): every claim of ``VARIANT_CLAIMS`` on every variant, then
+    every claim of ``LAW_CLAIMS`` on the law-B / law-A pair (variant ``""`` if there is none)."""
+    out = [(c.id, c.statement(m, th), v, c.check(m, th)) for c in VARIANT_CLAIMS for v, m in variants.items()]
+    pair = pair_variants(list(variants))
+    cmp = None if pair is None else LawComparison(pair[0], pair[1], variants[pair[0]], variants[pair[1]])
+    label = "" if cmp is None else cmp.label
+    out += [(c.id, c.statement(cmp, th), label, c.check(cmp, th)) for c in LAW_CLAIMS]
+    return out
+
+
+def formation_claims(
+    metrics_by_variant: Mapping[str, Metrics | FormationMetrics],
+    *,
+    distance_tol: float = 0.25,
+    initial_ratio: float = 1.2,
+    rise_ratio: float = 1.5,
+    common_abs: float = 0.1,
+    common_rel: float = 0.5,
+    settled_m: float = 1.0,
+    observer_good: float = 0.02,
+    observer_loss_ratio: float = 3.0,
+    steady_ratio: float = 3.0,
+) -> list[dict[str, str]]:
+    """Check the paper's qualitative formation claims (docs/math.md §10, §13.2) against the metrics.
+
+    Every verdict is computed from the numbers; nothing is hard-coded. Claims (a)-(f) are judged
+    per variant; claim (g) compares a law-B with a law-A variant. A claim whose windows the run
+    does not cover, or whose variants are absent, is ``"skipped"``.
+
+    Parameters
+    ----------
+    metrics_by_variant : dict
+        ``{variant name: FormationMetrics or its metrics.json entry}``, e.g. ``"B-tanh"``,
+        ``"A-tanh"``, ``"B-arctan"``.
+    distance_tol, initial_ratio, rise_ratio, common_abs, common_rel, settled_m, observer_good,
+    observer_loss_ratio, steady_ratio : float
+        Thresholds, see ``FormationThresholds`` (fractions, factors, m).
+
+    Returns
+    -------
+    list of dict
+        ``{"id", "claim", "variant", "verdict", "detail"}``, verdict one of ``"reproduced"``,
+        ``"not reproduced"``, ``"skipped"`` (``coordinator.studies.claims``) and the reason as
+        detail; ``variant`` is ``""`` for claim (g) if there is no law-B / law-A pair.
+    """
+    th = FormationThresholds(
+        distance_tol,
+        initial_ratio,
+        rise_ratio,
+        common_abs,
+        common_rel,
+        settled_m,
+        observer_good,
+        observer_loss_ratio,
+        steady_ratio,
+    )
+    return [
+        {"id": cid, "claim": statement, "variant": variant, "verdict": v.outcome.value, "detail": v.reason}
+        for cid, statement, variant, v in verdicts(as_records(metrics_by_variant), th)
+    ]

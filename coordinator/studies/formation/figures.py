@@ -2,7 +2,7 @@
 
 ``plot_formation_runs`` takes one trajectory per vehicle, ``{vehicle name: traj}`` ordered leader first (the
 ``dict[str, np.ndarray]`` of ``coordinator.engines.inprocess.run_formation``; keys and units in
-``coordinator.studies.formation.report``), the formation vectors per phase and the switch time, writes
+``coordinator.studies.formation.metrics``), the formation vectors per phase and the switch time, writes
 PNG files into a directory and returns the paths written. The paper's figures were not available
 (docs/math.md §10); the figure numbers follow the order in which its text describes them.
 
@@ -33,10 +33,14 @@ from coordinator.plots.drawing import (
     save_figure,
     stride_for,
 )
-from coordinator.studies.formation.report import pair_label, phase_at, target_distances
-
-Traj = Mapping[str, np.ndarray]
-Vec3 = Sequence[float]
+from coordinator.studies.formation.geometry import (
+    Traj,
+    Vec3,
+    analysis_pairs,
+    pair_label,
+    phase_at,
+    target_distances,
+)
 
 #: Fixed colours of the Case 2 vehicles; other names take the spare cycle.
 VEHICLE_COLOURS = {"leader": "tab:blue", "f1": "tab:red", "f2": "tab:green"}
@@ -487,6 +491,7 @@ def plot_s_tilde(
 def plot_distances(
     trajs: Mapping[str, Traj],
     iotas: Mapping[str, Sequence[Vec3]],
+    pairs: Sequence[tuple[str, str]],
     switch_time: float | None,
     out_dir: Path,
 ) -> Path:
@@ -496,10 +501,9 @@ def plot_distances(
     abreast, 7.07/7.07/10 m triangle).
     """
     names = list(trajs)
-    pairs = list(itertools.combinations(names, 2))
     t = np.asarray(trajs[names[0]]["t"], float)
     n_phases = 1 if switch_time is None else 2
-    targets = [target_distances({n: iotas[n] for n in names}, p) for p in range(n_phases)]
+    targets = [target_distances(iotas, p, pairs=pairs) for p in range(n_phases)]
     phase = phase_at(t, switch_time)
     spare = ["tab:purple", "tab:brown", "tab:olive", "tab:cyan", "tab:pink", "tab:gray"]
     fig = Figure(figsize=(12, 2.4 * len(pairs) + 0.8), layout="constrained")
@@ -548,11 +552,15 @@ def plot_formation_runs(
     """
     if not trajs:
         raise ValueError("plot_formation_runs: no trajectories")
-    return [fn(trajs, *args) for fn, args in formation_figures(iotas, switch_time, out_dir)]
+    pairs = analysis_pairs({n: iotas[n] for n in trajs})
+    return [fn(trajs, *args) for fn, args in formation_figures(iotas, pairs, switch_time, out_dir)]
 
 
 def formation_figures(
-    iotas: Mapping[str, Sequence[Vec3]], switch_time: float | None, out_dir: Path
+    iotas: Mapping[str, Sequence[Vec3]],
+    pairs: Sequence[tuple[str, str]],
+    switch_time: float | None,
+    out_dir: Path,
 ) -> list[tuple[Any, tuple[Any, ...]]]:
     """The figures of :func:`plot_formation_runs` as (function, arguments after the trajectories), the
     longest to draw first (1.5, 1.2, 0.7, 0.6 s, then about 0.3 s each for Case 2), so that
@@ -566,5 +574,5 @@ def formation_figures(
         (plot_position_errors, (switch_time, out_dir)),
         (plot_s_tilde, (switch_time, out_dir)),
         (plot_speeds, (switch_time, out_dir)),
-        (plot_distances, (iotas, switch_time, out_dir)),
+        (plot_distances, (iotas, pairs, switch_time, out_dir)),
     ]

@@ -40,6 +40,8 @@ def target_distances(
     iotas: Mapping[str, Sequence[Vec3]] | Sequence[Sequence[Vec3]],
     phase: int,
     names: Sequence[str] | None = None,
+    *,
+    pairs: Sequence[tuple[str, str]] | None = None,
 ) -> dict[str, float]:
     """Target distance of every vehicle pair in one formation phase, m (docs/math.md §2.6, §9).
 
@@ -56,11 +58,13 @@ def target_distances(
         Path phase (0: S-curve, 1: circle).
     names : sequence of str, optional
         Vehicle names for a sequence ``iotas``; default ``leader, f1, f2, ...``. Ignored for a dict.
+    pairs : sequence of (name, name), optional
+        The pairs to give (``analysis_pairs``); default every pair.
 
     Returns
     -------
     dict
-        ``{"a-b": |ι_a − ι_b|}`` in m, for every pair a before b in vehicle order.
+        ``{"a-b": |ι_a − ι_b|}`` in m, for every pair a before b in vehicle order (or ``pairs``).
     """
     if isinstance(iotas, Mapping):
         items = [(str(k), v) for k, v in iotas.items()]
@@ -71,7 +75,13 @@ def target_distances(
             raise ValueError(f"target_distances: {len(seq)} vehicles but {len(nm)} names")
         items = list(zip(nm, seq, strict=True))
     out: dict[str, float] = {}
-    for (na, ia), (nb, ib) in itertools.combinations(items, 2):
+    by_name = dict(items)
+    chosen = (
+        itertools.combinations(items, 2)
+        if pairs is None
+        else [((a, by_name[a]), (b, by_name[b])) for a, b in pairs]
+    )
+    for (na, ia), (nb, ib) in chosen:
         if not 0 <= phase < min(len(ia), len(ib)):
             raise ValueError(f"target_distances: no formation vector for phase {phase} of {na} or {nb}")
         d = np.asarray(ia[phase], float) - np.asarray(ib[phase], float)
@@ -90,3 +100,35 @@ def fit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     xc, yc = -d / 2.0, -e / 2.0
     r2 = xc * xc + yc * yc - f
     return float(xc), float(yc), float(math.sqrt(r2)) if r2 > 0 else math.inf
+
+
+#: ``[analysis] pairs`` of a scenario: which vehicle pairs the metrics and figures analyse.
+PAIR_MODES = ("neighbours", "all")
+
+
+def analysis_pairs(iotas: Mapping[str, Sequence[Vec3]], mode: str = "neighbours") -> list[tuple[str, str]]:
+    """The vehicle pairs (a, b), a before b in vehicle order (leader first), that the formation
+    metrics and figures analyse (docs/scenarios.md ``[analysis]``).
+
+    ``"all"``: every pair, N(N − 1)/2. ``"neighbours"`` (the default): the leader with every
+    follower, and every follower with its nearest other follower(s) by target distance |ι_a − ι_b|
+    (m) in some phase, ties within 1 mm all kept; at most a few pairs per follower, so O(N). For
+    three vehicles this is every pair.
+    """
+    names = list(iotas)
+    if mode == "all":
+        return list(itertools.combinations(names, 2))
+    if mode != "neighbours":
+        raise ValueError(f"analysis pairs: must be one of {list(PAIR_MODES)}, got {mode!r}")
+    keep = {(names[0], f) for f in names[1:]}
+    followers = names[1:]
+    for p in range(min(len(v) for v in iotas.values()) if len(followers) > 1 else 0):
+        pos = np.array([np.asarray(iotas[f][p], float) for f in followers]).reshape(len(followers), 3)
+        d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+        np.fill_diagonal(d, np.inf)
+        for i, row in enumerate(d):
+            for j in np.flatnonzero(row <= row.min() + 1e-3):
+                a, b = sorted((i, int(j)))
+                keep.add((followers[a], followers[b]))
+    order = {n: k for k, n in enumerate(names)}
+    return sorted(keep, key=lambda ab: (order[ab[0]], order[ab[1]]))

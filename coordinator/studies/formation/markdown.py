@@ -7,8 +7,10 @@ rows whose cells are all empty (windows no run covers) are left out.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 from coordinator.studies.claims import Verdict
+from coordinator.studies.formation.claims import FormationThresholds, as_records, verdicts
 from coordinator.studies.formation.metrics import (
     CIRCLE_WINDOW,
     DISTANCE_WINDOWS,
@@ -18,6 +20,7 @@ from coordinator.studies.formation.metrics import (
     SURGE_WINDOWS,
     DistanceWindow,
     FormationMetrics,
+    Metrics,
 )
 from coordinator.studies.markdown import fmt_fine, slash, vehicle_label
 from coordinator.studies.statistics import OBSERVER_CHANNELS, MaxRms, Span, window_label
@@ -196,7 +199,7 @@ def claims_list(claims: Sequence[tuple[str, str, str, Verdict]]) -> list[str]:
     return lines
 
 
-def formation_comparison(
+def _comparison(
     variants: Mapping[str, FormationMetrics], claims: Sequence[tuple[str, str, str, Verdict]]
 ) -> str:
     """The whole comparison.md: the metrics table, then the checked claims."""
@@ -210,3 +213,20 @@ def formation_comparison(
     ]
     lines += metrics_table(variants) + [""] + claims_list(claims)
     return "\n".join(lines)
+
+
+def formation_comparison_markdown(
+    metrics_by_variant: Mapping[str, Metrics | FormationMetrics], **claim_options: Any
+) -> str:
+    """Markdown comparison of formation variants and the check of the paper's claims (comparison.md).
+
+    One column per variant (in the order of ``metrics_by_variant``, e.g. ``B-tanh``, ``A-tanh``,
+    ``B-arctan``), rows as docs/math.md §13.2: max |s̃| per window (rad), path error at the start, at
+    the switch and on the settled circle (m), inter-vehicle distances against their targets (m),
+    mean surge per window and the followers' surge range (m/s), track radius on the circle (m),
+    observer errors (m/s², rad/s²) and the age of information (s). Then "Paper claims" from
+    ``formation_claims`` (docs/math.md §10, §13.2), each with its verdict computed from the metrics;
+    ``claim_options`` are its thresholds (``FormationThresholds``).
+    """
+    records = as_records(metrics_by_variant)
+    return _comparison(records, verdicts(records, FormationThresholds(**claim_options)))

@@ -1,14 +1,45 @@
 """Metrics of a formation run as typed records (docs/math.md §9 scenario, §13.2 magnitudes).
 
-``formation_record`` computes a ``FormationMetrics`` from the trajectories (keys and units in
-``coordinator.studies.formation.report``); ``FormationMetrics.as_dict`` gives the JSON of metrics.json and
-``FormationMetrics.from_dict`` reads it back (ignoring the keys the runs add, such as ``tau_max``).
-Windows the run does not cover are absent from every mapping.
+``formation_record`` computes a ``FormationMetrics`` from the trajectories; ``FormationMetrics.as_dict``
+gives the JSON of metrics.json and ``FormationMetrics.from_dict`` reads it back (ignoring the keys
+the runs add, such as ``tau_max``). Windows the run does not cover are absent from every mapping.
+
+Input is one *trajectory* per vehicle, as produced by ``coordinator.engines.inprocess.run_formation``:
+``{vehicle name: traj}`` ordered leader first, then the followers. Each ``traj`` is a
+``dict[str, np.ndarray]`` of 1-D float arrays of one length N, sampled every 10 ms at the step
+times t_k (values before the step), with the keys of ``coordinator.studies.observers.report`` plus:
+
+========================  =====================================================================
+``t``                     time, s (the same samples for every vehicle)
+``x, y, z``               position in the inertial NED frame, m
+``xe, ye, ze``            path-frame position error of the vehicle on its own reference path, m
+                          (docs/math.md §2.3, §7.4)
+``u``                     surge speed, m/s
+``s_tilde``               coordination error s̃ = ŝ_l − s_f, rad of path parameter (docs/math.md
+                          §7.2); 0 for the leader
+``aoi``                   age of the follower's information on s_l, s
+``G_c, Gh_c``             lumped term and its estimate, channel c ∈ {u, q, r}: m/s² (u), rad/s²
+                          (q, r) (docs/math.md §1.3, §4)
+========================  =====================================================================
+
+The formation vectors ``iotas`` are ``{vehicle name: (ι phase 0, ι phase 1, ...)}``, each ι a
+3-vector in the path frame, m (docs/math.md §2.6, §9); phase 0 applies up to the switch time, phase 1
+after it.
+
+Conventions (as ``coordinator.studies.observers.report``)
+---------------------------------------------------------
+* Every window is half-open, [a, b) in s, edges snapped by ``T_EPS``. A window that holds no sample
+  is **omitted**; a window the run covers only partly is kept under its nominal label.
+* The path error of a vehicle is max(|x_e|, |y_e|, |z_e|) per sample, m (docs/math.md §13.2).
+* The switch applies from the first step with t > switch_time (docs/math.md §9), so a sample at
+  exactly the switch time still has the phase-0 targets.
+* All returned numbers are plain Python floats, so the metrics dict can be written with
+  ``json.dumps``. A diverged run gives NaN/inf values, which are reported, not hidden.
+* Verdict words of the claims: ``coordinator.studies.claims``.
 """
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -18,6 +49,7 @@ import numpy as np
 from coordinator.studies.formation.geometry import (
     Traj,
     Vec3,
+    analysis_pairs,
     fit_circle,
     pair_label,
     path_error,
@@ -37,6 +69,9 @@ from coordinator.studies.statistics import (
     median_spacing,
     window_label,
 )
+
+#: A metrics dict as written to metrics.json (``FormationMetrics.as_dict`` and the runs' own keys).
+Metrics = dict[str, Any]
 
 #: Windows of the s̃ statistics, s (docs/math.md §13.2).
 S_TILDE_WINDOWS: tuple[Window, ...] = ((20.0, 75.0), (75.0, 150.0), (230.0, 300.0))
@@ -202,7 +237,7 @@ class FormationMetrics:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> FormationMetrics:
         """Inverse of ``as_dict``; other keys of ``d`` are ignored."""
-        run = dict(d["run"], vehicles=tuple(d["run"]["vehicles"]))
+        run: dict[str, Any] = {**d["run"], "vehicles": tuple(d["run"]["vehicles"])}
         return cls(
             s_tilde=_nested(d["s_tilde"], MaxRms.from_dict),
             path_error=_nested(d["path_error"], MaxRms.from_dict),
@@ -220,7 +255,7 @@ class FormationMetrics:
         )
 
     def as_dict(self) -> dict[str, Any]:
-        """The JSON of metrics.json (plain floats), as ``formation.formation_metrics`` documents."""
+        """The JSON of metrics.json (plain floats), as ``formation_record`` documents."""
         return {
             "s_tilde": _nested(self.s_tilde, MaxRms.as_dict),
             "path_error": _nested(self.path_error, MaxRms.as_dict),
@@ -306,16 +341,17 @@ def _path_errors(
 
 
 def _distances(
-    s: _Samples, iotas: Mapping[str, Sequence[Vec3]], names: Sequence[str], sw: float | None
+    s: _Samples, iotas: Mapping[str, Sequence[Vec3]], pairs: Sequence[tuple[str, str]], sw: float | None
 ) -> tuple[dict[str, PairDistances], dict[str, dict[str, float]]]:
-    """Distance of every pair against its per-sample target (the phase's |ι_a − ι_b|), m, and the
-    targets per phase."""
+    """Distance of every pair of ``pairs`` against its per-sample target (the phase's |ι_a − ι_b|),
+    m, and the targets per phase."""
     n_phases = 1 if sw is None else 2
-    targets = {str(p): target_distances({n: iotas[n] for n in names}, p) for p in range(n_phases)}
+    targets = {str(p): target_distances(iotas, p, pairs=pairs) for p in range(n_phases)}
     phase = phase_at(s.t, sw)
+    names = dict.fromkeys(n for ab in pairs for n in ab)
     pos = {n: np.stack([s.arr(n, "x"), s.arr(n, "y"), s.arr(n, "z")]) for n in names}
     distances: dict[str, PairDistances] = {}
-    for a_name, b_name in itertools.combinations(names, 2):
+    for a_name, b_name in pairs:
         p = pair_label(a_name, b_name)
         d = np.linalg.norm(pos[a_name] - pos[b_name], axis=0)
         tgt = np.array([targets[str(k)][p] for k in range(n_phases)])[phase]
@@ -368,8 +404,63 @@ def formation_record(
     *,
     channels: Sequence[str] = OBSERVER_CHANNELS,
     sample_period: float | None = None,
+    pairs: Sequence[tuple[str, str]] | None = None,
 ) -> FormationMetrics:
-    """``FormationMetrics`` of one run; parameters as ``studies.formation.report.formation_metrics``."""
+    """Metrics of one formation run (docs/math.md §9 scenario, §13.2 magnitudes).
+
+    Parameters
+    ----------
+    trajs : dict of trajectories
+        ``{vehicle name: traj}``, leader first (see the module docstring for keys and units). All
+        vehicles must be sampled at the same times.
+    iotas : dict
+        ``{vehicle name: (ι phase 0, ι phase 1, ...)}``, m (path frame). Only phase 0 is needed
+        if ``switch_time`` is None.
+    switch_time : float or None
+        Time of the path and formation switch, s (150 in the paper's scenario); None for a run
+        without switch (the switch windows are then omitted and every target is that of phase 0).
+    channels : sequence of str
+        Observer channels (G_c / Gh_c keys).
+    pairs : sequence of (name, name), optional
+        The vehicle pairs whose distances are analysed (``geometry.analysis_pairs``); default the
+        leader–follower and formation-neighbour pairs of ``iotas``.
+    sample_period : float or None
+        If given, s: use only the samples at multiples of this period (0.1 reproduces the
+        sampling of docs/math.md §13). The default uses every sample. The peaks right after the
+        switch depend on it: x_e of a follower steps by about 5 m when its formation vector changes
+        and decays by a third within 0.1 s, and the q-channel observer error peaks in the first
+        10 ms.
+
+    Returns
+    -------
+    FormationMetrics
+        Its ``as_dict()`` is JSON-serialisable (plain floats). Windows the run does not
+        cover are omitted; every entry keyed by a follower is absent for the leader. With L the
+        leader, F the followers, V every vehicle, P every analysed pair ``"a-b"``::
+
+            s_tilde:     {F: {"20-75"|"75-150"|"230-300": {"max": |s̃| max, "rms": .}}}  rad
+            path_error:  {V: {"0-20"|"<sw-20>-<sw>"|"<sw>-<sw+20>"|"230-300": {"max", "rms"}}}  m
+                  path error = max(|x_e|, |y_e|, |z_e|); the window before the switch is there
+                  to show the rise at the switch
+            path_error_components: {V: {same windows: {"x_e"|"y_e"|"z_e": max |.|}}}  m
+            switch_peak: {F: max path error in [sw, sw + 20)}                          m
+            distances:   {P: {"100-150"|"230-300": {"min", "max", "target"},
+                              "at_end": {"t": s, "value", "target", "error": value − target}}}  m
+            targets:     {"0"|"1": {P: target distance}}                              m, per phase
+            mean_surge:  {V: {"20-75"|"75-150"|"230-300": mean u}}                  m/s
+            surge_range: {F: {"75-150": {"min", "max"}}}                             m/s
+            circle_radius: {V: {"230-300": radius of the vehicle's (x, y) about the circle
+                  centre fitted to the leader's reference path}}                    m
+            observer_error_rms: {V: {"230-300": {c: RMS of G_c − Ĝ_c}}}
+            max_observer_error_after_switch: {V: {c: max |G_c − Ĝ_c| in [sw, sw + 1)}}
+            aoi:         {F: {"mean", "max"}}                                         s, all samples
+                  (with ``sample_period`` equal to the exchange period the samples all fall at
+                  the same phase of the sawtooth, so mean = max)
+            run:         {"t_first", "t_last", "n_samples", "dt", "switch_time", "vehicles",
+                          "sample_period"}   (dt is the period of the samples used)
+
+        Observer-error units: m/s² for u, rad/s² for q and r.
+    """
     names = list(trajs)
     followers = names[1:]
     keys = ["t", "x", "y", "z", "xe", "ye", "ze", "u", "xf", "yf", "s_tilde", "aoi"]
@@ -382,7 +473,8 @@ def formation_record(
     s = _Samples(trajs, keep, t_all[keep])
     sw = switch_time
     path_err, path_comp, switch_peak = _path_errors(s, names, sw)
-    distances, targets = _distances(s, iotas, names, sw)
+    chosen = analysis_pairs({n: iotas[n] for n in names}) if pairs is None else pairs
+    distances, targets = _distances(s, iotas, chosen, sw)
     obs_rms, obs_switch = _observer_errors(s, names, channels, sw)
     m_sr = s.covered(*SURGE_RANGE_WINDOW)
     return FormationMetrics(
