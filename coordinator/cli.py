@@ -231,8 +231,8 @@ def export_view(log: Path) -> Path:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """A grid of runs over scenario keys: results.csv and figures (``coordinator.sweep.grid``)."""
-    from coordinator.sweep.grid import sweep_command
+    """A grid of runs over scenario keys: results.csv and figures (``coordinator.sweep.command``)."""
+    from coordinator.sweep.command import sweep_command
 
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops the runs like Ctrl-C
     opts = engine_options(args, "distributed")  # its engine is replaced: the sweep file's, or --engine

@@ -1,7 +1,7 @@
-"""Figures of a parameter sweep (``coordinator.sweep.grid``): formation error, delivery, age of information.
+"""Figures of a parameter sweep (``shoal sweep``): formation error, delivery, age of information.
 
 ``plot_sweep(rows, grid, aoi, out_dir)`` takes the result rows (one dict per run: the swept values
-under their keys, the metrics of ``coordinator.sweep.grid.METRIC_DOC``), the grid (``(key, values)`` in
+under their keys, the metrics of ``coordinator.sweep.metrics.METRIC_DOC``), the grid (``(key, values)`` in
 file order) and each run's age-of-information samples, and writes:
 
 * ``error_vs_<key>.png`` for every swept key but the seed: RMS s̃ (rad) and RMS inter-vehicle

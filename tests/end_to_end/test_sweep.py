@@ -17,7 +17,7 @@ import pytest
 from coordinator.cli import main
 from coordinator.engines.inprocess import run_formation
 from coordinator.scenario.spec import load
-from coordinator.sweep.grid import point_metrics
+from coordinator.sweep.metrics import point_metrics
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 

@@ -27,8 +27,10 @@ from coordinator.engines.cluster import DaskCluster
 from coordinator.engines.inprocess import run_formation
 from coordinator.engines.pool import run_parallel
 from coordinator.scenario.spec import load
-from coordinator.sweep.grid import columns, failed_point, load_sweep, metric_columns, point_metrics, points
+from coordinator.sweep.grid import columns, points
+from coordinator.sweep.metrics import failed_point, metric_columns, point_metrics
 from coordinator.sweep.results import read_finished, write_table
+from coordinator.sweep.spec import load_sweep
 
 pytestmark = pytest.mark.slow
 

@@ -96,7 +96,7 @@ import sys
 import coordinator
 from coordinator.scenario.builtin import builtin_dir, builtin_names, resolve_scenario_path
 from coordinator.scenario.spec import load
-from coordinator.sweep.grid import load_sweep
+from coordinator.sweep.spec import load_sweep
 
 assert coordinator.__file__.startswith(sys.argv[1]), coordinator.__file__
 assert {"case1", "case2", "sweep_loss_delay"} <= set(builtin_names())

@@ -18,7 +18,7 @@ from coordinator.scenario.spec import load
 from coordinator.studies.formation.geometry import analysis_pairs
 from coordinator.studies.formation.links import RunSteps, link_metrics, receiver_tallies
 from coordinator.studies.formation.settled import settled_metrics
-from coordinator.sweep.grid import point_metrics
+from coordinator.sweep.metrics import point_metrics
 
 RATE, STEPS = 1000, 10_000  # a 10 s run
 D, S, L, C = Outcome.DELIVERED, Outcome.SUPERSEDED, Outcome.LOSS, Outcome.COLLISION

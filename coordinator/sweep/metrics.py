@@ -1,0 +1,187 @@
+"""One sweep point: its run reduced to a row of results.csv (``METRIC_DOC``) and the AoI samples kept.
+
+The numbers are the formation study's (``coordinator.studies.formation.settled`` for the
+trajectories, ``coordinator.studies.formation.links`` for the channel) over t ≥ ``settle_s``, the
+same functions metrics.json uses over the whole run. A worker runs ``run_point`` and returns the
+``PointResult``, not the trajectories (docs/outputs.md §4).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from coordinator.engines.options import EngineOptions, run_engine
+from coordinator.engines.results import FormationResult
+from coordinator.scenario.spec import Scenario
+from coordinator.studies.formation.geometry import analysis_pairs, pair_label
+from coordinator.studies.formation.links import RunSteps, Tally, ratio, receiver_tallies, sender_stats
+from coordinator.studies.formation.settled import SettledMetrics, settled_metrics
+
+#: Most age-of-information samples kept per run for the histograms.
+AOI_SAMPLES_MAX = 4000
+
+#: The metric columns of results.csv (``<f>`` a follower, ``<v>`` any vehicle, ``<a-b>`` a pair).
+#: Everything is over t >= settle_s (messages: sent at t >= settle_s) unless said otherwise.
+METRIC_DOC: Mapping[str, str] = {
+    "s_tilde_rms": "RMS of the coordination error s̃ over every follower's samples, rad",
+    "s_tilde_max": "max |s̃| over the followers, rad",
+    "dist_err_rms": "RMS over the analysed vehicle pairs (scenario [analysis] pairs) of |p_a − p_b| − "
+    "|ι_a − ι_b| (phase target), m",
+    "dist_err_max": "max |distance error| over the pairs, m",
+    "path_err_rms": "RMS over the vehicles of max(|x_e|, |y_e|, |z_e|), m",
+    "delivery": "delivered / (delivered + dropped) over every receiver",
+    "delivery_whole_run": "the same over every message of the run",
+    "delivered": "messages delivered, all receivers",
+    "dropped": "messages dropped by the channel or the medium (range, loss, outage, topology, collision, "
+    "half-duplex) that would have arrived before the end of the run (a message still under way at the "
+    "end is neither), all receivers",
+    "superseded": "messages that arrived after a newer one of the same sender, all receivers",
+    "delay_mean_s": "mean channel delay of the delivered messages, s",
+    "aoi_mean_s": "mean age of information of the followers (pooled), s",
+    "aoi_p95_s": "95th percentile of the followers' age of information, s",
+    "aoi_max_s": "largest age of information of a follower, s",
+    "msgs_per_s": "coordination messages sent per vehicle and second over the whole run (mean over vehicles)",
+    "leader_msgs_per_s": "the leader's messages per second over the whole run",
+    "inter_event_p05_s": "5th percentile of the time between two of the leader's messages (whole run), s",
+    "inter_event_p50_s": "median time between two of the leader's messages, s",
+    "inter_event_p95_s": "95th percentile of the time between two of the leader's messages, s",
+    "lost_on_medium": "messages lost to a collision or to half-duplex on a shared medium, all receivers",
+    "waited_mean_s": "mean wait of a due message for its transmit opportunity (event trigger under "
+    "TDMA), every vehicle, s",
+    "s_tilde_rms_<f>": "RMS s̃ of follower f, rad",
+    "s_tilde_max_<f>": "max |s̃| of follower f, rad",
+    "dist_err_rms_<a-b>": "RMS distance error of the pair a-b, m",
+    "delivery_<v>": "delivery ratio at receiver v",
+    "wall_s": "wall-clock time of the run (for the distributed engine including start-up), s",
+    "error": "empty, or why the run failed (its metrics are then empty)",
+}
+
+
+@dataclass(frozen=True)
+class PointResult:
+    row: dict[str, Any]  # metrics (see METRIC_DOC), wall_s, error
+    aoi: np.ndarray  # followers' age of information after settle_s, s (float32, downsampled)
+
+
+#: The metrics of every run, before the per-vehicle ones (``metric_columns``).
+SWEEP_METRICS = tuple(k for k in METRIC_DOC if "<" not in k and k not in ("wall_s", "error"))
+
+
+def metric_columns(sc: Scenario) -> list[str]:
+    """The metric columns of a run of ``sc``, in the order ``point_metrics`` gives them: the sweep
+    metrics, then per follower RMS and max s̃, per pair RMS distance error, per vehicle delivery."""
+    names = [v.name for v in sc.vehicles]
+    per_follower = [f"{m}_{f}" for f in names[1:] for m in ("s_tilde_rms", "s_tilde_max")]
+    pairs = [
+        f"dist_err_rms_{pair_label(a, b)}"
+        for a, b in analysis_pairs({v.name: v.iota for v in sc.vehicles}, sc.analysis.pairs)
+    ]
+    return [*SWEEP_METRICS, *per_follower, *pairs, *(f"delivery_{n}" for n in names)]
+
+
+def _quantile(x: np.ndarray, q: float) -> float:
+    """The q-th percentile of x, NaN for an empty array."""
+    return float(np.percentile(x, q)) if x.size else math.nan
+
+
+def _mean(x: np.ndarray) -> float:
+    """The mean of x, NaN for an empty array."""
+    return float(np.mean(x)) if x.size else math.nan
+
+
+def _formation_columns(st: SettledMetrics) -> dict[str, float]:
+    """The trajectory columns of ``METRIC_DOC`` from the study's settled statistics."""
+    aoi = st.aoi
+    return {
+        "s_tilde_rms": st.s_tilde_all.rms, "s_tilde_max": st.s_tilde_all.max,
+        "dist_err_rms": st.distance_error_all.rms, "dist_err_max": st.distance_error_all.max,
+        "path_err_rms": st.path_error_all.rms,
+        "aoi_mean_s": _mean(aoi), "aoi_p95_s": _quantile(aoi, 95),
+        "aoi_max_s": float(np.max(np.abs(aoi))) if aoi.size else math.nan,
+        **{f"s_tilde_{k}_{f}": getattr(m, k) for f, m in st.s_tilde.items() for k in ("rms", "max")},
+        **{f"dist_err_rms_{p}": m.rms for p, m in st.distance_error.items()},
+    }  # fmt: skip
+
+
+def _channel_columns(sc: Scenario, res: FormationResult, settle_s: float) -> dict[str, Any]:
+    """The channel columns of ``METRIC_DOC`` from the study's tallies (``studies.formation.links``)."""
+    names = [v.name for v in sc.vehicles]
+    steps = RunSteps(sc.run.rate, sc.run.steps)
+    window = receiver_tallies(res.events, names, steps, settle_s)
+    whole = receiver_tallies(res.events, names, steps)
+    senders = sender_stats(res.events, names)
+    gaps = senders[names[0]].gaps
+    sent = [res.sent.get(n, len(senders[n].send_times)) for n in names]
+    waits = np.concatenate([w.waits for w in sender_stats(res.events, names, settle_s).values()])
+
+    def total(tallies: Mapping[str, Tally], count: str) -> int:
+        return sum(getattr(x, count) for x in tallies.values())
+
+    return {
+        "delivery": ratio(total(window, "delivered"), total(window, "dropped_total")),
+        "delivery_whole_run": ratio(total(whole, "delivered"), total(whole, "dropped_total")),
+        "delivered": total(window, "delivered"), "dropped": total(window, "dropped_total"),
+        "superseded": total(window, "superseded"),
+        "delay_mean_s": _mean(np.concatenate([x.delays for x in window.values()])),
+        "msgs_per_s": float(np.mean(sent)) / sc.run.duration, "leader_msgs_per_s": sent[0] / sc.run.duration,
+        "inter_event_p05_s": _quantile(gaps, 5), "inter_event_p50_s": _quantile(gaps, 50),
+        "inter_event_p95_s": _quantile(gaps, 95),
+        "lost_on_medium": total(window, "lost_on_medium"), "waited_mean_s": _mean(waits),
+        **{f"delivery_{n}": x.delivery for n, x in window.items()},
+    }  # fmt: skip
+
+
+def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointResult:
+    """The metrics of one run (``METRIC_DOC``): the formation study's statistics over t ≥
+    ``settle_s`` (``studies.formation.settled``, ``studies.formation.links``), and the AoI samples kept."""
+    names = [v.name for v in sc.vehicles]
+    iotas = {v.name: v.iota for v in sc.vehicles}
+    switch = None if sc.switch is None else sc.switch.time
+    trajs = {n: res.vehicles[n].traj for n in names}
+    st = settled_metrics(trajs, iotas, analysis_pairs(iotas, sc.analysis.pairs), switch, settle_s)
+    row = {**_formation_columns(st), **_channel_columns(sc, res, settle_s)}
+    stride = max(1, math.ceil(st.aoi.size / AOI_SAMPLES_MAX))
+    return PointResult(row, st.aoi[::stride].astype(np.float32))
+
+
+def run_point(
+    sc: Scenario,
+    settle_s: float,
+    opts: EngineOptions,
+    run_dir: str | None = None,
+    *,
+    progress: Any = None,
+) -> PointResult:
+    """One grid point: run ``sc`` on the engine of ``opts`` and reduce it to a row (a worker returns
+    this, not trajectories); ``run_dir``: where a distributed run puts its log and processes' logs.
+
+    A run that raises gives a row with only ``wall_s`` and ``error``, so one failed point does not
+    lose the others.
+    """
+    t0 = time.perf_counter()
+    try:
+        res = run_engine(
+            sc, sc.run.observers[0], opts, None if run_dir is None else Path(run_dir), "run", progress
+        )
+        out = point_metrics(sc, res, settle_s)
+        error = "; ".join(res.errors)
+    except Exception as exc:  # a failed point is reported in its row, the sweep goes on
+        out, error = PointResult({}, np.zeros(0, np.float32)), f"{type(exc).__name__}: {exc}"
+    if progress is not None:  # the engines' last report may fall short of the end
+        progress(sc.run.duration, sc.run.duration)
+    out.row["wall_s"] = round(time.perf_counter() - t0, 3)
+    out.row["error"] = error
+    return out
+
+
+def failed_point(label: str, exc: Exception) -> PointResult:
+    """The row of a run whose worker was lost or whose task was cancelled (``run_point`` itself
+    turns what a run raises into its row): only ``error``; ``wall_s`` is not known."""
+    return PointResult({"wall_s": None, "error": f"{type(exc).__name__}: {exc}"}, np.zeros(0, np.float32))
