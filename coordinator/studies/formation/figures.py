@@ -13,14 +13,15 @@ backend is chosen (none is needed) and no global state changes. Lines are decima
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib import colormaps
 from matplotlib.axes import Axes
+from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
 from coordinator.plots.drawing import (
@@ -50,6 +51,10 @@ SNAPSHOT_EVERY = 30.0
 ZOOM_T = 20.0
 #: Seconds after the switch whose peaks may be clipped in the zoomed panels.
 SWITCH_CLIP_S = 2.0
+#: Most vehicles (or pairs) drawn as for Case 2: one panel each, legends inside the axes.
+MANY = 6
+#: Most entries in one column of a legend outside the axes.
+LEGEND_ROWS = 16
 
 __all__ = ["MAX_POINTS", "plot_formation_runs"]
 
@@ -78,8 +83,24 @@ def _env(t: np.ndarray, x: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np
 
 
 def _colours(names: Sequence[str]) -> dict[str, str]:
-    """Vehicle colours: fixed for leader/f1/f2."""
-    return colour_map(names, VEHICLE_COLOURS)
+    """Vehicle colours: fixed for leader/f1/f2; beyond the spare cycle, the followers spread over a
+    colour map (distinct neighbours in vehicle order)."""
+    if len(names) <= MANY:
+        return colour_map(names, VEHICLE_COLOURS)
+    cmap = colormaps["turbo"]
+    out = {names[0]: VEHICLE_COLOURS["leader"]}
+    out.update({n: to_hex(cmap(0.05 + 0.9 * k / max(1, len(names) - 2))) for k, n in enumerate(names[1:])})
+    return out
+
+
+def _legend(ax: Axes, entries: int, **kw: Any) -> None:
+    """The legend of ``ax``: as asked for a few ``entries``; for more, outside the axes on the right,
+    in columns of at most ``LEGEND_ROWS``."""
+    if entries <= MANY:
+        legend(ax, **kw)
+        return
+    legend(ax, loc="upper left", bbox_to_anchor=(1.01, 1.0), ncol=math.ceil(entries / LEGEND_ROWS),
+           fontsize="x-small", borderaxespad=0.0)  # fmt: skip
 
 
 def _label(name: str) -> str:
@@ -146,13 +167,18 @@ def _path_heading(tr: Traj) -> np.ndarray:
 
 
 def plot_formation_3d(
-    trajs: Mapping[str, Traj], switch_time: float | None, out_dir: Path, every: float = SNAPSHOT_EVERY
+    trajs: Mapping[str, Traj],
+    pairs: Sequence[tuple[str, str]],
+    switch_time: float | None,
+    out_dir: Path,
+    every: float = SNAPSHOT_EVERY,
 ) -> Path:
     """``formation_3d.png``: 3-D paths and plan view with formation snapshots (cf. paper Fig. 9).
 
     NED axes: x north, y east, z down, m; the z axis is inverted so that down is down. Every
     ``every`` s each vehicle is marked and the vehicles are joined by grey lines, so the
-    line-abreast and the triangle formations show; the times are written next to the leader
+    line-abreast and the triangle formations show (the analysed ``pairs`` only, O(N) lines); the
+    times are written next to the leader
     (inside the circle after ``switch_time``). The leader's reference path is dashed.
     """
     names = list(trajs)
@@ -181,7 +207,8 @@ def plot_formation_3d(
         ax2.plot(x, y, color=col[name], lw=1.0, label=_label(name))
     for i in snaps:
         pts = [(float(tr["x"][i]), float(tr["y"][i]), float(tr["z"][i])) for tr in trajs.values()]
-        for a, b in itertools.combinations(pts, 2):
+        at = dict(zip(names, pts, strict=True))
+        for a, b in ((at[p], at[q]) for p, q in pairs):
             ax3.plot([a[0], b[0]], [a[1], b[1]], [a[2], b[2]], color="0.3", lw=0.8)
             ax2.plot([a[0], b[0]], [a[1], b[1]], color="0.3", lw=0.8)
         for name, p in zip(names, pts, strict=True):
@@ -201,19 +228,21 @@ def plot_formation_3d(
     ax3.set_ylabel("y (east) [m]")
     ax3.set_zlabel("z (down) [m]")
     ax3.set_title(f"3-D paths, formation every {every:g} s (cf. paper Fig. 9)")
-    legend(ax3, loc="upper left")
+    _legend(ax3, len(names) + 1, loc="upper left")
     ax2.set_xlabel("x (north) [m]")
     ax2.set_ylabel("y (east) [m]")
     ax2.set_aspect("equal", adjustable="box")
     ax2.set_title(f"Plan view; grey: vehicles joined every {every:g} s")
     ax2.grid(True, lw=0.3)
-    legend(ax2, loc="upper center", ncol=len(names) + 1)
+    if len(names) <= MANY:
+        legend(ax2, loc="upper center", ncol=len(names) + 1)
     return save_figure(fig, out_dir / "formation_3d.png")
 
 
 def plot_formation_snapshots(
     trajs: Mapping[str, Traj],
     iotas: Mapping[str, Sequence[Vec3]],
+    pairs: Sequence[tuple[str, str]],
     switch_time: float | None,
     out_dir: Path,
     every: float = SNAPSHOT_EVERY,
@@ -259,12 +288,12 @@ def plot_formation_snapshots(
             for n in names
             if n in iotas and ph < len(iotas[n])
         ]
-        if len(tgt) == len(names):
+        if MANY >= len(tgt) == len(names):
             loop = [*tgt, tgt[0]] if len(tgt) > 2 else tgt
             ax.plot([p[0] for p in loop], [p[1] for p in loop], ":", color="0.5", lw=1.0)
         for n, p in zip(names, tgt, strict=False):
             ax.plot(p[0], p[1], "s", mfc="none", mec=col[n], ms=7)
-        for na, nb in itertools.combinations(names, 2):
+        for na, nb in pairs:
             ax.plot([rel[i][na][0], rel[i][nb][0]], [rel[i][na][1], rel[i][nb][1]], color="0.3", lw=0.8)
         for n in names:
             stb, fwd = rel[i][n]
@@ -278,7 +307,10 @@ def plot_formation_snapshots(
             ax.set_ylabel("forward [m]")
         if j >= (nrow - 1) * ncol or j + ncol >= len(snaps):
             ax.set_xlabel("starboard [m]")
-    legend(axs.flat[0], loc="lower left", fontsize="x-small")
+    if len(names) <= MANY:
+        legend(axs.flat[0], loc="lower left", fontsize="x-small")
+    else:
+        _legend(axs.flat[ncol - 1], len(names))
     fig.suptitle(
         "Formation in the leader's path frame (origin: leader's reference point); "
         "dots: vehicles, squares: target ι of the phase"
@@ -327,7 +359,7 @@ def plot_position_errors(
     axs[0, 1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
     axs[2, 0].set_xlabel("t [s]")
     axs[2, 1].set_xlabel("t [s]")
-    legend(axs[0, 0], loc="upper right")
+    _legend(axs[0, 1] if len(names) > MANY else axs[0, 0], len(names), loc="upper right")
     return save_figure(fig, out_dir / "position_errors.png")
 
 
@@ -357,7 +389,7 @@ def plot_speeds(
                 lw=0.9,
                 ls="--",
                 alpha=0.8,
-                label=f"u_d {_label(name)}",
+                label=f"u_d {_label(name)}" if len(names) <= MANY else None,
             )
         _switch_line(ax, switch_time, t_max)
         ax.set_ylabel("u [m/s]")
@@ -366,8 +398,40 @@ def plot_speeds(
         ax.ticklabel_format(axis="y", useOffset=False)
     axs[0].set_title("Surge speed u (solid) and reference u_d (dashed) (cf. paper Fig. 11)")
     axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
-    legend(axs[0], loc="lower right", ncol=len(names), fontsize="small")
+    if len(names) <= MANY:
+        legend(axs[0], loc="lower right", ncol=len(names), fontsize="small")
+    else:
+        _legend(axs[0], len(names))
     return save_figure(fig, out_dir / "speeds.png")
+
+
+def _estimate_panel(
+    ax: Axes, t: np.ndarray, g: np.ndarray, gh: np.ndarray, late: np.ndarray, colour: str,
+    switch_time: float | None, t_max: float,
+) -> None:  # fmt: skip
+    """G (black) and Ĝ (``colour``) of one vehicle and channel, y-range from the ``late`` samples."""
+    ax.plot(*_env(t, g), color="k", lw=1.6, label="G")
+    ax.plot(*_env(t, gh), color=colour, lw=0.7, label="Ĝ")
+    vals = np.concatenate([g[late], gh[late]])
+    vals = vals[np.isfinite(vals)]
+    if vals.size and vals.max() > vals.min():
+        pad = 0.08 * float(vals.max() - vals.min())
+        ax.set_ylim(float(vals.min()) - pad, float(vals.max()) + pad)
+    _switch_line(ax, switch_time, t_max)
+    ax.grid(True, lw=0.3)
+
+
+def _worst_estimate(trajs: Mapping[str, Traj], channels: Sequence[str], t_min: float) -> str:
+    """The follower with the largest RMS of G − Ĝ over t ≥ ``t_min`` s in some channel."""
+
+    def worst(tr: Traj) -> float:
+        late = np.asarray(tr["t"], float) >= t_min
+        errs = [
+            np.asarray(tr[f"G_{c}"], float)[late] - np.asarray(tr[f"Gh_{c}"], float)[late] for c in channels
+        ]
+        return max((float(np.sqrt(np.nanmean(np.square(e)))) for e in errs if e.size), default=0.0)
+
+    return max(list(trajs)[1:], key=lambda n: worst(trajs[n]))
 
 
 def plot_disturbance_estimates(
@@ -388,30 +452,23 @@ def plot_disturbance_estimates(
     """
     names = list(trajs)
     col = _colours(names)
-    nc, nr = len(channels), len(names) + 1
+    shown = names if len(names) <= MANY else [names[0], _worst_estimate(trajs, channels, t_err_min)]
+    nc, nr = len(channels), len(shown) + 1
     fig = Figure(figsize=(5.2 * nc, 2.3 * nr + 0.8), layout="constrained")
     axs = fig.subplots(nr, nc, sharex=True, squeeze=False)
     t_max = max(float(np.asarray(tr["t"])[-1]) for tr in trajs.values())
     for j, c in enumerate(channels):
         peak: tuple[float, float, str] = (0.0, 0.0, "")  # (t, G − Ĝ, vehicle) of the largest sample
-        for i, (name, tr) in enumerate(trajs.items()):
-            ax = axs[i, j]
+        for name, tr in trajs.items():
             t = np.asarray(tr["t"], float)
             g, gh = np.asarray(tr[f"G_{c}"], float), np.asarray(tr[f"Gh_{c}"], float)
-            ax.plot(*_env(t, g), color="k", lw=1.6, label="G")
-            ax.plot(*_env(t, gh), color=col[name], lw=0.7, label="Ĝ")
             late = t >= t_err_min
-            vals = np.concatenate([g[late], gh[late]])
-            vals = vals[np.isfinite(vals)]
-            if vals.size and vals.max() > vals.min():
-                pad = 0.08 * float(vals.max() - vals.min())
-                ax.set_ylim(float(vals.min()) - pad, float(vals.max()) + pad)
-            _switch_line(ax, switch_time, t_max)
-            ax.grid(True, lw=0.3)
-            ax.set_ylabel(f"{_label(name)}: G_{c} [{G_UNITS.get(c, '')}]")
-            if i == 0:
-                ax.set_title(f"channel {c}")
-                legend(ax, loc="upper right", fontsize="small", ncol=2)
+            if name in shown:
+                _estimate_panel(axs[shown.index(name), j], t, g, gh, late, col[name], switch_time, t_max)
+                axs[shown.index(name), j].set_ylabel(f"{_label(name)}: G_{c} [{G_UNITS.get(c, '')}]")
+                if name == shown[0]:
+                    axs[0, j].set_title(f"channel {c}")
+                    legend(axs[0, j], loc="upper right", fontsize="small", ncol=2)
             if late.any():
                 e = g[late] - gh[late]
                 tl = t[late]
@@ -439,10 +496,14 @@ def plot_disturbance_estimates(
         ax.grid(True, which="both", lw=0.3)
         ax.set_ylabel(f"RMS of G_{c} − Ĝ_{c}\n[{G_UNITS.get(c, '')}]")
         ax.set_xlabel("t [s]")
-    legend(axs[-1, 0], loc="upper right", fontsize="small", ncol=len(names))
+    if len(names) <= MANY:
+        legend(axs[-1, 0], loc="upper right", fontsize="small", ncol=len(names))
+    else:
+        _legend(axs[-1, -1], len(names))
+    who = "per vehicle" if len(names) <= MANY else "of the leader and of the follower estimated worst"
     fig.suptitle(
-        "Lumped term G (black) and FOSMO estimate Ĝ per vehicle (cf. paper Fig. 12); bottom: running RMS "
-        f"of G − Ĝ over {rms_window_s:g} s, t ≥ {t_err_min:g} s"
+        f"Lumped term G (black) and FOSMO estimate Ĝ {who} (cf. paper Fig. 12); bottom: running RMS "
+        f"of G − Ĝ over {rms_window_s:g} s, t ≥ {t_err_min:g} s, every vehicle"
     )
     return save_figure(fig, out_dir / "disturbance_estimates.png")
 
@@ -484,7 +545,7 @@ def plot_s_tilde(
     axs[0].set_title("Coordination error s̃ of the followers (docs/math.md §7.2)")
     axs[1].set_title(f"Zoom: t ≥ {zoom_t:g} s")
     if len(names) > 1:
-        legend(axs[0], loc="upper right")
+        _legend(axs[0], len(names) - 1, loc="upper right")
     return save_figure(fig, out_dir / "s_tilde.png")
 
 
@@ -495,11 +556,14 @@ def plot_distances(
     switch_time: float | None,
     out_dir: Path,
 ) -> Path:
-    """``distances.png``: distance of every vehicle pair vs t and its target |ι_i − ι_j|, m.
+    """``distances.png``: distance of every analysed pair vs t and its target |ι_i − ι_j|, m.
 
-    One axis per pair; the target (black, dashed) steps at the switch (docs/math.md §9: 5/5/10 m line
-    abreast, 7.07/7.07/10 m triangle).
+    Up to ``MANY`` pairs one axis each; the target (black, dashed) steps at the switch (docs/math.md
+    §9: 5/5/10 m line abreast, 7.07/7.07/10 m triangle). More pairs: the distance error
+    (distance − target) in one panel per role, leader–follower and follower–follower.
     """
+    if len(pairs) > MANY:
+        return _plot_distance_errors(trajs, iotas, pairs, switch_time, out_dir)
     names = list(trajs)
     t = np.asarray(trajs[names[0]]["t"], float)
     n_phases = 1 if switch_time is None else 2
@@ -521,6 +585,42 @@ def plot_distances(
         ax.grid(True, lw=0.3)
     legend(axs[0, 0], loc="upper right", ncol=3)
     axs[0, 0].set_title("Inter-vehicle distances and their targets")
+    axs[-1, 0].set_xlabel("t [s]")
+    return save_figure(fig, out_dir / "distances.png")
+
+
+def _plot_distance_errors(
+    trajs: Mapping[str, Traj],
+    iotas: Mapping[str, Sequence[Vec3]],
+    pairs: Sequence[tuple[str, str]],
+    switch_time: float | None,
+    out_dir: Path,
+) -> Path:
+    """``distances.png`` of many pairs: distance − target per pair, m, one panel per role."""
+    leader = next(iter(trajs))
+    t = np.asarray(trajs[leader]["t"], float)
+    targets = [target_distances(iotas, p, pairs=pairs) for p in range(1 if switch_time is None else 2)]
+    phase = phase_at(t, switch_time)
+    roles = [("leader–follower", [p for p in pairs if p[0] == leader]),
+             ("follower–follower (formation neighbours)", [p for p in pairs if p[0] != leader])]  # fmt: skip
+    roles = [(r, ps) for r, ps in roles if ps]
+    fig = Figure(figsize=(14, 4.2 * len(roles) + 0.8), layout="constrained")
+    axs = fig.subplots(len(roles), 1, sharex=True, squeeze=False)
+    for (role, ps), ax in zip(roles, axs[:, 0], strict=True):
+        cmap = colormaps["turbo"]
+        for k, (a, b) in enumerate(ps):
+            d = np.linalg.norm(np.stack([np.asarray(trajs[a][c], float) - np.asarray(trajs[b][c], float)
+                                         for c in ("x", "y", "z")]), axis=0)  # fmt: skip
+            tgt = np.array([tg[pair_label(a, b)] for tg in targets])[phase]
+            colour = to_hex(cmap(0.05 + 0.9 * k / max(1, len(ps) - 1)))
+            ax.plot(*_env(t, d - tgt), color=colour, lw=0.9, label=f"{_label(a)}–{_label(b)}")
+        ax.axhline(0.0, color="k", lw=0.6)
+        _switch_line(ax, switch_time, float(t[-1]))
+        ax.set_ylabel("distance − target [m]")
+        ax.set_title(f"{role} pairs ({len(ps)})")
+        ax.grid(True, lw=0.3)
+        _legend(ax, len(ps))
+    axs[0, 0].figure.suptitle("Inter-vehicle distance errors against the targets |ι_i − ι_j|")
     axs[-1, 0].set_xlabel("t [s]")
     return save_figure(fig, out_dir / "distances.png")
 
@@ -569,8 +669,8 @@ def formation_figures(
     out_dir.mkdir(parents=True, exist_ok=True)
     return [
         (plot_disturbance_estimates, (switch_time, out_dir)),
-        (plot_formation_snapshots, (iotas, switch_time, out_dir)),
-        (plot_formation_3d, (switch_time, out_dir)),
+        (plot_formation_snapshots, (iotas, pairs, switch_time, out_dir)),
+        (plot_formation_3d, (pairs, switch_time, out_dir)),
         (plot_position_errors, (switch_time, out_dir)),
         (plot_s_tilde, (switch_time, out_dir)),
         (plot_speeds, (switch_time, out_dir)),
