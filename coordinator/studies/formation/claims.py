@@ -18,6 +18,7 @@ from coordinator.studies.formation.metrics import (
     PATH_ERROR_WINDOWS,
     SURGE_RANGE_WINDOW,
     SURGE_WINDOWS,
+    SWITCH_OBSERVER_S,
     FormationMetrics,
     Metrics,
 )
@@ -232,7 +233,8 @@ def _estimates_good(m: FormationMetrics, th: FormationThresholds) -> Verdict:
         good and loss,
         f"largest RMS of G − Ĝ over the channels, {W_CIRCLE} s: "
         + ", ".join(f"{_short(n)} {_fmt(worst_rms[n])}" for n in names)
-        + f" (good if < {th.observer_good:g}: {yes_no(good)}); largest error in the 1 s after the switch: "
+        + f" (good if < {th.observer_good:g}: {yes_no(good)}); largest error in the {SWITCH_OBSERVER_S:g} s "
+        "after the switch: "
         + ", ".join(f"{_short(n)} {_fmt(worst_sw[n])}" for n in names)
         + f" (> ×{th.observer_loss_ratio:g} the RMS: {yes_no(loss)}).",
     )
@@ -286,7 +288,7 @@ VARIANT_CLAIMS: tuple[Claim[FormationMetrics, FormationThresholds], ...] = (
         "b",
         lambda m, th: (
             "The followers' initial path errors are clearly larger than the leader's "
-            f"(×{th.initial_ratio:g}, 0-20 s)"
+            f"(×{th.initial_ratio:g}, {W_INITIAL} s)"
         ),
         _initial_errors,
     ),

@@ -18,6 +18,7 @@ from coordinator.studies.formation.metrics import (
     S_TILDE_WINDOWS,
     SURGE_RANGE_WINDOW,
     SURGE_WINDOWS,
+    SWITCH_OBSERVER_S,
     DistanceWindow,
     FormationMetrics,
     Metrics,
@@ -161,7 +162,12 @@ def observer_rows(first: FormationMetrics) -> list[Row]:
         def cell(m: FormationMetrics, n: str = n) -> str:
             return slash(m.max_observer_error_after_switch.get(n, {}).get(c) for c in OBSERVER_CHANNELS)
 
-        rows.append((f"max \\|G − Ĝ\\| (u / q / r) {vehicle_label(n)}, 1 s after the switch", cell))
+        rows.append(
+            (
+                f"max \\|G − Ĝ\\| (u / q / r) {vehicle_label(n)}, {SWITCH_OBSERVER_S:g} s after the switch",
+                cell,
+            )
+        )
     rows.append(
         (
             f"age of information {_labels(fols)}: mean / max (s)",
