@@ -156,6 +156,7 @@ def _run_into(
     run_sweep(todo, spec.settle_s, table.out, opts, where.executor, progress, landed)
 
 
+# long: the command's steps in the order a user sees them (check, size, start, run, finish, report)
 def sweep_command(
     path: str | Path | None,
     out: Path | None = None,

@@ -166,6 +166,7 @@ def _path_heading(tr: Traj) -> np.ndarray:
 # Fig. 9: the formation in space
 
 
+# long: one figure, both panels drawn in the same loop over the snapshots
 def plot_formation_3d(
     trajs: Mapping[str, Traj],
     pairs: Sequence[tuple[str, str]],
@@ -239,6 +240,7 @@ def plot_formation_3d(
     return save_figure(fig, out_dir / "formation_3d.png")
 
 
+# long: one figure; the frame change and the panels share the snapshot loop
 def plot_formation_snapshots(
     trajs: Mapping[str, Traj],
     iotas: Mapping[str, Sequence[Vec3]],
@@ -434,6 +436,7 @@ def _worst_estimate(trajs: Mapping[str, Traj], channels: Sequence[str], t_min: f
     return max(list(trajs)[1:], key=lambda n: worst(trajs[n]))
 
 
+# long: one figure; the estimate rows and the RMS row share the loop over channels
 def plot_disturbance_estimates(
     trajs: Mapping[str, Traj],
     switch_time: float | None,

@@ -397,6 +397,7 @@ def _observer_errors(
     return obs_rms, obs_switch
 
 
+# long: its docstring documents every key of the record (about 60 lines)
 def formation_record(
     trajs: Mapping[str, Traj],
     iotas: Mapping[str, Sequence[Vec3]],
