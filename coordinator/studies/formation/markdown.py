@@ -7,8 +7,10 @@ rows whose cells are all empty (windows no run covers) are left out.
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 from coordinator.studies.claims import Verdict
+from coordinator.studies.formation.claims import FormationThresholds, as_records, verdicts
 from coordinator.studies.formation.metrics import (
     CIRCLE_WINDOW,
     DISTANCE_WINDOWS,
@@ -16,8 +18,10 @@ from coordinator.studies.formation.metrics import (
     S_TILDE_WINDOWS,
     SURGE_RANGE_WINDOW,
     SURGE_WINDOWS,
+    SWITCH_OBSERVER_S,
     DistanceWindow,
     FormationMetrics,
+    Metrics,
 )
 from coordinator.studies.markdown import fmt_fine, slash, vehicle_label
 from coordinator.studies.statistics import OBSERVER_CHANNELS, MaxRms, Span, window_label
@@ -158,7 +162,12 @@ def observer_rows(first: FormationMetrics) -> list[Row]:
         def cell(m: FormationMetrics, n: str = n) -> str:
             return slash(m.max_observer_error_after_switch.get(n, {}).get(c) for c in OBSERVER_CHANNELS)
 
-        rows.append((f"max \\|G − Ĝ\\| (u / q / r) {vehicle_label(n)}, 1 s after the switch", cell))
+        rows.append(
+            (
+                f"max \\|G − Ĝ\\| (u / q / r) {vehicle_label(n)}, {SWITCH_OBSERVER_S:g} s after the switch",
+                cell,
+            )
+        )
     rows.append(
         (
             f"age of information {_labels(fols)}: mean / max (s)",
@@ -196,7 +205,7 @@ def claims_list(claims: Sequence[tuple[str, str, str, Verdict]]) -> list[str]:
     return lines
 
 
-def formation_comparison(
+def _comparison(
     variants: Mapping[str, FormationMetrics], claims: Sequence[tuple[str, str, str, Verdict]]
 ) -> str:
     """The whole comparison.md: the metrics table, then the checked claims."""
@@ -210,3 +219,20 @@ def formation_comparison(
     ]
     lines += metrics_table(variants) + [""] + claims_list(claims)
     return "\n".join(lines)
+
+
+def formation_comparison_markdown(
+    metrics_by_variant: Mapping[str, Metrics | FormationMetrics], **claim_options: Any
+) -> str:
+    """Markdown comparison of formation variants and the check of the paper's claims (comparison.md).
+
+    One column per variant (in the order of ``metrics_by_variant``, e.g. ``B-tanh``, ``A-tanh``,
+    ``B-arctan``), rows as docs/math.md §13.2: max |s̃| per window (rad), path error at the start, at
+    the switch and on the settled circle (m), inter-vehicle distances against their targets (m),
+    mean surge per window and the followers' surge range (m/s), track radius on the circle (m),
+    observer errors (m/s², rad/s²) and the age of information (s). Then "Paper claims" from
+    ``formation_claims`` (docs/math.md §10, §13.2), each with its verdict computed from the metrics;
+    ``claim_options`` are its thresholds (``FormationThresholds``).
+    """
+    records = as_records(metrics_by_variant)
+    return _comparison(records, verdicts(records, FormationThresholds(**claim_options)))
