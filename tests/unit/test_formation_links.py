@@ -91,3 +91,18 @@ def test_the_default_pairs_are_every_pair_of_three_and_linear_in_n() -> None:
 def test_the_scenario_chooses_the_pairs() -> None:
     sc = load(resolve_scenario_path("case2"), ["analysis.pairs='all'"])
     assert sc.analysis.pairs == "all"
+
+
+def test_metrics_json_lists_the_links_of_the_analysed_pairs_only() -> None:
+    """``links`` grows with the analysed pairs (both ways), not with every directed link."""
+    names = ["leader", "f1", "f2"]
+    rows = {
+        n: [(s, 0, 1.0, 1100, int(Outcome.DELIVERED), 0.1) for s in range(3) if names[s] != n] for n in names
+    }
+    ev = {n: events_array(r) for n, r in rows.items()}
+    aoi = {n: np.zeros(0) for n in names}
+    every = link_metrics(ev, aoi, names, RunSteps(RATE, STEPS))
+    assert len(every) == 6
+    some = link_metrics(ev, aoi, names, RunSteps(RATE, STEPS), pairs=[("leader", "f1"), ("leader", "f2")])
+    assert sorted(some) == ["f1->leader", "f2->leader", "leader->f1", "leader->f2"]
+    assert all(some[k] == every[k] for k in some)

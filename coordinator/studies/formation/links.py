@@ -19,7 +19,7 @@ in flight at the end. Pure functions on ``channel.events.EVENT_DTYPE`` arrays; d
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -135,14 +135,20 @@ def link_metrics(
     run: RunSteps,
     shared: bool = False,
     since_s: float = 0.0,
+    pairs: Collection[tuple[str, str]] | None = None,
 ) -> dict[str, dict[str, Any]]:
-    """metrics.json ``links``: per directed link ``"src->dst"`` the counts of the module docstring
-    (``dropped`` by reason; collisions and half-duplex only on a ``shared`` medium), the mean and
-    95th percentile of the delivered messages' delay (s) and, on links from the leader, those of the
-    follower's age of information ``aoi[dst]`` (s, samples at t ≥ ``since_s``: pass them so)."""
+    """metrics.json ``links``: per directed link ``"src->dst"`` that carried a message, in both
+    directions of each of the analysed ``pairs`` (so that the entry grows with N, not N²; None:
+    every link), the counts of the module docstring (``dropped`` by reason; collisions and
+    half-duplex only on a ``shared`` medium), the mean and 95th percentile of the delivered
+    messages' delay (s) and, on links from the leader, those of the follower's age of information
+    ``aoi[dst]`` (s, samples at t ≥ ``since_s``: pass them so)."""
     reasons = [o for o in DROPPED if shared or o not in MEDIUM_LOSSES]
+    keep = None if pairs is None else {frozenset(p) for p in pairs}
     out: dict[str, dict[str, Any]] = {}
     for (sname, dname), tally in link_tallies(events, names, run, since_s).items():
+        if keep is not None and frozenset((sname, dname)) not in keep:
+            continue
         mean, p95 = _mean_p95(tally.delays)
         m: dict[str, Any] = {
             "sent": tally.sent,

@@ -95,7 +95,8 @@ def analyse_variant(sc: Scenario, res: FormationResult, engine: str) -> VariantA
     m["channel"] = res.channel
     shared = sc.channel.medium.shared
     aoi = {n: r.traj["aoi"] for n, r in res.vehicles.items()}
-    m["links"] = link_metrics(res.events, aoi, names, RunSteps(sc.run.rate, sc.run.steps), shared)
+    steps = RunSteps(sc.run.rate, sc.run.steps)
+    m["links"] = link_metrics(res.events, aoi, names, steps, shared, pairs=pairs)
     if shared or sc.trigger.rule != "periodic":
         m["transmissions"] = transmission_metrics(res.events, res.sent, names, sc.run.duration)
     m["engine"] = engine
