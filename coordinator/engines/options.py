@@ -1,8 +1,9 @@
-"""How to run a scenario, and the one place that picks the engine for it.
+"""How to run a scenario: the engine options and their defaults (docs/design.md §7).
 
-Single-vehicle runs, formation runs and sweeps all run through ``run_engine`` with an
-``EngineOptions``, so every engine option reaches every kind of run. This module imports only the
-standard library at import time (the command line reads its defaults before anything heavy loads).
+``EngineOptions`` is what ``coordinator.engines.dispatch.run_engine`` runs a scenario with, so
+every engine option reaches every kind of run. This module imports only the standard library and
+nothing of the engines (the command line reads its defaults before anything heavy loads, and every
+engine may import it).
 """
 
 from __future__ import annotations
@@ -11,14 +12,6 @@ import math
 import shlex
 import string
 from dataclasses import dataclass
-from pathlib import Path
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from coordinator.engines.pool import NamedProgress
-    from coordinator.engines.results import FormationResult, Progress
-    from coordinator.recording.resume import Resume
-    from coordinator.scenario.spec import Scenario
 
 CHECKPOINT_EVERY_S = 10.0  # simulated seconds between two checkpoints of every vehicle (shoal run --resume)
 HANG_TIMEOUT_S = 60.0  # no ack this long after a grant: the vehicle is hung (a window takes ~0.01–1 s)
@@ -96,48 +89,3 @@ def launch_prefix(template: str, role: str, index: str, name: str) -> list[str]:
             )
     values = {"role": role, "index": index, "name": name}
     return [w.format_map(values) for w in words]
-
-
-def run_engine(
-    sc: Scenario,
-    observer: str,
-    opts: EngineOptions,
-    run_dir: Path | None = None,
-    log_name: str = "run",
-    progress: Progress | None = None,
-    resume: Resume | None = None,
-) -> FormationResult:
-    """Run ``sc`` with ``observer`` on the engine of ``opts``. With a ``run_dir`` the run log is
-    ``RUN_DIR/<log_name>.mcap`` (the distributed engine needs one, and writes its processes' logs
-    and ``run.json`` there too); without, an in-process run writes a scratch log, deleted once read
-    back. ``resume``: continue the interrupted run it names (``coordinator.recording.resume``)."""
-    from coordinator.engines.lockstep import Supervision
-
-    policy = Supervision(sc.run.on_vehicle_loss, opts.hang_timeout)
-    if opts.engine == "inprocess":
-        from coordinator.engines.inprocess import run_formation
-
-        log = None if run_dir is None else run_dir / f"{log_name}.mcap"
-        return run_formation(sc, observer, progress, log, policy, opts.live, opts.checkpoint_every, resume)
-    if run_dir is None:
-        raise ValueError("the distributed engine needs a run directory")
-    from coordinator.engines.distributed import run_distributed
-
-    return run_distributed(sc, observer, run_dir, opts, log_name, progress, resume)
-
-
-def run_many(
-    runs: dict[str, tuple[Scenario, str, str]],
-    opts: EngineOptions,
-    run_dir: Path | None,
-    progress: NamedProgress | None = None,
-) -> dict[str, FormationResult]:
-    """``{name: run_engine(sc, observer, opts, run_dir, log_name)}`` for ``runs = {name: (sc,
-    observer, log_name)}``: in-process runs in parallel worker processes (one per core), distributed
-    ones one after the other (each already uses every core)."""
-    from coordinator.engines.pool import bind, run_parallel
-
-    tasks = {name: (sc, obs, opts, run_dir, log) for name, (sc, obs, log) in runs.items()}
-    if opts.engine == "inprocess":
-        return run_parallel(run_engine, tasks, progress)
-    return {name: run_engine(*args, progress=bind(progress, name)) for name, args in tasks.items()}

@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.engines.options import EngineOptions, run_many
+from coordinator.engines.dispatch import run_many
+from coordinator.engines.options import EngineOptions
 from coordinator.engines.pool import NamedProgress
 from coordinator.engines.results import FormationResult, Loss
 from coordinator.plots.style import FigureStyle

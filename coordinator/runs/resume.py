@@ -16,7 +16,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from coordinator.engines.options import EngineOptions, run_engine
+from coordinator.engines.dispatch import run_engine
+from coordinator.engines.options import EngineOptions
 from coordinator.engines.results import Progress
 from coordinator.errors import ScenarioError
 from coordinator.plots.style import FigureStyle

@@ -58,7 +58,8 @@ import numpy as np
 
 from channel.emulation import DELIVERED, DROP_COLLISION, DROP_HALF_DUPLEX, DROPPED, SUPERSEDED, WAITED
 from coordinator.engines.cluster import LOCAL, DaskCluster, dask_distributed
-from coordinator.engines.options import EngineOptions, run_engine
+from coordinator.engines.dispatch import run_engine
+from coordinator.engines.options import EngineOptions
 from coordinator.engines.pool import Executor, LocalPool, run_parallel
 from coordinator.engines.results import FormationResult
 from coordinator.plots.style import FigureStyle
