@@ -18,9 +18,10 @@ import statistics
 import time
 
 from coordinator.engines.clock import lockstep_windows
-from coordinator.engines.inprocess import prepare_kernels, run_formation
+from coordinator.engines.inprocess import run_formation
 from coordinator.scenario.builtin import resolve_scenario_path
 from coordinator.scenario.spec import load
+from vehicle.kernels import prepare_kernels
 
 CASES = (
     ("case2 (independent links, periodic)", "case2", 10.0),

@@ -253,8 +253,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_compile(args: argparse.Namespace) -> int:
     """Compile the vehicle kernels into the disk cache now (a run would do it at its first start)."""
-    from coordinator.engines.inprocess import prepare_kernels
     from vehicle import compiled
+    from vehicle.kernels import prepare_kernels
 
     if not compiled.JIT:
         print("shoal compile: SHOAL_JIT=0: the kernels run interpreted, there is nothing to compile")

@@ -54,7 +54,6 @@ from channel import auth, heartbeat, keys
 from channel.transport import ZenohTransport
 from channel.zconfig import listen_locators, local_config
 from coordinator.engines.clock import Clock, Lockstep, Pacer
-from coordinator.engines.inprocess import prepare_kernels
 from coordinator.engines.lockstep import (
     READY_TIMEOUT_S,
     RECORDER,
@@ -71,6 +70,7 @@ from coordinator.recording.run_record import RunRecord, completed_status, record
 from coordinator.recording.runlog import read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import vehicle_setups
+from vehicle.kernels import prepare_kernels
 
 STOP_TIMEOUT_S = 5.0
 

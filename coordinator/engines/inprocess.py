@@ -13,7 +13,6 @@ else to a scratch file deleted once read; the result is read back from it like a
 from __future__ import annotations
 
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -35,20 +34,10 @@ from coordinator.recording.run_record import RunRecord, completed_status, record
 from coordinator.recording.runlog import LogWriter, read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import initial_state, make_agent_config, vehicle_setups
-from vehicle import compiled
 from vehicle.formation import PathPlan
 from vehicle.member import SEND_FIELDS, MemberConfig, frac_init, member_init, run_window
-from vehicle.runtime import FIELDS, SampleBuffer, SimulationDiverged, warm_up
+from vehicle.runtime import FIELDS, SampleBuffer, SimulationDiverged
 from vehicle.service import VehicleService
-
-
-def prepare_kernels() -> float:
-    """Compile the vehicle kernels if this version of them is not in the disk cache yet (saying so
-    on stderr, since it takes a while once), else load them; returns the seconds it took."""
-    if compiled.JIT and not compiled.cache_is_warm():
-        print(f"shoal: compiling the vehicle kernels into {compiled.cache_dir()} (once per version, "
-              "about 30 s on two cores)", file=sys.stderr, flush=True)  # fmt: skip
-    return warm_up()
 
 
 def run_single(sc: Scenario, observer: str, progress: Progress | None = None, vehicle: int = 0) -> RunResult:
