@@ -7,16 +7,21 @@ it knows nothing of simulated time, delays or loss, which the receive-side chann
 (``channel.emulation``) applies, nor of authentication, which the ends apply (``Sealed`` on the
 way out, ``channel.auth.Verifier`` on the way in), so both implementations carry the same bytes.
 
-The in-memory transport delivers synchronously, in publication order, to subscribers in
-subscription order, which makes the in-process engine deterministic. The Zenoh transport publishes
-reliably with blocking congestion control (docs/zenoh.md rule 2) and calls subscribers on Zenoh's
-threads: a callback must only enqueue (docs/zenoh.md §9).
+The in-memory transport queues what is published and delivers it when its user drains it
+(``drain``, on the draining thread): in publication order, to the subscribers matching when each
+message is delivered, in subscription order, until the queue is empty (what a subscriber publishes
+meanwhile joins the end of the queue). So a publish never runs a subscriber, and one run's
+deliveries are always the same, which makes the in-process engine deterministic. The Zenoh
+transport publishes reliably with blocking congestion control (docs/zenoh.md rule 2) and calls
+subscribers on Zenoh's threads: a callback must only enqueue (docs/zenoh.md §9); its ``drain`` has
+nothing to do.
 """
 
 from __future__ import annotations
 
 import functools
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any, Protocol
 
@@ -55,6 +60,12 @@ class Transport(Protocol):
 
     def connected(self) -> bool:
         """False once the router this end reaches the run through is gone."""
+        ...
+
+    def drain(self) -> None:
+        """Deliver, on this thread, whatever was published and is not delivered yet (the in-memory
+        bus's queue, until it is empty); nothing to do where the transport delivers on threads of
+        its own (Zenoh)."""
         ...
 
     def close(self) -> None: ...
@@ -101,10 +112,20 @@ class _Entry:
 
 
 class MemoryTransport:
-    """All participants in one process; ``publish`` calls every matching subscriber at once.
+    """All participants in one process: ``publish`` queues (key, payload, attachment) for the
+    subscribers matching then, ``drain`` delivers the queue in order, what is published meanwhile
+    included, until it is empty.
 
     A subscriber may publish, subscribe or undeclare from inside its callback: each delivery goes
-    to the subscribers present when it started, except those undeclared meanwhile.
+    to the subscribers there when it was published, except those undeclared since. A ``drain``
+    called from inside a delivery returns at once (the outer one goes on with the queue). Any
+    thread may publish (the queue is a ``deque``); deliveries run on the thread that drains.
+
+    Tokens queue like messages, in the same queue: a presence watcher is told of the tokens there
+    when it subscribes, then of every token declared or undeclared after that, in order with the
+    messages. So a vehicle that reports a failure on ``status`` and then leaves is heard in that
+    order, as it did it (Zenoh promises no order between the two; ``lockstep.Members.last_words``
+    covers that).
     """
 
     def __init__(self) -> None:
@@ -112,6 +133,8 @@ class MemoryTransport:
         self._routes: dict[str, tuple[_Entry, ...]] = {}  # key → its subscribers, until they change
         self._tokens: list[_Entry] = []
         self._watchers: list[_Entry] = []
+        self._queue: deque[tuple[tuple[_Entry, ...], tuple[Any, ...]]] = deque()  # (to whom, what)
+        self._draining = False
         self._closed = False
         self.published = 0
 
@@ -122,9 +145,22 @@ class MemoryTransport:
         route = self._routes.get(key)
         if route is None:
             route = self._routes[key] = tuple(e for e in self._subs if key_matches(e.item[0], key))
-        for e in route:
-            if e.live:
-                e.item[1](key, payload, attachment)
+        if route:
+            self._queue.append((route, (key, payload, attachment)))
+
+    def drain(self) -> None:
+        """Deliver the queue, first queued first, until it is empty (class docstring)."""
+        if self._draining:
+            return
+        self._draining = True
+        try:
+            while self._queue:
+                targets, args = self._queue.popleft()
+                for e in targets:
+                    if e.live:
+                        e.item[1](*args)
+        finally:
+            self._draining = False
 
     def subscribe(self, key_expr: str, callback: Callback) -> Declared:
         self._routes.clear()
@@ -137,16 +173,15 @@ class MemoryTransport:
 
     def subscribe_presence(self, key_expr: str, callback: PresenceCallback) -> Declared:
         entry = _Entry(self._watchers, (key_expr, callback))
-        for t in tuple(self._tokens):
+        for t in self._tokens:
             if key_matches(key_expr, t.item):
-                callback(t.item, True)
+                self._queue.append(((entry,), (t.item, True)))
         return entry
 
     def _presence(self, key: str, alive: bool) -> None:
-        for e in tuple(self._watchers):
-            expr, cb = e.item
-            if key_matches(expr, key) and e.live:
-                cb(key, alive)
+        watchers = tuple(e for e in self._watchers if key_matches(e.item[0], key))
+        if watchers:
+            self._queue.append((watchers, (key, alive)))
 
     def wait_subscribed(self, key: str, timeout: float) -> bool:
         return any(key_matches(e.item[0], key) for e in self._subs)
@@ -156,6 +191,7 @@ class MemoryTransport:
 
     def close(self) -> None:
         self._closed = True
+        self._queue.clear()
         self._routes.clear()
         self._subs.clear()
         self._watchers.clear()
@@ -217,6 +253,9 @@ class ZenohTransport:
 
     def connected(self) -> bool:
         return bool(list(self._session.info.routers_zid()))
+
+    def drain(self) -> None:
+        """Nothing to deliver here: Zenoh calls the subscribers on its own threads."""
 
     def close(self) -> None:
         for d in reversed(self._declared):

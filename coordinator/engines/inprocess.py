@@ -3,11 +3,15 @@
 
 The vehicles are the ``vehicle.service.VehicleService`` a vehicle process runs, the recorder is
 the recorder process's ``Recorder``, and the lockstep loop is ``coordinator.engines.lockstep``:
-only the transport differs from the distributed engine. On the in-memory bus a grant is served
-by every vehicle before its ``publish`` returns, in vehicle order, which is one of the orders the
-distributed engine may see; no message sent inside a window is delivered inside it, so the
-order does not matter (docs/design.md §5). The run log goes to ``log_path`` when one is given,
-else to a scratch file deleted once read; the result is read back from it like a distributed run's.
+only the transport differs from the distributed engine. The in-memory bus queues what is
+published and delivers it, first in first out, when the loop drains it; a grant is delivered to
+the vehicles in vehicle order, each simulating its window in turn, and what a window publishes
+is delivered after every grant before it, never inside another vehicle's window. That is one of
+the orders the distributed engine may see, and a vehicle simulates a window only once it holds
+every message of the window's frontier, which were all delivered before the grant (they precede
+the acks of the window before), so the order does not matter (docs/design.md §5). The run log goes
+to ``log_path`` when one is given, else to a scratch file deleted once read; the result is read
+back from it like a distributed run's.
 """
 
 from __future__ import annotations
@@ -37,7 +41,7 @@ from coordinator.scenario.vehicles import initial_state, make_agent_config, vehi
 from vehicle.formation import PathPlan
 from vehicle.member import SEND_FIELDS, MemberConfig, frac_init, member_init, run_window
 from vehicle.runtime import FIELDS, SampleBuffer, SimulationDiverged
-from vehicle.service import VehicleService
+from vehicle.service import EXIT_FAILED, VehicleService
 
 
 def run_single(sc: Scenario, observer: str, progress: Progress | None = None, vehicle: int = 0) -> RunResult:
@@ -85,7 +89,10 @@ class Hosted:
         return None
 
     def last_words(self, i: int) -> str:
-        return ""
+        """Why vehicle i stopped itself (it reports that on ``status`` too, but its token goes at
+        once while the report is still queued)."""
+        svc = self.services[i]
+        return svc.why if svc.exit == EXIT_FAILED else ""
 
     def remove(self, i: int) -> None:
         self.services[i].close()

@@ -6,10 +6,11 @@ simulates the window once it holds them all, publishes what it produced and acks
 count. The next window is granted once every vehicle still in the run has acked.
 
 The loop speaks only to a ``channel.transport.Transport``: the in-process engine gives it the
-in-memory bus, on which the vehicles answer a grant before ``publish`` returns; the distributed
-engine gives it Zenoh. Everything else an engine knows of its vehicles (their processes) comes
-through ``Members``. So both engines run this one loop and its policies, and produce the same
-result by construction.
+in-memory bus, which delivers only when drained, and the loop drains it where it waits (after a
+grant, for each event, after stop or abort: ``Transport.drain``, which Zenoh, delivering on its own
+threads, does not need); the distributed engine gives it Zenoh. Everything else an engine knows of
+its vehicles (their processes) comes through ``Members``. So both engines run this one loop and its
+policies, and produce the same result by construction.
 
 Supervision (``Supervision``): a vehicle that reports a failure on ``status``, whose liveliness
 token goes, whose process exits, whose authenticated heartbeat stops (``Members.silent``), or that
@@ -129,13 +130,19 @@ class ControlPlane:
         self._out.put(key, wire.encode_runtime(msg))
 
     def stop(self, why: str) -> None:
+        """Tell everyone to stop, delivered before this returns on the in-memory bus."""
         self.publish(keys.control(self.run_id), wire.Control("stop", why))
+        self.bus.drain()
 
     def abort(self, why: str) -> None:
+        """Tell everyone to abort, delivered before this returns on the in-memory bus."""
         self.publish(keys.control(self.run_id), wire.Control("abort", why))
+        self.bus.drain()
 
     def next_event(self, timeout: float) -> Event | None:
-        """The next event, liveliness already applied to ``alive``; None after ``timeout`` s."""
+        """The next event, liveliness already applied to ``alive``; None after ``timeout`` s. The
+        bus is drained first: on the in-memory bus, what is delivered then is what there is."""
+        self.bus.drain()
         try:
             ev = self.events.get(timeout=timeout) if timeout > 0 else self.events.get_nowait()
         except queue.Empty:
@@ -221,7 +228,8 @@ class _Windows:
         plane, policy, rate = self.plane, self.policy, self.sc.run.rate
         grant = wire.Grant(w, k0, k1, tuple(self.frontier))
         got: dict[int, wire.Ack] = {}
-        plane.publish(keys.clock(plane.run_id), grant)  # on the in-memory bus: every vehicle has served it
+        plane.publish(keys.clock(plane.run_id), grant)
+        plane.bus.drain()  # the in-memory bus: every vehicle serves the grant here, one after another
         sent_at = granted_at = time.monotonic()  # so the hang timeout counts from the grant's delivery
         checked_at = -math.inf  # the processes: once a window, then every POLL_S (not per ack: O(N²))
         while any(i not in got and i not in self.lost for i in range(self.n)):

@@ -87,6 +87,8 @@ def test_memory_transport_delivers_to_matching_subscribers_in_order() -> None:
     bus.subscribe("shoal/r1/**", lambda k, p, a: got.append(("b", k, p)))
     bus.subscribe(keys.all_path_params("r2"), lambda k, p, a: got.append(("c", k, p)))
     bus.publish(keys.path_param("r1", 2), b"x")
+    assert got == []  # queued: nothing runs inside publish
+    bus.drain()
     assert got == [("a", "shoal/r1/auv/2/s", b"x"), ("b", "shoal/r1/auv/2/s", b"x")]
     bus.close()
     with pytest.raises(RuntimeError):
@@ -102,16 +104,39 @@ def test_memory_transport_routes_follow_subscriptions() -> None:
     late: list[Any] = []
     first = bus.subscribe(key, lambda k, p, a: (got.append("first"), late and late[0].undeclare()))
     bus.publish(key, b"x")
+    bus.drain()
     late.append(bus.subscribe(keys.all_path_params("r"), lambda k, p, a: got.append("second")))
     bus.publish(key, b"y")  # first's callback undeclares second before its turn
+    bus.drain()
     assert got == ["first", "first"]
     bus.publish(key, b"y")
     bus.subscribe("shoal/r/**", lambda k, p, a: got.append("third"))
     bus.publish(key, b"z")
+    bus.drain()
     assert got == ["first", "first", "first", "first", "third"]
     first.undeclare()
     bus.publish(key, b"z")
+    bus.drain()
     assert got == ["first", "first", "first", "first", "third", "third"]
+
+
+def test_memory_transport_delivers_what_subscribers_publish_after_what_was_queued_before() -> None:
+    """A delivery never runs inside another: what a subscriber publishes joins the end of the
+    queue, and the same ``drain`` delivers it (a nested ``drain`` returns at once)."""
+    bus = MemoryTransport()
+    got: list[bytes] = []
+
+    def echo(k: str, p: bytes, a: bytes | None) -> None:
+        got.append(p)
+        if p in (b"1", b"2"):
+            bus.publish("shoal/r/b", p + b"'")
+            bus.drain()
+
+    bus.subscribe("shoal/r/*", echo)
+    bus.publish("shoal/r/a", b"1")
+    bus.publish("shoal/r/a", b"2")
+    bus.drain()
+    assert got == [b"1", b"2", b"1'", b"2'"]
 
 
 @pytest.mark.parametrize(

@@ -82,6 +82,7 @@ def test_the_live_view_advertises_its_channels_and_serves_authentic_telemetry() 
             await asyncio.sleep(0.3)  # the subscription reaches the server
             telemetry(auth.new_key(), 0)  # a forgery: never shown
             telemetry(key, 0)
+            bus.drain()
             return await _messages(ws, 3)
 
     try:

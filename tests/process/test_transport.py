@@ -77,6 +77,7 @@ def test_payloads_arrive_byte_exact_and_in_order(pair: Pair) -> None:
     payloads = [bytes([i % 256]) * (1 + i % 70) for i in range(200)]
     for p in payloads:
         pair.pub.publish("shoal/r/auv/1/s", p)
+    pair.sub.drain()  # the in-memory bus delivers here; Zenoh already does
     items = got.wait(200)
     assert [p for _, p in items] == payloads
     assert {k for k, _ in items} == {"shoal/r/auv/1/s"}
@@ -89,6 +90,7 @@ def test_only_matching_keys_are_delivered(pair: Pair) -> None:
     pair.pub.publish("shoal/r/auv/2/ack", b"no")
     pair.pub.publish("shoal/other/auv/2/s", b"no")
     pair.pub.publish("shoal/r/auv/2/s", b"yes")
+    pair.sub.drain()  # the in-memory bus delivers here; Zenoh already does
     items = got.wait(1)
     assert items == [("shoal/r/auv/2/s", b"yes")]
 
@@ -103,5 +105,6 @@ def test_attachments_travel_beside_the_payload(pair: Pair) -> None:
     assert pair.pub.wait_subscribed("shoal/r/auv/3/s", 10.0)
     pair.pub.publish("shoal/r/auv/3/s", b"p1", b"pos")
     pair.pub.publish("shoal/r/auv/3/s", b"p2")
+    pair.sub.drain()  # the in-memory bus delivers here; Zenoh already does
     got.wait(2)
     assert got.attachments == [b"pos", None]

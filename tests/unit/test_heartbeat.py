@@ -105,9 +105,13 @@ def test_a_beat_publishes_sealed_fresh_heartbeats_until_stopped() -> None:
     bus.subscribe(COORD, count)
     beat = Beat(bus, COORD, KEY, Timing(period=0.001))
     try:
-        assert five.wait(10.0)
+        deadline = time.monotonic() + 10.0
+        while not five.wait(0.01) and time.monotonic() < deadline:
+            bus.drain()  # the beat's thread only queues: deliveries run here
+        assert five.is_set()
     finally:
         beat.stop()
+    bus.drain()
     assert not beat.alive()  # joined: no thread left behind
     n = len(counters)
     assert counters == list(range(1, n + 1)) and beat.sent == n  # one counter, never reused

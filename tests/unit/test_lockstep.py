@@ -149,6 +149,7 @@ def test_a_vehicle_ends_when_the_coordinator_goes_or_says_abort(sc: Scenario) ->
     c = VehicleService(vehicle_setups(sc, "ndo")[2].runtime(), 2, RUN, bus, KEY)
     c.open()
     plane.close()  # its token goes
+    bus.drain()
     assert c.exit == 3 and "coordinator" in c.why
 
 
@@ -159,11 +160,13 @@ def test_forged_and_replayed_commands_are_refused_and_counted(sc: Scenario) -> N
     v.open()
     stop = wire.encode_runtime(wire.Control("stop", "forged"))
     bus.publish(keys.control(RUN), stop, auth.Signer(auth.new_key()).seal(keys.control(RUN), stop))
+    bus.drain()
     assert v.exit is None and v.verifier.counts() == {auth.UNAUTHENTICATED: 1}
     grant = wire.encode_runtime(wire.Grant(0, 0, 1, (0, 0, 0)))
     sealed = auth.Signer(KEY).seal(keys.clock(RUN), grant)
     bus.publish(keys.clock(RUN), grant, sealed)
     bus.publish(keys.clock(RUN), grant, sealed)  # the same bytes again: a replay
+    bus.drain()
     assert v.verifier.counts() == {auth.UNAUTHENTICATED: 1, auth.REPLAYED: 1}
     assert v.rt.k == 1  # the authentic grant was served once
     plane.close()
@@ -180,11 +183,14 @@ def test_a_vehicle_simulates_a_window_only_once_it_holds_the_whole_frontier(sc: 
     svc = VehicleService(setup.runtime(), 2, RUN, bus, KEY)
     (w0, w1), clock = lockstep_windows(sc)[:2], keys.clock(RUN)
     svc.on_command(clock, wire.encode_runtime(wire.Grant(0, *w0, (0, 0, 0))), b"")
+    bus.drain()
     assert acks == [0]
     svc.on_command(clock, wire.encode_runtime(wire.Grant(1, *w1, (2, 1, 0))), b"")
     arrivals = [(1, 0), (0, 0), (0, 1)]  # (sender, seq): the last one completes the frontier
     for n, (src, seq) in enumerate(arrivals, start=1):
+        bus.drain()
         assert acks == [0], f"simulated window 1 holding only {arrivals[: n - 1]}"
         payload = wire.encode(wire.PathParam(src, seq, 0.0, 0.0))
         svc.on_path_param(keys.path_param(RUN, src), payload, wire.encode_position((0.0, 0.0, 0.0)))
+    bus.drain()
     assert acks == [0, 1]
