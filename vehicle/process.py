@@ -12,7 +12,8 @@ the run's message key come from the environment (``SHOAL_ZENOH_USER``, ``SHOAL_Z
 The process connects as a client and hands every Zenoh callback to its main thread through a queue
 (docs/zenoh.md §9), where the service handles it. From the moment its session is open it publishes
 its sealed heartbeat (``channel.heartbeat``) from a thread of its own, and it watches the
-coordinator's. It exits with the service's status (0 stop, 4 abort, 5 failed), with 3 when the
+coordinator's. It exits with the service's status (0 stop, 4 abort, 5 failed: a non-finite state,
+or an exception in its handling of a message, whose traceback its log keeps), with 3 when the
 coordinator's liveliness token goes or the router disappears (within about 2 s, docs/zenoh.md §11)
 or when the coordinator's authentic heartbeat, once heard, has been missing for the deadline (2 s;
 a twin of the coordinator's token cannot hide its death), with 4 on SIGTERM/SIGINT, and with 2 on
@@ -28,6 +29,7 @@ import queue
 import signal
 import sys
 import time
+import traceback
 from collections.abc import Callable, Sequence
 from typing import Any, BinaryIO
 
@@ -60,6 +62,8 @@ def serve(
         return lambda *args: work.put((handler, args))
 
     def report(why: str) -> None:
+        if service.error is not None:  # where it raised, before the line the coordinator reads
+            traceback.print_exception(service.error, file=sys.stderr)
         print(f"shoal vehicle {setup.index}: stopped: {why}", file=sys.stderr, flush=True)
 
     try:

@@ -18,7 +18,9 @@ message naming another sender than its key) is counted by reason, reported in ea
 and dropped, in the transport's receive thread, so that a flood never reaches the main loop. A
 state or path parameter that is no longer finite stops the vehicle: it reports why on
 ``auv/<i>/status`` and ends with ``EXIT_FAILED``; the coordinator decides whether the others go on
-(``run.on_vehicle_loss``).
+(``run.on_vehicle_loss``). So does an exception inside its handling of a message (a window that
+raises, say): the reason is the exception (``raised``), kept in ``error``, and the vehicle alone
+stops, in a vehicle process as in the in-process engine.
 
 The service ends (``exit`` is set and it undeclares everything) when the coordinator says stop or
 abort, when the coordinator's liveliness token goes, or when it fails. It never blocks and never
@@ -45,6 +47,11 @@ def checkpoint_due(k0: int, k1: int, every: int) -> bool:
     """Whether window [k0, k1) starts with a checkpoint: it holds a multiple of ``every`` steps > 0
     (so each multiple is covered by exactly one window, wherever the run started; 0: never)."""
     return every > 0 and k0 > 0 and -(-k0 // every) * every < k1
+
+
+def raised(exc: Exception) -> str:
+    """Why a vehicle whose handling of a message raised ``exc`` stopped."""
+    return f"raised {type(exc).__name__}: {exc}"
 
 
 def sender_of(key: str) -> int | None:
@@ -82,6 +89,7 @@ class VehicleService:
         self._on_failure = on_failure
         self.exit: int | None = None  # the exit status once the service has ended
         self.why = ""
+        self.error: Exception | None = None  # what its handling of a message raised, if it did
         self._declared: list[Declared] = []
         self._last_ack: wire.Ack | None = None  # a repeated grant can only be for the last window acked
         self._pending: dict[int, wire.Grant] = {}
@@ -112,12 +120,13 @@ class VehicleService:
     def open(self, deliver: Deliver = lambda f: f) -> None:
         """Subscribe, then declare the liveliness token. Every callback goes through ``deliver``:
         a process queues it for its main thread, the in-process engine calls it at once."""
-        r, bus, door = self.run_id, self.bus, self._door
-        path_params = door(wire.MAX_MESSAGE_BYTES, deliver(self.on_path_param))
+        r, bus, door, guard = self.run_id, self.bus, self._door, self._guard
+        path_params = door(wire.MAX_MESSAGE_BYTES, deliver(guard(self.on_path_param)))
+        command = door(wire.MAX_COMMAND_BYTES, deliver(guard(self.on_command)))
         self._declared = [
-            bus.subscribe(keys.clock(r), door(wire.MAX_COMMAND_BYTES, deliver(self.on_command))),
-            bus.subscribe(keys.control(r), door(wire.MAX_COMMAND_BYTES, deliver(self.on_command))),
-            bus.subscribe_presence(keys.alive(r, "coordinator"), deliver(self.on_coordinator)),
+            bus.subscribe(keys.clock(r), command),
+            bus.subscribe(keys.control(r), command),
+            bus.subscribe_presence(keys.alive(r, "coordinator"), deliver(guard(self.on_coordinator))),
         ]
         if self.heard is None:
             self._declared.append(bus.subscribe(keys.all_path_params(r), path_params))
@@ -135,6 +144,30 @@ class VehicleService:
         if self.exit is None:
             self.exit, self.why = status, why
             self.close()
+
+    def fail(self, why: str) -> None:
+        """Stop this vehicle alone for ``why``: say so (``on_failure``), report it on ``status`` and
+        end with ``EXIT_FAILED`` (nothing once it has ended)."""
+        if self.exit is not None:
+            return
+        if self._on_failure is not None:
+            self._on_failure(why)
+        self._out.put(keys.status(self.run_id, self.index), wire.encode_runtime(wire.Control("abort", why)))
+        self._end(EXIT_FAILED, why)
+
+    def _guard(self, handler: Callable[..., None]) -> Callable[..., None]:
+        """``handler`` with whatever ``Exception`` it raises stopping this vehicle alone (``fail``),
+        the exception kept in ``error``."""
+
+        def guarded(*args: Any) -> None:
+            try:
+                handler(*args)
+            except Exception as exc:
+                if self.exit is None:
+                    self.error = exc
+                    self.fail(raised(exc))
+
+        return guarded
 
     def _door(self, limit: int, then: Callable[[str, bytes, bytes], None]) -> Callable[..., None]:
         """A subscription callback that opens every message where it arrives (in the transport's
@@ -220,10 +253,7 @@ class VehicleService:
         try:
             decided = rt.run(g.k0, g.k1, send, g.frontier)
         except SimulationDiverged as exc:
-            if self._on_failure is not None:
-                self._on_failure(str(exc))
-            self._out.put(keys.status(self.run_id, i), wire.encode_runtime(wire.Control("abort", str(exc))))
-            self._end(EXIT_FAILED, str(exc))
+            self.fail(str(exc))
             return
         rows = np.ascontiguousarray(rt.rec.window_rows(g.k0, g.k1), dtype="<f8").tobytes()
         tmax = rt.rec.tmax

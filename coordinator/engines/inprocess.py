@@ -77,20 +77,28 @@ def run_single(sc: Scenario, observer: str, progress: Progress | None = None, ve
 
 
 class Hosted:
-    """The members of an in-process run: services on the bus, no processes to watch."""
+    """The members of an in-process run (``lockstep.Members``): services on the bus, each vehicle's
+    service standing for its process.
+
+    A service that stops itself (a non-finite state, or an exception in its handling of a message:
+    ``VehicleService.fail``) has ended as a vehicle process would have exited, with its exit status
+    and its last words; the loop loses it by ``run.on_vehicle_loss`` as it loses a process that
+    dies. A window that never acks is lost after the hang timeout; one that never returns cannot be
+    (it holds the only thread). Nothing can fall silent alone in one process, so nobody proves it
+    lives by heartbeat, and there is no recorder process to exit.
+    """
 
     def __init__(self, services: list[VehicleService]) -> None:
         self.services = services
 
     def exited(self, i: int) -> int | None:
-        return None
+        return self.services[i].exit
 
     def recorder_exited(self) -> int | None:
         return None
 
     def last_words(self, i: int) -> str:
-        """Why vehicle i stopped itself (it reports that on ``status`` too, but its token goes at
-        once while the report is still queued)."""
+        """Why vehicle i stopped itself (it reports that on ``status`` too)."""
         svc = self.services[i]
         return svc.why if svc.exit == EXIT_FAILED else ""
 
@@ -98,7 +106,7 @@ class Hosted:
         self.services[i].close()
 
     def silent(self) -> dict[int, str]:
-        return {}  # one process: nobody can die alone, so nobody needs to prove it lives
+        return {}
 
 
 def run_formation(

@@ -1,7 +1,7 @@
 """The lockstep loop's supervision over the in-memory bus, without Zenoh: loss, continue, abort, hang.
 
 The vehicles are the real ``VehicleService`` on a ``MemoryTransport``; a misbehaving one is a
-subclass that stops answering, leaves, or reports a failure at a chosen window. The same loop
+subclass that stops answering, leaves, reports a failure or raises at a chosen window. The same loop
 drives the distributed engine (tests/process/test_faults.py checks these cases over Zenoh).
 """
 
@@ -20,7 +20,7 @@ from coordinator.engines.results import RunFailed
 from coordinator.scenario.builtin import resolve_scenario_path
 from coordinator.scenario.spec import Scenario, load
 from coordinator.scenario.vehicles import vehicle_setups
-from vehicle.service import EXIT_ABORTED, EXIT_OK, VehicleService
+from vehicle.service import EXIT_ABORTED, EXIT_FAILED, EXIT_OK, VehicleService
 
 KEY = auth.new_key()
 RUN = "lockstep-test"
@@ -69,6 +69,18 @@ class Fails(VehicleService):
             )
             self.close()
             return
+        super().on_command(key, payload, attachment)
+
+
+class Raises(VehicleService):
+    """Raises inside its handling of grant ``at`` (a bug in its window, say)."""
+
+    at = 3
+
+    def on_command(self, key: str, payload: bytes, attachment: bytes | None) -> None:
+        msg = wire.decode_runtime(payload)
+        if isinstance(msg, wire.Grant) and msg.w == self.at:
+            raise ValueError("no such thing")
         super().on_command(key, payload, attachment)
 
 
@@ -124,6 +136,14 @@ def test_a_failure_report_names_its_reason(sc: Scenario) -> None:
     out, _ = _run(sc, {0: Fails}, Supervision("continue", hang_timeout=30.0))
     (loss,) = out.lost
     assert (loss.index, loss.window, loss.reason) == (0, Fails.at, "boom")
+
+
+def test_a_vehicle_whose_handler_raises_is_lost_with_the_exception_and_the_others_go_on(sc: Scenario) -> None:
+    out, services = _run(sc, {1: Raises}, Supervision("continue", hang_timeout=30.0))
+    (loss,) = out.lost
+    assert (loss.index, loss.window, loss.reason) == (1, Raises.at, "raised ValueError: no such thing")
+    assert services[1].exit == EXIT_FAILED and isinstance(services[1].error, ValueError)
+    assert services[0].exit == services[2].exit == EXIT_OK
 
 
 def test_abort_ends_the_run_at_the_first_loss(sc: Scenario) -> None:
