@@ -62,12 +62,11 @@ from coordinator.engines.lockstep import (
     Supervision,
 )
 from coordinator.engines.options import EngineOptions, launch_prefix
-from coordinator.engines.readback import read_back
 from coordinator.engines.results import FormationResult, Progress, RunFailed
+from coordinator.engines.session import RunSession
 from coordinator.recording.live import open_live
 from coordinator.recording.resume import Resume, run_identity
-from coordinator.recording.run_record import RunRecord, completed_status, record_path
-from coordinator.recording.runlog import read_log
+from coordinator.recording.run_record import RunRecord, record_path
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import vehicle_setups
 from vehicle.kernels import prepare_kernels
@@ -210,48 +209,32 @@ def run_distributed(
     header_path = run_dir / f"{log_name}.header.json"
     header_path.write_text(json.dumps(header, indent=2), encoding="utf-8")
     log_path = run_dir / f"{log_name}.mcap"
-    record = RunRecord(record_path(log_path))
+    run = RunSession(RunRecord(record_path(log_path)))
     if resume is not None:
-        record.data["resumed"] = header["resumed"]
+        run.note(resumed=header["resumed"])
     children: list[Child] = []
-    t_start = time.time()
-    status = "failed"
     secret_dir = Path(tempfile.mkdtemp(prefix="shoal-"))  # 0700: the router's credential file
-    try:
-        creds, cfg = _session_config(opts.connect, secret_dir)
+    with run.running():
         try:
-            session = zenoh.open(cfg)
-        except zenoh.ZError as exc:
-            where = f"the router at {opts.connect}" if opts.connect else "a router on 127.0.0.1"
-            raise RunFailed(f"cannot open a Zenoh session with {where}: {exc}") from None
-        shutil.rmtree(secret_dir, ignore_errors=True)  # read at open: gone before any child starts
-        with session:
-            locator = opts.connect or listen_locators(session)[0]
-            launch = _Launch(
-                sc, observer, run_id, run_dir, log_path, header_path, locator, creds, opts.quiet, resume,
-                opts.launch,
-            )  # fmt: skip
-            outcome, rejected = launch.drive(session, record, children, progress, opts)
-            status = "ok"
-    except KeyboardInterrupt:
-        status = "interrupted"
-        raise
-    except RunFailed as exc:
-        record.data["why"] = str(exc)
-        raise
-    finally:
-        _stop_children(children)
-        shutil.rmtree(secret_dir, ignore_errors=True)
-        record.data.update(
-            {"end": time.time(), "status": status, "processes": [c.describe() for c in children]}
-        )
-        record.data.setdefault("start", t_start)
-        record.write()
-    result = read_back(sc, observer, read_log(log_path), outcome, rejected)
-    record.data.update({"status": completed_status(len(result.lost), len(result.errors)),
-                        "errors": list(result.errors)})  # fmt: skip
-    record.write()
-    return result
+            creds, cfg = _session_config(opts.connect, secret_dir)
+            try:
+                session = zenoh.open(cfg)
+            except zenoh.ZError as exc:
+                where = f"the router at {opts.connect}" if opts.connect else "a router on 127.0.0.1"
+                raise RunFailed(f"cannot open a Zenoh session with {where}: {exc}") from None
+            shutil.rmtree(secret_dir, ignore_errors=True)  # read at open: gone before any child starts
+            with session:
+                locator = opts.connect or listen_locators(session)[0]
+                launch = _Launch(
+                    sc, observer, run_id, run_dir, log_path, header_path, locator, creds, opts.quiet, resume,
+                    opts.launch,
+                )  # fmt: skip
+                outcome, rejected = launch.drive(session, run, children, progress, opts)
+        finally:
+            _stop_children(children)
+            shutil.rmtree(secret_dir, ignore_errors=True)
+            run.ended["processes"] = [c.describe() for c in children]
+    return run.read_back(sc, observer, log_path, outcome, rejected)
 
 
 def _session_config(connect: str | None, secret_dir: Path) -> tuple[Credentials, zenoh.Config]:
@@ -293,7 +276,7 @@ class _Launch:
     def drive(
         self,
         session: zenoh.Session,
-        record: RunRecord,
+        run: RunSession,
         children: list[Child],
         progress: Progress | None,
         opts: EngineOptions,
@@ -310,37 +293,34 @@ class _Launch:
         plane = ControlPlane(bus, self.run_id, self.creds.key)
         beat = heartbeat.Beat(bus, keys.heartbeat(self.run_id, "coordinator"), self.creds.key)
         members = Processes(children, _watch_children(bus, self.run_id, self.creds.key), self.run_id)
-        ok = False
         try:
-            prepare_kernels()  # compile the vehicles' kernels once, into the disk cache they load them from
-            t_launch = time.perf_counter()
-            self._start(plane, children, members, opts.checkpoint_every)
-            record.data.update({
-                "run_id": self.run_id, "router": self.locator, "start": time.time(), "clock": opts.clock,
-                "speed": opts.speed, "log": str(self.log_path), "processes": [c.describe() for c in children],
-                "status": "running",
-            })  # fmt: skip
-            record.write()
-            if not bus.wait_subscribed(keys.clock(self.run_id), READY_TIMEOUT_S):
-                raise RunFailed("no vehicle subscribed to the clock")
-            clock: Clock = Pacer(self.sc.run.rate, opts.speed) if opts.clock == "realtime" else Lockstep()
-            policy = Supervision(self.sc.run.on_vehicle_loss, opts.hang_timeout)
-            point = None if self.resume is None else self.resume.point
-            outcome = plane.run(self.sc, clock, members, policy, progress, str(self.log_path), point)
-            if (figures := clock.figures()) is not None:
-                record.data["realtime"] = figures
-            record.data["startup_to_first_window_s"] = round(outcome.t_first - t_launch, 3)
-            record.data.update({
-                "engine": "distributed", "lost": [x.as_dict() for x in outcome.lost],
-                "wall_s": outcome.wall_s, "rejected": plane.verifier.counts(),
-            })  # fmt: skip
-            plane.stop("run complete")
-            ok = True
+            with run.lockstep(plane):
+                prepare_kernels()  # the vehicles' kernels compiled once, into the disk cache they load
+                t_launch = time.perf_counter()
+                self._start(plane, children, members, opts.checkpoint_every)
+                run.note(
+                    run_id=self.run_id, router=self.locator, start=time.time(), clock=opts.clock,
+                    speed=opts.speed, log=str(self.log_path), processes=[c.describe() for c in children],
+                    status="running",
+                )  # fmt: skip
+                run.write()
+                if not bus.wait_subscribed(keys.clock(self.run_id), READY_TIMEOUT_S):
+                    raise RunFailed("no vehicle subscribed to the clock")
+                clock: Clock = Pacer(self.sc.run.rate, opts.speed) if opts.clock == "realtime" else Lockstep()
+                policy = Supervision(self.sc.run.on_vehicle_loss, opts.hang_timeout)
+                point = None if self.resume is None else self.resume.point
+                outcome = plane.run(self.sc, clock, members, policy, progress, str(self.log_path), point)
+                if (figures := clock.figures()) is not None:
+                    run.note(realtime=figures)
+                run.note(
+                    startup_to_first_window_s=round(outcome.t_first - t_launch, 3), engine="distributed",
+                    lost=[x.as_dict() for x in outcome.lost], wall_s=outcome.wall_s,
+                    rejected=plane.verifier.counts(),
+                )  # fmt: skip
+                plane.stop("run complete")
             _await_exit(children)
             return outcome, plane.verifier.counts()
         finally:
-            if not ok:
-                plane.abort("coordinator stopping")
             plane.close()
             beat.stop()
             if view is not None:

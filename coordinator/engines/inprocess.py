@@ -16,11 +16,12 @@ back from it like a distributed run's.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import IO
 
 import numpy as np
 
@@ -29,12 +30,12 @@ from channel.transport import MemoryTransport
 from coordinator.engines.clock import Lockstep
 from coordinator.engines.lockstep import ControlPlane, Supervision
 from coordinator.engines.options import CHECKPOINT_EVERY_S
-from coordinator.engines.readback import read_back
-from coordinator.engines.results import FormationResult, Progress, RunFailed, RunResult
+from coordinator.engines.results import FormationResult, Progress, RunResult
+from coordinator.engines.session import RunSession
 from coordinator.recording.live import open_live
 from coordinator.recording.recorder import Recorder
 from coordinator.recording.resume import Resume, copy_prefix, run_identity
-from coordinator.recording.run_record import RunRecord, completed_status, record_path
+from coordinator.recording.run_record import RunRecord, record_path
 from coordinator.recording.runlog import LogWriter, read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import initial_state, make_agent_config, vehicle_setups
@@ -149,63 +150,52 @@ def _run_logged(
     key = auth.new_key()
     run_id, header = run_identity(sc, observer, "inprocess", resume)
     point = None if resume is None else resume.point
-    stream: IO[bytes] = open(path, "xb")  # noqa: SIM115 — closed below
     started = {"run_id": run_id, "engine": "inprocess", "start": time.time()}
     if resume is not None:
         started["resumed"] = header["resumed"]
-    record = RunRecord(record_path(path), started) if keep else None
+    run = RunSession(RunRecord(record_path(path), started) if keep else None)
+    stream = open(path, "xb")  # noqa: SIM115 — before the record: an existing log is refused, not run
     bus = MemoryTransport()
-    status = "failed"
-    view = None
-    try:
+    with run.running(), stream, contextlib.closing(bus):
         writer = LogWriter(stream, header, json.dumps(header, indent=2).encode(), run_id, durable=keep)
         if resume is not None and point is not None:
             copy_prefix(read_log(resume.source), writer, point)
         recorder = Recorder(writer, run_id, key)
         recorder.listen(bus, recorder.handle)
-        view = (
-            None
-            if live is None
-            else open_live(live, run_id, key, [v.name for v in sc.vehicles], sc.run.rate, bus)
-        )
-        plane = ControlPlane(bus, run_id, key)
-        states = None if point is None else point.states
-        services = [
-            VehicleService.of(s, run_id, bus, key)
-            for s in vehicle_setups(sc, observer, checkpoint_every, states)
-        ]
-        for svc in services:
-            svc.open()
-        try:
-            policy = policy or Supervision(sc.run.on_vehicle_loss)
-            outcome = plane.run(sc, Lockstep(), Hosted(services), policy, progress, start=point)
-            plane.stop("run complete")
-            status = "ok"
-        except KeyboardInterrupt:
-            status = "interrupted"
-            raise
-        except RunFailed as exc:
-            if record is not None:
-                record.data["why"] = str(exc)
-            raise
-        finally:
-            if status != "ok":
-                plane.abort("coordinator stopping")
-            recorder.finish("stop" if status == "ok" else "abort", recorder.stop[1] if recorder.stop else "")
+        with _live_view(live, run_id, key, sc, bus):
+            plane = ControlPlane(bus, run_id, key)
+            states = None if point is None else point.states
+            services = [
+                VehicleService.of(s, run_id, bus, key)
+                for s in vehicle_setups(sc, observer, checkpoint_every, states)
+            ]
+            for svc in services:
+                svc.open()
+            try:
+                with run.lockstep(plane):
+                    policy = policy or Supervision(sc.run.on_vehicle_loss)
+                    outcome = plane.run(sc, Lockstep(), Hosted(services), policy, progress, start=point)
+                    plane.stop("run complete")
+            finally:
+                ok = run.status == "ok"
+                recorder.finish("stop" if ok else "abort", recorder.stop[1] if recorder.stop else "")
+            run.ended.update({"lost": [x.as_dict() for x in outcome.lost], "wall_s": outcome.wall_s,
+                              "rejected": plane.verifier.counts()})  # fmt: skip
+    return run.read_back(sc, observer, path, outcome, plane.verifier.counts())
+
+
+@contextlib.contextmanager
+def _live_view(
+    live: int | None, run_id: str, key: bytes, sc: Scenario, bus: MemoryTransport
+) -> Iterator[None]:
+    """The run served to Foxglove on port ``live`` of 127.0.0.1 meanwhile (None: not served)."""
+    view = (
+        None
+        if live is None
+        else open_live(live, run_id, key, [v.name for v in sc.vehicles], sc.run.rate, bus)
+    )
+    try:
+        yield
     finally:
         if view is not None:
             view.close()
-        bus.close()
-        stream.close()
-        if record is not None:
-            record.data.update({"end": time.time(), "status": status})
-            if status == "ok":
-                record.data.update({"lost": [x.as_dict() for x in outcome.lost], "wall_s": outcome.wall_s,
-                                    "rejected": plane.verifier.counts()})  # fmt: skip
-            record.write()
-    result = read_back(sc, observer, read_log(path), outcome, plane.verifier.counts())
-    if record is not None:
-        record.data.update({"status": completed_status(len(result.lost), len(result.errors)),
-                            "errors": list(result.errors)})  # fmt: skip
-        record.write()
-    return result
