@@ -11,20 +11,25 @@ and they end with their parent: an idle worker of a ``ProcessPoolExecutor`` wait
 write end it holds itself, so a parent killed with SIGKILL would otherwise leave it waiting
 forever. A worker's exception is re-raised in the parent as soon as that worker ends (or given to
 ``failed``), and the tasks not started yet are cancelled.
+
+A pooled task reports its progress on a pipe of its own, whose write end is an argument of the
+task (``multiprocessing`` hands a connection to another process with the task): no state is kept
+in a worker between tasks, and no manager process is needed that could outlive a killed parent.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import queue
 import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from contextlib import AbstractContextManager, contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from itertools import islice
+from multiprocessing import connection
+from multiprocessing.connection import Connection
 from typing import Any, Protocol, TypeVar
 
 R = TypeVar("R")
@@ -36,29 +41,15 @@ def bind(progress: NamedProgress | None, name: str) -> Callable[[float, float], 
     return None if progress is None else (lambda done, total: progress(name, done, total))
 
 
-_progress: Any = None  # a worker's queue of (name, done, total) to the parent, set by _start
+def _call(fn: Callable[..., R], args: tuple[Any, ...], report: Connection) -> R:
+    """In a worker: ``fn(*args, progress=…)``, each report sent on ``report`` as ``(done, total)``."""
+    with report:
+        return fn(*args, progress=lambda done, total: report.send((done, total)))
 
 
-def _call(fn: Callable[..., R], args: tuple[Any, ...], name: str) -> R:
-    q = _progress
-    return fn(*args, progress=lambda done, total: q.put((name, done, total)))
-
-
-def _drain(q: Any, progress: NamedProgress | None) -> None:
-    while True:
-        try:
-            name, done, total = q.get_nowait()
-        except queue.Empty:
-            return
-        if progress is not None:
-            progress(name, done, total)
-
-
-def _start(parent: int, progress: Any, nice: int) -> None:
-    """Worker initializer: keep the progress queue, lower the priority by ``nice``, and end this
-    process once ``parent`` is gone (a daemon thread watching the parent id)."""
-    global _progress
-    _progress = progress
+def _start(parent: int, nice: int) -> None:
+    """Worker initializer: lower the priority by ``nice``, and end this process once ``parent`` is
+    gone (a daemon thread watching the parent id)."""
     if nice:
         os.nice(nice)
 
@@ -70,15 +61,11 @@ def _start(parent: int, progress: Any, nice: int) -> None:
     threading.Thread(target=watch, name="end-with-parent", daemon=True).start()
 
 
-def spawn_pool(jobs: int, progress: Any = None, nice: int = 0) -> ProcessPoolExecutor:
+def spawn_pool(jobs: int, nice: int = 0) -> ProcessPoolExecutor:
     """A pool of ``jobs`` spawned worker processes that end with this one (see the module
-    docstring); ``progress``, a queue of the spawn context, is handed to every worker at its start
-    (a queue can only reach a process that way, not as a task's argument); ``nice`` lowers their
-    priority (for work that must not slow a run down)."""
+    docstring); ``nice`` lowers their priority (for work that must not slow a run down)."""
     ctx = mp.get_context("spawn")
-    return ProcessPoolExecutor(
-        jobs, mp_context=ctx, initializer=_start, initargs=(os.getpid(), progress, nice)
-    )
+    return ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_start, initargs=(os.getpid(), nice))
 
 
 class Submitter(Protocol):
@@ -121,18 +108,39 @@ class _Inline:
 
 @dataclass
 class _Pooled:
-    """Every task handed to ``pool`` at once; the workers' progress comes through ``reports``."""
+    """Tasks handed to ``pool``, at most ``slots`` at a time (one pipe each: see the module
+    docstring); the workers' progress comes through the pipes' read ends, ``reports``."""
 
     pool: ProcessPoolExecutor
-    reports: Any  # a queue of the spawn context
     progress: NamedProgress | None
     slots: int
+    reports: dict[Connection, str] = field(default_factory=dict)  # read end → its task's name
 
     def submit(self, fn: Callable[..., Any], args: tuple[Any, ...], name: str) -> Future[Any]:
-        return self.pool.submit(_call, fn, args, name)
+        reader, writer = mp.get_context("spawn").Pipe(duplex=False)
+        self.reports[reader] = name
+        fut = self.pool.submit(_call, fn, args, writer)
+        fut.add_done_callback(lambda _: writer.close())  # the worker has its own by then
+        return fut
 
     def drain(self) -> None:
-        _drain(self.reports, self.progress)
+        """Forward every report that arrived; a pipe whose task is over is closed once read out."""
+        for reader in connection.wait(list(self.reports), timeout=0):
+            assert isinstance(reader, Connection)
+            name = self.reports[reader]
+            try:
+                while reader.poll():
+                    done, total = reader.recv()
+                    if self.progress is not None:
+                        self.progress(name, done, total)
+            except EOFError:
+                reader.close()
+                del self.reports[reader]
+
+    def close(self) -> None:
+        for reader in self.reports:
+            reader.close()
+        self.reports.clear()
 
 
 @dataclass(frozen=True)
@@ -150,12 +158,13 @@ class LocalPool:
         if jobs <= 1:
             yield _Inline(progress)
             return
-        q = mp.get_context("spawn").Queue()  # no manager process: nothing outlives a killed parent
-        pool = spawn_pool(jobs, q)
+        pool = spawn_pool(jobs)
+        sub = _Pooled(pool, progress, jobs)
         try:
-            yield _Pooled(pool, q, progress, tasks)
+            yield sub
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
+            sub.close()
 
 
 def _outcome(fut: Future[R], name: str, failed: Callable[[str, Exception], R] | None) -> R:
