@@ -92,7 +92,7 @@ class _DaskSubmitter:
                 outer.set_exception(exc)
                 return
             if last is not None:
-                self.reports.put((name, *last))
+                self.reports.put((name, last[0], last[1]))
             outer.set_result(result)
 
         inner.add_done_callback(finished)
