@@ -119,7 +119,7 @@ class VehicleService:
 
     def open(self, deliver: Deliver = lambda f: f) -> None:
         """Subscribe, then declare the liveliness token. Every callback goes through ``deliver``:
-        a process queues it for its main thread, the in-process engine calls it at once."""
+        a process queues it for its main thread, the in-process engine calls it as the bus delivers."""
         r, bus, door, guard = self.run_id, self.bus, self._door, self._guard
         path_params = door(wire.MAX_MESSAGE_BYTES, deliver(guard(self.on_path_param)))
         command = door(wire.MAX_COMMAND_BYTES, deliver(guard(self.on_command)))
