@@ -3,21 +3,25 @@
 
 The vehicles are the ``vehicle.service.VehicleService`` a vehicle process runs, the recorder is
 the recorder process's ``Recorder``, and the lockstep loop is ``coordinator.engines.lockstep``:
-only the transport differs from the distributed engine. On the in-memory bus a grant is served
-by every vehicle before its ``publish`` returns, in vehicle order, which is one of the orders the
-distributed engine may see; no message sent inside a window is delivered inside it, so the
-order does not matter (docs/design.md §5). The run log goes to ``log_path`` when one is given,
-else to a scratch file deleted once read; the result is read back from it like a distributed run's.
+only the transport differs from the distributed engine. The in-memory bus queues what is
+published and delivers it, first in first out, when the loop drains it; a grant is delivered to
+the vehicles in vehicle order, each simulating its window in turn, and what a window publishes
+is delivered after every grant before it, never inside another vehicle's window. That is one of
+the orders the distributed engine may see, and a vehicle simulates a window only once it holds
+every message of the window's frontier, which were all delivered before the grant (they precede
+the acks of the window before), so the order does not matter (docs/design.md §5). The run log goes
+to ``log_path`` when one is given, else to a scratch file deleted once read; the result is read
+back from it like a distributed run's.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
-import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
-from typing import IO
 
 import numpy as np
 
@@ -26,29 +30,19 @@ from channel.transport import MemoryTransport
 from coordinator.engines.clock import Lockstep
 from coordinator.engines.lockstep import ControlPlane, Supervision
 from coordinator.engines.options import CHECKPOINT_EVERY_S
-from coordinator.engines.readback import read_back
-from coordinator.engines.results import FormationResult, Progress, RunFailed, RunResult
+from coordinator.engines.results import FormationResult, Progress, RunResult
+from coordinator.engines.session import RunSession
 from coordinator.recording.live import open_live
 from coordinator.recording.recorder import Recorder
 from coordinator.recording.resume import Resume, copy_prefix, run_identity
-from coordinator.recording.run_record import RunRecord, completed_status, record_path
+from coordinator.recording.run_record import RunRecord, record_path
 from coordinator.recording.runlog import LogWriter, read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import initial_state, make_agent_config, vehicle_setups
-from vehicle import compiled
 from vehicle.formation import PathPlan
 from vehicle.member import SEND_FIELDS, MemberConfig, frac_init, member_init, run_window
-from vehicle.runtime import FIELDS, SampleBuffer, SimulationDiverged, warm_up
-from vehicle.service import VehicleService
-
-
-def prepare_kernels() -> float:
-    """Compile the vehicle kernels if this version of them is not in the disk cache yet (saying so
-    on stderr, since it takes a while once), else load them; returns the seconds it took."""
-    if compiled.JIT and not compiled.cache_is_warm():
-        print(f"shoal: compiling the vehicle kernels into {compiled.cache_dir()} (once per version, "
-              "about 30 s on two cores)", file=sys.stderr, flush=True)  # fmt: skip
-    return warm_up()
+from vehicle.runtime import FIELDS, SampleBuffer, SimulationDiverged
+from vehicle.service import EXIT_FAILED, VehicleService
 
 
 def run_single(sc: Scenario, observer: str, progress: Progress | None = None, vehicle: int = 0) -> RunResult:
@@ -84,25 +78,36 @@ def run_single(sc: Scenario, observer: str, progress: Progress | None = None, ve
 
 
 class Hosted:
-    """The members of an in-process run: services on the bus, no processes to watch."""
+    """The members of an in-process run (``lockstep.Members``): services on the bus, each vehicle's
+    service standing for its process.
+
+    A service that stops itself (a non-finite state, or an exception in its handling of a message:
+    ``VehicleService.fail``) has ended as a vehicle process would have exited, with its exit status
+    and its last words; the loop loses it by ``run.on_vehicle_loss`` as it loses a process that
+    dies. A window that never acks is lost after the hang timeout; one that never returns cannot be
+    (it holds the only thread). Nothing can fall silent alone in one process, so nobody proves it
+    lives by heartbeat, and there is no recorder process to exit.
+    """
 
     def __init__(self, services: list[VehicleService]) -> None:
         self.services = services
 
     def exited(self, i: int) -> int | None:
-        return None
+        return self.services[i].exit
 
     def recorder_exited(self) -> int | None:
         return None
 
     def last_words(self, i: int) -> str:
-        return ""
+        """Why vehicle i stopped itself (it reports that on ``status`` too)."""
+        svc = self.services[i]
+        return svc.why if svc.exit == EXIT_FAILED else ""
 
     def remove(self, i: int) -> None:
         self.services[i].close()
 
     def silent(self) -> dict[int, str]:
-        return {}  # one process: nobody can die alone, so nobody needs to prove it lives
+        return {}
 
 
 def run_formation(
@@ -145,63 +150,52 @@ def _run_logged(
     key = auth.new_key()
     run_id, header = run_identity(sc, observer, "inprocess", resume)
     point = None if resume is None else resume.point
-    stream: IO[bytes] = open(path, "xb")  # noqa: SIM115 — closed below
     started = {"run_id": run_id, "engine": "inprocess", "start": time.time()}
     if resume is not None:
         started["resumed"] = header["resumed"]
-    record = RunRecord(record_path(path), started) if keep else None
+    run = RunSession(RunRecord(record_path(path), started) if keep else None)
+    stream = open(path, "xb")  # noqa: SIM115 — before the record: an existing log is refused, not run
     bus = MemoryTransport()
-    status = "failed"
-    view = None
-    try:
+    with run.running(), stream, contextlib.closing(bus):
         writer = LogWriter(stream, header, json.dumps(header, indent=2).encode(), run_id, durable=keep)
         if resume is not None and point is not None:
             copy_prefix(read_log(resume.source), writer, point)
         recorder = Recorder(writer, run_id, key)
         recorder.listen(bus, recorder.handle)
-        view = (
-            None
-            if live is None
-            else open_live(live, run_id, key, [v.name for v in sc.vehicles], sc.run.rate, bus)
-        )
-        plane = ControlPlane(bus, run_id, key)
-        states = None if point is None else point.states
-        services = [
-            VehicleService.of(s, run_id, bus, key)
-            for s in vehicle_setups(sc, observer, checkpoint_every, states)
-        ]
-        for svc in services:
-            svc.open()
-        try:
-            policy = policy or Supervision(sc.run.on_vehicle_loss)
-            outcome = plane.run(sc, Lockstep(), Hosted(services), policy, progress, start=point)
-            plane.stop("run complete")
-            status = "ok"
-        except KeyboardInterrupt:
-            status = "interrupted"
-            raise
-        except RunFailed as exc:
-            if record is not None:
-                record.data["why"] = str(exc)
-            raise
-        finally:
-            if status != "ok":
-                plane.abort("coordinator stopping")
-            recorder.finish("stop" if status == "ok" else "abort", recorder.stop[1] if recorder.stop else "")
+        with _live_view(live, run_id, key, sc, bus):
+            plane = ControlPlane(bus, run_id, key)
+            states = None if point is None else point.states
+            services = [
+                VehicleService.of(s, run_id, bus, key)
+                for s in vehicle_setups(sc, observer, checkpoint_every, states)
+            ]
+            for svc in services:
+                svc.open()
+            try:
+                with run.lockstep(plane):
+                    policy = policy or Supervision(sc.run.on_vehicle_loss)
+                    outcome = plane.run(sc, Lockstep(), Hosted(services), policy, progress, start=point)
+                    plane.stop("run complete")
+            finally:
+                ok = run.status == "ok"
+                recorder.finish("stop" if ok else "abort", recorder.stop[1] if recorder.stop else "")
+            run.ended.update({"lost": [x.as_dict() for x in outcome.lost], "wall_s": outcome.wall_s,
+                              "rejected": plane.verifier.counts()})  # fmt: skip
+    return run.read_back(sc, observer, path, outcome, plane.verifier.counts())
+
+
+@contextlib.contextmanager
+def _live_view(
+    live: int | None, run_id: str, key: bytes, sc: Scenario, bus: MemoryTransport
+) -> Iterator[None]:
+    """The run served to Foxglove on port ``live`` of 127.0.0.1 meanwhile (None: not served)."""
+    view = (
+        None
+        if live is None
+        else open_live(live, run_id, key, [v.name for v in sc.vehicles], sc.run.rate, bus)
+    )
+    try:
+        yield
     finally:
         if view is not None:
             view.close()
-        bus.close()
-        stream.close()
-        if record is not None:
-            record.data.update({"end": time.time(), "status": status})
-            if status == "ok":
-                record.data.update({"lost": [x.as_dict() for x in outcome.lost], "wall_s": outcome.wall_s,
-                                    "rejected": plane.verifier.counts()})  # fmt: skip
-            record.write()
-    result = read_back(sc, observer, read_log(path), outcome, plane.verifier.counts())
-    if record is not None:
-        record.data.update({"status": completed_status(len(result.lost), len(result.errors)),
-                            "errors": list(result.errors)})  # fmt: skip
-        record.write()
-    return result

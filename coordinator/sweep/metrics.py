@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from coordinator.engines.options import EngineOptions, run_engine
+from coordinator.engines.dispatch import run_engine
+from coordinator.engines.options import EngineOptions
 from coordinator.engines.results import FormationResult
 from coordinator.scenario.spec import Scenario
 from coordinator.studies.formation.geometry import analysis_pairs, pair_label

@@ -1,7 +1,7 @@
 """The lockstep loop's supervision over the in-memory bus, without Zenoh: loss, continue, abort, hang.
 
 The vehicles are the real ``VehicleService`` on a ``MemoryTransport``; a misbehaving one is a
-subclass that stops answering, leaves, or reports a failure at a chosen window. The same loop
+subclass that stops answering, leaves, reports a failure or raises at a chosen window. The same loop
 drives the distributed engine (tests/process/test_faults.py checks these cases over Zenoh).
 """
 
@@ -20,7 +20,7 @@ from coordinator.engines.results import RunFailed
 from coordinator.scenario.builtin import resolve_scenario_path
 from coordinator.scenario.spec import Scenario, load
 from coordinator.scenario.vehicles import vehicle_setups
-from vehicle.service import EXIT_ABORTED, EXIT_OK, VehicleService
+from vehicle.service import EXIT_ABORTED, EXIT_FAILED, EXIT_OK, VehicleService
 
 KEY = auth.new_key()
 RUN = "lockstep-test"
@@ -69,6 +69,18 @@ class Fails(VehicleService):
             )
             self.close()
             return
+        super().on_command(key, payload, attachment)
+
+
+class Raises(VehicleService):
+    """Raises inside its handling of grant ``at`` (a bug in its window, say)."""
+
+    at = 3
+
+    def on_command(self, key: str, payload: bytes, attachment: bytes | None) -> None:
+        msg = wire.decode_runtime(payload)
+        if isinstance(msg, wire.Grant) and msg.w == self.at:
+            raise ValueError("no such thing")
         super().on_command(key, payload, attachment)
 
 
@@ -126,6 +138,14 @@ def test_a_failure_report_names_its_reason(sc: Scenario) -> None:
     assert (loss.index, loss.window, loss.reason) == (0, Fails.at, "boom")
 
 
+def test_a_vehicle_whose_handler_raises_is_lost_with_the_exception_and_the_others_go_on(sc: Scenario) -> None:
+    out, services = _run(sc, {1: Raises}, Supervision("continue", hang_timeout=30.0))
+    (loss,) = out.lost
+    assert (loss.index, loss.window, loss.reason) == (1, Raises.at, "raised ValueError: no such thing")
+    assert services[1].exit == EXIT_FAILED and isinstance(services[1].error, ValueError)
+    assert services[0].exit == services[2].exit == EXIT_OK
+
+
 def test_abort_ends_the_run_at_the_first_loss(sc: Scenario) -> None:
     with pytest.raises(
         RunFailed, match=r"vehicle f1 lost at t = .*its liveliness token went.*'abort' stops the run"
@@ -149,6 +169,7 @@ def test_a_vehicle_ends_when_the_coordinator_goes_or_says_abort(sc: Scenario) ->
     c = VehicleService(vehicle_setups(sc, "ndo")[2].runtime(), 2, RUN, bus, KEY)
     c.open()
     plane.close()  # its token goes
+    bus.drain()
     assert c.exit == 3 and "coordinator" in c.why
 
 
@@ -159,11 +180,13 @@ def test_forged_and_replayed_commands_are_refused_and_counted(sc: Scenario) -> N
     v.open()
     stop = wire.encode_runtime(wire.Control("stop", "forged"))
     bus.publish(keys.control(RUN), stop, auth.Signer(auth.new_key()).seal(keys.control(RUN), stop))
+    bus.drain()
     assert v.exit is None and v.verifier.counts() == {auth.UNAUTHENTICATED: 1}
     grant = wire.encode_runtime(wire.Grant(0, 0, 1, (0, 0, 0)))
     sealed = auth.Signer(KEY).seal(keys.clock(RUN), grant)
     bus.publish(keys.clock(RUN), grant, sealed)
     bus.publish(keys.clock(RUN), grant, sealed)  # the same bytes again: a replay
+    bus.drain()
     assert v.verifier.counts() == {auth.UNAUTHENTICATED: 1, auth.REPLAYED: 1}
     assert v.rt.k == 1  # the authentic grant was served once
     plane.close()
@@ -180,11 +203,14 @@ def test_a_vehicle_simulates_a_window_only_once_it_holds_the_whole_frontier(sc: 
     svc = VehicleService(setup.runtime(), 2, RUN, bus, KEY)
     (w0, w1), clock = lockstep_windows(sc)[:2], keys.clock(RUN)
     svc.on_command(clock, wire.encode_runtime(wire.Grant(0, *w0, (0, 0, 0))), b"")
+    bus.drain()
     assert acks == [0]
     svc.on_command(clock, wire.encode_runtime(wire.Grant(1, *w1, (2, 1, 0))), b"")
     arrivals = [(1, 0), (0, 0), (0, 1)]  # (sender, seq): the last one completes the frontier
     for n, (src, seq) in enumerate(arrivals, start=1):
+        bus.drain()
         assert acks == [0], f"simulated window 1 holding only {arrivals[: n - 1]}"
         payload = wire.encode(wire.PathParam(src, seq, 0.0, 0.0))
         svc.on_path_param(keys.path_param(RUN, src), payload, wire.encode_position((0.0, 0.0, 0.0)))
+    bus.drain()
     assert acks == [0, 1]
