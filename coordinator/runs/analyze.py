@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -25,11 +25,12 @@ from coordinator.errors import ScenarioError
 from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.recording.run_record import COMPLETED, read_record, record_path
-from coordinator.recording.runlog import RunLog, read_log
+from coordinator.recording.runlog import RunLog
 from coordinator.runs.formation import analyse_formation
 from coordinator.runs.observers import analyse_observers, observer_result
 from coordinator.runs.progress import Say, say_stderr
-from coordinator.scenario.spec import Scenario, from_dict, load
+from coordinator.runs.recorded import logged_run, run_directory, run_record
+from coordinator.scenario.spec import Scenario, load
 
 PLAN = "runs.json"
 KINDS = ("observers", "formation")
@@ -40,8 +41,19 @@ def write_plan(run_dir: Path, kind: str, logs: dict[str, str]) -> None:
     (run_dir / PLAN).write_text(json.dumps({"kind": kind, "runs": logs}, indent=2) + "\n", encoding="utf-8")
 
 
-def read_plan(run_dir: Path) -> tuple[str, dict[str, str]]:
-    path = run_dir / PLAN
+@dataclass(frozen=True)
+class RunPlan:
+    """What ``shoal run`` planned in a run directory: the kind of run (``KINDS``), ``{observer or
+    variant: log name}`` in run order, and the scenario as given (``scenario.toml``)."""
+
+    kind: str
+    logs: dict[str, str]
+    scenario: Scenario
+
+
+def read_plan(run_dir: Path) -> RunPlan:
+    """The plan of ``run_dir``; a ``ScenarioError`` if it is no run directory of ``shoal run``."""
+    path = run_directory(run_dir) / PLAN
     try:
         plan = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -53,7 +65,7 @@ def read_plan(run_dir: Path) -> tuple[str, dict[str, str]]:
     runs = plan.get("runs") if isinstance(plan, dict) else None
     if plan.get("kind") not in KINDS or not isinstance(runs, dict) or not runs:
         raise ScenarioError(f"{path}: not a run plan (needs kind in {list(KINDS)} and a map of runs)")
-    return plan["kind"], {str(k): str(v) for k, v in runs.items()}
+    return RunPlan(plan["kind"], {str(k): str(v) for k, v in runs.items()}, load(run_dir / "scenario.toml"))
 
 
 def _last_acks(log: RunLog, n: int, lost: dict[int, Loss]) -> dict[int, wire.Ack]:
@@ -74,39 +86,37 @@ def _last_acks(log: RunLog, n: int, lost: dict[int, Loss]) -> dict[int, wire.Ack
 
 def recorded_result(log_path: Path) -> tuple[Scenario, str, FormationResult]:
     """(scenario, engine, result) of the run recorded in ``log_path`` and its run record."""
+    run = logged_run(log_path, "analyse this run")
     try:
-        log = read_log(log_path)
         record = read_record(record_path(log_path))
-        sc = from_dict(tomllib.loads(log.header["scenario_toml"]), f"{log_path.name}: scenario_toml")
-    except (ValueError, KeyError, tomllib.TOMLDecodeError) as exc:
+    except ValueError as exc:
         raise ScenarioError(f"{log_path}: cannot analyse this run: {exc}") from None
     if record.get("status") not in COMPLETED:
         raise ScenarioError(
             f"{log_path}: the run did not complete (status {record.get('status')!r}); nothing to analyse"
         )
     lost = {x.index: x for x in (Loss(**d) for d in record.get("lost", []))}
-    acks = _last_acks(log, len(sc.vehicles), lost)
+    acks = _last_acks(run.log, len(run.scenario.vehicles), lost)
     outcome = LockstepOutcome(acks, tuple(lost.values()), math.nan, float(record["wall_s"]))
-    observer = str(log.header["observer"])
-    engine = str(log.header.get("engine", "distributed"))
-    return sc, engine, read_back(sc, observer, log, outcome, dict(record.get("rejected", {})))
+    engine = str(run.log.header.get("engine", "distributed"))
+    rejected = dict(record.get("rejected", {}))
+    return run.scenario, engine, read_back(run.scenario, run.observer, run.log, outcome, rejected)
 
 
 def analyze(run_dir: Path, say: Say = say_stderr, style: FigureStyle | None = None) -> dict[str, Any]:
     """Rebuild the analysis of ``run_dir`` (module docstring); returns the summary ``shoal run`` prints."""
-    kind, logs = read_plan(run_dir)
-    base = load(run_dir / "scenario.toml")
-    say(f"shoal: reading back {len(logs)} run log(s) of {run_dir}")
-    recorded = {name: recorded_result(run_dir / f"{log}.mcap") for name, log in logs.items()}
+    plan = read_plan(run_dir)
+    say(f"shoal: reading back {len(plan.logs)} run log(s) of {run_dir}")
+    recorded = {name: recorded_result(run_dir / f"{log}.mcap") for name, log in plan.logs.items()}
     results = {name: res for name, (_, _, res) in recorded.items()}
     engine = next(iter(recorded.values()))[1]
     with FigureWorkers(style=style) as workers:
-        if kind == "formation":
-            summary = analyse_formation(base, results, run_dir, engine, workers, say)
+        if plan.kind == "formation":
+            summary = analyse_formation(plan.scenario, results, run_dir, engine, workers, say)
         else:
             singles = {name: observer_result(res) for name, res in results.items()}
-            summary = analyse_observers(base, singles, run_dir, engine, workers, say)
-    add_realtime_figures(run_dir, logs)
+            summary = analyse_observers(plan.scenario, singles, run_dir, engine, workers, say)
+    add_realtime_figures(run_dir, plan.logs)
     return summary
 
 
@@ -117,9 +127,9 @@ def add_realtime_figures(run_dir: Path, logs: dict[str, str]) -> None:
     no run was paced by the real-time clock."""
     figures = {}
     for name, log in logs.items():
-        path = record_path(run_dir / f"{log}.mcap")
-        if path.is_file() and "realtime" in (data := read_record(path)):
-            figures[name] = data["realtime"]
+        record = run_record(run_dir / f"{log}.mcap")
+        if record is not None and "realtime" in record:
+            figures[name] = record["realtime"]
     if figures:
         path = run_dir / "metrics.json"
         metrics = json.loads(path.read_text(encoding="utf-8"))

@@ -13,8 +13,9 @@ import time
 from pathlib import Path
 
 from coordinator.errors import ScenarioError
-from coordinator.recording.run_record import COMPLETED, read_record, record_path
+from coordinator.recording.run_record import COMPLETED
 from coordinator.recording.runlog import RunLog, read_log, run_logs
+from coordinator.runs.recorded import run_directory, run_record
 
 
 def _when(t: object) -> str:
@@ -31,8 +32,7 @@ def log_info(path: Path) -> list[str]:
         log = read_log(path)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
-    rec_path = record_path(path)
-    record = read_record(rec_path) if rec_path.is_file() else {}
+    record = run_record(path) or {}
     h = log.header
     vehicles = [str(v) for v in h.get("vehicles", [])]
     size = path.stat().st_size
@@ -89,9 +89,7 @@ def _errors(path: Path, record: dict[str, object]) -> list[str]:
 
 def info(run_dir: Path) -> list[str]:
     """The lines of ``shoal info RUN_DIR``: every run log of the directory."""
-    if not run_dir.is_dir():
-        raise ScenarioError(f"{run_dir}: no such run directory")
-    logs = run_logs(run_dir)
+    logs = run_logs(run_directory(run_dir))
     if not logs:
         raise ScenarioError(f"{run_dir}: no run log (*.mcap) here")
     lines = [f"{run_dir}: {len(logs)} run log(s)"]

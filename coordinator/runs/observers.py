@@ -22,7 +22,7 @@ from coordinator.recording.view import write_view
 from coordinator.runs.phases import run_then_analyse
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario
-from coordinator.studies.observers import report as analysis
+from coordinator.studies.observers.report import ObserverReport, observer_report
 from vehicle.runtime import FIELDS
 
 
@@ -80,39 +80,29 @@ def analyse_observers(
     workers: FigureWorkers,
     say: Say = say_stderr,
 ) -> dict[str, Any]:
-    """Save the trajectories, write metrics.json and comparison.md while ``workers`` draw the
-    figures; returns a short summary. The same for a fresh run and for ``shoal analyze``."""
-    from coordinator.studies.observers import figures as plots
+    """Save the trajectories, write metrics.json and comparison.md (``observer_report``) while
+    ``workers`` draw the figures; returns a short summary. The same for a fresh run and for
+    ``shoal analyze``."""
+    from coordinator.studies.observers.figures import observer_figures
 
     say(f"shoal: analysing {len(results)} run(s): trajectories, metrics and figures into {run_dir}")
     save_trajectories(results, run_dir)
-    drawing = workers.draw(
-        plots.observer_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()}
-    )
+    drawing = workers.draw(observer_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()})
     views = [
         workers.draw([(write_view, ({}, sc.run.rate, run_dir / f"view-{n}.mcap"))], {r.vehicle: r.traj})[0]
         for n, r in results.items()
     ]
-    summary = _write_metrics(sc, results, run_dir, engine)
+    report = observer_report(sc, results, engine)
+    write_report(report, run_dir)
     say(f"shoal: wrote {run_dir}/metrics.json and comparison.md; drawing {len(drawing)} figures")
     figures = [f.result() for f in drawing]
     say(f"shoal: wrote {len(figures)} figures into {run_dir / 'figures'} and "
         f"{', '.join(f.result().name for f in views)} for Foxglove")  # fmt: skip
-    return {**summary, "figures": [str(f) for f in figures], "views": [str(f.result()) for f in views]}
+    return {"run_dir": str(run_dir), "wall_s": report.metrics["wall_s"], "figures": [str(f) for f in figures],
+            "views": [str(f.result()) for f in views]}  # fmt: skip
 
 
-def _write_metrics(sc: Scenario, results: dict[str, RunResult], run_dir: Path, engine: str) -> dict[str, Any]:
-    """metrics.json and comparison.md of a Case 1 run; returns the summary's run_dir and wall_s."""
-    metrics: dict[str, Any] = {
-        "scenario": sc.name,
-        "duration_s": sc.run.duration,
-        "dt_s": sc.run.dt,
-        "observers": {n: analysis.observer_run_metrics(r.traj, r.tau_abs_max) for n, r in results.items()},
-        "wall_s": {n: round(r.wall_s, 3) for n, r in results.items()},
-        "engine": engine,
-    }
-    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-    (run_dir / "comparison.md").write_text(
-        analysis.comparison_markdown(metrics["observers"]), encoding="utf-8"
-    )
-    return {"run_dir": str(run_dir), "wall_s": metrics["wall_s"]}
+def write_report(report: ObserverReport, run_dir: Path) -> None:
+    """``RUN_DIR/metrics.json`` and ``RUN_DIR/comparison.md`` of a Case 1 run."""
+    (run_dir / "metrics.json").write_text(json.dumps(report.metrics, indent=2) + "\n", encoding="utf-8")
+    (run_dir / "comparison.md").write_text(report.comparison, encoding="utf-8")

@@ -11,7 +11,6 @@ that window. Then ``shoal analyze`` writes metrics, comparison and figures of th
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,36 +20,37 @@ from coordinator.engines.results import Progress
 from coordinator.errors import ScenarioError
 from coordinator.plots.style import FigureStyle
 from coordinator.recording.resume import Resume, last_checkpoint
-from coordinator.recording.run_record import COMPLETED, read_record, record_path
-from coordinator.recording.runlog import read_log
+from coordinator.recording.run_record import COMPLETED, record_path
 from coordinator.runs.analyze import analyze, read_plan
 from coordinator.runs.formation import scenario_variants, variant_runs
 from coordinator.runs.observers import observer_runs
 from coordinator.runs.progress import Say, say_stderr
-from coordinator.scenario.spec import Scenario, from_dict, load
+from coordinator.runs.recorded import logged_run, run_record
+from coordinator.scenario.spec import Scenario
 
 INTERRUPTED = "interrupted"
 
 
 def planned_runs(run_dir: Path) -> dict[str, tuple[Scenario, str, str]]:
     """The runs ``shoal run`` planned in ``run_dir``: {name: (scenario, observer, log name)}."""
-    kind, logs = read_plan(run_dir)
-    base = load(run_dir / "scenario.toml")
-    names = list(logs)
-    runs = variant_runs(scenario_variants(base, names[1:])) if kind == "formation" else observer_runs(base)
-    if {n: log for n, (_, _, log) in runs.items()} != logs:
+    plan = read_plan(run_dir)
+    names = list(plan.logs)
+    if plan.kind == "formation":
+        runs = variant_runs(scenario_variants(plan.scenario, names[1:]))
+    else:
+        runs = observer_runs(plan.scenario)
+    if {n: log for n, (_, _, log) in runs.items()} != plan.logs:
         raise ScenarioError(f"{run_dir}: runs.json names runs {names} that scenario.toml does not make")
     return runs
 
 
 def _status(log_path: Path) -> str | None:
-    path = record_path(log_path)
-    if not path.is_file():
-        return None
+    """The status in the record of the run logged in ``log_path``; None without a readable one."""
     try:
-        return str(read_record(path).get("status"))
+        record = run_record(log_path)
     except ValueError:
         return None
+    return None if record is None else str(record.get("status"))
 
 
 def _set_aside(run_dir: Path, log: str) -> Path:
@@ -73,13 +73,9 @@ def _set_aside(run_dir: Path, log: str) -> Path:
 
 def _interrupted(source: Path) -> tuple[Scenario, str, Resume]:
     """The scenario, observer and resume point of the interrupted log at ``source``."""
-    try:
-        log = read_log(source)
-        sc = from_dict(tomllib.loads(log.header["scenario_toml"]), f"{source.name}: scenario_toml")
-        observer = str(log.header["observer"])
-    except (ValueError, KeyError, tomllib.TOMLDecodeError) as exc:
-        raise ScenarioError(f"{source}: cannot resume from this run log: {exc}") from None
-    return sc, observer, Resume(last_checkpoint(log, len(sc.vehicles)), log.header, source)
+    run = logged_run(source, "resume from this run log")
+    point = last_checkpoint(run.log, len(run.scenario.vehicles))
+    return run.scenario, run.observer, Resume(point, run.log.header, source)
 
 
 def resume_run_dir(
@@ -91,8 +87,6 @@ def resume_run_dir(
 ) -> dict[str, Any]:
     """Finish every run of ``run_dir`` (module docstring) and analyse it; returns the summary.
     ``options(engine)``: the engine options, given the engine the interrupted run used."""
-    if not run_dir.is_dir():
-        raise ScenarioError(f"{run_dir}: no such run directory")
     for name, (sc, observer, log) in planned_runs(run_dir).items():
         log_path = run_dir / f"{log}.mcap"
         status = _status(log_path)

@@ -1,8 +1,9 @@
 """Metrics of single-vehicle observer runs and the check of the paper's claims (docs/math.md §8, §10, §13.1).
 
-The entry points of the observer comparison: ``observer_run_metrics`` (one run's metrics.json entry),
-``paper_claims`` and ``comparison_markdown`` (comparison.md). Pure functions on numpy arrays and
-dicts: no files, no clock, no plotting. The typed records are in
+The entry points of the observer comparison: ``observer_report`` (metrics.json and comparison.md of a
+Case 1 run), ``observer_run_metrics`` (one run's metrics.json entry), ``paper_claims`` and
+``comparison_markdown`` (comparison.md). Pure functions on numpy arrays, records and dicts: no
+files, no clock, no plotting. The typed records are in
 ``coordinator.studies.observers.metrics``, the claims in ``coordinator.studies.observers.claims``,
 the tables in ``coordinator.studies.observers.markdown``.
 
@@ -38,10 +39,13 @@ Conventions
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from coordinator.engines.results import RunResult
+from coordinator.scenario.spec import Scenario
 from coordinator.studies.claims import Verdict
 from coordinator.studies.markdown import fmt
 from coordinator.studies.observers.claims import PAPER_CLAIMS, ObserverRuns, ObserverThresholds
@@ -71,6 +75,8 @@ __all__ = [
     "T_EPS",
     "Metrics",
     "Window",
+    "ObserverReport",
+    "observer_report",
     "observer_run_metrics",
     "check_traj",
     "comparison_markdown",
@@ -207,3 +213,28 @@ def comparison_markdown(metrics_by_observer: Mapping[str, Metrics | ObserverMetr
     """
     records = _records(metrics_by_observer)
     return observer_comparison(records, _verdicts(ObserverRuns.of(records), ObserverThresholds()))
+
+
+@dataclass(frozen=True)
+class ObserverReport:
+    """The analysis of a Case 1 run: ``metrics`` is the JSON of metrics.json, ``comparison`` the
+    text of comparison.md."""
+
+    metrics: dict[str, Any]
+    comparison: str
+
+
+def observer_report(sc: Scenario, results: Mapping[str, RunResult], engine: str) -> ObserverReport:
+    """metrics.json and comparison.md of the observer runs ``results`` of ``sc`` (one per observer,
+    in run order) made by ``engine``: ``scenario``, ``duration_s`` and ``dt_s`` (s), ``observers``
+    (``{observer: observer_run_metrics}``), ``wall_s`` (per observer, s, to the millisecond) and
+    ``engine``."""
+    metrics: dict[str, Any] = {
+        "scenario": sc.name,
+        "duration_s": sc.run.duration,
+        "dt_s": sc.run.dt,
+        "observers": {n: observer_run_metrics(r.traj, r.tau_abs_max) for n, r in results.items()},
+        "wall_s": {n: round(r.wall_s, 3) for n, r in results.items()},
+        "engine": engine,
+    }
+    return ObserverReport(metrics, comparison_markdown(metrics["observers"]))
