@@ -22,25 +22,33 @@ from pathlib import Path
 
 from coordinator.engines.inprocess import run_single
 from coordinator.scenario.spec import load
-from coordinator.studies.observers.report import observer_run_metrics
+from coordinator.studies.observers.metrics import OBSERVER_WINDOWS, ObserverMetrics, observer_metrics
+from coordinator.studies.statistics import OBSERVER_CHANNELS as CHANNELS
+from coordinator.studies.statistics import window_label
 from vehicle.runtime import warm_up
 
 ROOT = Path(__file__).resolve().parents[1]
-WINDOWS = ("0-20", "20-50", "50-100", "100-150", "150-200")
-CHANNELS = ("u", "q", "r")
+WINDOWS = tuple(window_label(a, b) for a, b in OBSERVER_WINDOWS)
 
 
-def run(h_ms: float, observer: str) -> tuple[dict, float]:
+def run(h_ms: float, observer: str) -> tuple[ObserverMetrics, float]:
     rate = round(1000.0 / h_ms)
     sc = load(ROOT / "coordinator" / "scenarios" / "case1.toml", [f"run.rate={rate}", "run.record_rate=50"])
     t0 = time.perf_counter()
     r = run_single(sc, observer)
     wall = time.perf_counter() - t0
-    return observer_run_metrics(r.traj, r.tau_abs_max), wall
+    return observer_metrics(r.traj, r.tau_abs_max), wall
 
 
-def path_max(m: dict, window: str) -> float:
-    return max(v["max"] for v in m["path_error"][window].values())
+def path_max(m: ObserverMetrics, window: str) -> float:
+    return max(v.max for v in m.path_error[window].values())
+
+
+def channel_rms(m: ObserverMetrics, c: str) -> float:
+    """RMS of the observer error on channel c, jump seconds excluded (m/s², rad/s²); NaN if it has
+    no samples."""
+    rms = m.channel_error[c].rms_excluding_jumps
+    return math.nan if rms is None else rms
 
 
 def main() -> None:
@@ -54,16 +62,15 @@ def main() -> None:
     head = " | ".join(f"max e {w} s" for w in WINDOWS)
     print(f"| observer | h (ms) | {head} | RMS Ĝ−G u / q / r | final α̂ (rad) | final β̂ (rad) | wall (s) |")
     print("|---" * (len(WINDOWS) + 6) + "|")
-    results: dict[tuple[str, float], dict] = {}
+    results: dict[tuple[str, float], ObserverMetrics] = {}
     for obs in args.observers.split(","):
         for h in steps:
             m, wall = run(h, obs)
             results[obs, h] = m
             errs = " | ".join(f"{path_max(m, w):.4g}" for w in WINDOWS)
-            rms = " / ".join(f"{m['observer_error_rms'][c]['excluding_jumps']:.3g}" for c in CHANNELS)
-            fin = m["final"]
+            rms = " / ".join(f"{channel_rms(m, c):.3g}" for c in CHANNELS)
             print(
-                f"| {obs} | {h:g} | {errs} | {rms} | {fin['alpha_hat']:.6g} | {fin['beta_hat']:.6g} "
+                f"| {obs} | {h:g} | {errs} | {rms} | {m.final.alpha_hat:.6g} | {m.final.beta_hat:.6g} "
                 f"| {wall:.2f} |"
             )
     print()
@@ -74,11 +81,11 @@ def main() -> None:
     for obs in args.observers.split(","):
         ref = results[obs, finest]
 
-        def diffs(h: float, obs: str = obs, ref: dict = ref) -> tuple[float, float, float]:
+        def diffs(h: float, obs: str = obs, ref: ObserverMetrics = ref) -> tuple[float, float, float]:
             m = results[obs, h]
             return (
-                m["final"]["alpha_hat"] - ref["final"]["alpha_hat"],
-                m["final"]["beta_hat"] - ref["final"]["beta_hat"],
+                m.final.alpha_hat - ref.final.alpha_hat,
+                m.final.beta_hat - ref.final.beta_hat,
                 path_max(m, WINDOWS[-1]) - path_max(ref, WINDOWS[-1]),
             )
 
@@ -93,7 +100,7 @@ def main() -> None:
                 order = [
                     math.log2(abs(a) / abs(b)) if a and b else math.nan for a, b in zip(dc, d, strict=True)
                 ]
-                rms = [results[obs, x]["observer_error_rms"]["u"]["excluding_jumps"] for x in (coarser, h)]
+                rms = [channel_rms(results[obs, x], "u") for x in (coarser, h)]
                 order.append(math.log2(rms[0] / rms[1]))
             cells = " | ".join(f"{v:.3g}" for v in d)
             ords = " | ".join("–" if math.isnan(o) else f"{o:.2f}" for o in order)

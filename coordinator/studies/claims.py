@@ -65,16 +65,30 @@ Options = TypeVar("Options")
 
 
 @dataclass(frozen=True)
+class CheckedClaim:
+    """A claim of a registry as checked: its id, the sentence it makes and the verdict."""
+
+    id: str
+    statement: str
+    verdict: Verdict
+
+
+@dataclass(frozen=True)
 class Claim(Generic[Subject, Options]):
     """One paper claim of a registry.
 
-    ``statement`` gives the sentence the claim makes (it may quote a threshold or a time of the
-    run); ``check`` judges it on the metrics. Both are pure functions of (subject, options).
+    ``statement`` gives the sentence the claim makes (it quotes the thresholds and times its
+    check uses, so that changing a check changes its text); ``check`` judges it on the metrics.
+    Both are pure functions of (subject, options).
     """
 
     id: str
     statement: Callable[[Subject, Options], str]
     check: Callable[[Subject, Options], Verdict]
+
+    def checked(self, subject: Subject, options: Options) -> CheckedClaim:
+        """The claim's sentence and verdict on ``subject`` with ``options``."""
+        return CheckedClaim(self.id, self.statement(subject, options), self.check(subject, options))
 
 
 def yes_no(ok: bool) -> str:

@@ -140,9 +140,7 @@ def window_max_rms(t: np.ndarray, x: np.ndarray, windows: Sequence[Window]) -> d
     return {w: MaxRms.of(x[m]) for w, m in covered_windows(t, windows)}
 
 
-def check_traj(
-    traj: Mapping[str, np.ndarray], keys: Sequence[str], who: str = "observer_run_metrics"
-) -> np.ndarray:
+def check_traj(traj: Mapping[str, np.ndarray], keys: Sequence[str], who: str) -> np.ndarray:
     """Validate a trajectory (present keys, 1-D, one length, increasing t); return t, s.
 
     ``who`` starts every error message (e.g. ``"formation_metrics: f1"``).

@@ -1,4 +1,4 @@
-"""Tests of coordinator.studies.observers.report (Case 1 metrics, claims) and a smoke test of its figures.
+"""Tests of coordinator.studies.observers (Case 1 metrics, claims) and a smoke test of its figures.
 
 Synthetic trajectories with closed-form answers; no simulation is run.
 """
@@ -12,14 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coordinator.studies.observers.report import (
+from coordinator.studies.claims import CheckedClaim
+from coordinator.studies.observers.claims import paper_claims
+from coordinator.studies.observers.markdown import comparison_markdown
+from coordinator.studies.observers.metrics import (
     OBSERVER_WINDOWS,
-    comparison_markdown,
-    observer_run_metrics,
-    paper_claims,
+    ObserverMetrics,
+    observer_metrics,
     surge_settling_time,
-    window_stats,
 )
+from coordinator.studies.statistics import window_stats
 
 DT = 0.01  # s, the engine's sampling period
 TAU = {"tau_X": 2500.0, "tau_M": 2600.0, "tau_N": 2300.0}
@@ -108,11 +110,11 @@ def test_window_stats_rejects_mismatched_lengths() -> None:
         window_stats(np.arange(3.0), np.arange(4.0), [(0.0, 1.0)])
 
 
-# ---------------------------------------------------------------------------- observer_run_metrics
+# ---------------------------------------------------------------------------- observer_metrics
 
 
 def test_path_error_windows_full_run() -> None:
-    m = observer_run_metrics(make_traj(), TAU)
+    m = observer_metrics(make_traj(), TAU).as_dict()
     assert list(m["path_error"]) == ["0-20", "20-50", "50-100", "100-150", "150-200"]
     assert m["path_error"]["0-20"]["y_e"] == {"max": 40.0, "rms": 40.0}
     for w in ("20-50", "50-100", "100-150", "150-200"):
@@ -122,7 +124,7 @@ def test_path_error_windows_full_run() -> None:
 
 
 def test_jump_seconds_exclusion_changes_rms_predictably() -> None:
-    m = observer_run_metrics(make_traj(err=(0.01, 0.01, 0.01), jump_err=1.0, start_err=5.0), TAU)
+    m = observer_metrics(make_traj(err=(0.01, 0.01, 0.01), jump_err=1.0, start_err=5.0), TAU).as_dict()
     for c in ("u", "q", "r"):
         # Outside the jump seconds every sample with t > 5 s has |G − Ĝ| = 0.01.
         assert m["observer_error_rms"][c]["excluding_jumps"] == pytest.approx(0.01, rel=1e-12)
@@ -135,7 +137,7 @@ def test_jump_seconds_exclusion_changes_rms_predictably() -> None:
 
 def test_jump_parameters_are_respected() -> None:
     traj = make_traj(jump_err=1.0)
-    m = observer_run_metrics(traj, TAU, jumps=(50.0,), jump_excl=1.0)  # only the first jump excluded
+    m = observer_metrics(traj, TAU, jumps=(50.0,), jump_excl=1.0).as_dict()  # only the first jump excluded
     # t > 5 s: 19499 samples; [50, 51) excluded (100); [100, 101) (100 samples of 1.0) now kept.
     assert m["observer_error_max_excluding_jumps"]["u"] == pytest.approx(1.0)
     kept_rms = math.sqrt((19299 * 0.01**2 + 100 * 1.0**2) / 19399)
@@ -146,7 +148,7 @@ def test_jump_parameters_are_respected() -> None:
 
 
 def test_segments_between_jumps() -> None:
-    m = observer_run_metrics(make_traj(err=(0.01, 0.02, 0.03)), TAU)
+    m = observer_metrics(make_traj(err=(0.01, 0.02, 0.03)), TAU).as_dict()
     seg = m["observer_error_rms_segments"]["q"]
     assert list(seg) == ["5-50", "51-100", "101-200"]
     assert seg["5-50"] == pytest.approx(0.01)
@@ -155,7 +157,7 @@ def test_segments_between_jumps() -> None:
 
 
 def test_short_run_omits_windows_and_is_json() -> None:
-    m = observer_run_metrics(make_traj(t_end=30.0), TAU)
+    m = observer_metrics(make_traj(t_end=30.0), TAU).as_dict()
     assert list(m["path_error"]) == ["0-20", "20-50"]  # 20-50 only partly covered, kept
     assert list(m["surge_error"]) == ["0-20", "20-50"]
     assert list(m["observer_error_rms_segments"]["u"]) == ["5-50"]
@@ -165,7 +167,7 @@ def test_short_run_omits_windows_and_is_json() -> None:
 
 
 def test_full_metrics_schema_and_types() -> None:
-    m = observer_run_metrics(make_traj(), TAU)
+    m = observer_metrics(make_traj(), TAU).as_dict()
     assert set(m) >= {
         "path_error",
         "observer_error_rms",
@@ -197,7 +199,7 @@ def test_surge_settling_closed_form() -> None:
     traj = make_traj()
     # u = u_d (1 − 0.5 e^{−t/2}) is within 2 % once 0.5 e^{−t/2} ≤ 0.02, i.e. t ≥ 2 ln 25.
     exact = 2.0 * math.log(25.0)
-    got = observer_run_metrics(traj, TAU)["surge_settling_s"]
+    got = observer_metrics(traj, TAU).surge_settling_s
     assert got is not None and exact <= got < exact + DT + 1e-12
 
 
@@ -217,7 +219,7 @@ def test_missing_key_is_reported() -> None:
     traj = make_traj(t_end=10.0)
     del traj["Gh_q"]
     with pytest.raises(KeyError, match="Gh_q"):
-        observer_run_metrics(traj, TAU)
+        observer_metrics(traj, TAU)
 
 
 # ---------------------------------------------------------------------------- claims
@@ -225,16 +227,16 @@ def test_missing_key_is_reported() -> None:
 
 def _runs(
     ndo_err: tuple[float, float, float], ndo_ye: float = 0.3, smo_err: float = 0.002, smo_ye: float = 0.3
-) -> dict[str, dict[str, object]]:
+) -> dict[str, ObserverMetrics]:
     return {
-        "fosmo": observer_run_metrics(make_traj(err=(0.001, 0.001, 0.001)), TAU),
-        "smo": observer_run_metrics(make_traj(err=(smo_err, smo_err, smo_err), ye_after20=smo_ye), TAU),
-        "ndo": observer_run_metrics(make_traj(err=ndo_err, ye_after20=ndo_ye), TAU),
+        "fosmo": observer_metrics(make_traj(err=(0.001, 0.001, 0.001)), TAU),
+        "smo": observer_metrics(make_traj(err=(smo_err, smo_err, smo_err), ye_after20=smo_ye), TAU),
+        "ndo": observer_metrics(make_traj(err=ndo_err, ye_after20=ndo_ye), TAU),
     }
 
 
-def _verdict(claims: list[dict[str, str]], cid: str) -> str:
-    return next(c["verdict"] for c in claims if c["id"] == cid)
+def _verdict(claims: list[CheckedClaim], cid: str) -> str:
+    return next(c.verdict.outcome.value for c in claims if c.id == cid)
 
 
 def test_claim_ndo_improves_after_100s_is_not_reproduced() -> None:
@@ -262,7 +264,7 @@ def test_claim_ranking() -> None:
 def test_claim_position_errors_differ() -> None:
     same = paper_claims(_runs(ndo_err=(0.003,) * 3, ndo_ye=0.31))  # within 0.05 m
     assert _verdict(same, "b") == "not reproduced"
-    assert "largest spread" in next(c["detail"] for c in same if c["id"] == "b")
+    assert "largest spread" in next(c.verdict.reason for c in same if c.id == "b")
     worse = paper_claims(_runs(ndo_err=(0.003,) * 3, ndo_ye=0.6))  # NDO 0.3 m larger
     # FOSMO and SMO agree exactly, so the ordering FOSMO < SMO < NDO is not strict: partly.
     assert _verdict(worse, "b") == "partly reproduced"
@@ -293,12 +295,12 @@ def test_comparison_markdown_rows_in_given_order() -> None:
 
 
 def test_plot_case1_writes_pngs(tmp_path: Path) -> None:
-    from coordinator.studies.observers.figures import plot_observer_runs
+    from coordinator.studies.observers.figures import observer_figures
 
     trajs = {
         k: make_traj(t_end=20.0, err=(e, e, e)) for k, e in (("fosmo", 0.001), ("smo", 0.002), ("ndo", 0.004))
     }
-    paths = plot_observer_runs(trajs, tmp_path / "fig")
+    paths = [fn(trajs, *args) for fn, args in observer_figures(tmp_path / "fig")]
     names = {p.name for p in paths}
     assert {
         "path_3d.png",

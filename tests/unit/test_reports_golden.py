@@ -17,7 +17,8 @@ from test_analysis import TAU, make_traj
 from test_formation_analysis import IOTAS, SW, make_formation
 
 from coordinator.studies.formation.report import formation_comparison_markdown, formation_metrics
-from coordinator.studies.observers.report import comparison_markdown, observer_run_metrics
+from coordinator.studies.observers.markdown import comparison_markdown
+from coordinator.studies.observers.metrics import ObserverMetrics, observer_metrics
 
 
 def _flat(x: Any, prefix: str = "") -> list[tuple[str, object]]:
@@ -40,12 +41,12 @@ def _assert_json_equal(metrics: dict[str, Any], expected: list[tuple[str, object
             assert value == want, key
 
 
-def observer_runs() -> dict[str, dict[str, Any]]:
+def observer_runs() -> dict[str, ObserverMetrics]:
     """FOSMO < SMO < NDO in estimation and position error; the NDO degrades after 100 s."""
     return {
-        "fosmo": observer_run_metrics(make_traj(err=(0.001,) * 3), TAU),
-        "smo": observer_run_metrics(make_traj(err=(0.002,) * 3, ye_after20=0.45), TAU),
-        "ndo": observer_run_metrics(make_traj(err=(0.003, 0.003, 0.05), ye_after20=0.6), TAU),
+        "fosmo": observer_metrics(make_traj(err=(0.001,) * 3), TAU),
+        "smo": observer_metrics(make_traj(err=(0.002,) * 3, ye_after20=0.45), TAU),
+        "ndo": observer_metrics(make_traj(err=(0.003, 0.003, 0.05), ye_after20=0.6), TAU),
     }
 
 
@@ -57,7 +58,7 @@ def formation_runs() -> dict[str, dict[str, Any]]:
 
 
 def test_observer_metrics_json() -> None:
-    _assert_json_equal(observer_runs()["ndo"], OBSERVER_METRICS_NDO)
+    _assert_json_equal(observer_runs()["ndo"].as_dict(), OBSERVER_METRICS_NDO)
 
 
 def test_observer_markdown() -> None:

@@ -8,12 +8,12 @@ from test_formation_analysis import IOTAS, SW, make_formation
 from coordinator.studies.claims import ClaimOutcome, Verdict
 from coordinator.studies.formation.metrics import FormationMetrics
 from coordinator.studies.formation.report import formation_claims, formation_metrics
-from coordinator.studies.observers.metrics import ObserverMetrics
-from coordinator.studies.observers.report import observer_run_metrics, paper_claims
+from coordinator.studies.observers.claims import paper_claims
+from coordinator.studies.observers.metrics import ObserverMetrics, observer_metrics
 
 
 def test_observer_metrics_round_trip() -> None:
-    d = observer_run_metrics(make_traj(t_end=120.0), TAU)
+    d = observer_metrics(make_traj(t_end=120.0), TAU).as_dict()
     assert ObserverMetrics.from_dict(d).as_dict() == d
 
 
@@ -25,10 +25,10 @@ def test_formation_metrics_round_trip_ignores_the_runs_keys() -> None:
 def test_both_checkers_use_the_shared_verdict_words() -> None:
     words = {o.value for o in ClaimOutcome}
     runs = {
-        "fosmo": observer_run_metrics(make_traj(t_end=60.0), TAU),
-        "ndo": observer_run_metrics(make_traj(t_end=60.0), TAU),
+        "fosmo": observer_metrics(make_traj(t_end=60.0), TAU),
+        "ndo": observer_metrics(make_traj(t_end=60.0), TAU),
     }
-    assert {c["verdict"] for c in paper_claims(runs)} <= words
+    assert {c.verdict.outcome.value for c in paper_claims(runs)} <= words
     m = formation_metrics(make_formation(t_end=160.0), IOTAS, SW)
     assert {c["verdict"] for c in formation_claims({"B": m, "A": m})} <= words
 

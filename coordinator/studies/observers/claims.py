@@ -1,8 +1,10 @@
 """The paper's claims on the observer comparison (docs/math.md §10, §13.1), one function each.
 
-``PAPER_CLAIMS`` is the registry, in the order of comparison.md. Every claim is checked on an
-``ObserverRuns`` (the metrics of the fosmo, smo and ndo runs, found by name) with the thresholds of
-``ObserverThresholds``; verdict words in ``coordinator.studies.claims``.
+``PAPER_CLAIMS`` is the registry, in the order of comparison.md; ``paper_claims`` checks it. Every
+claim is checked on an ``ObserverRuns`` (the metrics of the fosmo, smo and ndo runs, found by name)
+with the thresholds of ``ObserverThresholds``; verdict words in ``coordinator.studies.claims``. Each
+verdict is computed from the numbers; nothing is hard-coded. Claims that need an observer that is
+absent are ``skipped``.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from coordinator.studies.claims import Claim, ClaimOutcome, Verdict, yes_no
+from coordinator.studies.claims import CheckedClaim, Claim, ClaimOutcome, Verdict, yes_no
 from coordinator.studies.markdown import fmt
 from coordinator.studies.observers.metrics import ObserverMetrics
 from coordinator.studies.statistics import PATH_ERROR_KEYS, T_EPS, window_start
@@ -244,3 +246,16 @@ PAPER_CLAIMS: tuple[Claim[ObserverRuns, ObserverThresholds], ...] = (
         _surge_fluctuation,
     ),
 )
+
+
+#: The thresholds comparison.md is checked with.
+DEFAULT_THRESHOLDS = ObserverThresholds()
+
+
+def paper_claims(
+    metrics: Mapping[str, ObserverMetrics], thresholds: ObserverThresholds = DEFAULT_THRESHOLDS
+) -> list[CheckedClaim]:
+    """Every claim of ``PAPER_CLAIMS``, in its order, checked on the runs ``{observer: metrics}``
+    (names matched case-insensitively to fosmo, smo, ndo) with ``thresholds``."""
+    runs = ObserverRuns.of(metrics)
+    return [c.checked(runs, thresholds) for c in PAPER_CLAIMS]

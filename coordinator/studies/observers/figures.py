@@ -358,31 +358,16 @@ def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     return save_figure(fig, out_dir / "adaptive_angles.png")
 
 
-def plot_observer_runs(trajs: dict[str, dict[str, np.ndarray]], out_dir: Path) -> list[Path]:
-    """Write the Case 1 figures (equivalents of the paper's Figs. 4-8), all observers overlaid.
-
-    Parameters
-    ----------
-    trajs : dict
-        ``{observer name: trajectory}`` in the order to draw (e.g. fosmo, smo, ndo); the first is
-        drawn on top.
-    out_dir : Path
-        Directory for the PNGs; created if missing.
-
-    Returns
-    -------
-    list of Path
-        ``path_3d.png``, ``position_errors.png``, ``speed.png``, ``disturbance_estimates.png``,
-        ``adaptive_angles.png``, ``observer_errors.png``.
-    """
-    if not trajs:
-        raise ValueError("plot_observer_runs: no trajectories")
-    return [fn(trajs, *args) for fn, args in observer_figures(out_dir)]
-
-
 def observer_figures(out_dir: Path) -> list[tuple[Any, tuple[Any, ...]]]:
-    """The figures of :func:`plot_observer_runs` as (function, arguments after the trajectories), for
-    drawing one by one or in parallel (``coordinator.plots.workers``)."""
+    """The Case 1 figures (equivalents of the paper's Figs. 4-8), all observers overlaid, as
+    (function, arguments after the trajectories), for drawing one by one or in parallel
+    (``coordinator.plots.workers``).
+
+    Each function takes ``{observer name: trajectory}`` in the order to draw (e.g. fosmo, smo, ndo;
+    the first is drawn on top) and writes into ``out_dir`` (created here): ``path_3d.png``,
+    ``position_errors.png``, ``speed.png``, ``disturbance_estimates.png``, ``adaptive_angles.png``,
+    ``observer_errors.png``.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     return [

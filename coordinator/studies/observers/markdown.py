@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from coordinator.studies.claims import Verdict
+from coordinator.studies.claims import CheckedClaim
 from coordinator.studies.markdown import capitalised, fmt
+from coordinator.studies.observers.claims import DEFAULT_THRESHOLDS, ObserverThresholds, paper_claims
 from coordinator.studies.observers.metrics import ObserverMetrics
 
 Runs = Sequence[tuple[str, ObserverMetrics]]
@@ -90,23 +91,31 @@ def surge_effort_table(runs: Runs) -> list[str]:
     return lines
 
 
-def claims_list(claims: Sequence[tuple[str, str, Verdict]]) -> list[str]:
-    """The checked claims (id, statement, verdict) as a Markdown list."""
+def claims_list(claims: Sequence[CheckedClaim]) -> list[str]:
+    """The checked claims as a Markdown list."""
     lines = ["## Paper claims (docs/math.md §10, §13.1), checked from the metrics above", ""]
-    for cid, statement, v in claims:
-        lines.append(f"- **({cid}) {statement}** → **{v.outcome.value}**. {capitalised(v.reason)}")
+    for c in claims:
+        v = c.verdict
+        lines.append(f"- **({c.id}) {c.statement}** → **{v.outcome.value}**. {capitalised(v.reason)}")
     lines.append("")
     return lines
 
 
-def observer_comparison(
-    runs: Mapping[str, ObserverMetrics], claims: Sequence[tuple[str, str, Verdict]]
+def comparison_markdown(
+    runs: Mapping[str, ObserverMetrics], thresholds: ObserverThresholds = DEFAULT_THRESHOLDS
 ) -> str:
-    """The whole comparison.md: rows in the order of ``runs``, then the checked claims."""
+    """comparison.md of observer runs ``{observer: metrics}`` and the check of the paper's claims.
+
+    Rows are the observers in the order of ``runs`` (e.g. fosmo, smo, ndo). Tables: path error y_e
+    and z_e (max / RMS per window, m), estimation error G − Ĝ (RMS with and without the jump
+    seconds, max without them, RMS per inter-jump segment; m/s² for u, rad/s² for q, r), surge
+    settling time, τ maxima and final α̂, β̂, u. Then "Paper claims" (``paper_claims`` with
+    ``thresholds``; docs/math.md §10, §13.1), each with its verdict computed from the metrics.
+    """
     if not runs:
         return "# Case 1: observer comparison\n\nNo runs.\n"
     items = list(runs.items())
     lines = ["# Case 1: observer comparison (docs/math.md §8, §13.1)", ""]
     lines += path_error_tables(items) + estimation_error_table(items) + surge_effort_table(items)
-    lines += claims_list(claims)
+    lines += claims_list(paper_claims(runs, thresholds))
     return "\n".join(lines)

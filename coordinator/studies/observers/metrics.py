@@ -37,6 +37,14 @@ OBSERVER_WINDOWS: tuple[Window, ...] = (
 )
 #: Times of the disturbance jumps of the helix run, s (docs/math.md §8).
 DISTURBANCE_JUMPS: tuple[float, ...] = (50.0, 100.0)
+#: Length, s, of the interval [j, j + JUMP_EXCL_S) excluded after each disturbance jump j.
+JUMP_EXCL_S = 1.0
+#: The estimation-error statistics use t > OBSERVER_T_START_S, s (the start-up transient is
+#: excluded, docs/math.md §13.1).
+OBSERVER_T_START_S = 5.0
+#: Relative surge band of the settling time: |u − u_d| ≤ SURGE_BAND·|u_d| (0.02 = 2 %). metrics.json
+#: does not record it; the claims and comparison.md quote this value.
+SURGE_BAND = 0.02
 #: Control effort keys, in the order of metrics.json: τ_X in N, τ_M and τ_N in N·m.
 TAU_KEYS: tuple[str, ...] = ("tau_X", "tau_M", "tau_N")
 
@@ -147,7 +155,7 @@ class ObserverMetrics:
         )
 
     def as_dict(self) -> dict[str, Any]:
-        """The JSON of metrics.json (plain floats and None), as ``observer_run_metrics`` documents."""
+        """The JSON of metrics.json (plain floats and None), as ``observer_metrics`` documents."""
         ce = self.channel_error
         return {
             "path_error": {
@@ -166,7 +174,9 @@ class ObserverMetrics:
         }
 
 
-def surge_settling_time(t: np.ndarray, u: np.ndarray, u_d: np.ndarray, tol: float = 0.02) -> float | None:
+def surge_settling_time(
+    t: np.ndarray, u: np.ndarray, u_d: np.ndarray, tol: float = SURGE_BAND
+) -> float | None:
     """First sample time after which |u − u_d| ≤ tol·|u_d| for the rest of the run.
 
     docs/math.md §13.1 ("Surge: within 2 % of 2.55 m/s after 5.5 s").
@@ -268,38 +278,79 @@ def _path_errors(
     return out
 
 
+def _checked_time(
+    traj: Mapping[str, np.ndarray],
+    tau_abs_max: Mapping[str, float],
+    channels: Sequence[str],
+    jump_excl: float,
+) -> np.ndarray:
+    """The sample times t, s, of a trajectory that has every key ``observer_metrics`` reads, with
+    ``tau_abs_max`` complete and ``jump_excl`` > 0 s."""
+    keys = ["t", *PATH_ERROR_KEYS.values(), "u", "u_d", "alpha_hat", "beta_hat"]
+    keys += [f"G_{c}" for c in channels] + [f"Gh_{c}" for c in channels]
+    t = check_traj(traj, keys, "observer_metrics")
+    if not jump_excl > 0:
+        raise ValueError(f"observer_metrics: jump_excl must be > 0 s, got {jump_excl}")
+    missing_tau = set(TAU_KEYS) - set(tau_abs_max)
+    if missing_tau:
+        raise KeyError(f"observer_metrics: tau_abs_max lacks {sorted(missing_tau)}")
+    return t
+
+
+def _final_state(t: np.ndarray, traj: Mapping[str, np.ndarray]) -> FinalState:
+    """The last sample of the run."""
+    return FinalState(
+        t=float(t[-1]),
+        alpha_hat=float(traj["alpha_hat"][-1]),
+        beta_hat=float(traj["beta_hat"][-1]),
+        u=float(traj["u"][-1]),
+    )
+
+
 def observer_metrics(
     traj: Mapping[str, np.ndarray],
     tau_abs_max: Mapping[str, float],
     jumps: Sequence[float] = DISTURBANCE_JUMPS,
-    jump_excl: float = 1.0,
+    jump_excl: float = JUMP_EXCL_S,
     *,
     windows: Sequence[Window] = OBSERVER_WINDOWS,
-    t_obs_start: float = 5.0,
-    settle_tol: float = 0.02,
+    t_obs_start: float = OBSERVER_T_START_S,
+    settle_tol: float = SURGE_BAND,
     channels: Sequence[str] = OBSERVER_CHANNELS,
 ) -> ObserverMetrics:
-    """``ObserverMetrics`` of one run; parameters as ``reports.observers.observer_run_metrics``."""
-    keys = ["t", *PATH_ERROR_KEYS.values(), "u", "u_d", "alpha_hat", "beta_hat"]
-    keys += [f"G_{c}" for c in channels] + [f"Gh_{c}" for c in channels]
-    t = check_traj(traj, keys)
-    if not jump_excl > 0:
-        raise ValueError(f"observer_run_metrics: jump_excl must be > 0 s, got {jump_excl}")
-    missing_tau = set(TAU_KEYS) - set(tau_abs_max)
-    if missing_tau:
-        raise KeyError(f"observer_run_metrics: tau_abs_max lacks {sorted(missing_tau)}")
+    """Metrics of one helix observer run (docs/math.md §8 scenario, §13.1 magnitudes).
+
+    ``traj``: the trajectory sampled at t_k (keys and units in ``coordinator.studies.observers.report``);
+    ``tau_abs_max``: ``{"tau_X": N, "tau_M": N·m, "tau_N": N·m}``, max |τ| over every step of the
+    run; ``jumps``: the disturbance jump times, s; ``jump_excl``: length, s, of the interval
+    [j, j + jump_excl) excluded after each jump; ``windows``: path-error windows [a, b), s;
+    ``t_obs_start``: the estimation-error statistics use t > t_obs_start, s; ``settle_tol``: relative
+    surge band of ``surge_settling_s``; ``channels``: observer channels (G_c / Gh_c keys).
+
+    ``as_dict()`` of the result is JSON (plain floats, ``None``)::
+
+        path_error:  {window: {"x_e"|"y_e"|"z_e": {"max": m, "rms": m}}}  windows with data only
+        surge_error: {window: {"max": m/s, "rms": m/s}}                   of u − u_d
+        observer_error_rms: {c: {"all": ., "excluding_jumps": .}}         t > t_obs_start
+        observer_error_max_excluding_jumps: {c: .}
+        observer_error_rms_segments: {c: {"5-50": ., "51-100": ., "101-200": .}}
+              RMS between the jumps, jump seconds excluded; segments with data only
+        final: {"t": s, "alpha_hat": rad, "beta_hat": rad, "u": m/s}      last sample
+        tau_max: {"tau_X": N, "tau_M": N·m, "tau_N": N·m}                 as given
+        surge_settling_s: s or None
+        run: {"t_first": s, "t_last": s, "n_samples": int, "dt": s, "jumps": [s],
+              "jump_excl_s": s, "observer_t_start": s}
+
+    Error units: m/s² for u, rad/s² for q and r.
+    """
+    t = _checked_time(traj, tau_abs_max, channels, jump_excl)
     u, u_d = np.asarray(traj["u"], float), np.asarray(traj["u_d"], float)
     last_window_end = float(windows[-1][1]) if windows else math.inf
     return ObserverMetrics(
         path_error=_path_errors(t, traj, windows),
         surge_error=window_max_rms(t, u - u_d, windows),
         channel_error=_channel_errors(t, traj, channels, jumps, jump_excl, t_obs_start, last_window_end),
-        final=FinalState(
-            t=float(t[-1]),
-            alpha_hat=float(traj["alpha_hat"][-1]),
-            beta_hat=float(traj["beta_hat"][-1]),
-            u=float(traj["u"][-1]),
-        ),
+        final=_final_state(t, traj),
         tau_max={k: float(tau_abs_max[k]) for k in TAU_KEYS},
         surge_settling_s=surge_settling_time(t, traj["u"], traj["u_d"], settle_tol),
         run=ObserverRunInfo(
