@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from coordinator.studies.claims import CheckedClaim
-from coordinator.studies.observers.claims import paper_claims
+from coordinator.studies.observers.claims import ObserverThresholds, paper_claims
 from coordinator.studies.observers.markdown import comparison_markdown
 from coordinator.studies.observers.metrics import (
     OBSERVER_WINDOWS,
@@ -279,6 +279,33 @@ def test_claims_skip_missing_observers() -> None:
     assert _verdict(claims, "a") == "skipped"
     assert _verdict(claims, "c") == "skipped"
     assert _verdict(claims, "b") != "skipped"
+
+
+def test_claim_sentences_quote_the_thresholds_of_their_checks() -> None:
+    runs = _runs(ndo_err=(0.003, 0.003, 0.05))
+    default = {c.id: c for c in paper_claims(runs)}
+    moved = {c.id: c for c in paper_claims(runs, ObserverThresholds(after_s=30.0, converged_m=0.5))}
+    for cid in ("b", "f"):
+        assert "after 20 s" in default[cid].statement
+        assert "after 30 s" in moved[cid].statement and "20 s" not in moved[cid].statement
+    assert "(threshold 1 m)" in default["d"].verdict.reason
+    assert "(threshold 0.5 m)" in moved["d"].verdict.reason and "1 m" not in moved["d"].verdict.reason
+
+
+def test_claim_sentences_quote_the_windows_of_the_metrics() -> None:
+    def late(e: float) -> ObserverMetrics:
+        return observer_metrics(
+            make_traj(err=(e, e, e)), TAU, jumps=(50.0, 120.0), jump_excl=2.0, t_obs_start=10.0
+        )
+
+    runs = {"fosmo": late(0.001), "smo": late(0.002), "ndo": late(0.003)}
+    said = {c.id: c.statement for c in paper_claims(runs)}
+    assert "(t > 10 s)" in said["a"] and "5 s" not in said["a"]
+    assert said["c"].endswith("after 120 s") and "100 s" not in said["c"]
+    assert "strongest after 120 s" in said["f"]
+    md = comparison_markdown(runs)
+    assert "t > 10 s" in md and "[j, j + 2) s after each disturbance jump (50, 120 s)" in md
+    assert "[j, j + 1)" not in md and "t > 5 s" not in md
 
 
 def test_comparison_markdown_rows_in_given_order() -> None:

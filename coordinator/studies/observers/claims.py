@@ -14,16 +14,22 @@ from dataclasses import dataclass
 
 from coordinator.studies.claims import CheckedClaim, Claim, ClaimOutcome, Verdict, yes_no
 from coordinator.studies.markdown import fmt
-from coordinator.studies.observers.metrics import ObserverMetrics
+from coordinator.studies.observers.metrics import (
+    DISTURBANCE_JUMPS,
+    OBSERVER_T_START_S,
+    SURGE_BAND,
+    ObserverMetrics,
+    ObserverRunInfo,
+)
 from coordinator.studies.statistics import PATH_ERROR_KEYS, T_EPS, window_start
 
 
 @dataclass(frozen=True)
 class ObserverThresholds:
-    """Thresholds of the checks.
+    """Thresholds of the checks; the claims' sentences quote the same fields.
 
     ``after_s``, s: claims about position and speed errors use the windows that start at or after
-    it (the 0-20 s window is dominated by the initial offset). ``agree_abs`` m and ``agree_rel``:
+    it (the windows before it are dominated by the initial offset). ``agree_abs`` m and ``agree_rel``:
     two path-error maxima agree if their spread is ≤ max(agree_abs, agree_rel · largest).
     ``converged_m``, m: claim (d) needs every |path error| in the last window below it.
     """
@@ -59,10 +65,24 @@ class ObserverRuns:
         return [k for k in (self.fosmo, self.smo, self.ndo) if k is not None]
 
     @property
-    def last_jump(self) -> float:
-        """Time of the last disturbance jump of the first ordered run, s (100 without one)."""
+    def _first_run(self) -> ObserverRunInfo | None:
+        """The sampling and statistics settings of the first ordered run, None without one."""
         ordered = self.ordered
-        return max(self.metrics[ordered[0]].run.jumps, default=100.0) if ordered else 100.0
+        return self.metrics[ordered[0]].run if ordered else None
+
+    @property
+    def last_jump(self) -> float:
+        """Time, s, of the last disturbance jump of the first ordered run (the last of
+        ``DISTURBANCE_JUMPS`` without a run or a jump): claims (c) and (f) compare before and after it."""
+        run = self._first_run
+        return max(run.jumps if run else (), default=max(DISTURBANCE_JUMPS))
+
+    @property
+    def t_obs_start(self) -> float:
+        """Start, s, of the estimation-error statistics of the first ordered run
+        (``OBSERVER_T_START_S`` without one): claim (a) ranks the errors over t > it."""
+        run = self._first_run
+        return run.observer_t_start if run else OBSERVER_T_START_S
 
 
 def _ranking(runs: ObserverRuns, th: ObserverThresholds) -> Verdict:
@@ -221,7 +241,11 @@ def _surge_fluctuation(runs: ObserverRuns, th: ObserverThresholds) -> Verdict:
 #: The claims of docs/math.md §10, §13.1 on the observer comparison, in the order of comparison.md.
 PAPER_CLAIMS: tuple[Claim[ObserverRuns, ObserverThresholds], ...] = (
     Claim(
-        "a", lambda r, th: "Estimation error ranks FOSMO < SMO < NDO over the whole run (t > 5 s)", _ranking
+        "a",
+        lambda r, th: (
+            f"Estimation error ranks FOSMO < SMO < NDO over the whole run (t > {r.t_obs_start:g} s)"
+        ),
+        _ranking,
     ),
     Claim(
         "b",
@@ -230,11 +254,11 @@ PAPER_CLAIMS: tuple[Claim[ObserverRuns, ObserverThresholds], ...] = (
         ),
         _position_errors_differ,
     ),
-    Claim("c", lambda r, th: "The NDO's estimation degrades after 100 s", _ndo_degrades),
+    Claim("c", lambda r, th: f"The NDO's estimation degrades after {r.last_jump:g} s", _ndo_degrades),
     Claim("d", lambda r, th: "All methods bring the vehicle onto the helix", _on_the_path),
     Claim(
         "e",
-        lambda r, th: "With the FOSMO the surge reaches its set point fastest (2 % band)",
+        lambda r, th: f"With the FOSMO the surge reaches its set point fastest ({100 * SURGE_BAND:g} % band)",
         _fosmo_settles_first,
     ),
     Claim(

@@ -31,6 +31,8 @@ from coordinator.plots.drawing import (
     save_figure,
     stride_for,
 )
+from coordinator.studies.observers.metrics import DISTURBANCE_JUMPS, JUMP_EXCL_S, OBSERVER_T_START_S
+from coordinator.studies.statistics import OBSERVER_CHANNELS, in_window
 
 Traj = Mapping[str, np.ndarray]
 
@@ -172,7 +174,7 @@ def _error_axis(
     col: Mapping[str, str],
     t_min: float,
     jumps: Sequence[float],
-    jump_excl: float = 1.0,
+    jump_excl: float = JUMP_EXCL_S,
 ) -> None:
     """Draw G − Ĝ of channel c for t ≥ t_min, linear scale.
 
@@ -195,7 +197,7 @@ def _error_axis(
         )
         keep = np.isfinite(e)
         for j in jumps:
-            keep &= ~((tm >= j - 1e-9) & (tm < j + jump_excl - 1e-9))
+            keep &= ~in_window(tm, j, j + jump_excl)
         if keep.any():
             lim = max(lim, float(np.max(np.abs(e[keep]))))
         if np.isfinite(e).any():
@@ -221,9 +223,9 @@ def _error_axis(
 def plot_disturbance_estimates(
     trajs: Mapping[str, Traj],
     out_dir: Path,
-    channels: Sequence[str] = ("u", "q", "r"),
-    t_err_min: float = 5.0,
-    jumps: Sequence[float] = (50.0, 100.0),
+    channels: Sequence[str] = OBSERVER_CHANNELS,
+    t_err_min: float = OBSERVER_T_START_S,
+    jumps: Sequence[float] = DISTURBANCE_JUMPS,
 ) -> Path:
     """``disturbance_estimates.png``: true G vs each observer's Ĝ, and G − Ĝ (cf. paper Fig. 7).
 
@@ -287,9 +289,9 @@ def plot_disturbance_estimates(
 def plot_observer_errors(
     trajs: Mapping[str, Traj],
     out_dir: Path,
-    channels: Sequence[str] = ("u", "q", "r"),
-    t_min: float = 5.0,
-    jumps: Sequence[float] = (50.0, 100.0),
+    channels: Sequence[str] = OBSERVER_CHANNELS,
+    t_min: float = OBSERVER_T_START_S,
+    jumps: Sequence[float] = DISTURBANCE_JUMPS,
     window_s: float = 1.0,
     filename: str = "observer_errors.png",
 ) -> Path:

@@ -7,7 +7,7 @@ from collections.abc import Mapping, Sequence
 from coordinator.studies.claims import CheckedClaim
 from coordinator.studies.markdown import capitalised, fmt
 from coordinator.studies.observers.claims import DEFAULT_THRESHOLDS, ObserverThresholds, paper_claims
-from coordinator.studies.observers.metrics import ObserverMetrics
+from coordinator.studies.observers.metrics import SURGE_BAND, ObserverMetrics
 
 Runs = Sequence[tuple[str, ObserverMetrics]]
 
@@ -51,7 +51,7 @@ def estimation_error_table(runs: Runs) -> list[str]:
         f"## Estimation error G − Ĝ, channels {' / '.join(chans)} (m/s², rad/s², rad/s²), "
         f"t > {first.run.observer_t_start:g} s",
         "",
-        f"Jump seconds: [j, j + 1) s after each disturbance jump ({jumps} s), "
+        f"Jump seconds: [j, j + {first.run.jump_excl_s:g}) s after each disturbance jump ({jumps} s), "
         "where the error equals the jump of G.",
         "",
         "| observer | RMS, jumps excluded | RMS, all samples | max, jumps excluded | "
@@ -73,11 +73,12 @@ def estimation_error_table(runs: Runs) -> list[str]:
 
 
 def surge_effort_table(runs: Runs) -> list[str]:
-    """Table of the surge settling time (s), max |τ| (N, N·m) and the final α̂, β̂ (rad) and u (m/s)."""
+    """Table of the surge settling time (s, ``SURGE_BAND``), max |τ| (N, N·m) and the final α̂, β̂
+    (rad) and u (m/s)."""
     lines = [
         "## Surge, control effort, final estimates",
         "",
-        "| observer | surge settling, 2 % (s) | max \\|τ_X\\| (N) | max \\|τ_M\\| (N·m) "
+        f"| observer | surge settling, {100 * SURGE_BAND:g} % (s) | max \\|τ_X\\| (N) | max \\|τ_M\\| (N·m) "
         "| max \\|τ_N\\| (N·m) | final α̂ (rad) | final β̂ (rad) | final u (m/s) |",
         "|---|---|---|---|---|---|---|---|",
     ]

@@ -27,11 +27,13 @@ Conventions
   (``coordinator.studies.statistics``).
 * A window that holds no sample (it starts after the last sample) is **omitted** from the output,
   never filled with NaN. A window the run covers only partly is kept, under its nominal label.
-* The estimation error is G − Ĝ. Its statistics use t > 5 s (the start-up transient is excluded,
-  docs/math.md §13.1). The disturbance schedule of docs/math.md §8 jumps at 50 s and 100 s, which puts an
-  unavoidable error, equal to the jump of G, into the first samples after each jump; the seconds
-  [50, 51) and [100, 101) are therefore reported both included (``all``) and excluded
-  (``excluding_jumps``). Every key says which.
+* The estimation error is G − Ĝ. Its statistics use t > ``OBSERVER_T_START_S`` (the start-up
+  transient is excluded, docs/math.md §13.1). The disturbance schedule of docs/math.md §8 jumps at
+  the times ``DISTURBANCE_JUMPS``, which puts an unavoidable error, equal to the jump of G, into the
+  first samples after each jump j; the intervals [j, j + ``JUMP_EXCL_S``) are therefore reported
+  both included (``all``) and excluded (``excluding_jumps``). Every key says which. These
+  constants (``coordinator.studies.observers.metrics``) and the thresholds of the claims
+  (``ObserverThresholds``) are the only source of the numbers that comparison.md's sentences quote.
 * All returned numbers are plain Python floats (or ``None``), so the metrics dict can be written
   with ``json.dumps``. A diverged run gives NaN/inf values, which are reported, not hidden.
 * Verdict words of the claims: ``coordinator.studies.claims``.
