@@ -220,6 +220,45 @@ def _error_axis(
     ax.set_ylabel(f"G_{c} − Ĝ_{c} [{G_UNITS.get(c, '')}]")
 
 
+def _estimate_axis(ax: Axes, trajs: Mapping[str, Traj], c: str, col: Mapping[str, str], t_min: float) -> None:
+    """Draw G of the first run (black) and every run's Ĝ of channel c over the whole run, the
+    y-range from the samples at t ≥ t_min, s."""
+    names = list(trajs)
+    n, tr0 = len(names), trajs[names[0]]
+    k = stride_for(len(tr0["t"]))
+    ax.plot(
+        decimate(tr0["t"], k),
+        decimate(tr0[f"G_{c}"], k),
+        color="k",
+        lw=2.4,
+        label=f"G ({names[0].upper()} run)",
+    )
+    lo, hi = math.inf, -math.inf
+    for i, (name, tr) in enumerate(trajs.items()):
+        t = np.asarray(tr["t"], float)
+        gh = np.asarray(tr[f"Gh_{c}"], float)
+        k = stride_for(len(t))
+        ax.plot(
+            decimate(t, k),
+            decimate(gh, k),
+            color=col[name],
+            lw=0.8,
+            label=f"Ĝ {name.upper()}",
+            zorder=_zorder(i, n),
+        )
+        late = t >= t_min
+        vals = np.concatenate([gh[late], np.asarray(tr[f"G_{c}"], float)[late]])
+        vals = vals[np.isfinite(vals)]
+        if vals.size:
+            lo, hi = min(lo, float(vals.min())), max(hi, float(vals.max()))
+    if math.isfinite(lo) and hi > lo:
+        pad = 0.08 * (hi - lo)
+        ax.set_ylim(lo - pad, hi + pad)
+    ax.set_ylabel(f"G_{c} [{G_UNITS.get(c, '')}]")
+    ax.grid(True, lw=0.3)
+    ax.set_title(f"channel {c}")
+
+
 def plot_disturbance_estimates(
     trajs: Mapping[str, Traj],
     out_dir: Path,
@@ -234,47 +273,12 @@ def plot_disturbance_estimates(
     row: each run's G − Ĝ for t ≥ ``t_err_min`` s, y-range from the samples outside the jump
     seconds, with the disturbance jumps (docs/math.md §8) dotted.
     """
-    names = list(trajs)
-    col, n = _colours(names), len(names)
-    first_name = names[0]
+    col = _colours(list(trajs))
     nc = len(channels)
     fig = Figure(figsize=(5.2 * nc, 7.5), layout="constrained")
     axs = fig.subplots(2, nc, sharex=True, squeeze=False)
     for j, c in enumerate(channels):
-        ax = axs[0, j]
-        tr0 = trajs[first_name]
-        k = stride_for(len(tr0["t"]))
-        ax.plot(
-            decimate(tr0["t"], k),
-            decimate(tr0[f"G_{c}"], k),
-            color="k",
-            lw=2.4,
-            label=f"G ({first_name.upper()} run)",
-        )
-        lo, hi = math.inf, -math.inf
-        for i, (name, tr) in enumerate(trajs.items()):
-            t = np.asarray(tr["t"], float)
-            gh = np.asarray(tr[f"Gh_{c}"], float)
-            k = stride_for(len(t))
-            ax.plot(
-                decimate(t, k),
-                decimate(gh, k),
-                color=col[name],
-                lw=0.8,
-                label=f"Ĝ {name.upper()}",
-                zorder=_zorder(i, n),
-            )
-            late = t >= t_err_min
-            vals = np.concatenate([gh[late], np.asarray(tr[f"G_{c}"], float)[late]])
-            vals = vals[np.isfinite(vals)]
-            if vals.size:
-                lo, hi = min(lo, float(vals.min())), max(hi, float(vals.max()))
-        if math.isfinite(lo) and hi > lo:
-            pad = 0.08 * (hi - lo)
-            ax.set_ylim(lo - pad, hi + pad)
-        ax.set_ylabel(f"G_{c} [{G_UNITS.get(c, '')}]")
-        ax.grid(True, lw=0.3)
-        ax.set_title(f"channel {c}")
+        _estimate_axis(axs[0, j], trajs, c, col, t_err_min)
         _error_axis(axs[1, j], trajs, c, col, t_err_min, jumps)
         axs[1, j].set_xlabel("t [s]")
     legend(axs[0, 0], loc="upper right", fontsize="small")
