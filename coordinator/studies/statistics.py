@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -26,7 +27,7 @@ T_EPS = 1e-9
 #: Observer channels the paper compares (u, q, r): the G_c / Gh_c keys of a trajectory.
 OBSERVER_CHANNELS: tuple[str, ...] = ("u", "q", "r")
 #: Path-error components: metric name -> trajectory key (m, docs/math.md §2.3).
-PATH_ERROR_KEYS: dict[str, str] = {"x_e": "xe", "y_e": "ye", "z_e": "ze"}
+PATH_ERROR_KEYS: Mapping[str, str] = MappingProxyType({"x_e": "xe", "y_e": "ye", "z_e": "ze"})
 
 #: A half-open time window [a, b), s.
 Window = tuple[float, float]

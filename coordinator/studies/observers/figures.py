@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -37,7 +38,9 @@ from coordinator.studies.statistics import OBSERVER_CHANNELS, in_window
 Traj = Mapping[str, np.ndarray]
 
 #: Fixed colours of the paper's three methods; other names take the default cycle.
-OBSERVER_COLOURS = {"fosmo": "tab:blue", "smo": "tab:orange", "ndo": "tab:green"}
+OBSERVER_COLOURS: Mapping[str, str] = MappingProxyType(
+    {"fosmo": "tab:blue", "smo": "tab:orange", "ndo": "tab:green"}
+)
 #: Start of the zoomed panels, s (after the initial transient, docs/math.md §13.1).
 ZOOM_T = 20.0
 
