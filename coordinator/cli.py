@@ -69,11 +69,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"shoal: interrupted; `shoal run --resume {run_dir}` continues it", file=sys.stderr)
         return 130
-    print(json.dumps(summary, indent=2))
-    if summary.get("errors"):
-        print(f"shoal: the run finished with errors: {summary['errors']}", file=sys.stderr)
-        return 1
-    return 0
+    return print_summary(summary)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -105,20 +101,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise ScenarioError("--compare: speed-law variants need a formation scenario (more than one vehicle)")
     else:
         runs = observer_runs(sc)
-    if not args.allow_large:
-        from coordinator.scenario.size import check, estimate
-
-        check(sc, estimate(sc, opts.engine, len(runs)), args.output or Path("runs"))
-    if opts.live is not None:
-        if len(runs) > 1:
-            raise ScenarioError(f"--live shows one run, this command makes {len(runs)}: {list(runs)}; "
-                                "choose one observer, or leave out --compare")  # fmt: skip
-        from coordinator.recording.live import require_sdk
-
-        try:
-            require_sdk()
-        except ImportError as exc:
-            raise ScenarioError(str(exc)) from None
+    check_run_fits(args, sc, opts, list(runs))
     run_dir = prepare_run_dir(args.output, sc)  # only once everything is validated: bad input leaves no trace
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops children and keeps the log
     (run_dir / "scenario.toml").write_text(to_toml(sc), encoding="utf-8")
@@ -143,11 +126,36 @@ def cmd_run(args: argparse.Namespace) -> int:
               f"`shoal run --resume {run_dir}` continues it", file=sys.stderr)  # fmt: skip
         return 130
     add_realtime_figures(run_dir, logs)
+    return print_summary(summary)
+
+
+def print_summary(summary: dict[str, object]) -> int:
+    """Print the summary of ``shoal run`` on stdout; the exit status: 1 if the run finished with
+    errors (said on stderr), else 0."""
     print(json.dumps(summary, indent=2))
     if summary.get("errors"):
         print(f"shoal: the run finished with errors: {summary['errors']}", file=sys.stderr)
         return 1
     return 0
+
+
+def check_run_fits(args: argparse.Namespace, sc: Scenario, opts: EngineOptions, runs: list[str]) -> None:
+    """Refuse, before anything is written, a run estimated beyond the machine (unless
+    ``--allow-large``) and ``--live`` for more than one run or without the viewer's SDK."""
+    if not args.allow_large:
+        from coordinator.scenario.size import check, estimate
+
+        check(sc, estimate(sc, opts.engine, len(runs)), args.output or Path("runs"))
+    if opts.live is not None:
+        if len(runs) > 1:
+            raise ScenarioError(f"--live shows one run, this command makes {len(runs)}: {runs}; "
+                                "choose one observer, or leave out --compare")  # fmt: skip
+        from coordinator.recording.live import require_sdk
+
+        try:
+            require_sdk()
+        except ImportError as exc:
+            raise ScenarioError(str(exc)) from None
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
@@ -318,11 +326,26 @@ def engine_options(args: argparse.Namespace, engine: str) -> EngineOptions:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``shoal`` command line: one sub-command each of run, export, sweep, analyze, info,
+    compile and validate."""
     ap = argparse.ArgumentParser(
         prog="shoal", description="Formation control of underactuated AUVs (He et al. 2025)"
     )
     ap.add_argument("--version", action="version", version=version_line())
     sub = ap.add_subparsers(dest="command", required=True)
+    for add_command in (
+        add_run_command, add_export_command, add_sweep_command, add_analyze_command, add_info_command,
+        add_compile_command, add_validate_command,
+    ):  # fmt: skip
+        add_command(sub)
+    return ap
+
+
+Commands = argparse._SubParsersAction  # the sub-command table of ``build_parser``
+
+
+def add_run_command(sub: Commands) -> None:
+    """``shoal run SCENARIO`` and ``shoal run --resume RUN_DIR`` (``cmd_run``)."""
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")
     add_output_arguments(run)
     run.add_argument("scenario", nargs="?", help="scenario TOML file or built-in name (case1, case2)")
@@ -350,6 +373,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="run even what is estimated beyond this machine's memory, disk or a day of wall time",
     )  # fmt: skip
     run.set_defaults(func=cmd_run)
+
+
+def add_export_command(sub: Commands) -> None:
+    """``shoal export RUN_DIR`` (``cmd_export``)."""
     exp = sub.add_parser("export", help="write the recorded telemetry of a run for other tools")
     exp.add_argument("run_dir", type=Path)
     exp.add_argument(
@@ -357,6 +384,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="csv (with units.csv), parquet (units in the column metadata) or mcap (the view for Foxglove)",
     )  # fmt: skip
     exp.set_defaults(func=cmd_export)
+
+
+def add_sweep_command(sub: Commands) -> None:
+    """``shoal sweep SWEEP`` and ``shoal sweep --resume OUT`` (``cmd_sweep``)."""
     swp = sub.add_parser("sweep", help="run a grid over scenario keys; write results.csv and figures")
     swp.add_argument(
         "sweep", nargs="?", help="sweep TOML file (base, [set], [grid], [analysis]) or built-in name"
@@ -385,24 +416,39 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     add_output_arguments(swp)
     swp.set_defaults(func=cmd_sweep)
+
+
+def add_analyze_command(sub: Commands) -> None:
+    """``shoal analyze RUN_DIR`` (``cmd_analyze``)."""
     ana = sub.add_parser(
         "analyze", help="rebuild metrics, comparison and figures of a run directory from its logs"
     )
     ana.add_argument("run_dir", type=Path)
     add_output_arguments(ana)
     ana.set_defaults(func=cmd_analyze)
+
+
+def add_info_command(sub: Commands) -> None:
+    """``shoal info RUN_DIR`` (``cmd_info``)."""
     inf = sub.add_parser(
         "info", help="summarise the run logs of a run directory (vehicles, span, messages, losses)"
     )
     inf.add_argument("run_dir", type=Path)
     inf.set_defaults(func=cmd_info)
+
+
+def add_compile_command(sub: Commands) -> None:
+    """``shoal compile`` (``cmd_compile``)."""
     comp = sub.add_parser("compile", help="compile the vehicle kernels into the disk cache (done once)")
     comp.set_defaults(func=cmd_compile)
+
+
+def add_validate_command(sub: Commands) -> None:
+    """``shoal validate SCENARIO`` (``cmd_validate``)."""
     val = sub.add_parser("validate", help="check a scenario and print it fully resolved")
     val.add_argument("scenario")
     val.add_argument("--set", action="append", metavar="KEY=VALUE")
     val.set_defaults(func=cmd_validate)
-    return ap
 
 
 def main(argv: Sequence[str] | None = None) -> int:
