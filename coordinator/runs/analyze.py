@@ -63,7 +63,7 @@ def read_plan(run_dir: Path) -> RunPlan:
     except (OSError, ValueError) as exc:
         raise ScenarioError(f"{path}: not a run plan ({exc})") from None
     runs = plan.get("runs") if isinstance(plan, dict) else None
-    if plan.get("kind") not in KINDS or not isinstance(runs, dict) or not runs:
+    if not isinstance(runs, dict) or not runs or plan.get("kind") not in KINDS:
         raise ScenarioError(f"{path}: not a run plan (needs kind in {list(KINDS)} and a map of runs)")
     return RunPlan(plan["kind"], {str(k): str(v) for k, v in runs.items()}, load(run_dir / "scenario.toml"))
 

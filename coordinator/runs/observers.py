@@ -1,7 +1,9 @@
 """Single-vehicle runs (the paper's Case 1): one run per observer, compared in one invocation.
 
 Writes into RUN_DIR: ``trajectories/<observer>.npz`` (every recorded array, so nothing is lost
-if plotting fails), ``metrics.json``, ``comparison.md`` and ``figures/*.png``.
+if plotting fails), ``metrics.json``, ``comparison.md``, ``figures/*.png`` and ``view-<observer>.mcap``.
+This module only runs the observers and writes files; what metrics.json, comparison.md and the
+figures hold is the observer study's (``coordinator.studies.observers``, docs/outputs.md §2).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ def run_observers(
 
 
 def save_trajectories(results: dict[str, RunResult], run_dir: Path) -> None:
+    """``RUN_DIR/trajectories/<observer>.npz``: every recorded array of each run, by name."""
     d = run_dir / "trajectories"
     d.mkdir(exist_ok=True)
     for name, r in results.items():
