@@ -730,14 +730,18 @@ class _Indexer:
                 self.message(cid, seq, log_time, at, size, c, partial(_cut, data, at, size))
 
 
+def _check_magic(p: Path, magic: bytes, size: int) -> None:
+    """Raise unless the log starts with MCAP's magic: ``LogNotReady`` for the first bytes of one."""
+    if magic != _MAGIC:
+        if _MAGIC.startswith(magic) and size < len(_MAGIC):
+            raise LogNotReady(f"{p}: a run log still being started ({size} bytes, no header yet)")
+        raise ValueError(f"{p}: not an MCAP run log (bad magic)")
+
+
 def _index_log(src: _Source, p: Path) -> RunLog:
     """One pass over ``src`` (module comment above ``Entry``): the ``RunLog`` with its index."""
     cur = _Cursor(src)
-    magic = cur.take(0, 8)
-    if magic != _MAGIC:
-        if _MAGIC.startswith(magic) and src.size < len(_MAGIC):
-            raise LogNotReady(f"{p}: a run log still being started ({src.size} bytes, no header yet)")
-        raise ValueError(f"{p}: not an MCAP run log (bad magic)")
+    _check_magic(p, cur.take(0, 8), src.size)
     ix = _Indexer()
     pos = 8
     data_end: tuple[int, int] | None = None  # (data section CRC recorded, CRC of the bytes before DataEnd)

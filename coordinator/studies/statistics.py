@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -26,7 +27,7 @@ T_EPS = 1e-9
 #: Observer channels the paper compares (u, q, r): the G_c / Gh_c keys of a trajectory.
 OBSERVER_CHANNELS: tuple[str, ...] = ("u", "q", "r")
 #: Path-error components: metric name -> trajectory key (m, docs/math.md §2.3).
-PATH_ERROR_KEYS: dict[str, str] = {"x_e": "xe", "y_e": "ye", "z_e": "ze"}
+PATH_ERROR_KEYS: Mapping[str, str] = MappingProxyType({"x_e": "xe", "y_e": "ye", "z_e": "ze"})
 
 #: A half-open time window [a, b), s.
 Window = tuple[float, float]
@@ -140,9 +141,7 @@ def window_max_rms(t: np.ndarray, x: np.ndarray, windows: Sequence[Window]) -> d
     return {w: MaxRms.of(x[m]) for w, m in covered_windows(t, windows)}
 
 
-def check_traj(
-    traj: Mapping[str, np.ndarray], keys: Sequence[str], who: str = "observer_run_metrics"
-) -> np.ndarray:
+def check_traj(traj: Mapping[str, np.ndarray], keys: Sequence[str], who: str) -> np.ndarray:
     """Validate a trajectory (present keys, 1-D, one length, increasing t); return t, s.
 
     ``who`` starts every error message (e.g. ``"formation_metrics: f1"``).

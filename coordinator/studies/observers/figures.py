@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -31,11 +32,15 @@ from coordinator.plots.drawing import (
     save_figure,
     stride_for,
 )
+from coordinator.studies.observers.metrics import DISTURBANCE_JUMPS, JUMP_EXCL_S, OBSERVER_T_START_S
+from coordinator.studies.statistics import OBSERVER_CHANNELS, in_window
 
 Traj = Mapping[str, np.ndarray]
 
 #: Fixed colours of the paper's three methods; other names take the default cycle.
-OBSERVER_COLOURS = {"fosmo": "tab:blue", "smo": "tab:orange", "ndo": "tab:green"}
+OBSERVER_COLOURS: Mapping[str, str] = MappingProxyType(
+    {"fosmo": "tab:blue", "smo": "tab:orange", "ndo": "tab:green"}
+)
 #: Start of the zoomed panels, s (after the initial transient, docs/math.md §13.1).
 ZOOM_T = 20.0
 
@@ -172,7 +177,7 @@ def _error_axis(
     col: Mapping[str, str],
     t_min: float,
     jumps: Sequence[float],
-    jump_excl: float = 1.0,
+    jump_excl: float = JUMP_EXCL_S,
 ) -> None:
     """Draw G − Ĝ of channel c for t ≥ t_min, linear scale.
 
@@ -195,7 +200,7 @@ def _error_axis(
         )
         keep = np.isfinite(e)
         for j in jumps:
-            keep &= ~((tm >= j - 1e-9) & (tm < j + jump_excl - 1e-9))
+            keep &= ~in_window(tm, j, j + jump_excl)
         if keep.any():
             lim = max(lim, float(np.max(np.abs(e[keep]))))
         if np.isfinite(e).any():
@@ -218,12 +223,51 @@ def _error_axis(
     ax.set_ylabel(f"G_{c} − Ĝ_{c} [{G_UNITS.get(c, '')}]")
 
 
+def _estimate_axis(ax: Axes, trajs: Mapping[str, Traj], c: str, col: Mapping[str, str], t_min: float) -> None:
+    """Draw G of the first run (black) and every run's Ĝ of channel c over the whole run, the
+    y-range from the samples at t ≥ t_min, s."""
+    names = list(trajs)
+    n, tr0 = len(names), trajs[names[0]]
+    k = stride_for(len(tr0["t"]))
+    ax.plot(
+        decimate(tr0["t"], k),
+        decimate(tr0[f"G_{c}"], k),
+        color="k",
+        lw=2.4,
+        label=f"G ({names[0].upper()} run)",
+    )
+    lo, hi = math.inf, -math.inf
+    for i, (name, tr) in enumerate(trajs.items()):
+        t = np.asarray(tr["t"], float)
+        gh = np.asarray(tr[f"Gh_{c}"], float)
+        k = stride_for(len(t))
+        ax.plot(
+            decimate(t, k),
+            decimate(gh, k),
+            color=col[name],
+            lw=0.8,
+            label=f"Ĝ {name.upper()}",
+            zorder=_zorder(i, n),
+        )
+        late = t >= t_min
+        vals = np.concatenate([gh[late], np.asarray(tr[f"G_{c}"], float)[late]])
+        vals = vals[np.isfinite(vals)]
+        if vals.size:
+            lo, hi = min(lo, float(vals.min())), max(hi, float(vals.max()))
+    if math.isfinite(lo) and hi > lo:
+        pad = 0.08 * (hi - lo)
+        ax.set_ylim(lo - pad, hi + pad)
+    ax.set_ylabel(f"G_{c} [{G_UNITS.get(c, '')}]")
+    ax.grid(True, lw=0.3)
+    ax.set_title(f"channel {c}")
+
+
 def plot_disturbance_estimates(
     trajs: Mapping[str, Traj],
     out_dir: Path,
-    channels: Sequence[str] = ("u", "q", "r"),
-    t_err_min: float = 5.0,
-    jumps: Sequence[float] = (50.0, 100.0),
+    channels: Sequence[str] = OBSERVER_CHANNELS,
+    t_err_min: float = OBSERVER_T_START_S,
+    jumps: Sequence[float] = DISTURBANCE_JUMPS,
 ) -> Path:
     """``disturbance_estimates.png``: true G vs each observer's Ĝ, and G − Ĝ (cf. paper Fig. 7).
 
@@ -232,47 +276,12 @@ def plot_disturbance_estimates(
     row: each run's G − Ĝ for t ≥ ``t_err_min`` s, y-range from the samples outside the jump
     seconds, with the disturbance jumps (docs/math.md §8) dotted.
     """
-    names = list(trajs)
-    col, n = _colours(names), len(names)
-    first_name = names[0]
+    col = _colours(list(trajs))
     nc = len(channels)
     fig = Figure(figsize=(5.2 * nc, 7.5), layout="constrained")
     axs = fig.subplots(2, nc, sharex=True, squeeze=False)
     for j, c in enumerate(channels):
-        ax = axs[0, j]
-        tr0 = trajs[first_name]
-        k = stride_for(len(tr0["t"]))
-        ax.plot(
-            decimate(tr0["t"], k),
-            decimate(tr0[f"G_{c}"], k),
-            color="k",
-            lw=2.4,
-            label=f"G ({first_name.upper()} run)",
-        )
-        lo, hi = math.inf, -math.inf
-        for i, (name, tr) in enumerate(trajs.items()):
-            t = np.asarray(tr["t"], float)
-            gh = np.asarray(tr[f"Gh_{c}"], float)
-            k = stride_for(len(t))
-            ax.plot(
-                decimate(t, k),
-                decimate(gh, k),
-                color=col[name],
-                lw=0.8,
-                label=f"Ĝ {name.upper()}",
-                zorder=_zorder(i, n),
-            )
-            late = t >= t_err_min
-            vals = np.concatenate([gh[late], np.asarray(tr[f"G_{c}"], float)[late]])
-            vals = vals[np.isfinite(vals)]
-            if vals.size:
-                lo, hi = min(lo, float(vals.min())), max(hi, float(vals.max()))
-        if math.isfinite(lo) and hi > lo:
-            pad = 0.08 * (hi - lo)
-            ax.set_ylim(lo - pad, hi + pad)
-        ax.set_ylabel(f"G_{c} [{G_UNITS.get(c, '')}]")
-        ax.grid(True, lw=0.3)
-        ax.set_title(f"channel {c}")
+        _estimate_axis(axs[0, j], trajs, c, col, t_err_min)
         _error_axis(axs[1, j], trajs, c, col, t_err_min, jumps)
         axs[1, j].set_xlabel("t [s]")
     legend(axs[0, 0], loc="upper right", fontsize="small")
@@ -287,9 +296,9 @@ def plot_disturbance_estimates(
 def plot_observer_errors(
     trajs: Mapping[str, Traj],
     out_dir: Path,
-    channels: Sequence[str] = ("u", "q", "r"),
-    t_min: float = 5.0,
-    jumps: Sequence[float] = (50.0, 100.0),
+    channels: Sequence[str] = OBSERVER_CHANNELS,
+    t_min: float = OBSERVER_T_START_S,
+    jumps: Sequence[float] = DISTURBANCE_JUMPS,
     window_s: float = 1.0,
     filename: str = "observer_errors.png",
 ) -> Path:
@@ -358,31 +367,16 @@ def plot_adaptive_angles(trajs: Mapping[str, Traj], out_dir: Path) -> Path:
     return save_figure(fig, out_dir / "adaptive_angles.png")
 
 
-def plot_observer_runs(trajs: dict[str, dict[str, np.ndarray]], out_dir: Path) -> list[Path]:
-    """Write the Case 1 figures (equivalents of the paper's Figs. 4-8), all observers overlaid.
-
-    Parameters
-    ----------
-    trajs : dict
-        ``{observer name: trajectory}`` in the order to draw (e.g. fosmo, smo, ndo); the first is
-        drawn on top.
-    out_dir : Path
-        Directory for the PNGs; created if missing.
-
-    Returns
-    -------
-    list of Path
-        ``path_3d.png``, ``position_errors.png``, ``speed.png``, ``disturbance_estimates.png``,
-        ``adaptive_angles.png``, ``observer_errors.png``.
-    """
-    if not trajs:
-        raise ValueError("plot_observer_runs: no trajectories")
-    return [fn(trajs, *args) for fn, args in observer_figures(out_dir)]
-
-
 def observer_figures(out_dir: Path) -> list[tuple[Any, tuple[Any, ...]]]:
-    """The figures of :func:`plot_observer_runs` as (function, arguments after the trajectories), for
-    drawing one by one or in parallel (``coordinator.plots.workers``)."""
+    """The Case 1 figures (equivalents of the paper's Figs. 4-8), all observers overlaid, as
+    (function, arguments after the trajectories), for drawing one by one or in parallel
+    (``coordinator.plots.workers``).
+
+    Each function takes ``{observer name: trajectory}`` in the order to draw (e.g. fosmo, smo, ndo;
+    the first is drawn on top) and writes into ``out_dir`` (created here): ``path_3d.png``,
+    ``position_errors.png``, ``speed.png``, ``disturbance_estimates.png``, ``adaptive_angles.png``,
+    ``observer_errors.png``.
+    """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     return [
