@@ -8,8 +8,9 @@ the function unchanged, so the same source runs in the interpreter for reading, 
 coverage. Both give bit-identical results on one machine (``tests/unit/test_compiled.py``).
 
 Compiled code is cached on disk, keyed by a hash of every ``vehicle/`` module that defines
-kernels, so an edit of any of them makes a fresh cache (numba itself only watches the file of the function it
-compiles, not the files of its callees). The cache lives in ``$SHOAL_CACHE_DIR`` or, by default,
+kernels or whose constants they compile in (``vehicle.fields``), so an edit of any of them makes a
+fresh cache (numba itself only watches the file of the function it compiles, not the files of its
+callees or of its constants). The cache lives in ``$SHOAL_CACHE_DIR`` or, by default,
 ``$XDG_CACHE_HOME/shoal`` (``~/.cache/shoal``). ``shoal compile`` fills it ahead of time.
 
 Numerics rules that keep the two modes identical: no ``fastmath`` (so no reassociation and no
@@ -35,14 +36,17 @@ JIT: bool = os.environ.get("SHOAL_JIT", "1").strip() not in ("0", "false", "no",
 """Whether :func:`kernel` compiles (``SHOAL_JIT`` unset or 1) or leaves functions interpreted (0)."""
 
 _SOURCES = Path(__file__).resolve().parent
+_COMPILED_IN = ("fields.py",)  # modules without kernels whose constants the kernels compile in
 
 
 def _source_hash() -> str:
-    """A hash of every ``vehicle/`` module that defines kernels (numba itself checks its version)."""
+    """A hash of every ``vehicle/`` module that defines kernels or gives them constants (numba itself
+    checks its version)."""
     h = hashlib.sha256()
     for path in sorted(_SOURCES.glob("*.py")):
         text = path.read_bytes()
-        if b"@kernel" in text or b"@compiled.kernel" in text or b"@inlined" in text:
+        kernels = b"@kernel" in text or b"@compiled.kernel" in text or b"@inlined" in text
+        if kernels or path.name in _COMPILED_IN:
             h.update(path.name.encode())
             h.update(text)
     return h.hexdigest()[:16]

@@ -21,6 +21,24 @@ import numpy as np
 from vehicle.agent import AgentConfig, agent_step
 from vehicle.compiled import inlined, kernel
 from vehicle.control import IsmcState
+from vehicle.fields import (
+    COL_ALPHA_HAT,
+    COL_AOI,
+    COL_BETA_HAT,
+    COL_ERROR,
+    COL_G,
+    COL_G_HAT,
+    COL_PATH_POINT,
+    COL_Q_D,
+    COL_R_D,
+    COL_S,
+    COL_S_HAT_L,
+    COL_S_TILDE,
+    COL_STATE,
+    COL_T,
+    COL_TAU,
+    COL_U_D,
+)
 from vehicle.formation import FormationGains, PathPlan, coordination_error, follower_speed
 from vehicle.model import State, Vec3, disturbance_at
 from vehicle.paths import Packed, path_geometry, tangent_circle, with_offset
@@ -55,8 +73,11 @@ _K, _X, _S, _ALPHA, _BETA, _VHAT, _GHAT, _OMEGA, _INTE, _PHI, _VDPREV, _STARTED,
 
 # What run_window reports.
 OK, STATE_NOT_FINITE, S_NOT_FINITE = 0, 1, 2
-ROW_FIELDS = 39  # the recorded fields of vehicle.runtime.FORMATION_FIELDS
-SEND_FIELDS = 7  # seq, t (s), s, the sender's position x, y, z (m) at sending, steps it waited
+SENT = ("seq", "t", "s", "x", "y", "z", "waited")
+"""A row of the messages a window sends: sequence number, t (s) and s at sending, the sender's
+position x, y, z (m, NED) at sending, and the steps it waited for its transmit opportunity."""
+SEND_FIELDS = len(SENT)
+SEND_SEQ, SEND_T, SEND_S, SEND_POSITION, SEND_WAITED = map(SENT.index, ("seq", "t", "s", "x", "waited"))
 NEVER = -1.0e18  # the step of a transmission that never happened
 
 
@@ -171,10 +192,10 @@ def run_window(
     law; the vehicle step; every send period the trigger (``vehicle.trigger``: always, for the
     periodic rule); at a transmit opportunity, a message (seq, t, s) if one is due.
 
-    Writes a row of ``vehicle.runtime.FORMATION_FIELDS`` (values at t_k before the step) into
+    Writes a row of ``vehicle.fields.RECORDED`` (values at t_k before the step) into
     ``rows[k'/every − row0]`` for every k' divisible by ``every``, the per-step maxima of |τ| into
     ``tmax``, and the messages sent, with the sender's position and the steps the message waited
-    for its opportunity since the trigger fired, into ``sends``. Returns (status,
+    for its opportunity since the trigger fired, into ``sends`` (rows of :data:`SENT`). Returns (status,
     step, messages written): :data:`OK`, or where the state (:data:`STATE_NOT_FINITE`, checked on
     recorded steps) or the path parameter to send (:data:`S_NOT_FINITE`) stopped being finite.
     """
@@ -240,16 +261,17 @@ def run_window(
                 x = x_next
                 break
             r = rows[k // every - row0]
-            r[0] = t
-            _put(r, 1, x)
-            r[11] = s
-            _put(r, 12, guid.e)
-            _put(r, 15, geom.p)
-            r[18], r[19], r[20], r[21], r[22] = alpha_hat, beta_hat, u_d, guid.q_d, guid.r_d
-            _put(r, 23, tau)
-            _put(r, 26, G_meas)
-            _put(r, 31, G_hat)
-            r[36], r[37], r[38] = s_hat, s_tilde, aoi
+            r[COL_T] = t
+            _put(r, COL_STATE, x)
+            r[COL_S] = s
+            _put(r, COL_ERROR, guid.e)
+            _put(r, COL_PATH_POINT, geom.p)
+            r[COL_ALPHA_HAT], r[COL_BETA_HAT] = alpha_hat, beta_hat
+            r[COL_U_D], r[COL_Q_D], r[COL_R_D] = u_d, guid.q_d, guid.r_d
+            _put(r, COL_TAU, tau)
+            _put(r, COL_G, G_meas)
+            _put(r, COL_G_HAT, G_hat)
+            r[COL_S_HAT_L], r[COL_S_TILDE], r[COL_AOI] = s_hat, s_tilde, aoi
         if not periodic and k % send_every == 0:
             q = (s - s_check) * (s - s_check)  # the progress over the last check period, squared
             s_check = s
@@ -267,8 +289,9 @@ def run_window(
                     status = S_NOT_FINITE
                     break
                 m = sends[n_sent]
-                m[0], m[1], m[2], m[3], m[4], m[5] = seq, t, s, x[0], x[1], x[2]
-                m[6] = 0.0 if periodic else k - due_k
+                m[SEND_SEQ], m[SEND_T], m[SEND_S] = seq, t, s
+                _put(m, SEND_POSITION, (x[0], x[1], x[2]))
+                m[SEND_WAITED] = 0.0 if periodic else k - due_k
                 own_t, own_s, last_tx, due = t, s, float(k), 0.0
                 n_sent += 1
                 seq += 1

@@ -12,7 +12,7 @@ the messages the window produced go to ``send`` in the order they were made. No 
 inside a window is delivered inside it (docs/design.md §5), so nothing is lost by handing
 them over at its end.
 
-Recording: rows of ``FORMATION_FIELDS`` every ``record_every`` steps, with the values at t_k
+Recording: rows of ``vehicle.fields.RECORDED`` every ``record_every`` steps, with the values at t_k
 before the step, plus the exact per-step maxima of |τ|.
 """
 
@@ -28,11 +28,16 @@ import numpy as np
 from channel.emulation import ChannelSpec, Inbox
 from channel.events import ChannelEvent, Outcome
 from channel.wire import PathParam
+from vehicle.fields import COLUMN, FORMATION_FIELDS, ROW_FIELDS, TAU_NAMES
 from vehicle.member import (
     LAYOUT,
-    ROW_FIELDS,
     S_NOT_FINITE,
     SEND_FIELDS,
+    SEND_POSITION,
+    SEND_S,
+    SEND_SEQ,
+    SEND_T,
+    SEND_WAITED,
     STATE_NOT_FINITE,
     MemberConfig,
     frac_init,
@@ -41,39 +46,6 @@ from vehicle.member import (
 )
 from vehicle.model import State
 
-FIELDS = (
-    "t",
-    "x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r",
-    "s", "xe", "ye", "ze", "xf", "yf", "zf",
-    "alpha_hat", "beta_hat", "u_d", "q_d", "r_d",
-    "tau_X", "tau_M", "tau_N",
-    "G_u", "G_v", "G_w", "G_q", "G_r",
-    "Gh_u", "Gh_v", "Gh_w", "Gh_q", "Gh_r",
-)  # fmt: skip
-FORMATION_FIELDS = (*FIELDS, "s_hat_l", "s_tilde", "aoi")
-_G_UNITS = {"u": "m/s^2", "v": "m/s^2", "w": "m/s^2", "q": "rad/s^2", "r": "rad/s^2"}
-#: (unit, meaning) of every recorded field (docs/math.md §1–§7: symbols, frames and signs).
-FIELD_UNITS: dict[str, tuple[str, str]] = {
-    "t": ("s", "simulated time t_k, the values before the step"),
-    **{k: ("m", f"position {k} in the NED frame") for k in ("x", "y", "z")},
-    "theta": ("rad", "pitch angle"), "psi": ("rad", "yaw angle"),
-    **{k: ("m/s", f"body velocity {k}") for k in ("u", "v", "w")},
-    "q": ("rad/s", "pitch rate"), "r": ("rad/s", "yaw rate"),
-    "s": ("1", "path parameter"),
-    **{k: ("m", f"path-following error {k} in the path frame") for k in ("xe", "ye", "ze")},
-    **{k: ("m", f"path point {k} in the NED frame") for k in ("xf", "yf", "zf")},
-    "alpha_hat": ("rad", "adaptive attack angle estimate"),
-    "beta_hat": ("rad", "adaptive drift angle estimate"),
-    "u_d": ("m/s", "desired surge speed"), "q_d": ("rad/s", "desired pitch rate"),
-    "r_d": ("rad/s", "desired yaw rate"),
-    "tau_X": ("N", "surge force"), "tau_M": ("N*m", "pitch moment"), "tau_N": ("N*m", "yaw moment"),
-    **{f"G_{c}": (u, f"true lumped term of the {c} channel") for c, u in _G_UNITS.items()},
-    **{f"Gh_{c}": (u, f"estimate of the lumped term of the {c} channel") for c, u in _G_UNITS.items()},
-    "s_hat_l": ("1", "the follower's estimate of the leader's path parameter"),
-    "s_tilde": ("1", "coordination error: the leader's estimated s minus this vehicle's s"),
-    "aoi": ("s", "age of information of the leader's last message"),
-}  # fmt: skip
-TAU_NAMES = ("tau_X", "tau_M", "tau_N")
 STATE_FIELDS = (
     "k", "x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r", "s", "alpha_hat", "beta_hat",
     "Gh_u", "Gh_v", "Gh_w", "Gh_q", "Gh_r",
@@ -93,8 +65,6 @@ _STATE_PARTS = (
     "s_mid",
     "next_seq",
 )
-assert len(FORMATION_FIELDS) == ROW_FIELDS  # the kernel writes the rows in this order
-assert tuple(FIELD_UNITS) == FORMATION_FIELDS
 
 Trajectory = dict[str, np.ndarray]
 Sender = Callable[[PathParam, tuple[float, float, float]], None]  # (message, sender position at sending, m)
@@ -142,7 +112,7 @@ class SampleBuffer:
 
     def trajectory(self, fields: tuple[str, ...] = FORMATION_FIELDS) -> Trajectory:
         """The recorded columns named by ``fields`` (default all), each a contiguous array."""
-        return {name: np.ascontiguousarray(self.rows[:, FORMATION_FIELDS.index(name)]) for name in fields}
+        return {name: np.ascontiguousarray(self.rows[:, COLUMN[name]]) for name in fields}
 
     def tau_abs_max(self) -> dict[str, float]:
         return dict(zip(TAU_NAMES, map(float, self.tmax), strict=True))
@@ -264,14 +234,15 @@ class VehicleRuntime:
                 f"{self.who}: diverged in [{k0 / self._rate:.3f}, {k1 / self._rate:.3f}) s ({why})"
             ) from None
         waited = []
-        for seq, t, s, px, py, pz, wait in sends[:n].tolist():
-            m = PathParam(cfg.index, int(seq), t, s)
-            send(m, (px, py, pz))
+        for row in sends[:n].tolist():
+            seq, t, s, wait = int(row[SEND_SEQ]), row[SEND_T], row[SEND_S], row[SEND_WAITED]
+            m = PathParam(cfg.index, seq, t, s)
+            send(m, (row[SEND_POSITION], row[SEND_POSITION + 1], row[SEND_POSITION + 2]))
             box.transmitted(m)
             self.sent += 1
             if wait > 0:
                 k_sent, waited_s = round(t * self._rate), wait / self._rate
-                waited.append(ChannelEvent(cfg.index, int(seq), t, k_sent, Outcome.WAITED, waited_s))
+                waited.append(ChannelEvent(cfg.index, seq, t, k_sent, Outcome.WAITED, waited_s))
         t = k / self._rate
         if status == STATE_NOT_FINITE:
             state = tuple(map(float, self.state[LAYOUT["x"]]))

@@ -36,9 +36,10 @@ from coordinator.recording.runlog import LogWriter, read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import initial_state, make_agent_config, vehicle_setups
 from vehicle import compiled
+from vehicle.fields import FIELDS
 from vehicle.formation import PathPlan
 from vehicle.member import SEND_FIELDS, MemberConfig, frac_init, member_init, run_window
-from vehicle.runtime import FIELDS, SampleBuffer, SimulationDiverged, warm_up
+from vehicle.runtime import SampleBuffer, SimulationDiverged, warm_up
 from vehicle.service import VehicleService
 
 

@@ -24,7 +24,7 @@ from coordinator.engines.lockstep import LockstepOutcome
 from coordinator.engines.results import FormationResult, RunResult
 from coordinator.recording.runlog import RunLog
 from coordinator.scenario.spec import Scenario
-from vehicle.runtime import FORMATION_FIELDS, TAU_NAMES
+from vehicle.fields import FORMATION_FIELDS, TAU_NAMES
 
 
 def file_backed(directory: Path) -> Callable[[tuple[int, int]], np.ndarray]:

@@ -1,6 +1,6 @@
 """What a run returns, whichever engine ran it: per-vehicle results, losses and the failure error.
 
-``RunResult.traj`` holds ``vehicle.runtime.FIELDS`` (plus ``FORMATION_FIELDS`` in formation runs),
+``RunResult.traj`` holds ``vehicle.fields.FIELDS`` (plus ``FORMATION_FIELDS`` in formation runs),
 sampled every ``rate // record_rate`` steps with the values at t_k before the step, and
 ``tau_abs_max`` the exact per-step maxima of |τ|.
 """

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from coordinator.recording.runlog import RunLog, read_log
-from vehicle.runtime import FIELD_UNITS
+from vehicle.fields import BY_NAME
 
 FORMATS = ("csv", "parquet")
 
@@ -48,7 +48,9 @@ def _vehicles(log: RunLog) -> tuple[list[str], list[str]]:
 
 
 def _unit(field: str) -> tuple[str, str]:
-    return FIELD_UNITS.get(field, ("", ""))
+    """(unit, description) of a column (``vehicle.fields.RECORDED``); empty for a field it lacks."""
+    rec = BY_NAME.get(field)
+    return ("", "") if rec is None else (rec.unit, rec.description)
 
 
 def _write_csv(path: Path, fields: list[str], tel: dict[str, np.ndarray], log: RunLog, vehicle: str) -> None:

@@ -5,7 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 from coordinator.scenario.spec import Scenario, to_toml
-from vehicle.runtime import FORMATION_FIELDS, STATE_FIELDS
+from vehicle.fields import FORMATION_FIELDS
+from vehicle.runtime import STATE_FIELDS
 
 
 def run_header(sc: Scenario, observer: str, run_id: str, engine: str) -> dict[str, Any]:

@@ -33,7 +33,7 @@ import numpy as np
 from channel import auth, keys, wire
 from channel.transport import Declared, Transport
 from coordinator.recording.view import SCHEMAS, event_log, pose, signal_template, signals_schema, world_to_ned
-from vehicle.runtime import FORMATION_FIELDS
+from vehicle.fields import FORMATION_FIELDS
 
 POSE_FIELDS = ("t", "x", "y", "z", "theta", "psi")
 

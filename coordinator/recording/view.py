@@ -34,7 +34,7 @@ import numpy as np
 from mcap.writer import CompressionType, IndexType, Writer
 
 from channel.events import Outcome
-from vehicle.runtime import FIELD_UNITS
+from vehicle.fields import BY_NAME
 
 TF_HZ = 20.0  # poses per second in /tf (the recorded rate is 100 Hz)
 SHAPE_HZ = 2.0  # formation shapes per second in /scene
@@ -94,8 +94,8 @@ def signals_schema(fields: Sequence[str]) -> dict[str, Any]:
     """The JSON schema of ``/<vehicle>/signals``: one number per field, described with its unit."""
     props = {}
     for f in fields:
-        unit, meaning = FIELD_UNITS.get(f, ("", ""))
-        props[f] = {"type": "number", "description": f"{meaning} [{unit}]" if unit else meaning}
+        rec = BY_NAME[f]
+        props[f] = {"type": "number", "description": f"{rec.description} [{rec.unit}]"}
     return {"type": "object", "title": "shoal.Signals", "properties": props}
 
 
@@ -172,7 +172,7 @@ def write_view(
 def _signals(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None:
     """One message per sample and vehicle, made ``SIGNAL_ROWS`` samples at a time."""
     for name, tr in trajs.items():
-        fields = [f for f in tr if f in FIELD_UNITS]
+        fields = [f for f in tr if f in BY_NAME]
         cid = view.channel(f"/{name}/signals", "shoal.Signals", signals_schema(fields))
         template = signal_template(fields)
         for a in range(0, len(tr["t"]), SIGNAL_ROWS):

@@ -23,7 +23,7 @@ from coordinator.runs.phases import run_then_analyse
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario
 from coordinator.studies.observers import report as analysis
-from vehicle.runtime import FIELDS
+from vehicle.fields import FIELDS
 
 
 def observer_runs(sc: Scenario) -> dict[str, tuple[Scenario, str, str]]:

@@ -18,9 +18,9 @@ from pathlib import Path
 
 from coordinator.errors import ScenarioError
 from coordinator.scenario.spec import Scenario
+from vehicle.fields import ROW_FIELDS
 
-FIELDS = 39  # recorded fields per sample (vehicle.runtime.FORMATION_FIELDS)
-BYTES_PER_SAMPLE = 8 * FIELDS * 1.1  # telemetry rows plus their share of message framing
+BYTES_PER_SAMPLE = 8 * ROW_FIELDS * 1.1  # telemetry rows plus their share of message framing
 VIEW_BYTES_PER_SAMPLE = 900  # one JSON line per sample in view.mcap, before compression (~2× smaller)
 # peak resident memory of the coordinator reading a run back, per byte of its log, mapped pages
 # included: 617 MiB for the 442 MB log of 60 simulated minutes (BENCHMARKS.md §13); the streaming

@@ -13,7 +13,7 @@ import pytest
 
 from coordinator.engines.inprocess import run_single
 from coordinator.scenario.spec import load
-from vehicle.runtime import FIELDS
+from vehicle.fields import FIELDS
 
 pytestmark = pytest.mark.slow
 

@@ -14,8 +14,8 @@ import pytest
 
 from coordinator.engines.inprocess import run_formation, run_single
 from coordinator.scenario.spec import apply_override, from_dict, load, parse_override
+from vehicle.fields import FIELDS
 from vehicle.paths import Circle, OffsetPath
-from vehicle.runtime import FIELDS
 
 pytestmark = pytest.mark.slow
 

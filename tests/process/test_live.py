@@ -22,7 +22,7 @@ websockets = pytest.importorskip("websockets", reason="the test's WebSocket clie
 from channel import auth, keys, wire  # noqa: E402
 from channel.transport import MemoryTransport, Sealed  # noqa: E402
 from coordinator.recording.live import LiveView  # noqa: E402
-from vehicle.runtime import FORMATION_FIELDS  # noqa: E402
+from vehicle.fields import FORMATION_FIELDS  # noqa: E402
 
 pytestmark = pytest.mark.timeout(120)
 PROTOCOL = "foxglove.sdk.v1"

@@ -42,7 +42,7 @@ from channel.zconfig import is_matched, listen_locators, local_config, reliable_
 from coordinator.recording.export import export_csv
 from coordinator.recording.recorder import Recorder
 from coordinator.recording.runlog import LogWriter, read_log
-from vehicle.runtime import FORMATION_FIELDS
+from vehicle.fields import FORMATION_FIELDS
 
 ROOT = Path(__file__).resolve().parents[2]
 FIELDS = list(FORMATION_FIELDS)

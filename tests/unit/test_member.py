@@ -16,18 +16,32 @@ import pytest
 
 from vehicle.agent import AgentConfig
 from vehicle.control import IsmcGains
+from vehicle.fields import COLUMN as COL
+from vehicle.fields import TAU_NAMES
 from vehicle.formation import FormationGains, PathPlan
 from vehicle.guidance import GuidanceGains
-from vehicle.member import LAYOUT, OK, SEND_FIELDS, MemberConfig, frac_init, member_init, run_window
+from vehicle.member import (
+    LAYOUT,
+    OK,
+    SEND_FIELDS,
+    SEND_POSITION,
+    SEND_S,
+    SEND_SEQ,
+    SEND_T,
+    SEND_WAITED,
+    MemberConfig,
+    frac_init,
+    member_init,
+    run_window,
+)  # fmt: skip
 from vehicle.model import Disturbance, DisturbancePhase, VehicleParams
 from vehicle.observers import Ndo
-from vehicle.paths import SCurve
-from vehicle.runtime import FORMATION_FIELDS, SampleBuffer
+from vehicle.paths import SCurve, path_geometry
+from vehicle.runtime import SampleBuffer
 
 RATE, U_LEAD = 1000, 2.5
 PATH = SCurve()
 X0 = (0.0, 5.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0)
-COL = {name: i for i, name in enumerate(FORMATION_FIELDS)}
 
 
 def member(hold: bool, send_every: int = 7) -> MemberConfig:
@@ -66,12 +80,39 @@ def test_the_leader_estimate_takes_each_message_at_its_arrival_step(hold: bool) 
 
 def test_messages_every_send_period_carry_s_and_position_before_the_step() -> None:
     rows, sends, _ = run(member(False, send_every=7), [])
-    assert sends[:, 0].tolist() == [0, 1, 2, 3, 4]  # seq at k = 0, 7, 14, 21, 28
+    assert sends[:, SEND_SEQ].tolist() == [0, 1, 2, 3, 4]  # seq at k = 0, 7, 14, 21, 28
     for m in sends:
-        k = round(m[1] * RATE)
+        k = round(m[SEND_T] * RATE)
         assert k % 7 == 0
-        assert m[2] == rows[k, COL["s"]] and tuple(m[3:6]) == tuple(rows[k, COL["x"] : COL["x"] + 3])
-        assert m[6] == 0.0  # periodic: never waits
+        position = tuple(m[SEND_POSITION : SEND_POSITION + 3])
+        assert m[SEND_S] == rows[k, COL["s"]] and position == tuple(rows[k, [COL["x"], COL["y"], COL["z"]]])
+        assert m[SEND_WAITED] == 0.0  # periodic: never waits
+
+
+def test_each_column_holds_the_field_the_table_names_it() -> None:
+    """Step by step, a recorded row against the state before the step (``vehicle.fields``): t = k/rate,
+    the plant state, s, the estimates α̂, β̂, Ĝ, the point of the vehicle's path at s, and |τ|
+    against the window's maxima of |τ| over that one step."""
+    cfg = member(False)
+    z, frac, rec = member_init(cfg, X0, 0.0, 0.0), frac_init(cfg), SampleBuffer(20, 1)
+    sends, none, opp = np.empty((1, SEND_FIELDS)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
+    names = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
+    for k in range(20):
+        before = z.copy()
+        rec.tmax[:] = 0.0
+        run_window(z, frac, k + 1, cfg.packed(), none, opp, rec.rows, 0, 1, rec.tmax, sends)
+        row = {name: rec.rows[k, j] for name, j in COL.items()}
+        assert row["t"] == k / RATE
+        assert [row[n] for n in names] == before[LAYOUT["x"]].tolist()
+        assert row["s"] == before[LAYOUT["s"]][0]
+        assert (row["alpha_hat"], row["beta_hat"]) == (
+            before[LAYOUT["alpha_hat"]][0],
+            before[LAYOUT["beta_hat"]][0],
+        )
+        assert [row[f"Gh_{c}"] for c in "uvwqr"] == before[LAYOUT["G_hat"]].tolist()
+        path = tuple(before[LAYOUT["path"]].tolist())
+        assert (row["xf"], row["yf"], row["zf"]) == path_geometry(path, row["s"]).p
+        assert [abs(row[n]) for n in TAU_NAMES] == rec.tmax.tolist()
 
 
 def test_a_window_boundary_is_exact() -> None:
