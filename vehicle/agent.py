@@ -8,16 +8,43 @@ decimal instants such as the 50 s and 100 s disturbance jumps fall exactly on th
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from vehicle.compiled import inlined
-from vehicle.control import NO_LIMIT, IsmcState, ismc
-from vehicle.guidance import GuidanceGains, GuidanceOut, ilos
-from vehicle.model import Disturbance, State, Vec3, Vec5, VehicleParams, disturbance_at, lumped, rk4_step
-from vehicle.observers import Observer, observer_update
+from vehicle.control import NO_LIMIT, IsmcState, PackedIsmc, ismc
+from vehicle.fractional import PackedKernel
+from vehicle.guidance import GuidanceGains, GuidanceOut, PackedGuidance, ilos
+from vehicle.model import (
+    Disturbance,
+    PackedParams,
+    Program,
+    State,
+    Vec3,
+    Vec5,
+    VehicleParams,
+    disturbance_at,
+    lumped,
+    rk4_step,
+)  # fmt: skip
+from vehicle.observers import Observer, PackedGains, observer_update
 from vehicle.paths import Geometry
 
-PackedAgent = tuple[Any, ...]  # see AgentConfig.packed
+
+class PackedAgent(NamedTuple):
+    """What :func:`agent_step` takes: :class:`AgentConfig` as the plain values a kernel reads by name."""
+
+    rate: int  # control steps per second
+    vehicle: PackedParams  # VehicleParams.packed
+    current: Vec3  # v_c in I, m/s
+    disturbance: Program  # Disturbance.program
+    guidance: PackedGuidance
+    ismc: PackedIsmc
+    observer_code: int  # Observer.code
+    observer: PackedGains  # Observer.packed
+    soe: PackedKernel  # Observer.soe: the SOE coefficients of its fractional memory
+    tau_max: Vec3  # actuator limits (N, N·m, N·m); NO_LIMIT for none
+
+
 StepResult = tuple[State, float, float, float, Vec5, Vec5, Vec5, IsmcState, GuidanceOut, Vec3, Vec5, Vec5]
 
 
@@ -45,12 +72,12 @@ class AgentConfig:
         return 1.0 / self.rate
 
     def packed(self) -> PackedAgent:
-        """What :func:`agent_step` takes: (rate, vehicle, current, disturbance program, guidance,
-        ISMC gains, observer code, observer gains, SOE coefficients, actuator limits)."""
-        return (
-            int(self.rate), self.vehicle.packed(), tuple(map(float, self.current)), self.disturbance.program,
-            self.guidance.packed(), self.ismc.packed(), int(self.observer.code), self.observer.packed(),
-            self.observer.soe(), NO_LIMIT if self.tau_max is None else tuple(map(float, self.tau_max)),
+        """What :func:`agent_step` takes."""
+        (cx, cy, cz), (lx, ly, lz) = self.current, NO_LIMIT if self.tau_max is None else self.tau_max
+        current, tau_max = (float(cx), float(cy), float(cz)), (float(lx), float(ly), float(lz))
+        return PackedAgent(
+            int(self.rate), self.vehicle.packed(), current, self.disturbance.program, self.guidance.packed(),
+            self.ismc.packed(), int(self.observer.code), self.observer.packed(), self.observer.soe(), tau_max,
         )  # fmt: skip
 
 
@@ -73,23 +100,24 @@ def agent_step(
     next (x, s, α̂, β̂, v̂_r, Ĝ, ω̂, controller state), what the step computed at t_k (the
     guidance output, τ and G_meas) and τ_d at t_{k+1}.
     """
-    rate, p, current, dist, guidance, ismc_gains, obs_code, obs_gains, soe, tau_max = cfg
+    rate, p, dist = cfg.rate, cfg.vehicle, cfg.disturbance
     dt = 1.0 / rate
     m = p[0]
-    guid = ilos(x, geom, alpha_hat, beta_hat, current, guidance)
+    guid = ilos(x, geom, alpha_hat, beta_hat, cfg.current, cfg.guidance)
     G_meas = lumped(x, tau_d, p)
     tau, ctrl_next, _ = ismc(
         ctrl, (x[5], x[8], x[9]), (u_d, guid.q_d, guid.r_d), (G_hat[0], G_hat[3], G_hat[4]),
-        (m[0], m[3], m[4]), ismc_gains, dt, tau_max,
+        (m[0], m[3], m[4]), cfg.ismc, dt, cfg.tau_max,
     )  # fmt: skip
     d_mid = disturbance_at(dist, (2 * k + 1) / (2 * rate))
     d_end = disturbance_at(dist, (k + 1) / rate)
-    x_next = rk4_step(x, tau, dt, p, current, G_meas, d_mid, d_end)
+    x_next = rk4_step(x, tau, dt, p, cfg.current, G_meas, d_mid, d_end)
     minv_tau = (tau[0] / m[0], 0.0, 0.0, tau[1] / m[3], tau[2] / m[4])
     v_r = (x[5], x[6], x[7], x[8], x[9])
     vh, gh, om = observer_update(
-        obs_code, v_hat, G_hat, omega_hat, frac, k, v_r, G_meas, minv_tau, dt, obs_gains, soe, scratch
-    )
+        cfg.observer_code, v_hat, G_hat, omega_hat, frac, k, v_r, G_meas, minv_tau, dt, cfg.observer, cfg.soe,
+        scratch,
+    )  # fmt: skip
     return (
         x_next, s + dt * guid.s_dot, alpha_hat + dt * guid.alpha_dot, beta_hat + dt * guid.beta_dot,
         vh, gh, om, ctrl_next, guid, tau, G_meas, d_end,

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from vehicle.agent import AgentConfig, agent_step
+from vehicle.agent import AgentConfig, PackedAgent, agent_step
 from vehicle.compiled import inlined, kernel
 from vehicle.control import IsmcState
 from vehicle.fields import (
@@ -39,13 +39,12 @@ from vehicle.fields import (
     COL_TAU,
     COL_U_D,
 )
-from vehicle.formation import FormationGains, PathPlan, coordination_error, follower_speed
+from vehicle.formation import FormationGains, PackedFormation, PathPlan, coordination_error, follower_speed
 from vehicle.model import State, Vec3, disturbance_at
 from vehicle.paths import Packed, path_geometry, tangent_circle, with_offset
-from vehicle.trigger import PERIODIC, TriggerGains, eta_step, fires
+from vehicle.trigger import PERIODIC, PackedTrigger, TriggerGains, eta_step, fires
 
 Array = np.ndarray
-PackedMember = tuple[Any, ...]  # see MemberConfig.packed
 
 
 def _layout(*fields: tuple[str, int]) -> dict[str, slice]:
@@ -81,6 +80,24 @@ SEND_SEQ, SEND_T, SEND_S, SEND_POSITION, SEND_WAITED = map(SENT.index, ("seq", "
 NEVER = -1.0e18  # the step of a transmission that never happened
 
 
+class PackedMember(NamedTuple):
+    """What :func:`run_window` takes: :class:`MemberConfig` as the plain values a kernel reads by name."""
+
+    agent: PackedAgent
+    is_leader: bool
+    u_lead: float  # U_l,d, m/s
+    formation: PackedFormation  # the follower speed law
+    send_every: int  # steps between two coordination messages (the trigger's check period)
+    base: Packed  # the base path
+    has_switch: bool  # whether the path switches to a circle
+    switch_time: float  # s, when it switches (inf: never)
+    radius: float  # m, of the circle after the switch
+    iota_circle: Vec3  # formation vector ι on the circle after the switch (m, path frame)
+    hold: bool  # ŝ_l is the last value received (True) or extrapolated from it (False)
+    trigger: PackedTrigger  # when a message is due (vehicle.trigger)
+    min_gap: int  # steps, the trigger's minimum interval between two transmissions
+
+
 @dataclass(frozen=True)
 class MemberConfig:
     index: int  # 0 = leader
@@ -107,14 +124,14 @@ class MemberConfig:
         return self.index == 0
 
     def packed(self) -> PackedMember:
-        """What :func:`run_window` takes (see its docstring)."""
+        """What :func:`run_window` takes."""
         plan = self.plan
-        iotas = [tuple(map(float, i)) for i in self.iotas]
-        return (
+        ix, iy, iz = self.iotas[-1]
+        return PackedMember(
             self.agent.packed(), self.is_leader, float(self.leader_speed), self.formation.packed(),
             int(self.send_every), plan.base.packed(), plan.switch_time is not None,
             math.inf if plan.switch_time is None else float(plan.switch_time), float(plan.circle_radius),
-            iotas[0], iotas[-1], bool(self.hold), self.trigger.packed(),
+            (float(ix), float(iy), float(iz)), bool(self.hold), self.trigger.packed(),
             round(self.trigger.min_interval_s * self.agent.rate),
         )  # fmt: skip
 
@@ -179,12 +196,10 @@ def run_window(
 ) -> tuple[int, int, int]:  # fmt: skip
     """Simulate steps k ≤ k' < k1 from the state ``z`` (at step k) and ``frac``, both in place.
 
-    ``cfg`` is :meth:`MemberConfig.packed`: (agent, is leader, U_l,d, formation gains, send
-    period in steps, base path, has a switch, switch time, circle radius, ι of phase 1, ι of phase
-    2, hold, trigger, minimum interval in steps). ``deliveries`` (n × 3: step, t_sent, s) are the
-    leader's messages that take effect in the window, in order: one with step ≤ k' is what the
-    member holds at step k'. ``opportunities``: the steps of the window at which the vehicle may
-    transmit (its medium access, ``channel.medium``), increasing.
+    ``cfg`` is :meth:`MemberConfig.packed` (:class:`PackedMember`). ``deliveries`` (n × 3: step,
+    t_sent, s) are the leader's messages that take effect in the window, in order: one with step
+    ≤ k' is what the member holds at step k'. ``opportunities``: the steps of the window at which
+    the vehicle may transmit (its medium access, ``channel.medium``), increasing.
 
     Per step (docs/math.md §7, §9): the estimate ŝ_l = s_m + (U_l,d / ρ_0(s_m)) (t − t_m) of the last
     leader message (s_m, t_m) held (or s_m with ``hold``; the leader's own s for the leader); at the
@@ -199,11 +214,10 @@ def run_window(
     step, messages written): :data:`OK`, or where the state (:data:`STATE_NOT_FINITE`, checked on
     recorded steps) or the path parameter to send (:data:`S_NOT_FINITE`) stopped being finite.
     """
-    agent, is_leader, u_lead, formation, send_every, base, has_switch, switch_time, radius, \
-        iota0, iota1, hold, trig, min_gap = cfg  # fmt: skip
+    agent, u_lead, hold, trig, send_every = cfg.agent, cfg.u_lead, cfg.hold, cfg.trigger, cfg.send_every
     periodic = trig[0] == PERIODIC
-    h = send_every / agent[0]
-    rate = agent[0]
+    rate = agent.rate
+    h = send_every / rate
     k = int(z[_K])
     x = _t10(z, _X)
     s, alpha_hat, beta_hat = float(z[_S]), float(z[_ALPHA]), float(z[_BETA])
@@ -216,8 +230,8 @@ def run_window(
     due, due_k, last_tx, s_check = float(z[_DUE]), float(z[_DUE_K]), float(z[_LAST_TX]), float(z[_S_CHECK])
     n_opp = opportunities.shape[0]
     o = 0
-    law_b = formation[0]
-    tau_d = disturbance_at(agent[3], k / rate)  # then carried from the end of each step
+    law_b = cfg.formation[0]
+    tau_d = disturbance_at(agent.disturbance, k / rate)  # then carried from the end of each step
     scratch = np.empty((3, 5))
     n_deliv = deliveries.shape[0]
     d = 0
@@ -228,22 +242,22 @@ def run_window(
         while d < n_deliv and deliveries[d, 0] <= k:
             lead_t, lead_s = float(deliveries[d, 1]), float(deliveries[d, 2])
             d += 1
-        if is_leader:
+        if cfg.is_leader:
             s_hat, aoi = s, 0.0
         else:
             aoi = t - lead_t
             s_hat = lead_s if hold else lead_s + u_lead / path_geometry(nominal, lead_s).rho * aoi
-        if has_switch and phase == 0 and t > switch_time:  # the same s_mid anchors every circle
+        if cfg.has_switch and phase == 0 and t > cfg.switch_time:  # the same s_mid anchors every circle
             phase, s_mid = 1, s_hat
-            nominal = tangent_circle(base, s_hat, radius)
-            path = with_offset(nominal, iota1)
+            nominal = tangent_circle(cfg.base, s_hat, cfg.radius)
+            path = with_offset(nominal, cfg.iota_circle)
         geom = path_geometry(path, s)
-        if is_leader:
+        if cfg.is_leader:
             s_tilde, u_d = 0.0, u_lead
         else:
             s_tilde = coordination_error(s_hat, s)
             rho_0 = path_geometry(nominal, s).rho if law_b else 1.0
-            u_d = follower_speed(s_tilde, u_lead, geom.rho, rho_0, formation)
+            u_d = follower_speed(s_tilde, u_lead, geom.rho, rho_0, cfg.formation)
         x_next, s_next, a_next, b_next, vh, gh, om, ctrl_next, guid, tau, G_meas, tau_d = agent_step(
             k, x, s, alpha_hat, beta_hat, v_hat, G_hat, omega_hat, frac, ctrl, geom, u_d, tau_d,
             agent, scratch,
@@ -275,7 +289,7 @@ def run_window(
         if not periodic and k % send_every == 0:
             q = (s - s_check) * (s - s_check)  # the progress over the last check period, squared
             s_check = s
-            if due == 0.0 and k - last_tx >= min_gap:
+            if due == 0.0 and k - last_tx >= cfg.min_gap:
                 own_hat = own_s if hold else own_s + u_lead / path_geometry(nominal, own_s).rho * (t - own_t)
                 e = own_hat - s
                 if fires(trig, t, e, q, eta):
