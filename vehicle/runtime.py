@@ -45,6 +45,7 @@ from vehicle.member import (
     run_window,
 )
 from vehicle.model import State
+from vehicle.trajectory import Trajectory
 
 STATE_FIELDS = (
     "k", "x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r", "s", "alpha_hat", "beta_hat",
@@ -66,7 +67,6 @@ _STATE_PARTS = (
     "next_seq",
 )
 
-Trajectory = dict[str, np.ndarray]
 Sender = Callable[[PathParam, tuple[float, float, float]], None]  # (message, sender position at sending, m)
 
 
@@ -112,7 +112,7 @@ class SampleBuffer:
 
     def trajectory(self, fields: tuple[str, ...] = FORMATION_FIELDS) -> Trajectory:
         """The recorded columns named by ``fields`` (default all), each a contiguous array."""
-        return {name: np.ascontiguousarray(self.rows[:, COLUMN[name]]) for name in fields}
+        return Trajectory({name: np.ascontiguousarray(self.rows[:, COLUMN[name]]) for name in fields})
 
     def tau_abs_max(self) -> dict[str, float]:
         return dict(zip(TAU_NAMES, map(float, self.tmax), strict=True))

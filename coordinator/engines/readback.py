@@ -25,6 +25,7 @@ from coordinator.engines.results import FormationResult, RunResult
 from coordinator.recording.runlog import RunLog
 from coordinator.scenario.spec import Scenario
 from vehicle.fields import FORMATION_FIELDS, TAU_NAMES
+from vehicle.trajectory import Trajectory
 
 
 def file_backed(directory: Path) -> Callable[[tuple[int, int]], np.ndarray]:
@@ -62,10 +63,9 @@ def read_back(
                             f"which it acked; its trajectory ends there")  # fmt: skip
             until = whole
         tel = log.telemetry(i, until, file_backed(log.path.parent) if log.path.is_file() else np.empty)
-        traj = {k: tel[k] for k in FORMATION_FIELDS}
+        traj = Trajectory({k: tel[k] for k in FORMATION_FIELDS})
         if i in lost:
-            rows = -(-round(lost[i].t_s * rate) // every)
-            traj = {k: col[:rows] for k, col in traj.items()}
+            traj = traj.head(-(-round(lost[i].t_s * rate) // every))
         tmax = {name: float(x) for name, x in zip(TAU_NAMES, tel["tau_abs_max"], strict=True)}
         vehicles[v.name] = RunResult(v.name, observer, traj, tmax, outcome.wall_s)
         recorded = log.counts.get(keys.path_param(log.run_id, i), 0)

@@ -1,8 +1,10 @@
 """What a run returns, whichever engine ran it: per-vehicle results, losses and the failure error.
 
-``RunResult.traj`` holds ``vehicle.fields.FIELDS`` (plus ``FORMATION_FIELDS`` in formation runs),
-sampled every ``rate // record_rate`` steps with the values at t_k before the step, and
-``tau_abs_max`` the exact per-step maxima of |τ|.
+``RunResult.traj`` is the vehicle's ``vehicle.trajectory.Trajectory``: ``vehicle.fields.FIELDS``
+(``FORMATION_FIELDS`` in formation runs) with their units, sampled every ``rate // record_rate``
+steps with the values at t_k before the step; ``tau_abs_max`` holds the exact per-step maxima of
+|τ| (N, N·m, N·m) and ``FormationResult.events`` the channel decisions (``channel.events``); the
+run record of docs/outputs.md §1.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vehicle.runtime import Trajectory
+from vehicle.trajectory import Trajectory
 
 Progress = Callable[[float, float], None]  # (simulated seconds done, total)
 

@@ -234,7 +234,7 @@ def _analyse(
         tdir.mkdir(parents=True, exist_ok=True)
         for vname, r in res.vehicles.items():
             np.savez(tdir / f"{vname}.npz", **r.traj)  # type: ignore[arg-type]  # numpy's stub: **kwds as bool
-        trajs = {vname: r.traj for vname, r in res.vehicles.items()}
+        trajs = {vname: dict(r.traj) for vname, r in res.vehicles.items()}
         loss: dict[str, Any] | None = None
         if res.lost:
             trajs, loss = analysed_span(trajs, res.lost)

@@ -36,7 +36,7 @@ def observer_result(res: FormationResult) -> RunResult:
     if res.errors:  # (losing its only vehicle fails the run)
         raise RunFailed("; ".join(res.errors))
     (r,) = res.vehicles.values()
-    return replace(r, traj={k: r.traj[k] for k in FIELDS}, wall_s=res.wall_s)
+    return replace(r, traj=r.traj.select(FIELDS), wall_s=res.wall_s)
 
 
 def run_observers(

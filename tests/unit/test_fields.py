@@ -1,13 +1,22 @@
-"""docs/outputs.md §1: the one table of recorded fields (``vehicle.fields``) and what is derived from it."""
+"""docs/outputs.md §1: the one table of recorded fields (``vehicle.fields``), what is derived from it,
+and the run record's trajectory (``vehicle.trajectory.Trajectory``)."""
 
 from __future__ import annotations
 
+import pickle
+import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pytest
+
 from vehicle import fields
-from vehicle.fields import COLUMN, FIELDS, FORMATION_FIELDS, RECORDED, ROW_FIELDS, TAU_NAMES
+from vehicle.fields import COLUMN, FIELDS, FORMATION_FIELDS, RECORDED, ROW_FIELDS, TAU_NAMES, RecordedField
+from vehicle.trajectory import Trajectory
+
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_every_field_has_a_unique_name_a_unit_and_a_description() -> None:
@@ -49,6 +58,64 @@ def test_the_blocks_the_kernel_writes_are_contiguous_in_the_table() -> None:
 def test_the_table_is_a_leaf_module() -> None:
     """Importable by the kernels and by the coordinator alike: it loads no numba and no transport."""
     code = "import sys, vehicle.fields; print(sorted({'numba', 'zenoh', 'msgpack'} & set(sys.modules)))"
-    root = Path(__file__).resolve().parents[2]
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=root)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT)
     assert out.stdout.strip() == "[]"
+
+
+def test_docs_outputs_lists_every_recorded_field_with_its_unit() -> None:
+    """The run record's table in docs/outputs.md §1 is the table of ``vehicle.fields``, row by row."""
+    text = (ROOT / "docs" / "outputs.md").read_text(encoding="utf-8")
+    listed = [RecordedField(*m) for m in re.findall(r"^\| `(\w+)` \| ([^|]+?) \| ([^|]+?) \|$", text, re.M)]
+    assert listed == list(RECORDED)
+
+
+def _trajectory(n: int = 4) -> Trajectory:
+    return Trajectory({name: np.arange(n, dtype=np.float64) + j for j, name in enumerate(FORMATION_FIELDS)})
+
+
+def test_a_trajectory_is_a_mapping_of_named_columns_in_table_order() -> None:
+    traj = _trajectory()
+    assert list(traj) == list(FORMATION_FIELDS) and len(traj) == ROW_FIELDS and traj.samples == 4
+    assert traj["x"].tolist() == [1.0, 2.0, 3.0, 4.0] and "aoi" in traj and "nope" not in traj
+    assert dict(traj.items()).keys() == set(FORMATION_FIELDS)
+    assert {k: col[:2] for k, col in traj.items()}["t"].tolist() == [0.0, 1.0]
+    shuffled = Trajectory({name: traj[name] for name in reversed(FIELDS)})
+    assert list(shuffled) == list(FIELDS)  # always the table's order
+    with pytest.raises(KeyError):
+        traj["nope"]
+
+
+def test_a_trajectory_names_the_unit_and_description_of_each_column() -> None:
+    traj = _trajectory().select(FIELDS)
+    assert list(traj) == list(FIELDS) and traj.fields == RECORDED[: len(FIELDS)]
+    assert (traj.unit("t"), traj.unit("tau_M"), traj.unit("G_q"), traj.unit("s")) == (
+        "s",
+        "N*m",
+        "rad/s^2",
+        "1",
+    )
+    assert traj.description("psi") == "yaw angle"
+    with pytest.raises(KeyError):
+        traj.unit("aoi")  # a formation field this single-vehicle trajectory does not hold
+
+
+def test_a_trajectory_keeps_its_arrays_and_pickles() -> None:
+    columns = {"t": np.array([0.0, 0.01]), "x": np.array([1.0, 2.0])}
+    traj = Trajectory(columns)
+    assert traj["x"] is columns["x"] and traj.head(1)["x"].tolist() == [1.0] and traj.head(1).samples == 1
+    back = pickle.loads(pickle.dumps(traj))
+    assert isinstance(back, Trajectory) and all(back[k].tobytes() == traj[k].tobytes() for k in traj)
+
+
+def test_a_trajectory_saves_as_npz(tmp_path: Path) -> None:
+    traj = _trajectory()
+    np.savez(tmp_path / "v.npz", **traj)
+    with np.load(tmp_path / "v.npz") as z:
+        assert list(z.files) == list(FORMATION_FIELDS) and z["s"].tobytes() == traj["s"].tobytes()
+
+
+def test_a_trajectory_holds_only_recorded_fields_of_one_length() -> None:
+    with pytest.raises(ValueError, match="not recorded"):
+        Trajectory({"t": np.zeros(2), "speed": np.zeros(2)})
+    with pytest.raises(ValueError, match="different lengths"):
+        Trajectory({"t": np.zeros(2), "x": np.zeros(3)})
