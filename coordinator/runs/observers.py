@@ -26,7 +26,7 @@ from coordinator.runs.phases import run_then_analyse
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario
 from coordinator.studies.observers.report import ObserverReport, observer_report
-from vehicle.runtime import FIELDS
+from vehicle.fields import FIELDS
 
 
 def observer_runs(sc: Scenario) -> dict[str, tuple[Scenario, str, str]]:
@@ -39,7 +39,7 @@ def observer_result(res: FormationResult) -> RunResult:
     if res.errors:  # (losing its only vehicle fails the run)
         raise RunFailed("; ".join(res.errors))
     (r,) = res.vehicles.values()
-    return replace(r, traj={k: r.traj[k] for k in FIELDS}, wall_s=res.wall_s)
+    return replace(r, traj=r.traj.select(FIELDS), wall_s=res.wall_s)
 
 
 def run_observers(

@@ -12,8 +12,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 from coordinator.engines.results import FormationResult, Loss
 from coordinator.scenario.spec import Scenario
 from coordinator.studies.formation.geometry import Traj, Vec3, analysis_pairs
@@ -21,7 +19,7 @@ from coordinator.studies.formation.links import RunSteps, link_metrics, transmis
 from coordinator.studies.formation.markdown import formation_comparison_markdown
 from coordinator.studies.formation.metrics import Metrics, formation_record
 
-Trajs = dict[str, dict[str, np.ndarray]]
+Trajs = dict[str, Traj]
 
 
 def analysed_span(trajs: Trajs, lost: Sequence[Loss]) -> tuple[Trajs, dict[str, Any]]:
