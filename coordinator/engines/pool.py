@@ -162,9 +162,21 @@ class LocalPool:
         sub = _Pooled(pool, progress, jobs)
         try:
             yield sub
+        except KeyboardInterrupt:
+            _stop_workers(pool)  # interrupted: the tasks under way are abandoned, not awaited
+            raise
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
             sub.close()
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """SIGTERM every worker of ``pool``, so that its shutdown has no process to wait for. A Ctrl-C
+    reaches the workers too, and one caught between two tasks can leave the executor's call queue
+    without the sentinel its shutdown waits for (``ProcessPoolExecutor`` keeps its processes in
+    ``_processes``; the standard library offers no public way to end them)."""
+    for p in list((getattr(pool, "_processes", None) or {}).values()):
+        p.terminate()
 
 
 def _outcome(fut: Future[R], name: str, failed: Callable[[str, Exception], R] | None) -> R:

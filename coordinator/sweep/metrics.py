@@ -148,6 +148,7 @@ def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointR
     trajs = {n: res.vehicles[n].traj for n in names}
     st = settled_metrics(trajs, iotas, analysis_pairs(iotas, sc.analysis.pairs), switch, settle_s)
     row = {**_formation_columns(st), **_channel_columns(sc, res, settle_s)}
+    row = {k: row[k] for k in metric_columns(sc)}  # results.csv's column order
     stride = max(1, math.ceil(st.aoi.size / AOI_SAMPLES_MAX))
     return PointResult(row, st.aoi[::stride].astype(np.float32))
 

@@ -42,9 +42,9 @@ def test_a_periodic_run_without_a_medium_reports_what_it_did_before(tmp_path: Pa
     m = _metrics(out)
     assert "transmissions" not in m
     assert all(
-        set(lm["dropped"]) == {"superseded", "range", "loss", "outage", "topology"}
+        set(lm["dropped"]) == {"range", "loss", "outage", "topology"} and lm["superseded"] >= 0
         for lm in m["links"].values()
-    )
+    )  # superseded messages were delivered late: counted apart from the dropped ones
 
 
 def test_a_trigger_sweep_reports_the_message_rate_and_draws_it(tmp_path: Path) -> None:

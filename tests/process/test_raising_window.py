@@ -33,7 +33,7 @@ LAUNCH = f"{shlex.quote(sys.executable)} {shlex.quote(str(HELPER))} 2 {AT} {{ind
 
 def _scenario(policy: str = "continue") -> Scenario:
     return load(
-        ROOT / "coordinator" / "scenarios" / "case2.toml",
+        ROOT / "scenarios" / "case2.toml",
         [f"run.duration={DURATION}", f"run.on_vehicle_loss='{policy}'"],
     )
 

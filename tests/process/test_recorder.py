@@ -41,7 +41,7 @@ from channel import auth, keys, wire
 from channel.zconfig import is_matched, listen_locators, local_config, reliable_publisher
 from coordinator.recording.export import export_csv
 from coordinator.recording.recorder import Recorder
-from coordinator.recording.runlog import LogWriter, read_log
+from coordinator.recording.runlog import LogNotReady, LogWriter, read_log
 from vehicle.fields import FORMATION_FIELDS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -590,7 +590,7 @@ def test_reader_survives_a_torn_tail(tmp_path: Path) -> None:
                 _assert_telemetry_equal(log.telemetry(i), _expected_rows(synth, i, n))
     assert previous == sum(len(v) for v in synth.sent.values())
     cut_path.write_bytes(data[:20])
-    with pytest.raises(ValueError, match="no 'shoal' header"):
+    with pytest.raises(LogNotReady, match="no header yet"):  # cut before its header: a young log
         read_log(cut_path)
 
 
