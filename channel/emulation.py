@@ -22,6 +22,7 @@ from typing import Any, Literal, NamedTuple
 from channel import links
 from channel.events import ChannelEvent, Outcome
 from channel.medium import COLLISION, Medium, MediumSpec, airtime_steps
+from channel.phy import PhyParams
 from channel.wire import PathParam, WireError, decode, decode_position, encode
 
 MIN_PAYLOAD_BYTES = len(encode(PathParam(0, 0, 0.0, 0.0)))  # the smallest coordination message
@@ -57,6 +58,11 @@ def _overridden(base: links.LinkModel, o: ChannelSpec | LinkOverride, owner: str
     elif ge[0] is not None and ge[1] is not None:
         changes["loss"] = links.GilbertElliott(ge[0], ge[1], loss_in_good=0.0, loss_in_bad=1.0)
     return replace(base, **changes)  # type: ignore[arg-type]
+
+
+def _state_loss(loss: links.LossModel) -> links.StateLoss:
+    """The part of a loss model that does not depend on range (a range or sonar model's base)."""
+    return loss.base if isinstance(loss, links.RangeLoss | links.Sonar) else loss
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,6 +117,7 @@ class ChannelSpec:
     per_link: tuple[LinkOverride, ...] = ()  # per-link overrides of any of the values above
     medium: MediumSpec = MediumSpec()  # a shared medium and its access scheme (channel.medium); none: off
     listen: Listen = "all"  # whose messages a vehicle receives: every other's, or the leader's only
+    phy: PhyParams | None = None  # the sonar-equation receiver instead of the range model (§8.1)
 
     def __post_init__(self) -> None:
         if self.model not in ("ideal", "acoustic"):
@@ -125,6 +132,8 @@ class ChannelSpec:
             raise ValueError(
                 f"ChannelSpec.preset must be one of {sorted(links.PRESETS)}, got {self.preset!r}"
             )
+        if self.phy is not None and self.model != "acoustic":
+            raise ValueError("ChannelSpec.phy: the sonar-equation receiver needs model = 'acoustic'")
         for t1, t2 in self.outages:
             links.Outage(t1, t2)  # validates
         for src, dst in self.topology:
@@ -176,12 +185,20 @@ class ChannelSpec:
         return n
 
     def link_model(self, src: int | None = None, dst: int | None = None) -> links.LinkModel:
-        """The preset with the channel-wide overrides and, for a given link, its own on top."""
+        """The preset with the channel-wide overrides and, for a given link, its own on top; with
+        ``phy``, its loss becomes a ``links.Sonar`` on the loss's state part (docs/channels.md §8.1)."""
         m = _overridden(links.PRESETS[self.preset], self, "ChannelSpec")
         for o in self.per_link:
             if (o.src, o.dst) == (src, dst):
                 m = _overridden(m, o, f"ChannelSpec.per_link[{o.src}->{o.dst}]")
-        return m
+        if self.phy is None:
+            return m
+        if m.bitrate_bps == math.inf:
+            raise ValueError(
+                f"ChannelSpec.phy: the receiver needs a finite bitrate_bps (Eb/N0 = SNR*B/R); "
+                f"preset {self.preset!r} has none, so set channel.bitrate_bps"
+            )
+        return replace(m, loss=links.Sonar(self.phy, _state_loss(m.loss)))
 
     def outages_for(self, src: int, dst: int) -> tuple[links.Outage, ...]:
         extra = [p for o in self.per_link if (o.src, o.dst) == (src, dst) for p in o.outages]
@@ -352,10 +369,10 @@ class Inbox:
             rng = self._rngs.get(r.src)
             if rng is None:
                 rng = self._rngs[r.src] = links.link_rng(self.seed, r.src, self.dst)
-            u = links.draws(rng)  # type: ignore[arg-type]
+            model, outages = self._link(r.src)
+            u = links.draws(rng, links.draws_per_message(model))  # type: ignore[arg-type]
             assert r.position is not None  # on_payload refuses acoustic messages without one
             dist = math.dist(r.position, position)
-            model, outages = self._link(r.src)
             size = on_air_bytes(model, r.size)
             d, st = links.decide(model, self._states.get(r.src, _GOOD), u, r.msg.t, dist, size, outages)
             self._states[r.src] = st

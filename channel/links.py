@@ -22,21 +22,25 @@ Symbols and units (docs/channels.md §1):
 * ``bitrate_bps = inf`` means unlimited (no serialization time), ``sound_speed_mps = inf`` means
   instantaneous propagation (``ideal_v1``), ``range_m = inf`` means no cut-off.
 
-Random draws. Every message consumes exactly ``DRAWS_PER_MESSAGE = 3`` uniforms on [0, 1), whatever
-happens to it (delivered, out of range, lost, in an outage) and whatever the model, so changing one
-parameter in a sweep never shifts the stream of later messages (common random numbers, §12):
+Random draws. Every message consumes exactly ``DRAWS_PER_MESSAGE = 3`` uniforms on [0, 1)
+(``SONAR_DRAWS_PER_MESSAGE = 5`` with a ``Sonar`` loss: ``draws_per_message``), whatever happens to
+it (delivered, out of range, lost, in an outage), so changing one parameter of a model in a sweep
+never shifts the stream of later messages (common random numbers, §12):
 
 * ``draws[0]`` (``DRAW_JITTER``): the jitter, ``J = jitter_s · u``.
 * ``draws[1]`` (``DRAW_LOSS``): the loss decision. The message is lost iff ``u < loss_prob``, where
-  ``loss_prob = 1 − (1 − PER_range(d))·(1 − h(state))``; if ``u < PER_range(d)`` the reason is
-  ``"range"``, otherwise ``"loss"``. One draw with nested thresholds: a larger loss probability never
-  turns a lost message into a delivered one under the same draws.
+  ``loss_prob = 1 − (1 − PER_range(d))·(1 − PER_phy(d))·(1 − h(state))`` (``PER_phy = 0`` unless the
+  loss is a ``Sonar``); if ``u < PER_range(d)`` the reason is ``"range"``, otherwise ``"loss"``.
+  One draw with nested thresholds: a larger loss probability never turns a lost message into a
+  delivered one under the same draws.
 * ``draws[2]`` (``DRAW_TRANSITION``): the Markov transition (Gilbert–Elliott, three-state); unused,
   but still consumed, by the stateless models. From state s the other states come first on [0, 1),
   then "stay": from good ``[0, p_gb)`` → bad, ``[p_gb, p_gb + p_gm)`` → medium, else good (likewise from
   medium: good, bad, stay; from bad: good, medium, stay). With no medium state this is exactly the
   two-state rule of docs/channels.md §7.2 (``ge_packet``), so a ``ThreeState`` with zero medium
   probabilities and a ``GilbertElliott`` with the same p, r give the same decisions draw for draw.
+* ``draws[3]``, ``draws[4]`` (``DRAW_FADE_RADIUS``, ``DRAW_FADE_PHASE``; a ``Sonar`` loss only): the
+  message's fading, ``channel.phy.fading_gain`` (consumed also without fading).
 
 Order inside ``decide`` (documented choices; docs/channels.md leaves the first two open):
 
@@ -80,12 +84,16 @@ from typing import Literal, NamedTuple, TypeAlias
 
 import numpy as np
 
+from channel.phy import PhyParams, fading_gain
+
 Reason = Literal["delivered", "range", "loss", "outage"]
 StateName = Literal["good", "medium", "bad"]
 DecisionState = Literal["none", "good", "medium", "bad"]  # "none": a stateless loss model
 
 DRAWS_PER_MESSAGE = 3
 DRAW_JITTER, DRAW_LOSS, DRAW_TRANSITION = 0, 1, 2
+SONAR_DRAWS_PER_MESSAGE = 5  # a Sonar loss: two more, for the per-packet fading (used or not)
+DRAW_FADE_RADIUS, DRAW_FADE_PHASE = 3, 4
 
 MIN_WATER_SOUND_SPEED_MPS = 1400.0  # docs/channels.md §11: below this, assume a forgotten air default
 MAX_SOUND_SPEED_MPS = 1700.0  # above any sea water (Mackenzie gives ≈ 1590 m/s at 2 °C, 8000 m)
@@ -270,7 +278,32 @@ class RangeLoss:
         return 1.0 / (1.0 + math.exp(-z)) if z > -700.0 else 0.0  # exp overflow guard
 
 
-LossModel: TypeAlias = NoLoss | Bernoulli | GilbertElliott | ThreeState | RangeLoss
+@dataclass(frozen=True, slots=True)
+class Sonar:
+    """Packet error from the sonar equation (docs/channels.md §8 level 4, §8.1), on top of a ``base``
+    state loss.
+
+    Per message, from the send-time distance d, the link's ``bitrate_bps`` R and the frame's bits
+    (header included): ``PER_phy = phy.per_at(d, R, bits, g)``, with g = 1 without fading, else the
+    power gain ``channel.phy.fading_gain`` of the message's two fading draws. ``PER_phy`` and the
+    state loss h of ``base`` combine as independent events, ``1 − (1 − PER_phy)(1 − h)``, and a
+    message lost to either is logged as ``"loss"``; the hard cut-off ``LinkModel.range_m`` still
+    gives ``"range"``.
+    """
+
+    phy: PhyParams = field(default_factory=PhyParams)
+    base: StateLoss = field(default_factory=NoLoss)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.phy, PhyParams):
+            raise ValueError(f"Sonar.phy must be a channel.phy.PhyParams, got {self.phy!r}")
+        if not isinstance(self.base, NoLoss | Bernoulli | GilbertElliott | ThreeState):
+            raise ValueError(
+                f"Sonar.base must be NoLoss, Bernoulli, GilbertElliott or ThreeState, got {self.base!r}"
+            )
+
+
+LossModel: TypeAlias = NoLoss | Bernoulli | GilbertElliott | ThreeState | RangeLoss | Sonar
 
 
 def per_from_ber(ber: float, frame_bytes: int) -> float:
@@ -329,8 +362,12 @@ class LinkModel:
                 f"LinkModel.max_frame_bytes must be an integer > header_bytes ({self.header_bytes}) "
                 f"or inf, got {m!r}"
             )
-        if not isinstance(self.loss, NoLoss | Bernoulli | GilbertElliott | ThreeState | RangeLoss):
+        if not isinstance(self.loss, NoLoss | Bernoulli | GilbertElliott | ThreeState | RangeLoss | Sonar):
             raise ValueError(f"LinkModel.loss must be one of the LossModel classes, got {self.loss!r}")
+        if isinstance(self.loss, Sonar) and self.bitrate_bps == math.inf:
+            raise ValueError(
+                "LinkModel.bitrate_bps must be finite with a Sonar loss (Eb/N0 = SNR*B/R), got inf"
+            )
 
 
 def _frame_bits(model: LinkModel, payload_bytes: int) -> int:
@@ -452,6 +489,17 @@ def _base_step(base: StateLoss, markov: StateName, u_next: float) -> tuple[float
     return 0.0, "none", markov  # NoLoss
 
 
+def _fading(phy: PhyParams, draws: Sequence[float] | np.ndarray) -> float:
+    """The message's received-power gain: 1 without fading, else ``fading_gain`` of its fading draws."""
+    k = phy.fading_k
+    if k is None:
+        return 1.0
+    u_r, u_p = float(draws[DRAW_FADE_RADIUS]), float(draws[DRAW_FADE_PHASE])
+    if not (0.0 <= u_r < 1.0 and 0.0 <= u_p < 1.0):
+        raise ValueError(f"draws must lie in [0, 1), got {list(draws)!r}")
+    return fading_gain(k, u_r, u_p)
+
+
 def decide(
     model: LinkModel,
     state: LinkState,
@@ -463,11 +511,12 @@ def decide(
 ) -> tuple[Decision, LinkState]:
     """Decide one message's fate on one directed link; pure (see the module docstring for the order).
 
-    ``draws``: exactly ``DRAWS_PER_MESSAGE`` uniforms on [0, 1) (``draws(rng)``), all consumed.
+    ``draws``: exactly ``draws_per_message(model)`` uniforms on [0, 1) (``draws(rng, n)``), all consumed.
     ``distance_m``: the src–dst distance the caller chose (send-time distance, docs/channels.md §3).
     """
-    if len(draws) != DRAWS_PER_MESSAGE:
-        raise ValueError(f"draws must hold exactly {DRAWS_PER_MESSAGE} uniforms, got {len(draws)}")
+    n = draws_per_message(model)
+    if len(draws) != n:
+        raise ValueError(f"draws must hold exactly {n} uniforms, got {len(draws)}")
     u_jit, u_loss, u_next = float(draws[0]), float(draws[1]), float(draws[2])
     if not (0.0 <= u_loss < 1.0 and 0.0 <= u_next < 1.0):
         raise ValueError(f"draws must lie in [0, 1), got {list(draws)!r}")
@@ -477,14 +526,19 @@ def decide(
     t_arrive = t_send_s + d
 
     loss = model.loss
+    per_phy = 0.0
     if isinstance(loss, RangeLoss):
         per_r, base = loss.per_range(distance_m), loss.base
+    elif isinstance(loss, Sonar):
+        per_r, base = 0.0, loss.base
+        gain = _fading(loss.phy, draws)
+        per_phy = loss.phy.per_at(distance_m, model.bitrate_bps, _frame_bits(model, payload_bytes), gain)
     else:
         per_r, base = 0.0, loss
     if distance_m > model.range_m:
         per_r = 1.0
     h, used, nxt = _base_step(base, state.markov, u_next)
-    p_lost = 1.0 - (1.0 - per_r) * (1.0 - h)
+    p_lost = 1.0 - (1.0 - per_r) * (1.0 - per_phy) * (1.0 - h)
     next_state = state if nxt == state.markov else _STATES[nxt]
 
     reason: Reason
@@ -516,9 +570,16 @@ def link_rng(seed: int, src: int, dst: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(src, dst)))
 
 
-def draws(rng: np.random.Generator) -> np.ndarray:
-    """Exactly ``DRAWS_PER_MESSAGE`` uniforms on [0, 1) for one message (jitter, loss, transition)."""
-    return rng.random(DRAWS_PER_MESSAGE)
+def draws_per_message(model: LinkModel) -> int:
+    """How many uniforms every message on the link takes: ``DRAWS_PER_MESSAGE`` (jitter, loss,
+    transition), or ``SONAR_DRAWS_PER_MESSAGE`` with a ``Sonar`` loss (and two for its fading, taken
+    whether it fades or not, so that a sweep over the fading keeps common random numbers)."""
+    return SONAR_DRAWS_PER_MESSAGE if isinstance(model.loss, Sonar) else DRAWS_PER_MESSAGE
+
+
+def draws(rng: np.random.Generator, n: int = DRAWS_PER_MESSAGE) -> np.ndarray:
+    """``n`` uniforms on [0, 1) for one message (``draws_per_message`` of its link)."""
+    return rng.random(n)
 
 
 def rng_state(rng: np.random.Generator) -> list[object]:
@@ -574,10 +635,19 @@ def _chain(base: StateLoss) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.ones((1, 1)), np.ones(1), np.array([q])
 
 
-def _effective(model: LinkModel | LossModel, distance_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _effective(
+    model: LinkModel | LossModel, distance_m: float, chain_only: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if not 0.0 <= distance_m < math.inf:
         raise ValueError(f"distance_m must be finite and >= 0, got {distance_m!r}")
     loss = model.loss if isinstance(model, LinkModel) else model
+    if isinstance(loss, Sonar):
+        if not chain_only:
+            raise ValueError(
+                "a Sonar loss depends on the frame size and the bit rate: channel.budget.link_budget "
+                "gives its PER against range"
+            )
+        loss = loss.base
     per_r = 0.0
     if isinstance(loss, RangeLoss):
         per_r, loss = loss.per_range(distance_m), loss.base
@@ -589,7 +659,7 @@ def _effective(model: LinkModel | LossModel, distance_m: float) -> tuple[np.ndar
 
 def stationary_distribution(model: LinkModel | LossModel) -> np.ndarray:
     """π of the loss chain: (π_G, π_B) = (r, p)/(p + r) for GE, tree theorem for three states, (1,) else."""
-    return _effective(model, 0.0)[1]
+    return _effective(model, 0.0, chain_only=True)[1]
 
 
 def stationary_loss(model: LinkModel | LossModel, distance_m: float = 0.0) -> float:

@@ -257,7 +257,7 @@ class PhyParams:
         b = self.bandwidth_khz
         if not (_number(b) and 0.0 < b <= 2.0 * self.frequency_khz):
             raise ValueError(
-                "PhyParams.bandwidth_khz: must lie in (0, 2·frequency_khz] = "
+                "PhyParams.bandwidth_khz: must lie in (0, 2*frequency_khz] = "
                 f"(0, {2.0 * self.frequency_khz:g}] kHz, got {b!r}"
             )
         c = self.absorption_sound_speed_mps
