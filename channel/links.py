@@ -388,6 +388,10 @@ def serialization_s(model: LinkModel, payload_bytes: int) -> float:
 
 def delay_s(model: LinkModel, distance_m: float, payload_bytes: int, jitter_draw: float) -> float:
     """``T_fix + T_pre + T_ser + d/c + jitter_s·u`` in s, with ``jitter_draw = u`` uniform on [0, 1)."""
+    return _delay_s(model, distance_m, _frame_bits(model, payload_bytes), jitter_draw)
+
+
+def _delay_s(model: LinkModel, distance_m: float, frame_bits: int, jitter_draw: float) -> float:
     if not 0.0 <= distance_m < math.inf:
         raise ValueError(f"distance_m must be finite and >= 0, got {distance_m!r}")
     if not 0.0 <= jitter_draw < 1.0:
@@ -395,7 +399,7 @@ def delay_s(model: LinkModel, distance_m: float, payload_bytes: int, jitter_draw
     return (
         model.latency_s
         + model.preamble_s
-        + _frame_bits(model, payload_bytes) / model.bitrate_bps
+        + frame_bits / model.bitrate_bps
         + distance_m / model.sound_speed_mps
         + model.jitter_s * jitter_draw
     )
@@ -489,15 +493,12 @@ def _base_step(base: StateLoss, markov: StateName, u_next: float) -> tuple[float
     return 0.0, "none", markov  # NoLoss
 
 
-def _fading(phy: PhyParams, draws: Sequence[float] | np.ndarray) -> float:
-    """The message's received-power gain: 1 without fading, else ``fading_gain`` of its fading draws."""
-    k = phy.fading_k
-    if k is None:
-        return 1.0
+def _fading(rician_k: float, draws: Sequence[float] | np.ndarray) -> float:
+    """The message's received-power gain, ``fading_gain`` of its two fading draws."""
     u_r, u_p = float(draws[DRAW_FADE_RADIUS]), float(draws[DRAW_FADE_PHASE])
     if not (0.0 <= u_r < 1.0 and 0.0 <= u_p < 1.0):
         raise ValueError(f"draws must lie in [0, 1), got {list(draws)!r}")
-    return fading_gain(k, u_r, u_p)
+    return fading_gain(rician_k, u_r, u_p)
 
 
 def decide(
@@ -522,7 +523,8 @@ def decide(
         raise ValueError(f"draws must lie in [0, 1), got {list(draws)!r}")
     if not math.isfinite(t_send_s):
         raise ValueError(f"t_send_s must be finite, got {t_send_s!r}")
-    d = delay_s(model, distance_m, payload_bytes, u_jit)
+    bits = _frame_bits(model, payload_bytes)
+    d = _delay_s(model, distance_m, bits, u_jit)
     t_arrive = t_send_s + d
 
     loss = model.loss
@@ -530,9 +532,9 @@ def decide(
     if isinstance(loss, RangeLoss):
         per_r, base = loss.per_range(distance_m), loss.base
     elif isinstance(loss, Sonar):
-        per_r, base = 0.0, loss.base
-        gain = _fading(loss.phy, draws)
-        per_phy = loss.phy.per_at(distance_m, model.bitrate_bps, _frame_bits(model, payload_bytes), gain)
+        per_r, base, k = 0.0, loss.base, loss.phy.fading_k
+        gain = 1.0 if k is None else _fading(k, draws)
+        per_phy = loss.phy.per_at(distance_m, model.bitrate_bps, bits, gain)
     else:
         per_r, base = 0.0, loss
     if distance_m > model.range_m:

@@ -241,6 +241,7 @@ class PhyParams:
     absorption_sound_speed_mps: float | None = None  # m/s (francois_garrison); None: its own formula
     alpha_db_per_km: float = field(init=False, repr=False, compare=False)  # α(f), dB/km
     noise_level_db: float = field(init=False, repr=False, compare=False)  # NL, dB re µPa²
+    fading_k: float | None = field(init=False, repr=False, compare=False)  # K (0: Rayleigh); None: none
     _ebn0_hz: float = field(init=False, repr=False, compare=False)  # 10^((SL + DI − NL + G_c)/10)·B, Hz
     _nepers_per_m: float = field(init=False, repr=False, compare=False)  # α·ln(10)/10⁴, 1/m
 
@@ -278,11 +279,8 @@ class PhyParams:
         object.__setattr__(self, "noise_level_db", nl)
         object.__setattr__(self, "_ebn0_hz", 10.0 ** (margin / 10.0) * 1000.0 * b)
         object.__setattr__(self, "_nepers_per_m", alpha * math.log(10.0) / 1e4)
-
-    @property
-    def fading_k(self) -> float | None:
-        """The Rician factor of the per-packet fading (0 for Rayleigh), None without fading."""
-        return None if self.fading == "none" else (0.0 if self.fading == "rayleigh" else self.rician_k)
+        k = None if self.fading == "none" else (0.0 if self.fading == "rayleigh" else float(self.rician_k))
+        object.__setattr__(self, "fading_k", k)
 
     def ber_of(self, ebn0_ratio: float) -> float:
         """The bit error of this modulation at Eb/N0 (a power ratio)."""

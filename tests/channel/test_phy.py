@@ -1,4 +1,5 @@
-"""The sonar equation of channel.phy (docs/channels.md §8, §8.1) against closed forms and published values.
+"""The sonar equation of channel.phy and the link budget of channel.budget (docs/channels.md §8, §8.1)
+against closed forms and published values.
 
 Every expected number is written out here from the formula or taken from a published table, never
 from the code's own output.
@@ -11,7 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from channel import phy
+from channel import budget, phy
+from channel.emulation import MAX_PAYLOAD_BYTES, ChannelSpec
 from channel.phy import PhyParams
 
 # --------------------------------------------------------------------------------------------------
@@ -274,3 +276,59 @@ def test_out_of_range_is_refused_in_one_line(key: str, value: object) -> None:
     with pytest.raises(ValueError, match=rf"^PhyParams\.{key}: must (lie in|be one of)") as err:
         PhyParams(**{key: value})  # type: ignore[arg-type]
     assert "\n" not in str(err.value)
+
+
+# --------------------------------------------------------------------------------------------------
+# the link budget (channel.budget)
+
+
+def test_budget_rows_follow_the_equation() -> None:
+    p = PhyParams()
+    (row,) = budget.link_budget(p, 4800.0, 256, [1000.0])
+    alpha = 0.11 * 625 / 626 + 44 * 625 / 4725 + 2.75e-4 * 625 + 0.003
+    nl = 10 * math.log10(10 ** (TURB / 10) + 10 ** (SHIP / 10) + 10 ** (WIND / 10) + 10 ** (THERM / 10))
+    nl += 10 * math.log10(5000.0)
+    assert row.range_m == 1000.0
+    assert row.tl_db == pytest.approx(45.0 + alpha)
+    assert row.nl_db == pytest.approx(nl)
+    assert row.snr_db == pytest.approx(180.0 - 45.0 - alpha - nl)
+    x = 10 ** (row.snr_db / 10) * 5000 / 4800
+    assert row.ber == pytest.approx(0.5 * math.erfc(math.sqrt(x)), abs=1e-300)
+    rows = budget.link_budget(p, 4800.0, 256, [6540.0, 6770.0, 6970.0])
+    assert [r.per for r in rows] == pytest.approx([0.1, 0.5, 0.9], abs=0.01)
+
+
+def test_budget_mean_per_under_rayleigh_fading_is_the_closed_form() -> None:
+    """BFSK, 8-bit frames: mean PER = 1 − Σ_j C(8, j)(−½)^j / (1 + j x/2) at mean Eb/N0 x."""
+    p = PhyParams(modulation="fsk", fading="rayleigh")
+    for d in (4000.0, 5500.0, 6500.0):
+        (row,) = budget.link_budget(p, 4800.0, 8, [d])
+        x = 10 ** (row.snr_db / 10) * 5000 / 4800
+        per = 1 - sum(math.comb(8, j) * (-0.5) ** j / (1 + j * x / 2) for j in range(9))
+        assert row.per == pytest.approx(per, abs=2e-3)
+    rice = PhyParams(fading="rician", rician_k=1000.0)  # nearly no scattered power: nearly AWGN
+    assert budget.mean_per(rice, 6770.0, 4800.0, 256) == pytest.approx(0.5, abs=0.02)
+
+
+def test_budget_csv_and_ranges() -> None:
+    p = PhyParams(source_level_db=170.0)
+    text = budget.budget_csv(budget.link_budget(p, 2400.0, 464, [10.0, 5000.0]), p, 2400.0, 464)
+    lines = text.splitlines()
+    comments = [ln for ln in lines if ln.startswith("#")]
+    assert "# source_level_db = 170.0" in comments and "# bitrate_bps = 2400" in comments
+    assert "# payload_bits = 464" in comments
+    table = lines[len(comments) :]
+    assert table[0] == "range_m,tl_db,nl_db,snr_db,ber,per" and len(table) == 3
+    assert [float(v) for v in table[1].split(",")][0] == 10.0
+    assert budget.parse_ranges("100, 2e3,5000") == [100.0, 2000.0, 5000.0]
+    for bad in ("100,x", "-5", "inf"):
+        with pytest.raises(ValueError, match="^--range: "):
+            budget.parse_ranges(bad)
+
+
+def test_budget_of_a_scenario_channel() -> None:
+    spec = ChannelSpec(model="acoustic", preset="bursty_shallow_v1", phy=PhyParams())
+    text = budget.channel_budget_csv(spec, [1000.0])
+    assert "# bitrate_bps = 2400" in text and f"# payload_bits = {8 * (8 + MAX_PAYLOAD_BYTES)}" in text
+    with pytest.raises(ValueError, match=r"no \[channel.phy\] table"):
+        budget.channel_budget_csv(ChannelSpec(model="acoustic"), [1000.0])

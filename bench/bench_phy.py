@@ -1,0 +1,104 @@
+"""Benchmark: the cost of the sonar-equation receiver (not a test).
+
+    .venv/bin/python bench/bench_phy.py [--n 200000] [--repeat 5] [--duration 60] [--runs 3]
+
+Prints (1) µs per message of ``PhyParams.per_at`` alone and of ``links.draws`` + ``links.decide``
+for a ``Sonar`` link (without fading, Rician) against the presets' loss models, best of
+``--repeat``; (2) the in-process wall time of ``case2_bursty`` for ``--duration`` simulated
+seconds without and with a ``[channel.phy]`` receiver (the worked example's, on top of the
+preset's Gilbert–Elliott loss), ``--runs`` pairs alternating.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+import tomllib
+from pathlib import Path
+
+from channel import links
+from channel.phy import PhyParams
+from coordinator.engines.inprocess import run_formation
+from coordinator.scenario.spec import from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+BURSTY = links.PRESETS["bursty_shallow_v1"]
+MODELS = {
+    "bursty_shallow_v1 (RangeLoss + GE)": BURSTY,
+    "short_range_fast_v1 (Bernoulli)": links.PRESETS["short_range_fast_v1"],
+    "Sonar + GE, no fading": links.LinkModel(
+        preamble_s=0.005, header_bytes=8, bitrate_bps=2400.0, loss=links.Sonar(PhyParams(), BURSTY.loss.base)  # type: ignore[union-attr]
+    ),
+    "Sonar + GE, Rician K = 10": links.LinkModel(
+        preamble_s=0.005, header_bytes=8, bitrate_bps=2400.0,
+        loss=links.Sonar(PhyParams(fading="rician"), BURSTY.loss.base),  # type: ignore[union-attr]
+    ),
+}  # fmt: skip
+
+
+def _best(f: object, repeat: int) -> float:
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        f()  # type: ignore[operator]
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def per_message(n: int, repeat: int) -> None:
+    p = PhyParams()
+    t = _best(lambda: [p.per_at(500.0 + k % 7000, 2400.0, 384) for k in range(n)], repeat)
+    print(f"| PhyParams.per_at alone | {t / n * 1e6:.2f} |")
+    for name, model in MODELS.items():
+        m = links.draws_per_message(model)
+
+        def run(model: links.LinkModel = model, m: int = m) -> None:
+            rng, state = links.link_rng(1, 0, 1), links.LinkState()
+            for k in range(n):
+                _, state = links.decide(model, state, links.draws(rng, m), 0.1 * k, 500.0 + k % 7000, 40)
+
+        print(f"| draws + decide, {name} | {_best(run, repeat) / n * 1e6:.2f} |")
+
+
+def case2_walls(duration: float, runs: int) -> None:
+    raw = tomllib.loads((ROOT / "scenarios" / "case2_bursty.toml").read_text(encoding="utf-8"))
+    raw["run"]["duration"] = duration
+    plain = from_dict(raw)
+    raw["channel"]["phy"] = {}
+    with_phy = from_dict(raw)
+    run_formation(plain)  # warm-up: compile and cache the kernels
+    walls: dict[str, list[float]] = {"without phy": [], "with phy": []}
+    for _ in range(runs):
+        for name, sc in (("without phy", plain), ("with phy", with_phy)):
+            t0 = time.perf_counter()
+            run_formation(sc)
+            walls[name].append(time.perf_counter() - t0)
+    for name, w in walls.items():
+        print(
+            f"| case2_bursty {duration:g} s, {name} | "
+            + ", ".join(f"{x:.2f}" for x in w)
+            + f" | {min(w):.2f} |"
+        )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--n", type=int, default=200_000, help="messages per model and run")
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--duration", type=float, default=60.0, help="simulated s of each Case 2 run")
+    ap.add_argument("--runs", type=int, default=3, help="Case 2 pairs, alternating")
+    args = ap.parse_args()
+    print(f"# bench_phy: python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cores")
+    print(f"| per message ({args.n} messages, best of {args.repeat}) | µs |")
+    print("|---|---|")
+    per_message(args.n, args.repeat)
+    print()
+    print("| in-process run | wall s per run | best |")
+    print("|---|---|---|")
+    case2_walls(args.duration, args.runs)
+
+
+if __name__ == "__main__":
+    main()
