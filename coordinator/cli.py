@@ -283,6 +283,19 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_link_budget(args: argparse.Namespace) -> int:
+    from channel.budget import channel_budget_csv, parse_ranges
+    from coordinator.scenario.builtin import resolve_scenario_path
+    from coordinator.scenario.spec import load
+
+    sc = load(resolve_scenario_path(args.scenario), args.set or [])
+    try:
+        print(channel_budget_csv(sc.channel, parse_ranges(args.range)), end="")
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    return 0
+
+
 def add_engine_arguments(p: argparse.ArgumentParser, engine_help: str) -> None:
     """The engine options, the same for every command that runs simulations (``EngineOptions``)."""
     from coordinator.engines.options import CHECKPOINT_EVERY_S, CLOCKS, ENGINES, HANG_TIMEOUT_S
@@ -327,7 +340,7 @@ def engine_options(args: argparse.Namespace, engine: str) -> EngineOptions:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``shoal`` command line: one sub-command each of run, export, sweep, analyze, info,
-    compile and validate."""
+    compile, validate and link-budget."""
     ap = argparse.ArgumentParser(
         prog="shoal", description="Formation control of underactuated AUVs (He et al. 2025)"
     )
@@ -335,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     for add_command in (
         add_run_command, add_export_command, add_sweep_command, add_analyze_command, add_info_command,
-        add_compile_command, add_validate_command,
+        add_compile_command, add_validate_command, add_link_budget_command,
     ):  # fmt: skip
         add_command(sub)
     return ap
@@ -449,6 +462,19 @@ def add_validate_command(sub: Commands) -> None:
     val.add_argument("scenario")
     val.add_argument("--set", action="append", metavar="KEY=VALUE")
     val.set_defaults(func=cmd_validate)
+
+
+def add_link_budget_command(sub: Commands) -> None:
+    """``shoal link-budget SCENARIO --range R1,R2,…`` (``cmd_link_budget``)."""
+    lb = sub.add_parser(
+        "link-budget",
+        help="print the sonar equation's terms and the packet error against range (CSV) for a "
+        "scenario with [channel.phy]",
+    )
+    lb.add_argument("scenario")
+    lb.add_argument("--set", action="append", metavar="KEY=VALUE")
+    lb.add_argument("--range", required=True, metavar="R1,R2,...", help="ranges in m, comma-separated")
+    lb.set_defaults(func=cmd_link_budget)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
