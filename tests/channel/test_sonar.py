@@ -17,8 +17,9 @@ from channel.emulation import ChannelSpec, Inbox
 from channel.phy import PhyParams
 from channel.wire import PathParam, encode, encode_position
 from coordinator.engines.inprocess import run_formation
-from coordinator.runs.formation import link_metrics
-from coordinator.scenario.spec import ScenarioError, from_dict, to_toml
+from coordinator.engines.results import FormationResult
+from coordinator.scenario.spec import Scenario, ScenarioError, from_dict, to_toml
+from coordinator.studies.formation.links import RunSteps, link_metrics
 
 R = 4800.0
 MODEL = links.LinkModel(preamble_s=0.005, header_bytes=8, bitrate_bps=R, loss=links.Sonar(PhyParams()))
@@ -220,12 +221,21 @@ def _spread(scenarios_dir: Path, offset_m: float) -> Any:
 
 def test_a_formation_spread_beyond_the_cliff_loses_its_links(scenarios_dir: Path) -> None:
     names = ["leader", "f1", "f2"]
-    near = link_metrics(run_formation(_spread(scenarios_dir, 500.0), "ndo"), names)  # 0.5 and 1 km apart
+
+    def link_table(sc: Scenario, res: FormationResult) -> dict[str, dict[str, Any]]:
+        aoi = {n: r.traj["aoi"] for n, r in res.vehicles.items()}
+        return link_metrics(res.events, aoi, names, RunSteps(sc.run.rate, sc.run.steps))
+
+    near_sc = _spread(scenarios_dir, 500.0)
+    near = link_table(near_sc, run_formation(near_sc, "ndo"))  # 0.5 and 1 km apart
     assert all(m["delivered"] == m["sent"] > 40 for m in near.values())
     far_sc = _spread(scenarios_dir, 2500.0)  # 2.5 and 5 km apart
     runs = [run_formation(far_sc, "ndo") for _ in range(2)]
-    far = link_metrics(runs[0], names)
-    assert all(m["delivered"] == 0 and m["dropped"]["loss"] == m["sent"] > 40 for m in far.values())
+    far = link_table(far_sc, runs[0])
+    assert all(
+        m["delivered"] == 0 and m["dropped"]["loss"] + m["in_flight_at_end"] == m["sent"] > 40
+        for m in far.values()
+    )
     for name, r in runs[0].vehicles.items():  # the same scenario and seed: the same bytes
         for key, arr in r.traj.items():
             assert runs[1].vehicles[name].traj[key].tobytes() == arr.tobytes(), (name, key)
