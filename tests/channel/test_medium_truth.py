@@ -281,3 +281,29 @@ def test_the_modem_numbers_are_the_scenarios() -> None:
         assert (m.preamble_s, m.header_bytes, m.bitrate_bps, m.sound_speed_mps) == (
             float(modem.preamble_s), modem.header_bytes, modem.bitrate_bps, modem.sound_speed_mps,
         )  # fmt: skip
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="docs/channels.md §9 says senders out to the interference range count on the medium even "
+    "when too far away to be decoded; the channel layer puts on the medium only frames the link "
+    "delivered or lost to its loss model, not those beyond the comm range (reason 'range')",
+)
+def test_a_sender_beyond_the_comm_range_but_within_the_interference_range_still_interferes() -> None:
+    """bursty_shallow_v1's tiers: comm 2000 m, interference 3000 m. Receiver 2 at the origin;
+    vehicle 0 at 2500 m sends at t = 0 (arrival 0.198 + 1.667 s), vehicle 1 at 10 m sends so that
+    its frame arrives 10 ms later: the two receptions overlap by most of a frame."""
+    from channel.emulation import ChannelSpec, Inbox
+    from channel.medium import MediumSpec
+    from channel.wire import PathParam, encode, encode_position
+
+    spec = ChannelSpec(model="acoustic", preset="bursty_shallow_v1", medium=MediumSpec(access="aloha"))
+    box = Inbox(2, 1000, spec, {0: 0.0, 1: 0.0}, seed=3)
+    for src, t, x in ((0, 0.0, 2500.0), (1, 1.680, 10.0)):
+        box.on_payload(encode(PathParam(src, 0, t, 1.0)), encode_position((x, 0.0, 0.0)), src)
+    for k0 in range(1, 2500):
+        box.decide(k0, (0.0, 0.0, 0.0))
+        box.deliver(k0, k0 + 1)
+    got = {int(e.src): Outcome(int(e.outcome)) for e in box.drain_events()}
+    assert got[0] == Outcome.RANGE  # too far to decode
+    assert got[1] == Outcome.COLLISION  # shoal: DELIVERED
