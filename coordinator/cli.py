@@ -63,9 +63,8 @@ def cmd_resume(args: argparse.Namespace) -> int:
             run_dir, lambda engine: engine_options(args, args.engine or engine),
             lambda name: bind(ProgressLine([name], quiet=args.quiet), name), say_of(args), figure_style(args),
         )  # fmt: skip
-    except RunFailed as exc:
-        print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
-        return 1
+    except (RunFailed, OSError) as exc:  # OSError: writing trajectories, metrics or figures after the runs
+        return report_failure(exc, run_dir)
     except KeyboardInterrupt:
         print(f"shoal: interrupted; `shoal run --resume {run_dir}` continues it", file=sys.stderr)
         return 130
@@ -116,9 +115,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             summary = run_formation_variants(sc, run_dir, args.compare or [], progress, opts, say, style)
         else:
             summary = run_observer_comparison(sc, run_dir, progress, opts, say, style)
-    except RunFailed as exc:
-        print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
-        return 1
+    except (RunFailed, OSError) as exc:  # OSError: writing trajectories, metrics or figures after the runs
+        return report_failure(exc, run_dir)
     except AnalysisInterrupted:
         raise
     except KeyboardInterrupt:
@@ -127,6 +125,20 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 130
     add_realtime_figures(run_dir, logs)
     return print_summary(summary)
+
+
+def report_failure(exc: Exception, run_dir: Path) -> int:
+    """Say on stderr why a ``shoal run`` failed; returns its exit status, 1. A write error (a full
+    disk: ``WriteFailed``, an ``OSError``) is one line, with how to continue once space is freed."""
+    from coordinator.engines.results import WriteFailed
+    from coordinator.errors import os_error_line
+
+    if isinstance(exc, WriteFailed | OSError):
+        why = os_error_line(exc) if isinstance(exc, OSError) else str(exc)
+        print(f"shoal: run failed: {why}: free space, then shoal run --resume {run_dir}", file=sys.stderr)
+    else:
+        print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
+    return 1
 
 
 def print_summary(summary: dict[str, object]) -> int:

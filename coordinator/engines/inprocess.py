@@ -36,7 +36,7 @@ from coordinator.recording.live import open_live
 from coordinator.recording.recorder import Recorder
 from coordinator.recording.resume import Resume, copy_prefix, run_identity
 from coordinator.recording.run_record import RunRecord, record_path
-from coordinator.recording.runlog import LogWriter, read_log
+from coordinator.recording.runlog import LogWriter, closing_log, read_log
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import initial_state, make_agent_config, vehicle_setups
 from vehicle.fields import FIELDS
@@ -151,13 +151,14 @@ def _run_logged(
     key = auth.new_key()
     run_id, header = run_identity(sc, observer, "inprocess", resume)
     point = None if resume is None else resume.point
-    started = {"run_id": run_id, "engine": "inprocess", "start": time.time()}
+    started = {"run_id": run_id, "engine": "inprocess", "start": time.time(), "status": "running"}
     if resume is not None:
         started["resumed"] = header["resumed"]
-    run = RunSession(RunRecord(record_path(path), started) if keep else None)
+    run = RunSession(RunRecord(record_path(path), started) if keep else None, path)
     stream = open(path, "xb")  # noqa: SIM115 — before the record: an existing log is refused, not run
     bus = MemoryTransport()
-    with run.running(), stream, contextlib.closing(bus):
+    with run.running(), closing_log(stream), contextlib.closing(bus):
+        run.write()  # running, until it ends: a record (and its room on disk) from the start
         writer = LogWriter(stream, header, json.dumps(header, indent=2).encode(), run_id, durable=keep)
         if resume is not None and point is not None:
             copy_prefix(read_log(resume.source), writer, point)

@@ -103,6 +103,7 @@ class ControlPlane:
         self._out = Sealed(bus, auth.Signer(key))
         self.events: queue.SimpleQueue[Event] = queue.SimpleQueue()
         self.alive: set[str] = set()
+        self.reached: float | None = None  # simulated s: the start of the window granted last
         root = keys.root(run_id)
         put = self.events.put
         self._declared: list[Declared] = [
@@ -228,6 +229,7 @@ class _Windows:
         plane, policy, rate = self.plane, self.policy, self.sc.run.rate
         grant = wire.Grant(w, k0, k1, tuple(self.frontier))
         got: dict[int, wire.Ack] = {}
+        plane.reached = k0 / rate
         plane.publish(keys.clock(plane.run_id), grant)
         plane.bus.drain()  # the in-memory bus: every vehicle serves the grant here, one after another
         sent_at = granted_at = time.monotonic()  # so the hang timeout counts from the grant's delivery

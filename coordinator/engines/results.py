@@ -23,6 +23,11 @@ class RunFailed(RuntimeError):
     """The run could not complete; the message says which process or vehicle and why."""
 
 
+class WriteFailed(RunFailed):
+    """A file of the run could not be written (a full disk, any ``OSError``): the message, one
+    line, names the file, the error, the simulated time reached and what of the log is kept."""
+
+
 @dataclass(frozen=True)
 class Loss:
     """A vehicle that stopped before the end of a run (``run.on_vehicle_loss = "continue"``).

@@ -5,16 +5,20 @@ failed (``why``), the vehicles lost (``Loss.as_dict``), what the read-back found
 (``errors``), the wall time of the lockstep windows (``wall_s``) and what the coordinator refused
 (``rejected``); a distributed run adds its router, clock, processes and start-up time. How each
 way a run can end shows in ``run.json``, the exit status and ``metrics.json`` is tabled in
-docs/outputs.md §5. It is written whole each time (a temporary file
-renamed over it), so a reader never sees half of it.
+docs/outputs.md §5. It is written whole each time (a temporary file beside it, fsynced, then
+renamed over it), so a reader never sees half of it, and a write that fails (a full disk) leaves
+the previous one as it was and raises its ``OSError`` naming ``run.json``.
 """
 
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from coordinator.errors import named
 
 #: running (not ended yet, or killed), ok (every vehicle to the end, nothing wrong), lost (it ran
 #: to the end without a vehicle or more), errors (the read-back found the log short of what was
@@ -42,9 +46,17 @@ class RunRecord:
     data: dict[str, Any] = field(default_factory=dict)
 
     def write(self) -> None:
-        tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.data, indent=2) + "\n", encoding="utf-8")
-        tmp.replace(self.path)
+        """Replace the file with ``data`` atomically (module docstring)."""
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        try:
+            with tmp.open("w", encoding="utf-8") as f:
+                f.write(json.dumps(self.data, indent=2) + "\n")
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise named(exc, self.path) from None
 
 
 def read_record(path: Path) -> dict[str, Any]:

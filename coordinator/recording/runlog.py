@@ -42,9 +42,12 @@ Layout (MCAP, https://mcap.dev/spec; one file per run, ``RUN_DIR/run.mcap``):
 Crash safety: the file is **not chunked** and not compressed. Each record goes straight into the
 file's buffer, and ``flush()`` hands it to the OS. Nothing is ever rewritten, so after a kill -9 the
 file holds every record written before the last flush (and usually more). The reader stops at
-the torn last record and reports ``complete == False``. Chunks would add a per-chunk CRC and an
-index, but they keep unflushed messages in memory and need a chunk cut at every flush. The
-reader reads chunked files too (zstd, lz4 or uncompressed chunks, as other MCAP tools write them).
+the torn last record and reports ``complete == False``. A write that fails (a full disk, any
+``OSError``) is raised once, naming the file, and the writer writes nothing after it: the file
+stays what was written before, read like a killed writer's, up to its last whole record. Chunks
+would add a per-chunk CRC and an index, but they keep unflushed messages in memory and need a
+chunk cut at every flush. The reader reads chunked files too (zstd, lz4 or uncompressed chunks,
+as other MCAP tools write them).
 """
 
 from __future__ import annotations
@@ -74,6 +77,7 @@ from mcap.writer import CompressionType, IndexType, Writer
 
 from channel import keys, wire
 from channel.events import EVENT_DTYPE, events_array
+from coordinator.errors import named
 
 FORMAT = "shoal-runlog"
 FORMAT_VERSION = 1
@@ -97,13 +101,46 @@ _NS_MAX = 2**64 - 1
 # --- writing -------------------------------------------------------------------------------
 
 
+class _Guarded:
+    """The stream a ``LogWriter`` writes to, stopped at its first failing write or flush: that
+    ``OSError`` is raised naming the file (``failed`` keeps it) and nothing is written after it,
+    so the file stays a prefix of the log (module docstring)."""
+
+    def __init__(self, stream: IO[bytes]) -> None:
+        self.stream = stream
+        self.failed: OSError | None = None
+
+    def write(self, data: bytes) -> int:
+        if self.failed is None:
+            self._do(self.stream.write, data)
+        return len(data)
+
+    def flush(self) -> None:
+        if self.failed is None:
+            self._do(self.stream.flush)
+
+    def _do(self, op: Callable[..., Any], *args: Any) -> None:
+        try:
+            op(*args)
+        except OSError as exc:
+            self.failed = named(exc, getattr(self.stream, "name", "the run log"))
+            raise self.failed from None
+
+    def tell(self) -> int:
+        return self.stream.tell()
+
+    def fileno(self) -> int:
+        return self.stream.fileno()
+
+
 class LogWriter:
     """Appends Zenoh samples to an MCAP run log (layout in the module docstring).
 
     ``stream`` is a binary file opened for writing; the writer never closes it. The header and
     its attachments are written and flushed at construction, so a log that exists has a header.
     ``durable``: fsync where ``flush`` is asked to (a scratch log that is read back and deleted
-    within the same process need not be).
+    within the same process need not be). The first write that fails raises its ``OSError``,
+    named, and is kept in ``failed``; every call after it writes nothing.
     """
 
     def __init__(
@@ -114,7 +151,7 @@ class LogWriter:
         run_id: str | None = None,
         durable: bool = True,
     ) -> None:
-        self._stream = stream
+        self._stream = _Guarded(stream)
         self._durable = durable
         self.run_id = str(run_id if run_id is not None else header["run_id"])
         self._root = keys.root(self.run_id) + "/"
@@ -122,7 +159,7 @@ class LogWriter:
         ok_rate = isinstance(rate, int | float) and not isinstance(rate, bool) and 0 < rate < math.inf
         self._rate: float | int | None = rate if ok_rate else None
         self._w = Writer(
-            stream,
+            self._stream,  # type: ignore[arg-type]  # a stream: write, flush, tell
             compression=CompressionType.NONE,
             use_chunking=False,
             index_types=IndexType.ATTACHMENT | IndexType.METADATA,
@@ -206,17 +243,23 @@ class LogWriter:
         self._w.add_message(cid, log_time, b"put" if alive else b"delete", log_time, self._next_seq(cid))
         self.dirty = True
 
+    @property
+    def failed(self) -> OSError | None:
+        """The write error that stopped this writer, if one did."""
+        return self._stream.failed
+
     def flush(self, sync: bool = False) -> None:
         """Hand everything written so far to the OS (enough for kill -9); ``sync`` also fsyncs."""
         self._stream.flush()
-        if sync and self._durable:
+        if sync and self._durable and self.failed is None:
             with contextlib.suppress(AttributeError, OSError, ValueError):  # BytesIO, pipe: nothing to sync
                 os.fsync(self._stream.fileno())
         self.dirty = False
 
     def finish(self, reason: str, why: str = "") -> None:
-        """Write the end metadata and the summary; the file is complete afterwards. Idempotent."""
-        if self._finished:
+        """Write the end metadata and the summary; the file is complete afterwards. Idempotent;
+        nothing once a write has failed (the file stays cut at the failure)."""
+        if self._finished or self.failed is not None:
             return
         self._finished = True
         self._w.add_metadata(END_METADATA, {"reason": reason, "why": why, "messages": str(self.messages)})
@@ -253,6 +296,23 @@ class LogWriter:
         except (wire.WireError, OverflowError, ValueError):
             return None
         return ns if 0 <= ns <= _NS_MAX else None
+
+
+@contextlib.contextmanager
+def closing_log(stream: IO[bytes]) -> Iterator[IO[bytes]]:
+    """``stream``, a run log's file, closed on leaving. A close that fails (it flushes what is
+    buffered) raises naming the file, unless the block failed already: that error says why, and
+    the file keeps what reached it (module docstring)."""
+    ok = False
+    try:
+        yield stream
+        ok = True
+    finally:
+        try:
+            stream.close()
+        except OSError as exc:
+            if ok:
+                raise named(exc, getattr(stream, "name", "the run log")) from None
 
 
 def _wall_ns() -> int:
