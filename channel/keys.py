@@ -49,6 +49,12 @@ def status(run_id: str, vehicle: int) -> str:
     return f"{root(run_id)}/auv/{vehicle}/status"
 
 
+def recorder_status(run_id: str) -> str:
+    """The recorder's own failure report before it exits (e.g. its run log cannot be written):
+    Control(cmd="abort", why=…)."""
+    return f"{root(run_id)}/recorder/status"
+
+
 def alive(run_id: str, role: str, ident: str | int = "") -> str:
     """Liveliness token of a process: ``alive/coordinator``, ``alive/recorder``, ``alive/auv/<i>``."""
     return f"{root(run_id)}/alive/{role}" + (f"/{ident}" if ident != "" else "")

@@ -32,9 +32,12 @@ def named(exc: OSError, path: object) -> OSError:
     return WriteError(exc.errno, exc.strerror, str(exc.filename or path))
 
 
+CANNOT_WRITE = "cannot write "  # how the line of a ``WriteError`` begins (``os_error_line``)
+
+
 def os_error_line(exc: OSError) -> str:
     """An ``OSError`` in one line: ``cannot write FILE: [Errno 28] No space left on device`` for a
     ``WriteError``, else its own text."""
     if isinstance(exc, WriteError):
-        return f"cannot write {exc.filename}: [Errno {exc.errno}] {exc.strerror}"
+        return f"{CANNOT_WRITE}{exc.filename}: [Errno {exc.errno}] {exc.strerror}"
     return str(exc).replace("\n", " ")

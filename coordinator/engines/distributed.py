@@ -64,6 +64,7 @@ from coordinator.engines.lockstep import (
 from coordinator.engines.options import EngineOptions, launch_prefix
 from coordinator.engines.results import FormationResult, Progress, RunFailed
 from coordinator.engines.session import RunSession
+from coordinator.errors import named
 from coordinator.recording.live import open_live
 from coordinator.recording.resume import Resume, run_identity
 from coordinator.recording.run_record import RunRecord, record_path
@@ -207,15 +208,15 @@ def run_distributed(
     run_id, header = run_identity(sc, observer, "distributed", resume)
     run_dir.mkdir(parents=True, exist_ok=True)
     header_path = run_dir / f"{log_name}.header.json"
-    header_path.write_text(json.dumps(header, indent=2), encoding="utf-8")
     log_path = run_dir / f"{log_name}.mcap"
-    run = RunSession(RunRecord(record_path(log_path)))
+    run = RunSession(RunRecord(record_path(log_path)), log_path)
     if resume is not None:
         run.note(resumed=header["resumed"])
     children: list[Child] = []
     secret_dir = Path(tempfile.mkdtemp(prefix="shoal-"))  # 0700: the router's credential file
     with run.running():
         try:
+            _write_header(header_path, header)
             creds, cfg = _session_config(opts.connect, secret_dir)
             try:
                 session = zenoh.open(cfg)
@@ -235,6 +236,14 @@ def run_distributed(
             shutil.rmtree(secret_dir, ignore_errors=True)
             run.ended["processes"] = [c.describe() for c in children]
     return run.read_back(sc, observer, log_path, outcome, rejected)
+
+
+def _write_header(path: Path, header: dict[str, Any]) -> None:
+    """The run header the recorder stores (``--header``); a write that fails names ``path``."""
+    try:
+        path.write_text(json.dumps(header, indent=2), encoding="utf-8")
+    except OSError as exc:
+        raise named(exc, path) from None
 
 
 def _session_config(connect: str | None, secret_dir: Path) -> tuple[Credentials, zenoh.Config]:

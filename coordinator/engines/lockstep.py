@@ -18,7 +18,9 @@ has not acked a window ``hang_timeout`` s after its grant is lost. ``on_vehicle_
 "continue"`` takes it out of the barrier and the others go on: its frontier stays at its last ack,
 so what it published after that is never decided by any channel layer, and its trajectory ends
 with the last window it completed. ``"abort"`` ends the run. The recorder's token going, its
-process exiting or its heartbeat stopping always ends the run. A grant not answered within
+process exiting or its heartbeat stopping always ends the run, in the recorder's own words if it
+reported why it stops (on ``recorder/status``, just before it exits: ``WriteFailed`` when it cannot
+write the run log). A grant not answered within
 ``resend_after`` s is published again; vehicles answer a repeated grant with the same ack.
 """
 
@@ -36,7 +38,8 @@ from channel import auth, keys, wire
 from channel.transport import Declared, Sealed, Transport
 from coordinator.engines.clock import Clock, lockstep_windows
 from coordinator.engines.options import HANG_TIMEOUT_S
-from coordinator.engines.results import Loss, Progress, RunFailed
+from coordinator.engines.results import Loss, Progress, RunFailed, WriteFailed
+from coordinator.errors import CANNOT_WRITE
 from coordinator.recording.resume import ResumePoint
 from coordinator.scenario.spec import Scenario
 
@@ -45,6 +48,7 @@ RESEND_AFTER_S = 2.0
 
 POLL_S = 0.05  # how often (s) the loop looks at the processes and heartbeats while it waits
 RECORDER = -1  # the recorder where ``Members.silent`` names a member
+LAST_WORDS_S = 0.5  # a recorder gone: how long its report of why may follow its token, exit or silence
 
 
 class Members(Protocol):
@@ -109,6 +113,7 @@ class ControlPlane:
         self._declared: list[Declared] = [
             bus.subscribe(f"{root}/auv/*/ack", self._door),
             bus.subscribe(f"{root}/auv/*/status", self._door),
+            bus.subscribe(keys.recorder_status(run_id), self._door),
             bus.subscribe_presence(keys.alive(run_id, "**"), lambda k, up: put(("alive", k, up))),
         ]
         self._declared.append(bus.declare_token(keys.alive(run_id, "coordinator")))
@@ -220,6 +225,7 @@ class _Windows:
         self.status_keys = {keys.status(run_id, i): i for i in range(n)}
         self.index_of.update(self.status_keys)
         self.recorder_key = keys.alive(run_id, "recorder")
+        self.recorder_status = keys.recorder_status(run_id)
         self.frontier = [0] * n
         self.last: dict[int, wire.Ack] = {}
         self.lost: dict[int, Loss] = {}
@@ -244,7 +250,7 @@ class _Windows:
                 if ev[1] in self.index_of:
                     self._lose(self.index_of[ev[1]], "its liveliness token went", w, k0, k1, got)
                 elif ev[1] == self.recorder_key:
-                    raise RunFailed(f"the recorder died at t = {k0 / rate:.3f} s; {self.stopped}")
+                    raise self._recorder_lost(f"the recorder died at t = {k0 / rate:.3f} s; {self.stopped}")
             if ev is None or now - checked_at >= POLL_S:
                 self._check_processes(w, k0, k1, got)
                 checked_at = now
@@ -261,6 +267,8 @@ class _Windows:
     def _message(
         self, key: str, data: Any, w: int, k0: int, k1: int, got: dict[int, wire.Ack], late: bool
     ) -> None:
+        if key == self.recorder_status:
+            raise self._reported(data) or RunFailed(f"the recorder stopped; {self.stopped}")
         i = self.index_of.get(key)
         msg = self.plane.read(data)
         if i is None or msg is None:
@@ -286,12 +294,36 @@ class _Windows:
         status = self.members.recorder_exited()
         if status is not None:
             t = k0 / self.sc.run.rate
-            raise RunFailed(f"the recorder exited with status {status} at t = {t:.3f} s; {self.stopped}")
+            raise self._recorder_lost(
+                f"the recorder exited with status {status} at t = {t:.3f} s; {self.stopped}"
+            )
         for i, why in self.members.silent().items():
             if i == RECORDER:
                 t = k0 / self.sc.run.rate
-                raise RunFailed(f"the recorder died at t = {t:.3f} s ({why}); {self.stopped}")
+                raise self._recorder_lost(f"the recorder died at t = {t:.3f} s ({why}); {self.stopped}")
             self._lose(i, why, w, k0, k1, got)
+
+    def _reported(self, data: bytes) -> RunFailed | None:
+        """The recorder's report of why it stops (``recorder/status``) as the error that ends the
+        run: ``WriteFailed`` naming the file it cannot write, else ``RunFailed``; None if it is no
+        report."""
+        msg = self.plane.read(data)
+        if not isinstance(msg, wire.Control):
+            return None
+        if msg.why.startswith(CANNOT_WRITE):
+            return WriteFailed(f"the recorder {msg.why}")
+        t = self.plane.reached or 0.0
+        return RunFailed(f"the recorder failed at t = {t:.3f} s ({msg.why}); {self.stopped}")
+
+    def _recorder_lost(self, lost: str) -> RunFailed:
+        """The error that ends a run whose recorder is gone: its own report if that arrives within
+        ``LAST_WORDS_S`` (its token, its exit and its report may be seen in any order), else ``lost``."""
+        deadline = time.monotonic() + LAST_WORDS_S
+        while (left := deadline - time.monotonic()) > 0:
+            ev = self.plane.next_event(min(left, POLL_S))
+            if ev is not None and ev[0] == "msg" and ev[1] == self.recorder_status:
+                return self._reported(ev[2]) or RunFailed(lost)
+        return RunFailed(lost)
 
     def _lose(self, i: int, why: str, w: int, k0: int, k1: int, got: dict[int, wire.Ack]) -> None:
         if i in self.lost:

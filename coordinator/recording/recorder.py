@@ -43,13 +43,19 @@ It ends:
   signal handler only sets a flag (``_Signals``), unlike docs/zenoh.md §10: an interrupt raised inside
   the MCAP writer would corrupt the file.
 
-Any other failure prints its traceback, finishes the file if it can, and exits 1. The file is
+Any other failure is reported to the coordinator first, sealed on ``recorder/status``
+(``Control("abort", why)``; a run log that cannot be written says ``cannot write RUN_DIR/run.mcap:
+[Errno 28] No space left on device``, ``coordinator.errors.os_error_line``), then it finishes
+the file if it can (a log that cannot be written stays cut at its first failing write,
+``runlog``) and exits 1, having printed one line for a write error and the traceback for anything
+else (what it prints may be lost too: its output goes to a file on the same disk). The file is
 created only once the session is open, so a recorder that cannot connect leaves no file.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -68,9 +74,10 @@ from typing import IO, Any
 
 from channel import auth, heartbeat, keys, wire
 from channel.flood import RateGate
-from channel.transport import Declared, Transport
+from channel.transport import Declared, Sealed, Transport
+from coordinator.errors import os_error_line
 from coordinator.recording.resume import ResumePoint, copy_prefix, last_checkpoint
-from coordinator.recording.runlog import LogWriter, RunLog, read_log
+from coordinator.recording.runlog import LogWriter, RunLog, closing_log, read_log
 
 __all__ = ["LogWriter", "RecorderConfig", "Recorder", "RunLog", "main", "read_log"]
 
@@ -342,14 +349,14 @@ class _Log:
         """Write what is still queued, finish the file and close it; returns the message count."""
         if self.file is None:
             return 0
-        try:
+        with closing_log(self.file):  # a log cut by a write error: its close may fail again
             if self.rec is not None:
                 self.rec.drain(q)  # the session is closed: nothing more will arrive
                 self.rec.finish(reason, why)
+                if self.rec.log.failed is not None:
+                    raise self.rec.log.failed
                 return self.rec.log.messages
             return 0
-        finally:
-            self.file.close()
 
 
 def _prefix(path: Path, window: int, header: dict[str, Any]) -> Prefix:
@@ -387,11 +394,27 @@ def _session(
         beat = heartbeat.Beat(bus, rec.own_heartbeat, cfg.key)
         try:
             bus.declare_token(keys.alive(cfg.run_id, "recorder"))  # last: "ready"
-            print(f"recorder: ready, run {cfg.run_id}, writing {cfg.out}", flush=True)
+            _say(f"recorder: ready, run {cfg.run_id}, writing {cfg.out}")
             return _record(bus, rec, q, coordinator)
+        except Exception as exc:
+            _report(bus, cfg, exc)
+            raise
         finally:
             beat.stop()
             bus.close()
+
+
+def _report(bus: Transport, cfg: RecorderConfig, exc: Exception) -> None:
+    """Tell the coordinator why the recorder stops, sealed on ``recorder/status`` (module docstring)."""
+    why = os_error_line(exc) if isinstance(exc, OSError) else f"{type(exc).__name__}: {exc}"
+    report = wire.Control("abort", why[:4096])
+    Sealed(bus, auth.Signer(cfg.key)).put(keys.recorder_status(cfg.run_id), wire.encode_runtime(report))
+
+
+def _say(line: str) -> None:
+    """Print ``line`` on the recorder's output, a file that a full disk may refuse it."""
+    with contextlib.suppress(OSError):
+        print(line, flush=True)
 
 
 def main(cfg: RecorderConfig) -> int:
@@ -421,17 +444,21 @@ def main(cfg: RecorderConfig) -> int:
     q: queue.SimpleQueue[Item] = queue.SimpleQueue()
     log = _Log()
     reason, why, code = "error", "", EXIT_FAILED
+    n = 0
     try:
-        reason, why, code = _session(cfg, header, raw, log, q, prefix)
-    except Exception as exc:  # reported; a log that exists is still finished
-        why = f"{type(exc).__name__}: {exc}"
-        if log.file is None and isinstance(exc, OSError | zenoh.ZError):
-            print(f"recorder: {why}", file=sys.stderr, flush=True)  # no session or no file: no log
-        else:
-            traceback.print_exc()
-    finally:
-        n = log.close(q, reason, why)
-    print(f"recorder: {reason} ({why}), {n} messages, exit {code}", flush=True)
+        try:
+            reason, why, code = _session(cfg, header, raw, log, q, prefix)
+        except Exception as exc:  # reported; a log that exists is still finished
+            why = os_error_line(exc) if isinstance(exc, OSError) else f"{type(exc).__name__}: {exc}"
+            if isinstance(exc, OSError | zenoh.ZError):  # no session, no file or no room: one line
+                _say(f"recorder: {why}")
+            else:
+                traceback.print_exc()
+        finally:
+            n = log.close(q, reason, why)
+    except OSError as exc:  # the log could not be finished: it stays cut where writing stopped
+        reason, why, code = "error", os_error_line(exc), EXIT_FAILED
+    _say(f"recorder: {reason} ({why}), {n} messages, exit {code}")
     return code
 
 

@@ -83,3 +83,28 @@ def test_an_inprocess_run_on_a_full_disk_fails_in_one_line_then_resumes_bit_for_
     assert _shoal(*RUN, "--engine", "inprocess", "-o", str(reference)).returncode == 0
     assert _trajectories(out) == _trajectories(reference)
     assert json.loads((out / "run.json").read_text())["status"] == "ok"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.zenoh
+def test_a_distributed_run_whose_recorder_fills_the_disk_fails_in_one_line(small_disk: Path) -> None:
+    out = small_disk / "run"
+    res = _shoal(*RUN, "--engine", "distributed", "-o", str(out))
+    assert res.returncode == 1
+    lines = res.stderr.splitlines()
+    assert len(lines) == 1, res.stderr
+    full = f"the recorder cannot write {out}/run.mcap: [Errno 28] No space left on device, at t = "
+    assert lines[0].startswith(f"shoal: run failed: {full}"), lines[0]
+    assert lines[0].endswith(f"free space, then shoal run --resume {out}")
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "failed" and "the recorder cannot write" in record["why"]
+    pids = [p["pid"] for p in record["processes"]]
+    assert len(pids) == 4 and not [p for p in pids if _alive(p)]  # the recorder and 3 vehicles
+    assert "is kept" in lines[0]  # the log, read back up to its last whole record
