@@ -144,3 +144,20 @@ def test_a_record_that_cannot_be_written_is_said_and_claims_no_running(
     assert f"cannot write {tmp_path}/run.json: [Errno 28] No space left on device" in line
     assert "removed rather than left saying running" in line
     assert not (tmp_path / "run.json").exists()
+
+
+def test_a_sweep_point_on_a_full_disk_is_an_error_row_of_one_line(monkeypatch: pytest.MonkeyPatch) -> None:
+    from coordinator.engines.options import EngineOptions
+    from coordinator.scenario.builtin import resolve_scenario_path
+    from coordinator.scenario.spec import load
+    from coordinator.sweep import metrics
+
+    line = "cannot write /tmp/shoal-run-x/run.mcap: [Errno 28] No space left on device, at t = 2.3 s"
+
+    def full(*args: Any, **kwargs: Any) -> None:
+        raise WriteFailed(line)
+
+    monkeypatch.setattr(metrics, "run_engine", full)
+    sc = load(resolve_scenario_path("case2"), ["run.duration=1"])
+    row = metrics.run_point(sc, 0.0, EngineOptions(engine="inprocess")).row
+    assert row["error"] == f"WriteFailed: {line}" and row["wall_s"] is not None
