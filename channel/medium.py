@@ -8,8 +8,10 @@ channel and one modem type (the channel-wide link model):
   slot per vehicle (or per the ``slots`` map) in a cycle of ``slot_s``-long slots, transmitting at
   the start of its slot; ``aloha``, at the points of a Poisson process of rate 1/comm period (pure,
   unslotted ALOHA: "send when ready", with exponential gaps of at least one step drawn from the
-  vehicle's own stream). A vehicle sends its newest s_i at each opportunity (latest value), or,
-  with an event trigger (``vehicle.trigger``), at the first opportunity after the trigger fired.
+  vehicle's own stream); ``slotted_aloha``, at slot boundaries, each slot with probability
+  ``p_slot`` (``channel.access``). A vehicle sends its newest s_i at each opportunity (latest
+  value), or, with an event trigger (``vehicle.trigger``), at the first opportunity after the
+  trigger fired.
 * **At a receiver** every transmission that reaches it (within ``range_m``, not in an outage)
   occupies the medium over its on-air interval ``[t_arrive − T_pre − T_ser, t_arrive)`` in control
   steps (``Medium``). A message whose interval overlaps another's is lost to a **collision** (both
@@ -18,8 +20,9 @@ channel and one modem type (the channel-wide link model):
   decided when the message would arrive, in the window that delivers it: every transmission that
   could overlap it was sent before that window started, because with a medium the lockstep
   lookahead is one step (a window ends right after a transmit opportunity; docs/design.md §5).
-* A TDMA slot must hold a frame: ``T_fix + J + T_pre + T_ser + d_max/c + guard ≤ slot_s``, with
-  d_max the formation's extent; ``check_tdma`` refuses a schedule that cannot, with the numbers.
+* A TDMA slot, and a slotted-ALOHA slot, must hold a frame: ``T_fix + J + T_pre + T_ser + d_max/c
+  + guard ≤ slot_s``, with d_max the formation's extent; ``check_tdma`` refuses a schedule that
+  cannot, with the numbers.
 """
 
 from __future__ import annotations
@@ -30,10 +33,12 @@ from typing import Any, Literal
 
 import numpy as np
 
+from channel.access import SLOTTED_STREAM, slot_probability, slotted_aloha
 from channel.links import LinkModel, serialization_s
 
-Access = Literal["none", "aloha", "tdma"]
-ACCESS: tuple[Access, ...] = ("none", "aloha", "tdma")
+Access = Literal["none", "aloha", "tdma", "slotted_aloha"]
+ACCESS: tuple[Access, ...] = ("none", "aloha", "tdma", "slotted_aloha")
+SLOTTED: tuple[Access, ...] = ("tdma", "slotted_aloha")  # the schemes that transmit at slot starts
 ALOHA_STREAM = 2**32  # spawn key (vehicle, ALOHA_STREAM): apart from every link's (src, dst < 2**32)
 COLLISION, HALF_DUPLEX = "collision", "half_duplex"
 
@@ -43,9 +48,10 @@ class MediumSpec:
     """The medium access scheme (module docstring); times in s."""
 
     access: Access = "none"
-    slot_s: float = 0.0  # TDMA slot length; 0: the shortest that holds a frame (``tdma_slot_s``)
-    guard_s: float = 0.0  # TDMA guard time inside each slot (for the slot check)
+    slot_s: float = 0.0  # TDMA or slotted ALOHA slot length; 0: the shortest that holds a frame
+    guard_s: float = 0.0  # guard time inside each slot (for the slot check)
     slots: tuple[int, ...] = ()  # TDMA: vehicle i's slot; empty: vehicle i in slot i
+    p_slot: float = 0.0  # slotted ALOHA: chance to transmit in a slot; 0: one frame per comm period
     half_duplex: bool = True  # a receiver loses what arrives while it transmits
     collisions: bool = True  # overlapping receptions are lost
 
@@ -59,6 +65,19 @@ class MediumSpec:
         if any(s < 0 for s in self.slots) or len(set(self.slots)) != len(self.slots):
             raise ValueError(
                 f"MediumSpec.slots: one distinct slot index >= 0 per vehicle, got {list(self.slots)}"
+            )
+        if self.slots and self.access == "slotted_aloha":
+            raise ValueError(
+                f"MediumSpec.slots: needs access = 'tdma' (only it assigns slots), got {self.access!r}"
+            )
+        if not 0.0 <= self.p_slot <= 1.0:
+            raise ValueError(
+                f"MediumSpec.p_slot: must lie in [0, 1] (0: one frame per comm period), got {self.p_slot!r}"
+            )
+        if self.p_slot > 0 and self.access != "slotted_aloha":
+            raise ValueError(
+                f"MediumSpec.p_slot: needs access = 'slotted_aloha' (it alone draws per slot), "
+                f"got {self.access!r}"
             )
 
     @property
@@ -94,21 +113,34 @@ def opportunities(
         slot = steps_of(medium.slot_s, rate, "MediumSpec.slot_s")
         cycle = slot * medium.cycle_slots(n)
         return np.arange(slot * medium.slot_of(index, n), steps, cycle, dtype=np.int64)
+    if medium.access == "slotted_aloha":
+        slot = steps_of(medium.slot_s, rate, "MediumSpec.slot_s")
+        p = slot_probability(medium.p_slot, slot, period_steps)
+        return slotted_aloha(slot, p, steps, _stream(seed, index, SLOTTED_STREAM))
     if medium.access == "aloha":
-        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index, ALOHA_STREAM)))
-        out: list[np.ndarray] = []
-        k, first = 0, True
-        while True:
-            idle = max(period_steps - busy, 1)
-            gaps = np.rint(rng.exponential(idle, size=1024)).astype(np.int64) + max(busy, 1)
-            if first:  # a random phase: the first point is the idle time alone
-                gaps[0] -= max(busy, 1)
-            points = k + np.cumsum(gaps)
-            out.append(points[points < steps])
-            if points[-1] >= steps:
-                return np.concatenate(out)
-            k, first = int(points[-1]), False
+        return _renewal_points(_stream(seed, index, ALOHA_STREAM), period_steps, steps, busy)
     return np.arange(0, steps, period_steps, dtype=np.int64)
+
+
+def _stream(seed: int, index: int, key: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index, key)))
+
+
+def _renewal_points(rng: np.random.Generator, period_steps: int, steps: int, busy: int) -> np.ndarray:
+    """Pure ALOHA's points < ``steps``: gaps of ``busy`` steps plus an exponential idle time of mean
+    ``period_steps − busy``, the first point the idle time alone (a random phase)."""
+    out: list[np.ndarray] = []
+    k, first = 0, True
+    while True:
+        idle = max(period_steps - busy, 1)
+        gaps = np.rint(rng.exponential(idle, size=1024)).astype(np.int64) + max(busy, 1)
+        if first:
+            gaps[0] -= max(busy, 1)
+        points = k + np.cumsum(gaps)
+        out.append(points[points < steps])
+        if points[-1] >= steps:
+            return np.concatenate(out)
+        k, first = int(points[-1]), False
 
 
 def airtime_s(model: LinkModel, payload_bytes: int) -> float:
@@ -142,7 +174,7 @@ def tdma_slot_s(
 def check_tdma(medium: MediumSpec, model: LinkModel, payload_bytes: int, extent_m: float) -> None:
     """Refuse a TDMA slot that cannot hold a frame, its worst-case propagation over ``extent_m``
     and the guard (module docstring), with the numbers."""
-    if medium.access != "tdma" or medium.slot_s == 0:  # 0: sized to hold one
+    if medium.access not in SLOTTED or medium.slot_s == 0:  # 0: sized to hold one
         return
     need = slot_needed_s(medium, model, payload_bytes, extent_m)
     if medium.slot_s < need:

@@ -24,7 +24,7 @@ from typing import Any, Literal, Union
 import numpy as np
 
 from channel.emulation import MAX_PAYLOAD_BYTES, ChannelSpec, LinkOverride, on_air_bytes
-from channel.medium import airtime_steps, check_tdma, opportunities, steps_of, tdma_slot_s
+from channel.medium import SLOTTED, airtime_steps, check_tdma, opportunities, steps_of, tdma_slot_s
 from coordinator.errors import ScenarioError
 from vehicle.control import IsmcGains
 from vehicle.formation import FormationGains
@@ -300,13 +300,14 @@ class Scenario:
                 )
 
     def _check_medium(self) -> None:
-        """A shared medium: one slot per vehicle, slots of whole steps that hold a frame (channel.medium)."""
+        """A shared medium: one slot per vehicle, slots (TDMA, slotted ALOHA) of whole steps that hold
+        a frame (channel.medium)."""
         medium, n, rate = self.channel.medium, len(self.vehicles), self.run.rate
         if medium.slots and len(medium.slots) != n:
             raise ValueError(
                 f"channel.medium.slots: must give one slot per vehicle ({n}), got {list(medium.slots)}"
             )
-        if medium.access != "tdma":
+        if medium.access not in SLOTTED:
             return
         try:
             if medium.slot_s > 0:
