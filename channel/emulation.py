@@ -19,6 +19,8 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
+import numpy as np
+
 from channel import links
 from channel.events import ChannelEvent, Outcome
 from channel.medium import COLLISION, Medium, MediumSpec, airtime_steps
@@ -505,6 +507,11 @@ class Inbox:
             model = self.spec.link_model()
             air = airtime_steps(model, on_air_bytes(model, len(encode(m))), self.rate)
             self.medium.transmitted(round(m.t * self.rate), air)
+
+    def clear_to_send(self, steps: np.ndarray) -> np.ndarray:
+        """The transmit opportunities of ``steps`` this vehicle takes: under CSMA those at which it
+        senses no other frame arriving (``Medium.clear``, from what ``decide`` heard); else all."""
+        return steps if self.medium is None else self.medium.clear(steps)
 
     def drain_events(self) -> list[ChannelEvent]:
         """The channel decisions taken since the last call, in the order they were taken."""

@@ -9,7 +9,8 @@ channel and one modem type (the channel-wide link model):
   the start of its slot; ``aloha``, at the points of a Poisson process of rate 1/comm period (pure,
   unslotted ALOHA: "send when ready", with exponential gaps of at least one step drawn from the
   vehicle's own stream); ``slotted_aloha``, at slot boundaries, each slot with probability
-  ``p_slot`` (``channel.access``). A vehicle sends its newest s_i at each opportunity (latest
+  ``p_slot``; ``csma``, at the points of a process like pure ALOHA's at which the vehicle senses
+  the medium idle (both ``channel.access``). A vehicle sends its newest s_i at each opportunity (latest
   value), or, with an event trigger (``vehicle.trigger``), at the first opportunity after the
   trigger fired.
 * **At a receiver** every transmission that reaches it (within ``range_m``, not in an outage)
@@ -33,11 +34,11 @@ from typing import Any, Literal
 
 import numpy as np
 
-from channel.access import SLOTTED_STREAM, slot_probability, slotted_aloha
+from channel.access import CSMA_STREAM, SLOTTED_STREAM, carrier_busy, slot_probability, slotted_aloha
 from channel.links import LinkModel, serialization_s
 
-Access = Literal["none", "aloha", "tdma", "slotted_aloha"]
-ACCESS: tuple[Access, ...] = ("none", "aloha", "tdma", "slotted_aloha")
+Access = Literal["none", "aloha", "tdma", "slotted_aloha", "csma"]
+ACCESS: tuple[Access, ...] = ("none", "aloha", "tdma", "slotted_aloha", "csma")
 SLOTTED: tuple[Access, ...] = ("tdma", "slotted_aloha")  # the schemes that transmit at slot starts
 ALOHA_STREAM = 2**32  # spawn key (vehicle, ALOHA_STREAM): apart from every link's (src, dst < 2**32)
 COLLISION, HALF_DUPLEX = "collision", "half_duplex"
@@ -66,7 +67,7 @@ class MediumSpec:
             raise ValueError(
                 f"MediumSpec.slots: one distinct slot index >= 0 per vehicle, got {list(self.slots)}"
             )
-        if self.slots and self.access == "slotted_aloha":
+        if self.slots and self.access in ("slotted_aloha", "csma"):
             raise ValueError(
                 f"MediumSpec.slots: needs access = 'tdma' (only it assigns slots), got {self.access!r}"
             )
@@ -106,7 +107,8 @@ def steps_of(seconds: float, rate: int, what: str) -> int:
 def opportunities(
     medium: MediumSpec, index: int, n: int, period_steps: int, rate: int, steps: int, seed: int, busy: int
 ) -> np.ndarray:
-    """The steps 0 ≤ k < steps at which vehicle ``index`` of ``n`` may transmit, increasing (int64).
+    """The steps 0 ≤ k < steps at which vehicle ``index`` of ``n`` may transmit, increasing (int64);
+    under CSMA the steps it wants to, each sensed at the start of its window (``Medium.clear``).
     ``busy``: steps its modem is busy with a frame (ALOHA waits that long, then an exponential time
     of mean ``period_steps − busy``, so that it offers one frame per period and never two at once)."""
     if medium.access == "tdma":
@@ -117,8 +119,9 @@ def opportunities(
         slot = steps_of(medium.slot_s, rate, "MediumSpec.slot_s")
         p = slot_probability(medium.p_slot, slot, period_steps)
         return slotted_aloha(slot, p, steps, _stream(seed, index, SLOTTED_STREAM))
-    if medium.access == "aloha":
-        return _renewal_points(_stream(seed, index, ALOHA_STREAM), period_steps, steps, busy)
+    if medium.access in ("aloha", "csma"):  # csma: the points it wants to send at (``Medium.clear``)
+        key = ALOHA_STREAM if medium.access == "aloha" else CSMA_STREAM
+        return _renewal_points(_stream(seed, index, key), period_steps, steps, busy)
     return np.arange(0, steps, period_steps, dtype=np.int64)
 
 
@@ -216,6 +219,13 @@ class Medium:
         ):
             return COLLISION
         return None
+
+    def clear(self, steps: np.ndarray) -> np.ndarray:
+        """Under CSMA the steps of ``steps`` at which no other vehicle's frame is arriving here
+        (``channel.access.carrier_busy``); every other scheme sends at all of them (the same array)."""
+        if self.spec.access != "csma":
+            return steps
+        return np.array([k for k in steps.tolist() if not carrier_busy(self.heard, k)], dtype=np.int64)
 
     def forget(self, before: int) -> None:
         """Drop the intervals that ended before step ``before`` (nothing still to decide overlaps them)."""

@@ -207,7 +207,7 @@ class VehicleRuntime:
         arrivals = [(k, t, s) for k, src, t, s in box.deliver(k0, k1) if src == 0]
         leader = np.array(arrivals, dtype=np.float64).reshape(-1, 3)
         opp = self.opportunities
-        window_opp = opp[np.searchsorted(opp, k0) : np.searchsorted(opp, k1)]
+        window_opp = box.clear_to_send(opp[np.searchsorted(opp, k0) : np.searchsorted(opp, k1)])
         sends = np.empty((len(window_opp) + 1, SEND_FIELDS))
         try:
             status, k, n = run_window(
