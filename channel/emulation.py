@@ -163,10 +163,11 @@ class ChannelSpec:
                         f"a coordination message needs up to {on_air_bytes(m, MAX_PAYLOAD_BYTES)} B"
                     )
         if self.medium.shared:
-            if self.listen != "all":
+            if self.listen == "leader" and (self.medium.access != "tdma" or self.medium.slots):
                 raise ValueError(
-                    "ChannelSpec.listen: on a shared medium every vehicle hears every transmission "
-                    "(they collide), so listen must be 'all'"
+                    "ChannelSpec.listen: on a shared medium with listen = 'leader' only the leader "
+                    "transmits, in the one slot of a TDMA cycle, so channel.medium.access must be "
+                    f"'tdma' without slots, got {self.medium.access!r} with slots {list(self.medium.slots)}"
                 )
             if self.model != "acoustic":
                 raise ValueError("ChannelSpec.medium: a shared medium needs model = 'acoustic'")

@@ -335,17 +335,21 @@ class Scenario:
         )
 
     def opportunities(self, i: int) -> np.ndarray:
-        """The steps at which vehicle i may transmit (``channel.medium.opportunities``)."""
-        busy, medium = 0, self.channel.medium
+        """The steps at which vehicle i may transmit (``channel.medium.opportunities``). On a shared
+        medium with ``listen = "leader"`` only the leader transmits, in a TDMA cycle of one slot: no
+        receiver takes the followers' messages (docs/channels.md §15), so they send none."""
+        busy, medium, n = 0, self.channel.medium, len(self.vehicles)
+        if medium.shared and self.channel.listen == "leader":
+            if i > 0:
+                return np.empty(0, dtype=np.int64)
+            n = 1
         if medium.shared:
             model = self.channel.link_model()
             size = on_air_bytes(model, MAX_PAYLOAD_BYTES)
             busy = airtime_steps(model, size, self.run.rate)
             medium = replace(medium, slot_s=tdma_slot_s(medium, model, size, self.extent_m(), self.run.rate))
         run = self.run
-        return opportunities(
-            medium, i, len(self.vehicles), self.send_every(i), run.rate, run.steps, run.seed, busy
-        )
+        return opportunities(medium, i, n, self.send_every(i), run.rate, run.steps, run.seed, busy)
 
     def send_every(self, i: int) -> int:
         """Vehicle i's send period in control steps (its own comm_period or the channel's)."""

@@ -112,7 +112,7 @@ def test_listening_to_the_leader_alone_changes_nothing_the_controllers_use(scena
         ("channel.listen='neighbours'", "channel.listen: must be one of ['all', 'leader']"),
         (
             "channel.medium.access='aloha'",  # with listen = 'leader' below
-            "channel.listen: on a shared medium every vehicle hears every transmission",
+            "channel.listen: on a shared medium with listen = 'leader' only the leader transmits",
         ),
         (
             "channel.per_link=[{src=1, dst=2, latency_s=1.0}]",  # with listen = 'leader' below

@@ -207,14 +207,20 @@ def test_acoustic_channel_with_loss_is_identical_in_both_engines(
          "trigger.c0=0.05"],
         ["channel.medium.access='aloha'", "channel.comm_period=1.0", "trigger.rule='dynamic'",
          "trigger.sigma=0.05", "trigger.lam=0.4", "trigger.delta=0.5"],
+        ["channel.medium.access='csma'", "channel.comm_period=1.0", "trigger.rule='static'",
+         "trigger.c0=0.05"],
+        ["channel.medium.access='tdma'", "channel.medium.slot_s=0.25", "channel.listen='leader'",
+         "trigger.rule='static'", "trigger.c0=0.05"],
     ],
-    ids=["tdma-static-trigger", "aloha-dynamic-trigger"],
+    ids=["tdma-static-trigger", "aloha-dynamic-trigger", "csma-static-trigger", "tdma-leader-only"],
 )  # fmt: skip
 def test_a_shared_medium_and_triggers_are_identical_in_both_engines(
     scenarios_dir: Path, tmp_path: Path, medium: list[str]
 ) -> None:
     """A shared medium (slots or random access, collisions and half-duplex) with event-triggered
-    sending: the same transmissions, the same channel decisions and the same trajectories."""
+    sending: the same transmissions, the same channel decisions and the same trajectories. With
+    ``listen = "leader"`` only the leader transmits, once per 0.25 s slot, and nothing is lost on
+    the medium."""
     sets = ["run.duration=10", "channel.model='acoustic'", "channel.preset='bursty_shallow_v1'", *medium]
     sc = load(scenarios_dir / "case2.toml", sets)
     ref = run_formation(sc, "fosmo")
@@ -225,6 +231,9 @@ def test_a_shared_medium_and_triggers_are_identical_in_both_engines(
     ).sum() > 0  # delivered, and some waited for a slot …
     if "tdma" in medium[0]:  # slots that hold a frame: nothing lost on the medium
         assert not np.isin(codes, MEDIUM_LOSSES).any()
+    if "channel.listen='leader'" in medium:
+        received = np.concatenate([ev[ev["outcome"] != Outcome.WAITED] for ev in ref.events.values()])
+        assert set(received["src"].tolist()) == {0} and np.all(np.rint(received["t_sent"] * 1000) % 250 == 0)
     for name, ev in ref.events.items():
         assert dist.events[name].tobytes() == ev.tobytes(), name
         for key, arr in ref.vehicles[name].traj.items():
