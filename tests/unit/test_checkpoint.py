@@ -153,6 +153,34 @@ def test_an_interrupted_run_resumes_bit_for_bit(tmp_path: Path, channel: list[st
         assert states == [point.states[i]]
 
 
+def test_a_csma_run_resumes_bit_for_bit(tmp_path: Path) -> None:
+    """CSMA senses at a window's start what the vehicle's medium heard (``Medium.clear``): that is
+    the inbox's medium state, in the checkpoint, so a run interrupted after 12 s and resumed from
+    its checkpoint at 5 s or 10 s ends with the same events and trajectories."""
+    sets = ["run.duration=15", "run.observers=['ndo']", "channel.model='acoustic'",
+            "channel.preset='bursty_shallow_v1'", "channel.comm_period=1.0",
+            "channel.medium.access='csma'"]  # fmt: skip
+    sc = load(resolve_scenario_path("case2"), sets)
+    full = run_formation(sc, "ndo", log_path=tmp_path / "full.mcap", checkpoint_every=5.0)
+
+    def stop(done: float, total: float) -> None:
+        if done >= 12.0:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_formation(sc, "ndo", stop, tmp_path / "cut.mcap", checkpoint_every=5.0)
+    cut = read_log(tmp_path / "cut.mcap")
+    point = last_checkpoint(cut, 3)
+    assert point is not None and point.k0 >= 5_000
+    res = run_formation(
+        sc, "ndo", log_path=tmp_path / "res.mcap", checkpoint_every=5.0,
+        resume=Resume(point, cut.header, tmp_path / "cut.mcap"),
+    )  # fmt: skip
+    for name, r in full.vehicles.items():
+        assert all(np.array_equal(r.traj[k], res.vehicles[name].traj[k]) for k in r.traj), name
+        assert np.array_equal(full.events[name], res.events[name])
+
+
 def test_a_run_without_checkpoints_has_no_resume_point(tmp_path: Path) -> None:
     sc = load(resolve_scenario_path("case2"), ["run.duration=3"])
     run_formation(sc, "fosmo", log_path=tmp_path / "run.mcap", checkpoint_every=0.0)
