@@ -19,6 +19,8 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
+import numpy as np
+
 from channel import links
 from channel.events import ChannelEvent, Outcome
 from channel.medium import COLLISION, Medium, MediumSpec, airtime_steps
@@ -161,10 +163,11 @@ class ChannelSpec:
                         f"a coordination message needs up to {on_air_bytes(m, MAX_PAYLOAD_BYTES)} B"
                     )
         if self.medium.shared:
-            if self.listen != "all":
+            if self.listen == "leader" and (self.medium.access != "tdma" or self.medium.slots):
                 raise ValueError(
-                    "ChannelSpec.listen: on a shared medium every vehicle hears every transmission "
-                    "(they collide), so listen must be 'all'"
+                    "ChannelSpec.listen: on a shared medium with listen = 'leader' only the leader "
+                    "transmits, in the one slot of a TDMA cycle, so channel.medium.access must be "
+                    f"'tdma' without slots, got {self.medium.access!r} with slots {list(self.medium.slots)}"
                 )
             if self.model != "acoustic":
                 raise ValueError("ChannelSpec.medium: a shared medium needs model = 'acoustic'")
@@ -505,6 +508,11 @@ class Inbox:
             model = self.spec.link_model()
             air = airtime_steps(model, on_air_bytes(model, len(encode(m))), self.rate)
             self.medium.transmitted(round(m.t * self.rate), air)
+
+    def clear_to_send(self, steps: np.ndarray) -> np.ndarray:
+        """The transmit opportunities of ``steps`` this vehicle takes: under CSMA those at which it
+        senses no other frame arriving (``Medium.clear``, from what ``decide`` heard); else all."""
+        return steps if self.medium is None else self.medium.clear(steps)
 
     def drain_events(self) -> list[ChannelEvent]:
         """The channel decisions taken since the last call, in the order they were taken."""
