@@ -15,7 +15,6 @@ import json
 import platform
 import signal
 import sys
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -25,23 +24,10 @@ from coordinator.errors import AnalysisInterrupted, ScenarioError
 if TYPE_CHECKING:
     from coordinator.engines.options import EngineOptions
     from coordinator.plots.style import FigureStyle
-    from coordinator.scenario.spec import Scenario
 
 # Only the standard library and coordinator.errors at import: the worker processes a run spawns
 # import this module (it is the main module of ``shoal``), and need none of the numerics, Zenoh or
 # matplotlib. The commands import what they use.
-
-
-def prepare_run_dir(out: Path | None, sc: Scenario) -> Path:
-    """Create RUN_DIR; refuse a non-empty one, so no earlier result is overwritten."""
-    if out is None:
-        out = Path("runs") / f"{sc.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    if out.exists() and not out.is_dir():
-        raise ScenarioError(f"{out}: exists and is not a directory; -o needs a new or empty directory")
-    if out.exists() and any(out.iterdir()):
-        raise ScenarioError(f"{out}: run directory exists and is not empty; choose another -o")
-    (out / "figures").mkdir(parents=True, exist_ok=True)
-    return out
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
@@ -73,14 +59,14 @@ def cmd_resume(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """``shoal run SCENARIO``: validate everything, make RUN_DIR, run, analyse
+    (``coordinator.runs.command``)."""
     from coordinator.engines.results import RunFailed
-    from coordinator.runs.analyze import add_realtime_figures, write_plan
-    from coordinator.runs.formation import run_formation_variants, scenario_variants, variant_runs
-    from coordinator.runs.observers import observer_runs, run_observer_comparison
+    from coordinator.runs.command import check_fits, plan_run, prepare_run_dir, start_run
     from coordinator.runs.progress import ProgressLine
     from coordinator.scenario.builtin import resolve_scenario_path
     from coordinator.scenario.provenance import with_provenance
-    from coordinator.scenario.spec import load, to_toml
+    from coordinator.scenario.spec import load
 
     if args.resume is not None:
         return cmd_resume(args)
@@ -94,28 +80,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     sc = with_provenance(load(resolve_scenario_path(args.scenario), overrides))
     opts = engine_options(args, sc.run.engine)
     style = figure_style(args)
-    formation = len(sc.vehicles) > 1  # a formation scenario has exactly one observer (Scenario checks)
-    if formation:
-        runs = variant_runs(scenario_variants(sc, args.compare or []))  # validates --compare first
-    elif args.compare:
-        raise ScenarioError("--compare: speed-law variants need a formation scenario (more than one vehicle)")
-    else:
-        runs = observer_runs(sc)
-    check_run_fits(args, sc, opts, list(runs))
+    plan = plan_run(sc, args.compare or [])
+    check_fits(plan, opts, args.output, args.allow_large)
     run_dir = prepare_run_dir(args.output, sc)  # only once everything is validated: bad input leaves no trace
     signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM stops children and keeps the log
-    (run_dir / "scenario.toml").write_text(to_toml(sc), encoding="utf-8")
-    logs = {name: log for name, (_, _, log) in runs.items()}
-    write_plan(run_dir, "formation" if formation else "observers", logs)
-    say = say_of(args)
-    say(f"shoal: {sc.name}: {len(sc.vehicles)} vehicle(s), {sc.run.duration:g} s at dt = {sc.run.dt:g} s, "
-        f"{opts.engine} engine, runs {list(runs)} -> {run_dir}")  # fmt: skip
-    progress = ProgressLine(list(runs), quiet=args.quiet)
     try:
-        if formation:
-            summary = run_formation_variants(sc, run_dir, args.compare or [], progress, opts, say, style)
-        else:
-            summary = run_observer_comparison(sc, run_dir, progress, opts, say, style)
+        summary = start_run(plan, run_dir, opts, ProgressLine(list(plan.runs), quiet=args.quiet),
+                            say_of(args), style)  # fmt: skip
     except RunFailed as exc:
         print(f"shoal: run failed: {exc}\nshoal: what was recorded is in {run_dir}", file=sys.stderr)
         return 1
@@ -125,7 +96,6 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"shoal: interrupted; what was recorded so far is in {run_dir}; "
               f"`shoal run --resume {run_dir}` continues it", file=sys.stderr)  # fmt: skip
         return 130
-    add_realtime_figures(run_dir, logs)
     return print_summary(summary)
 
 
@@ -137,25 +107,6 @@ def print_summary(summary: dict[str, object]) -> int:
         print(f"shoal: the run finished with errors: {summary['errors']}", file=sys.stderr)
         return 1
     return 0
-
-
-def check_run_fits(args: argparse.Namespace, sc: Scenario, opts: EngineOptions, runs: list[str]) -> None:
-    """Refuse, before anything is written, a run estimated beyond the machine (unless
-    ``--allow-large``) and ``--live`` for more than one run or without the viewer's SDK."""
-    if not args.allow_large:
-        from coordinator.scenario.size import check, estimate
-
-        check(sc, estimate(sc, opts.engine, len(runs)), args.output or Path("runs"))
-    if opts.live is not None:
-        if len(runs) > 1:
-            raise ScenarioError(f"--live shows one run, this command makes {len(runs)}: {runs}; "
-                                "choose one observer, or leave out --compare")  # fmt: skip
-        from coordinator.recording.live import require_sdk
-
-        try:
-            require_sdk()
-        except ImportError as exc:
-            raise ScenarioError(str(exc)) from None
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:

@@ -26,9 +26,9 @@ from coordinator.plots.style import FigureStyle
 from coordinator.plots.workers import FigureWorkers
 from coordinator.recording.run_record import COMPLETED, read_record, record_path
 from coordinator.recording.runlog import RunLog
-from coordinator.runs.formation import analyse_formation
+from coordinator.runs.formation import analyse_formation, draw_formation_figures
 from coordinator.runs.observers import analyse_observers, observer_result
-from coordinator.runs.progress import Say, say_stderr
+from coordinator.runs.progress import Say, say_nothing, say_stderr
 from coordinator.runs.recorded import logged_run, run_directory, run_record
 from coordinator.scenario.spec import Scenario, load
 
@@ -118,6 +118,29 @@ def analyze(run_dir: Path, say: Say = say_stderr, style: FigureStyle | None = No
             summary = analyse_observers(plan.scenario, singles, run_dir, engine, workers, say)
     add_realtime_figures(run_dir, plan.logs)
     return summary
+
+
+def redraw_figures(run_dir: Path, fig_dir: Path, style: FigureStyle | None = None) -> list[Path]:
+    """The figures of ``run_dir`` drawn again from its run logs into ``fig_dir``, by the figure
+    functions ``analyze`` uses (the first variant's at the top, the others' in ``<variant>/``);
+    nothing else is written. Returns the figure files."""
+    from coordinator.studies.formation.report import analyse_variant
+    from coordinator.studies.observers.figures import observer_figures
+
+    plan = read_plan(run_dir)
+    recorded = {name: recorded_result(run_dir / f"{log}.mcap") for name, log in plan.logs.items()}
+    engine = next(iter(recorded.values()))[1]
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    with FigureWorkers(style=style) as workers:
+        if plan.kind == "formation":
+            variants = {
+                name: analyse_variant(plan.scenario, res, engine) for name, (_, _, res) in recorded.items()
+            }
+            drawing = draw_formation_figures(plan.scenario, variants, fig_dir, workers, say_nothing)
+        else:
+            trajs = {name: observer_result(res).traj for name, (_, _, res) in recorded.items()}
+            drawing = workers.draw(observer_figures(fig_dir), trajs)
+        return [f.result() for f in drawing]
 
 
 def add_realtime_figures(run_dir: Path, logs: dict[str, str]) -> None:

@@ -34,7 +34,12 @@ from coordinator.recording.view import write_view
 from coordinator.runs.phases import run_then_analyse
 from coordinator.runs.progress import Say, say_stderr
 from coordinator.scenario.spec import Scenario, ScenarioError
-from coordinator.studies.formation.report import analyse_variant, comparison_text, formation_report
+from coordinator.studies.formation.report import (
+    VariantAnalysis,
+    analyse_variant,
+    comparison_text,
+    formation_report,
+)
 from vehicle.formation import FormationGains
 
 
@@ -143,21 +148,31 @@ def _analyse(
 ) -> tuple[dict[str, Any], list[Future[Path]], list[str]]:
     """Trajectories saved, the study's metrics of every variant, figures handed to ``workers``;
     returns (metrics.json, the figures' futures, the run's errors)."""
-    from coordinator.studies.formation.figures import formation_figures
-
     _save_trajectories(results, run_dir)
     variants = {name: analyse_variant(sc, res, engine) for name, res in results.items()}
+    figures = draw_formation_figures(sc, variants, run_dir / "figures", workers, say)
+    errors = [f"{name}: {e}" for name, v in variants.items() for e in v.metrics["errors"]]
+    return formation_report(sc, variants), figures, errors
+
+
+def draw_formation_figures(
+    sc: Scenario, variants: dict[str, VariantAnalysis], fig_dir: Path, workers: FigureWorkers, say: Say
+) -> list[Future[Path]]:
+    """Hand the figures of every analysed variant to ``workers``: the first variant's into
+    ``fig_dir``, the others' into ``fig_dir/<variant>``; a variant with fewer than two vehicles
+    or samples in its analysed span has none (said with ``say``)."""
+    from coordinator.studies.formation.figures import formation_figures
+
     figures: list[Future[Path]] = []
     for i, (name, v) in enumerate(variants.items()):
-        fig_dir = run_dir / "figures" if i == 0 else run_dir / "figures" / name
         if len(v.trajs) >= 2 and v.samples >= 2:
             switch = None if sc.switch is None else sc.switch.time
-            figures += workers.draw(formation_figures(v.iotas, v.pairs, switch, fig_dir), dict(v.trajs))
+            out = fig_dir if i == 0 else fig_dir / name
+            figures += workers.draw(formation_figures(v.iotas, v.pairs, switch, out), dict(v.trajs))
         else:
             say(f"shoal: {name}: no formation figures: the analysed span has {len(v.trajs)} vehicle(s) "
                 f"and {v.samples} sample(s)")  # fmt: skip
-    errors = [f"{name}: {e}" for name, v in variants.items() for e in v.metrics["errors"]]
-    return formation_report(sc, variants), figures, errors
+    return figures
 
 
 def _write_metrics(metrics: dict[str, Any], run_dir: Path) -> None:

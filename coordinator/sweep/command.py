@@ -156,7 +156,6 @@ def _run_into(
     run_sweep(todo, spec.settle_s, table.out, opts, where.executor, progress, landed)
 
 
-# long: the command's steps in the order a user sees them (check, size, start, run, finish, report)
 def sweep_command(
     path: str | Path | None,
     out: Path | None = None,
@@ -170,7 +169,32 @@ def sweep_command(
     scheduler: str | None = None,
     resume: Path | None = None,
 ) -> int:
-    """``shoal sweep``: validate everything, run, write OUT; 0 if every run succeeded, else 1.
+    """``shoal sweep``: ``sweep_run`` (the same arguments), then its summary printed as JSON on
+    stdout; 0 if every run succeeded, else 1."""
+    summary = sweep_run(
+        path, out, jobs, engine, stream, options, style, quiet, allow_large, scheduler, resume
+    )
+    print(json.dumps(summary, indent=2))
+    return 1 if summary["failed"] else 0
+
+
+# long: the command's steps in the order a user sees them (check, size, start, run, finish, report)
+def sweep_run(
+    path: str | Path | None,
+    out: Path | None = None,
+    jobs: int | None = None,
+    engine: str | None = None,
+    stream: TextIO | None = None,
+    options: EngineOptions | None = None,
+    style: FigureStyle | None = None,
+    quiet: bool = False,
+    allow_large: bool = False,
+    scheduler: str | None = None,
+    resume: Path | None = None,
+) -> dict[str, Any]:
+    """Validate everything, run, write OUT; returns the summary (``out``, ``runs``, ``columns``,
+    ``wall_s``, ``results``: the path of results.csv, ``figures``, ``failed``: {run: error}).
+    Status lines go to ``stream`` (default stderr), none with ``quiet``; failed runs are said there too.
     ``engine`` overrides ``[analysis] engine``; ``options``: the other engine options (router,
     clock, hang timeout), for every run of the sweep; ``scheduler``: run on Dask (``placement``);
     ``resume``: the output directory of an interrupted sweep (then no ``path``, no ``out``), whose
@@ -225,9 +249,7 @@ def sweep_command(
         f"shoal: wrote {out / RESULTS} ({len(grid_rows)} rows) and {len(figures)} figures in {wall:.1f} s",
         file=info,
     )
-    summary = {
+    return {
         "out": str(out), "runs": len(grid_rows), "columns": cols, "wall_s": round(wall, 1),
         "results": str(out / RESULTS), "figures": [str(f) for f in figures], "failed": failed,
     }  # fmt: skip
-    print(json.dumps(summary, indent=2))
-    return 1 if failed else 0
