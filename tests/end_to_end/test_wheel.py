@@ -33,7 +33,7 @@ from typing import Any
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("vehicle", "channel", "coordinator")
+PACKAGES = ("vehicle", "channel", "coordinator", "shoal")
 SOURCES = ("pyproject.toml", "README.md", *PACKAGES, "scenarios")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

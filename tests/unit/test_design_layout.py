@@ -6,7 +6,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("vehicle", "channel", "coordinator")
+PACKAGES = ("vehicle", "channel", "coordinator", "shoal")
 
 
 def _layout() -> str:

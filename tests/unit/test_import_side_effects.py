@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = ("vehicle", "channel", "coordinator")
+PACKAGES = ("vehicle", "channel", "coordinator", "shoal")
 
 _PROBE = r"""
 import faulthandler, hashlib, importlib, json, logging, os, pkgutil, signal, sys, threading, warnings

@@ -1,4 +1,5 @@
-"""docs/design.md §2: the numerics import no transport, and imports point channel ← vehicle ← coordinator."""
+"""docs/design.md §2: the numerics import no transport, and imports point channel ← vehicle ←
+coordinator ← shoal (the public API, which nothing imports)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-RANK = {"channel": 0, "vehicle": 1, "coordinator": 2}
+RANK = {"channel": 0, "vehicle": 1, "coordinator": 2, "shoal": 3}  # shoal: the public API, on top
 NUMERICS = [
     "model", "paths", "guidance", "fractional", "observers", "control", "agent", "formation", "member",
 ]  # fmt: skip
