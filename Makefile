@@ -26,4 +26,4 @@ bench: $(BIN)/.installed        ## benchmarks (not tests); results go into BENCH
 lint: $(BIN)/.installed
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
-	$(BIN)/mypy vehicle channel coordinator
+	$(BIN)/mypy vehicle channel coordinator shoal
