@@ -164,6 +164,9 @@ class Net:
         shutil.rmtree(self.secrets, ignore_errors=True)
 
 
+REQUIRE_ENV = "SHOAL_REQUIRE_NETNS"  # 1: a machine that cannot run this test fails it instead of skipping
+
+
 def _unavailable() -> str | None:
     """Why this machine cannot run the test, or None."""
     if os.geteuid() != 0:
@@ -184,6 +187,8 @@ def _unavailable() -> str | None:
 @pytest.fixture(scope="module")
 def net() -> Iterator[Net]:
     why = _unavailable()
+    if why is not None and os.environ.get(REQUIRE_ENV) == "1":
+        pytest.fail(f"{REQUIRE_ENV}=1 and the namespace test cannot run: {why}")
     if why is not None:
         pytest.skip(why)
     n = Net(f"shoal{os.getpid()}")
