@@ -25,7 +25,11 @@ from typing import Any
 
 import numpy as np
 
+from channel.emulation import on_air_bytes
 from channel.events import DROPPED, MEDIUM_LOSSES, Outcome
+from channel.links import LinkModel
+from channel.medium import airtime_s
+from channel.wire import PathParam, encode
 from coordinator.studies.statistics import T_EPS
 
 #: Events per receiver, ``{vehicle name: EVENT_DTYPE array}``, vehicles in scenario order.
@@ -201,9 +205,10 @@ def transmission_metrics(
     messages for their transmit opportunity (count, mean, max, s; ``vehicle.trigger``,
     ``channel.medium``)."""
     out: dict[str, Any] = {}
+    counts = sent_counts(events, sent, names)
     for name, st in sender_stats(events, names).items():
         gaps, waited = st.gaps, st.waits
-        n = sent.get(name, len(st.send_times))
+        n = counts[name]
         out[name] = {
             "sent": int(n), "per_s": float(n / duration_s),
             "inter_event_mean_s": float(gaps.mean()) if len(gaps) else None,
@@ -213,3 +218,56 @@ def transmission_metrics(
             "waited_max_s": float(waited.max()) if len(waited) else None,
         }  # fmt: skip
     return out
+
+
+def sent_counts(events: Events, sent: Mapping[str, int], names: Sequence[str]) -> dict[str, int]:
+    """Per vehicle, the messages it sent: ``sent`` (the run's count), else those the others saw."""
+    seen = sender_stats(events, names)
+    return {n: int(sent.get(n, len(seen[n].send_times))) for n in names}
+
+
+def message_airtimes_s(model: LinkModel, src: int, n: int) -> np.ndarray:
+    """On-air time of each of the first ``n`` messages of sender ``src`` (seq 0 … n − 1), s: T_pre +
+    T_ser of its frame (``channel.medium.airtime_s`` of ``on_air_bytes`` of its encoded size, which
+    depends on src and seq only); 0 on a link of unlimited bitrate and no preamble (ideal)."""
+    return np.array(
+        [airtime_s(model, on_air_bytes(model, len(encode(PathParam(src, k, 0.0, 0.0))))) for k in range(n)]
+    )
+
+
+@dataclass(frozen=True)
+class Traffic:
+    """A vehicle's transmissions over a run of ``duration_s``: messages ``sent`` and their total
+    on-air time ``airtime_s``, s."""
+
+    sent: int
+    airtime_s: float
+    duration_s: float
+
+    @property
+    def msgs_per_s(self) -> float:
+        """Messages per second of the run, 1/s."""
+        return self.sent / self.duration_s
+
+    @property
+    def airtime_per_s(self) -> float:
+        """On-air time per second of the run (the fraction of time it transmits), s/s."""
+        return self.airtime_s / self.duration_s
+
+    def as_dict(self) -> dict[str, float]:
+        """metrics.json ``traffic.<vehicle>``: ``{"sent", "msgs_per_s", "airtime_s", "airtime_per_s"}``."""
+        return {
+            "sent": self.sent,
+            "msgs_per_s": self.msgs_per_s,
+            "airtime_s": self.airtime_s,
+            "airtime_per_s": self.airtime_per_s,
+        }
+
+
+def traffic(counts: Mapping[str, int], model: LinkModel, duration_s: float) -> dict[str, Traffic]:
+    """Per vehicle (``counts`` in scenario order: its sender index), its ``Traffic`` on the channel-wide
+    link ``model`` (the one a shared medium times frames by) over ``duration_s``, s."""
+    return {
+        n: Traffic(c, float(message_airtimes_s(model, i, c).sum()), duration_s)
+        for i, (n, c) in enumerate(counts.items())
+    }
