@@ -45,12 +45,17 @@ def initial_state(v: VehicleSpec) -> State:
     return (*v.initial_pose, *v.initial_velocity)
 
 
-def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
-    plan = PathPlan(
+def path_plan(sc: Scenario) -> PathPlan:
+    """The formation's nominal paths: the scenario's path, then after its switch the tangent circle."""
+    return PathPlan(
         sc.path.build(),
         None if sc.switch is None else sc.switch.time,
         60.0 if sc.switch is None else sc.switch.circle_radius,
     )
+
+
+def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
+    plan = path_plan(sc)
     return [
         MemberConfig(
             i,

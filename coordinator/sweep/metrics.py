@@ -21,8 +21,17 @@ from coordinator.engines.dispatch import run_engine
 from coordinator.engines.options import EngineOptions
 from coordinator.engines.results import FormationResult
 from coordinator.scenario.spec import Scenario
+from coordinator.scenario.vehicles import path_plan
 from coordinator.studies.formation.geometry import analysis_pairs, pair_label
-from coordinator.studies.formation.links import RunSteps, Tally, ratio, receiver_tallies, sender_stats
+from coordinator.studies.formation.links import (
+    RunSteps,
+    Tally,
+    ratio,
+    receiver_tallies,
+    sender_stats,
+    sent_counts,
+    traffic,
+)
 from coordinator.studies.formation.settled import SettledMetrics, settled_metrics
 
 #: Most age-of-information samples kept per run for the histograms.
@@ -31,8 +40,17 @@ AOI_SAMPLES_MAX = 4000
 #: The metric columns of results.csv (``<f>`` a follower, ``<v>`` any vehicle, ``<a-b>`` a pair).
 #: Everything is over t >= settle_s (messages: sent at t >= settle_s) unless said otherwise.
 METRIC_DOC: Mapping[str, str] = {
-    "s_tilde_rms": "RMS of the coordination error s̃ over every follower's samples, rad",
-    "s_tilde_max": "max |s̃| over the followers, rad",
+    "s_tilde_rms": "RMS of the believed coordination error s̃ = ŝ_l − s_f over every follower's samples, rad",
+    "s_tilde_max": "max |s̃| (believed) over the followers, rad",
+    "coord_err_rms": "RMS of the true coordination error e_c = s_l − s_f over every follower's samples, rad",
+    "coord_err_p95": "95th percentile of |e_c| over the followers, rad",
+    "coord_err_max": "max |e_c| over the followers, rad",
+    "coord_err_m_rms": "RMS of ρ_0(s_l)·e_c (e_c as a length along the leader's path), m",
+    "along_track_rms": "RMS of the followers' along-track error to their slot p_l + R_SF(s_l) ι "
+    "(ahead > 0), m",
+    "along_track_max": "max |along-track slot error| over the followers, m",
+    "cross_track_rms": "RMS of the followers' cross-track (starboard > 0) error to their slot, m",
+    "cross_track_max": "max |cross-track slot error| over the followers, m",
     "dist_err_rms": "RMS over the analysed vehicle pairs (scenario [analysis] pairs) of |p_a − p_b| − "
     "|ι_a − ι_b| (phase target), m",
     "dist_err_max": "max |distance error| over the pairs, m",
@@ -46,18 +64,22 @@ METRIC_DOC: Mapping[str, str] = {
     "superseded": "messages that arrived after a newer one of the same sender, all receivers",
     "delay_mean_s": "mean channel delay of the delivered messages, s",
     "aoi_mean_s": "mean age of information of the followers (pooled), s",
+    "aoi_median_s": "median age of information of the followers (pooled), s",
     "aoi_p95_s": "95th percentile of the followers' age of information, s",
     "aoi_max_s": "largest age of information of a follower, s",
     "msgs_per_s": "coordination messages sent per vehicle and second over the whole run (mean over vehicles)",
     "leader_msgs_per_s": "the leader's messages per second over the whole run",
+    "airtime_per_s": "on-air time of the coordination messages per vehicle and second over the whole run "
+    "(mean over vehicles; preamble + frame at the channel-wide bitrate, 0 on the ideal channel), s/s",
     "inter_event_p05_s": "5th percentile of the time between two of the leader's messages (whole run), s",
     "inter_event_p50_s": "median time between two of the leader's messages, s",
     "inter_event_p95_s": "95th percentile of the time between two of the leader's messages, s",
     "lost_on_medium": "messages lost to a collision or to half-duplex on a shared medium, all receivers",
     "waited_mean_s": "mean wait of a due message for its transmit opportunity (event trigger under "
     "TDMA), every vehicle, s",
-    "s_tilde_rms_<f>": "RMS s̃ of follower f, rad",
-    "s_tilde_max_<f>": "max |s̃| of follower f, rad",
+    "s_tilde_rms_<f>": "RMS believed s̃ of follower f, rad",
+    "s_tilde_max_<f>": "max |s̃| (believed) of follower f, rad",
+    "coord_err_rms_<f>": "RMS true coordination error e_c of follower f, rad",
     "dist_err_rms_<a-b>": "RMS distance error of the pair a-b, m",
     "delivery_<v>": "delivery ratio at receiver v",
     "wall_s": "wall-clock time of the run (for the distributed engine including start-up), s",
@@ -77,9 +99,10 @@ SWEEP_METRICS = tuple(k for k in METRIC_DOC if "<" not in k and k not in ("wall_
 
 def metric_columns(sc: Scenario) -> list[str]:
     """The metric columns of a run of ``sc``, in the order ``point_metrics`` gives them: the sweep
-    metrics, then per follower RMS and max s̃, per pair RMS distance error, per vehicle delivery."""
+    metrics, then per follower RMS and max s̃ and RMS e_c, per pair RMS distance error, per vehicle
+    delivery."""
     names = [v.name for v in sc.vehicles]
-    per_follower = [f"{m}_{f}" for f in names[1:] for m in ("s_tilde_rms", "s_tilde_max")]
+    per_follower = [f"{m}_{f}" for f in names[1:] for m in ("s_tilde_rms", "s_tilde_max", "coord_err_rms")]
     pairs = [
         f"dist_err_rms_{pair_label(a, b)}"
         for a, b in analysis_pairs({v.name: v.iota for v in sc.vehicles}, sc.analysis.pairs)
@@ -99,14 +122,19 @@ def _mean(x: np.ndarray) -> float:
 
 def _formation_columns(st: SettledMetrics) -> dict[str, float]:
     """The trajectory columns of ``METRIC_DOC`` from the study's settled statistics."""
-    aoi = st.aoi
+    aoi, c = st.aoi, st.coordination_all
     return {
         "s_tilde_rms": st.s_tilde_all.rms, "s_tilde_max": st.s_tilde_all.max,
+        "coord_err_rms": c.true_rms, "coord_err_p95": c.true_p95, "coord_err_max": c.true_max,
+        "coord_err_m_rms": c.true_m_rms,
+        "along_track_rms": c.along_track_rms, "along_track_max": c.along_track_max,
+        "cross_track_rms": c.cross_track_rms, "cross_track_max": c.cross_track_max,
         "dist_err_rms": st.distance_error_all.rms, "dist_err_max": st.distance_error_all.max,
         "path_err_rms": st.path_error_all.rms,
-        "aoi_mean_s": _mean(aoi), "aoi_p95_s": _quantile(aoi, 95),
+        "aoi_mean_s": _mean(aoi), "aoi_median_s": _quantile(aoi, 50), "aoi_p95_s": _quantile(aoi, 95),
         "aoi_max_s": float(np.max(np.abs(aoi))) if aoi.size else math.nan,
         **{f"s_tilde_{k}_{f}": getattr(m, k) for f, m in st.s_tilde.items() for k in ("rms", "max")},
+        **{f"coord_err_rms_{f}": m.true_rms for f, m in st.coordination.items()},
         **{f"dist_err_rms_{p}": m.rms for p, m in st.distance_error.items()},
     }  # fmt: skip
 
@@ -119,7 +147,9 @@ def _channel_columns(sc: Scenario, res: FormationResult, settle_s: float) -> dic
     whole = receiver_tallies(res.events, names, steps)
     senders = sender_stats(res.events, names)
     gaps = senders[names[0]].gaps
-    sent = [res.sent.get(n, len(senders[n].send_times)) for n in names]
+    counts = sent_counts(res.events, res.sent, names)
+    sent = list(counts.values())
+    air = traffic(counts, sc.channel.link_model(), sc.run.duration)
     waits = np.concatenate([w.waits for w in sender_stats(res.events, names, settle_s).values()])
 
     def total(tallies: Mapping[str, Tally], count: str) -> int:
@@ -132,6 +162,7 @@ def _channel_columns(sc: Scenario, res: FormationResult, settle_s: float) -> dic
         "superseded": total(window, "superseded"),
         "delay_mean_s": _mean(np.concatenate([x.delays for x in window.values()])),
         "msgs_per_s": float(np.mean(sent)) / sc.run.duration, "leader_msgs_per_s": sent[0] / sc.run.duration,
+        "airtime_per_s": float(np.mean([x.airtime_per_s for x in air.values()])),
         "inter_event_p05_s": _quantile(gaps, 5), "inter_event_p50_s": _quantile(gaps, 50),
         "inter_event_p95_s": _quantile(gaps, 95),
         "lost_on_medium": total(window, "lost_on_medium"), "waited_mean_s": _mean(waits),
@@ -144,9 +175,9 @@ def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointR
     ``settle_s`` (``studies.formation.settled``, ``studies.formation.links``), and the AoI samples kept."""
     names = [v.name for v in sc.vehicles]
     iotas = {v.name: v.iota for v in sc.vehicles}
-    switch = None if sc.switch is None else sc.switch.time
     trajs = {n: res.vehicles[n].traj for n in names}
-    st = settled_metrics(trajs, iotas, analysis_pairs(iotas, sc.analysis.pairs), switch, settle_s)
+    pairs = analysis_pairs(iotas, sc.analysis.pairs)
+    st = settled_metrics(trajs, iotas, pairs, path_plan(sc), sc.run.rate, settle_s)
     row = {**_formation_columns(st), **_channel_columns(sc, res, settle_s)}
     row = {k: row[k] for k in metric_columns(sc)}  # results.csv's column order
     stride = max(1, math.ceil(st.aoi.size / AOI_SAMPLES_MAX))

@@ -103,6 +103,7 @@ def make_formation(
             "xf": pos[0] - xe,
             "yf": pos[1] - ye,
             "zf": pos[2] - ze,
+            "s": U0 * t / 3.0,  # every vehicle at the leader's s: true coordination error 0
             "s_tilde": st,
             "s_hat_l": np.zeros_like(t),
             "aoi": np.full_like(t, 0.0 if n == "leader" else 0.05),
@@ -217,7 +218,7 @@ def test_path_error_surge_radius_observer(full_metrics: dict) -> None:
     assert m["observer_error_rms"]["f2"]["230-300"]["q"] == pytest.approx(0.003)
     assert m["max_observer_error_after_switch"]["leader"] == pytest.approx({"u": 0.3, "q": 0.3, "r": 0.3})
     assert set(m["aoi"]) == {"f1", "f2"}
-    assert m["aoi"]["f2"] == pytest.approx({"mean": 0.05, "max": 0.05})
+    assert m["aoi"]["f2"] == pytest.approx({"mean": 0.05, "max": 0.05, "median": 0.05, "p95": 0.05})
     json.dumps(m)
 
 

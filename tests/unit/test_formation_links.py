@@ -9,14 +9,15 @@ import itertools
 
 import numpy as np
 import pytest
-from test_formation_analysis import IOTAS, SW, make_formation
+from test_formation_analysis import IOTAS, make_formation
 
 from channel.events import Outcome, events_array
 from coordinator.engines.results import FormationResult, RunResult
 from coordinator.scenario.builtin import resolve_scenario_path
 from coordinator.scenario.spec import load
+from coordinator.scenario.vehicles import path_plan
 from coordinator.studies.formation.geometry import analysis_pairs
-from coordinator.studies.formation.links import RunSteps, link_metrics, receiver_tallies
+from coordinator.studies.formation.links import RunSteps, link_metrics, receiver_tallies, traffic
 from coordinator.studies.formation.settled import settled_metrics
 from coordinator.sweep.metrics import point_metrics
 
@@ -68,10 +69,23 @@ def test_a_sweep_row_is_the_studys_metrics_over_the_settle_window() -> None:
     assert row["dropped"] == sum(sum(m["dropped"].values()) for m in late.values()) == 2
     assert row["delivered"] == 3 and row["superseded"] == 1 and row["lost_on_medium"] == 1
     assert row["delivery_f1"] == pytest.approx(3 / 5)
-    st = settled_metrics(trajs, IOTAS, analysis_pairs(IOTAS), SW, 2.0)
+    st = settled_metrics(trajs, IOTAS, analysis_pairs(IOTAS), path_plan(sc), sc.run.rate, 2.0)
     assert row["s_tilde_rms_f1"] == st.s_tilde["f1"].rms and row["s_tilde_max"] == st.s_tilde_all.max
     assert row["dist_err_rms_leader-f2"] == st.distance_error["leader-f2"].rms
     assert row["path_err_rms"] == st.path_error_all.rms and row["aoi_max_s"] == float(st.aoi.max())
+    c = st.coordination_all
+    assert (row["coord_err_rms"], row["coord_err_p95"], row["coord_err_max"]) == (
+        c.true_rms,
+        c.true_p95,
+        c.true_max,
+    )
+    assert row["coord_err_rms_f2"] == st.coordination["f2"].true_rms
+    assert row["coord_err_m_rms"] == c.true_m_rms
+    assert (row["along_track_rms"], row["cross_track_max"]) == (c.along_track_rms, c.cross_track_max)
+    assert row["aoi_median_s"] == float(np.median(st.aoi))
+    sent = {"leader": 8, "f1": 0, "f2": 0}  # what the events show: 8 messages of the leader
+    air = traffic(sent, sc.channel.link_model(), 10.0)
+    assert row["airtime_per_s"] == np.mean([x.airtime_per_s for x in air.values()]) > 0
 
 
 def test_the_default_pairs_are_every_pair_of_three_and_linear_in_n() -> None:

@@ -147,15 +147,25 @@ class PairDistances:
 
 
 @dataclass(frozen=True)
-class MeanMax:
-    """Mean and maximum of a signal over the run, in its units."""
+class AoiStats:
+    """A follower's age of information on the leader's s over the run: mean, max, median and 95th
+    percentile, s."""
 
     mean: float
     max: float
+    median: float
+    p95: float
+
+    @classmethod
+    def of(cls, aoi: np.ndarray) -> AoiStats:
+        """The statistics of the non-empty samples ``aoi``, s."""
+        return cls(
+            float(np.mean(aoi)), float(np.max(aoi)), float(np.median(aoi)), float(np.percentile(aoi, 95))
+        )
 
     def as_dict(self) -> dict[str, float]:
-        """``{"mean", "max"}``."""
-        return {"mean": self.mean, "max": self.max}
+        """``{"mean", "max", "median", "p95"}``."""
+        return {"mean": self.mean, "max": self.max, "median": self.median, "p95": self.p95}
 
 
 @dataclass(frozen=True)
@@ -217,7 +227,7 @@ class FormationMetrics:
     ``targets`` {"0"|"1": {P: m}}; ``mean_surge`` {V: {window: m/s}}; ``surge_range``
     {F: {window: Span}} m/s; ``circle_radius`` {V: {window: m}}; ``observer_error_rms``
     {V: {window: {channel: RMS}}} and ``max_observer_error_after_switch`` {V: {channel: max}} in
-    m/s² (u) and rad/s² (q, r); ``aoi`` {F: MeanMax} s.
+    m/s² (u) and rad/s² (q, r); ``aoi`` {F: AoiStats} s.
     """
 
     s_tilde: Mapping[str, Mapping[str, MaxRms]]
@@ -231,7 +241,7 @@ class FormationMetrics:
     circle_radius: Mapping[str, Mapping[str, float]]
     observer_error_rms: Mapping[str, Mapping[str, Mapping[str, float]]]
     max_observer_error_after_switch: Mapping[str, Mapping[str, float]]
-    aoi: Mapping[str, MeanMax]
+    aoi: Mapping[str, AoiStats]
     run: FormationRunInfo
 
     @classmethod
@@ -250,7 +260,7 @@ class FormationMetrics:
             circle_radius=_nested(d["circle_radius"], float),
             observer_error_rms=_nested(d["observer_error_rms"], dict),
             max_observer_error_after_switch=_nested(d["max_observer_error_after_switch"], float),
-            aoi={f: MeanMax(**v) for f, v in d["aoi"].items()},
+            aoi={f: AoiStats(**v) for f, v in d["aoi"].items()},
             run=FormationRunInfo(**run),
         )
 
@@ -454,7 +464,7 @@ def formation_record(
                   centre fitted to the leader's reference path}}                    m
             observer_error_rms: {V: {"230-300": {c: RMS of G_c − Ĝ_c}}}
             max_observer_error_after_switch: {V: {c: max |G_c − Ĝ_c| in [sw, sw + 1)}}
-            aoi:         {F: {"mean", "max"}}                                         s, all samples
+            aoi:         {F: {"mean", "max", "median", "p95"}}                        s, all samples
                   (with ``sample_period`` equal to the exchange period the samples all fall at
                   the same phase of the sawtooth, so mean = max)
             run:         {"t_first", "t_last", "n_samples", "dt", "switch_time", "vehicles",
@@ -499,7 +509,7 @@ def formation_record(
         circle_radius=_circle_radius(s, names, sw),
         observer_error_rms=obs_rms,
         max_observer_error_after_switch=obs_switch,
-        aoi={f: MeanMax(float(np.mean(s.arr(f, "aoi"))), float(np.max(s.arr(f, "aoi")))) for f in followers},
+        aoi={f: AoiStats.of(s.arr(f, "aoi")) for f in followers},
         run=FormationRunInfo(
             t_first=float(s.t[0]),
             t_last=float(s.t[-1]),

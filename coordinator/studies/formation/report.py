@@ -12,10 +12,20 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from coordinator.engines.results import FormationResult, Loss
 from coordinator.scenario.spec import Scenario
+from coordinator.scenario.vehicles import path_plan
+from coordinator.studies.formation.coordination import CoordinationStats, coordination_samples
 from coordinator.studies.formation.geometry import Traj, Vec3, analysis_pairs
-from coordinator.studies.formation.links import RunSteps, link_metrics, transmission_metrics
+from coordinator.studies.formation.links import (
+    RunSteps,
+    link_metrics,
+    sent_counts,
+    traffic,
+    transmission_metrics,
+)
 from coordinator.studies.formation.markdown import formation_comparison_markdown
 from coordinator.studies.formation.metrics import Metrics, formation_record
 
@@ -89,12 +99,20 @@ def analyse_variant(sc: Scenario, res: FormationResult, engine: str) -> VariantA
     m = (
         formation_record(trajs, iotas, switch, pairs=pairs).as_dict() if rows else {}
     )  # {}: nothing to analyse
+    if rows:
+        every = np.ones(rows, dtype=bool)
+        coord = coordination_samples(trajs, iotas, path_plan(sc), sc.run.rate, every)
+        m["coordination"] = {f: CoordinationStats.of(e).as_dict() for f, e in coord.items()}
     m["tau_max"] = {n: r.tau_abs_max for n, r in res.vehicles.items()}
     m["channel"] = res.channel
     shared = sc.channel.medium.shared
     aoi = {n: r.traj["aoi"] for n, r in res.vehicles.items()}
     steps = RunSteps(sc.run.rate, sc.run.steps)
     m["links"] = link_metrics(res.events, aoi, names, steps, shared, pairs=pairs)
+    counts = sent_counts(res.events, res.sent, names)
+    m["traffic"] = {
+        n: x.as_dict() for n, x in traffic(counts, sc.channel.link_model(), sc.run.duration).items()
+    }
     if shared or sc.trigger.rule != "periodic":
         m["transmissions"] = transmission_metrics(res.events, res.sent, names, sc.run.duration)
     m["engine"] = engine

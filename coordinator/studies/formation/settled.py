@@ -3,8 +3,10 @@
 Over the samples at t ≥ ``since_s`` (edge snapped by ``T_EPS``): the coordination error s̃ per
 follower (rad), the distance error |p_a − p_b| − |ι_a − ι_b| per analysed pair against the phase's
 target (m, ``geometry.analysis_pairs``), the path error max(|x_e|, |y_e|, |z_e|) of every vehicle
-(m) and the followers' age of information (s). Pooled statistics pool every sample of every
-follower, pair or vehicle. An empty window gives NaN. Pure functions on the trajectories.
+(m), the followers' age of information (s) and their true coordination and slot errors
+(``coordination``: e_c in path-parameter units, ρ_0·e_c and the slot errors in m). Pooled
+statistics pool every sample of every follower, pair or vehicle. An empty window gives NaN. Pure
+functions on the trajectories.
 """
 
 from __future__ import annotations
@@ -15,6 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coordinator.studies.formation.coordination import (
+    CoordinationSamples,
+    CoordinationStats,
+    coordination_samples,
+)
 from coordinator.studies.formation.geometry import (
     Traj,
     Vec3,
@@ -24,6 +31,7 @@ from coordinator.studies.formation.geometry import (
     target_distances,
 )
 from coordinator.studies.statistics import T_EPS, MaxRms
+from vehicle.formation import PathPlan
 
 
 def max_rms(x: np.ndarray) -> MaxRms:
@@ -35,7 +43,9 @@ def max_rms(x: np.ndarray) -> MaxRms:
 class SettledMetrics:
     """The statistics of the module docstring: per follower ``s_tilde`` (rad), per pair label
     ``distance_error`` (m), and the pooled ``s_tilde_all``, ``distance_error_all`` and
-    ``path_error_all``; ``aoi`` the followers' age-of-information samples, follower after follower, s."""
+    ``path_error_all``; ``aoi`` the followers' age-of-information samples, follower after follower, s;
+    ``coordination`` per follower and ``coordination_all`` pooled, the true coordination and slot
+    errors (``coordination.CoordinationStats``)."""
 
     s_tilde: Mapping[str, MaxRms]
     s_tilde_all: MaxRms
@@ -43,6 +53,8 @@ class SettledMetrics:
     distance_error_all: MaxRms
     path_error_all: MaxRms
     aoi: np.ndarray
+    coordination: Mapping[str, CoordinationStats]
+    coordination_all: CoordinationStats
 
 
 def distance_errors(
@@ -73,10 +85,13 @@ def settled_metrics(
     trajs: Mapping[str, Traj],
     iotas: Mapping[str, Sequence[Vec3]],
     pairs: Sequence[tuple[str, str]],
-    switch_time: float | None,
+    plan: PathPlan,
+    rate: int,
     since_s: float,
 ) -> SettledMetrics:
-    """``SettledMetrics`` over t ≥ ``since_s``, s; ``trajs`` leader first, all sampled at the same times."""
+    """``SettledMetrics`` over t ≥ ``since_s``, s; ``trajs`` leader first, all sampled at the same times;
+    ``plan`` the nominal paths (its switch time, s, phases the targets), ``rate`` control steps per s."""
+    switch_time = plan.switch_time
     names = list(trajs)
     t = np.asarray(trajs[names[0]]["t"], dtype=float)
     keep = t >= since_s - T_EPS
@@ -84,6 +99,7 @@ def settled_metrics(
     dist = distance_errors(trajs, iotas, pairs, switch_time, keep)
     path = [path_error(trajs[n])[keep] for n in names]
     aoi = [np.asarray(trajs[f]["aoi"], dtype=float)[keep] for f in names[1:]]
+    coord = coordination_samples(trajs, iotas, plan, rate, keep)
     return SettledMetrics(
         s_tilde={f: max_rms(x) for f, x in st.items()},
         s_tilde_all=max_rms(np.concatenate(list(st.values()))),
@@ -91,4 +107,6 @@ def settled_metrics(
         distance_error_all=max_rms(np.concatenate(list(dist.values()))),
         path_error_all=max_rms(np.concatenate(path)),
         aoi=np.concatenate(aoi),
+        coordination={f: CoordinationStats.of(e) for f, e in coord.items()},
+        coordination_all=CoordinationStats.of(CoordinationSamples.pooled(list(coord.values()))),
     )
