@@ -53,4 +53,6 @@ def sweep(
             stream=None if progress else io.StringIO(), options=EngineOptions(quiet=not progress),
             style=FigureStyle(), quiet=not progress,
         )  # fmt: skip
-        return pd.read_csv(summary["results"], converters={"error": str})  # "": the run succeeded
+        table = pd.read_csv(summary["results"])
+        table["error"] = table["error"].fillna("").astype(str)  # "": the run succeeded
+        return table
