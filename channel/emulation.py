@@ -4,7 +4,7 @@ docs/design.md §6. Every received payload is decoded (an invalid one is counted
 delivery step in simulated time by the channel model, and queued; ``advance(k)`` delivers what has
 arrived by step k, the newest sequence number of each sender winning over late arrivals. The
 follower's estimate of a neighbour's parameter is the last delivered value extrapolated with a
-nominal rate (or held), and its age of information is reported.
+nominal rate (or held, or integrated along the nominal path), and its age of information is reported.
 
 Time is counted in integer control steps (t_k = k / rate), so delivery decisions never depend on
 floating-point rounding and are identical in every engine. The ``ideal`` model delivers every
@@ -30,7 +30,7 @@ from channel.wire import PathParam, WireError, decode, decode_position, encode
 MIN_PAYLOAD_BYTES = len(encode(PathParam(0, 0, 0.0, 0.0)))  # the smallest coordination message
 MAX_PAYLOAD_BYTES = len(encode(PathParam(1023, 2**53 - 1, 0.0, 0.0)))  # the largest
 
-Estimate = Literal["extrapolate", "hold"]
+Estimate = Literal["extrapolate", "hold", "path"]
 Listen = Literal["all", "leader"]
 
 
@@ -103,7 +103,7 @@ class ChannelSpec:
 
     model: Literal["ideal", "acoustic"] = "ideal"
     comm_period: float = 0.1  # s, every vehicle's send period
-    estimate: Estimate = "extrapolate"  # ŝ_j = s_j + ṡ_j,nom (t − t_sent), or hold the last value
+    estimate: Estimate = "extrapolate"  # ŝ_j = s_j + ṡ_j,nom (t − t_sent), hold s_j, or integrate ṡ_j,nom(s)
     preset: str = "short_range_fast_v1"  # acoustic only
     latency_s: float | None = None
     sound_speed_mps: float | None = None
@@ -126,8 +126,10 @@ class ChannelSpec:
             raise ValueError(f"ChannelSpec.model must be 'ideal' or 'acoustic', got {self.model!r}")
         if not self.comm_period > 0:
             raise ValueError(f"ChannelSpec.comm_period must be > 0 s, got {self.comm_period}")
-        if self.estimate not in ("extrapolate", "hold"):
-            raise ValueError(f"ChannelSpec.estimate must be 'extrapolate' or 'hold', got {self.estimate!r}")
+        if self.estimate not in ("extrapolate", "hold", "path"):
+            raise ValueError(
+                f"ChannelSpec.estimate must be 'extrapolate', 'hold' or 'path', got {self.estimate!r}"
+            )
         if self.listen not in ("all", "leader"):
             raise ValueError(f"ChannelSpec.listen must be 'all' or 'leader', got {self.listen!r}")
         if self.preset not in links.PRESETS:

@@ -4,6 +4,8 @@
   parameter as received through its inbox (never the leader's state).
 * The follower's desired surge (eq. 34): law (A) paper-literal U_l,d + k_Δ f(s̃/δ_s), or law (B)
   radius-corrected (ρ_f(s_f)/ρ_0(s_f))·(U_l,d + k_Δ f(s̃/δ_s)), with f = tanh or arctan.
+* The follower's estimate ŝ_l between messages (§7.2): the last value held, extrapolated at the
+  rate of its s, or integrated along the nominal path (ds/dt = U_l,d / ρ_0(s), classic RK4).
 * The per-vehicle reference paths η_r,i(s) = p_f(s) + R_SF(s) ι_i with the time switch of path and
   formation vectors: phase 1 on the base path, after ``switch_time`` a circle tangent to it at
   s_mid (the leader's parameter at the switch).
@@ -19,11 +21,29 @@ from typing import Literal
 
 from vehicle.compiled import kernel
 from vehicle.model import Vec3
-from vehicle.paths import Circle, Helix, OffsetPath, SCurve, tangent_circle, unpack, with_offset
+from vehicle.paths import (
+    Circle,
+    Helix,
+    OffsetPath,
+    Packed,
+    SCurve,
+    path_geometry,
+    path_rho,
+    tangent_circle,
+    unpack,
+    with_offset,
+)
 
 Law = Literal["A", "B"]
 Shape = Literal["tanh", "arctan"]
 PackedFormation = tuple[bool, bool, float, float]  # (law B, arctan, k_Δ, δ_s)
+
+ESTIMATES = ("extrapolate", "hold", "path")
+"""The estimates of a neighbour's s between messages (``channel.estimate``), by their code."""
+EXTRAPOLATE, HOLD, PATH = range(3)
+FLOW_STEP = 0.01
+"""s, the longest RK4 step of :func:`parameter_flow` (its truncation error over 10 s of the Case 2
+S-curve is below 1e-14 in s, under the rounding of the steps: docs/math.md §7.2)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,6 +86,43 @@ def follower_speed(s_tilde: float, u_leader: float, rho_f: float, rho_0: float, 
     sat = math.atan(s_tilde / delta_s) if arctan else math.tanh(s_tilde / delta_s)
     u = u_leader + k_delta * sat
     return u * (rho_f / rho_0) if law_b else u
+
+
+@kernel
+def parameter_step(path: Packed, s: float, u: float, h: float) -> float:
+    """One classic RK4 step of h seconds of ds/dt = u / ρ(s) on ``path`` from s (u in m/s)."""
+    k1 = u / path_rho(path, s)
+    k2 = u / path_rho(path, s + 0.5 * h * k1)
+    k3 = u / path_rho(path, s + 0.5 * h * k2)
+    k4 = u / path_rho(path, s + h * k3)
+    return s + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@kernel
+def parameter_flow(path: Packed, s: float, u: float, age: float) -> float:
+    """s after ``age`` seconds of ds/dt = u / ρ(s) on ``path``: RK4 in the fewest equal steps of
+    at most :data:`FLOW_STEP` (one step of 0 for age 0)."""
+    n = max(1, math.ceil(abs(age) / FLOW_STEP))
+    h = age / n
+    for _ in range(n):
+        s = parameter_step(path, s, u, h)
+    return s
+
+
+@kernel
+def predict(
+    code: int, nominal: Packed, s_m: float, age: float, u: float, carried: float, fresh: bool
+) -> float:
+    """The estimate ŝ of a neighbour's s from its message s_m sent ``age`` seconds ago (docs/math.md
+    §7.2), for estimate ``code`` (:data:`ESTIMATES`) and the neighbour's nominal speed u (m/s):
+    :data:`HOLD` s_m; :data:`EXTRAPOLATE` s_m + (u / ρ_0(s_m)) age; :data:`PATH` the solution of
+    ds/dt = u / ρ_0(s) from s_m: :func:`parameter_flow` over the age when the message is ``fresh``,
+    else the value ``carried`` from the previous step by one :func:`parameter_step`."""
+    if code == HOLD:
+        return s_m
+    if code == PATH:
+        return parameter_flow(nominal, s_m, u, age) if fresh else carried
+    return s_m + u / path_geometry(nominal, s_m).rho * age
 
 
 @dataclass(frozen=True, slots=True)

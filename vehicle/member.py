@@ -39,7 +39,17 @@ from vehicle.fields import (
     COL_TAU,
     COL_U_D,
 )
-from vehicle.formation import FormationGains, PackedFormation, PathPlan, coordination_error, follower_speed
+from vehicle.formation import (
+    ESTIMATES,
+    PATH,
+    FormationGains,
+    PackedFormation,
+    PathPlan,
+    coordination_error,
+    follower_speed,
+    parameter_step,
+    predict,
+)
 from vehicle.model import State, Vec3, disturbance_at
 from vehicle.paths import Packed, path_geometry, tangent_circle, with_offset
 from vehicle.trigger import PERIODIC, PackedTrigger, TriggerGains, eta_step, fires
@@ -60,13 +70,16 @@ LAYOUT = _layout(
     ("v_hat", 5), ("G_hat", 5), ("omega_hat", 5),
     ("int_e", 3), ("phi_hat", 3), ("v_d_prev", 3), ("started", 1),
     ("phase", 1), ("s_mid", 1), ("next_seq", 1), ("path", 11), ("nominal", 11),
-    ("lead_t", 1), ("lead_s", 1),
-    ("own_t", 1), ("own_s", 1), ("eta", 1), ("due", 1), ("due_k", 1), ("last_tx_k", 1), ("s_check", 1),
+    ("lead_t", 1), ("lead_s", 1), ("lead_hat", 1), ("own_t", 1), ("own_s", 1), ("own_hat", 1),
+    ("eta", 1), ("due", 1), ("due_k", 1), ("last_tx_k", 1), ("s_check", 1),
 )  # fmt: skip
-"""Where each part of a member's state lives in its state array (k, phase, next_seq as floats)."""
+"""Where each part of a member's state lives in its state array (k, phase, next_seq as floats;
+``lead_hat``, ``own_hat``: with ``channel.estimate = "path"``, the estimates at step k of the
+leader's last message, for a follower, and of the member's own, with a trigger)."""
 STATE_SIZE = max(s.stop for s in LAYOUT.values())
 _K, _X, _S, _ALPHA, _BETA, _VHAT, _GHAT, _OMEGA, _INTE, _PHI, _VDPREV, _STARTED, _PHASE, _SMID, _SEQ, \
-    _PATH, _NOMINAL, _LEAD_T, _LEAD_S, _OWN_T, _OWN_S, _ETA, _DUE, _DUE_K, _LAST_TX, _S_CHECK = (
+    _PATH, _NOMINAL, _LEAD_T, _LEAD_S, _LEAD_HAT, _OWN_T, _OWN_S, _OWN_HAT, _ETA, _DUE, _DUE_K, _LAST_TX, \
+    _S_CHECK = (
         s.start for s in LAYOUT.values()
     )  # fmt: skip
 
@@ -93,7 +106,7 @@ class PackedMember(NamedTuple):
     switch_time: float  # s, when it switches (inf: never)
     radius: float  # m, of the circle after the switch
     iota_circle: Vec3  # formation vector ι on the circle after the switch (m, path frame)
-    hold: bool  # ŝ_l is the last value received (True) or extrapolated from it (False)
+    estimate: int  # how ŝ_l follows from the last message: its code in vehicle.formation.ESTIMATES
     trigger: PackedTrigger  # when a message is due (vehicle.trigger)
     min_gap: int  # steps, the trigger's minimum interval between two transmissions
 
@@ -107,7 +120,7 @@ class MemberConfig:
     leader_speed: float  # U_l,d, m/s
     formation: FormationGains  # follower speed law (unused by the leader)
     send_every: int  # steps between two coordination messages (the trigger's check period)
-    hold: bool = False  # ŝ_l is the last value received (True) or extrapolated from it (False)
+    estimate: str = "extrapolate"  # ŝ_l between messages: one of vehicle.formation.ESTIMATES
     trigger: TriggerGains = TriggerGains()  # when a message is due (vehicle.trigger); periodic: always
 
     def __post_init__(self) -> None:
@@ -115,6 +128,10 @@ class MemberConfig:
         if len(self.iotas) != phases:
             raise ValueError(
                 f"vehicle {self.index}: need {phases} formation vector(s) iota, got {len(self.iotas)}"
+            )
+        if self.estimate not in ESTIMATES:
+            raise ValueError(
+                f"vehicle {self.index}: estimate must be one of {ESTIMATES}, got {self.estimate!r}"
             )
         if self.send_every < 1:
             raise ValueError(f"vehicle {self.index}: send_every must be >= 1 step, got {self.send_every}")
@@ -131,7 +148,7 @@ class MemberConfig:
             self.agent.packed(), self.is_leader, float(self.leader_speed), self.formation.packed(),
             int(self.send_every), plan.base.packed(), plan.switch_time is not None,
             math.inf if plan.switch_time is None else float(plan.switch_time), float(plan.circle_radius),
-            (float(ix), float(iy), float(iz)), bool(self.hold), self.trigger.packed(),
+            (float(ix), float(iy), float(iz)), ESTIMATES.index(self.estimate), self.trigger.packed(),
             round(self.trigger.min_interval_s * self.agent.rate),
         )  # fmt: skip
 
@@ -147,8 +164,9 @@ def member_init(cfg: MemberConfig, x0: State, s0: float = 0.0, s_leader0: float 
     ix, iy, iz = cfg.iotas[0]
     z[LAYOUT["path"]] = with_offset(base, (float(ix), float(iy), float(iz)))
     z[LAYOUT["nominal"]] = base
-    z[LAYOUT["lead_s"]] = s_leader0
-    z[LAYOUT["own_s"]] = z[LAYOUT["s_check"]] = s0  # what every receiver holds before its first message
+    z[LAYOUT["lead_s"]] = z[LAYOUT["lead_hat"]] = s_leader0
+    # what every receiver holds before its first message
+    z[LAYOUT["own_s"]] = z[LAYOUT["own_hat"]] = z[LAYOUT["s_check"]] = s0
     z[LAYOUT["eta"]] = cfg.trigger.eta0
     z[LAYOUT["due_k"]] = z[LAYOUT["last_tx_k"]] = NEVER
     return z
@@ -201,8 +219,9 @@ def run_window(
     ≤ k' is what the member holds at step k'. ``opportunities``: the steps of the window at which
     the vehicle may transmit (its medium access, ``channel.medium``), increasing.
 
-    Per step (docs/math.md §7, §9): the estimate ŝ_l = s_m + (U_l,d / ρ_0(s_m)) (t − t_m) of the last
-    leader message (s_m, t_m) held (or s_m with ``hold``; the leader's own s for the leader); at the
+    Per step (docs/math.md §7, §9): the estimate ŝ_l of the last leader message (s_m, t_m) held
+    (``vehicle.formation.predict``: s_m + (U_l,d / ρ_0(s_m)) (t − t_m), s_m, or ds/dt = U_l,d / ρ_0(s)
+    integrated from it, carried one RK4 step of 1/rate per step; the leader's own s for the leader); at the
     first step with t > switch time, the circle tangent to the base path at s_mid = ŝ_l; the speed
     law; the vehicle step; every send period the trigger (``vehicle.trigger``: always, for the
     periodic rule); at a transmit opportunity, a message (seq, t, s) if one is due.
@@ -214,7 +233,7 @@ def run_window(
     step, messages written): :data:`OK`, or where the state (:data:`STATE_NOT_FINITE`, checked on
     recorded steps) or the path parameter to send (:data:`S_NOT_FINITE`) stopped being finite.
     """
-    agent, u_lead, hold, trig, send_every = cfg.agent, cfg.u_lead, cfg.hold, cfg.trigger, cfg.send_every
+    agent, u_lead, code, trig, send_every = cfg.agent, cfg.u_lead, cfg.estimate, cfg.trigger, cfg.send_every
     periodic = trig[0] == PERIODIC
     rate = agent.rate
     h = send_every / rate
@@ -225,8 +244,8 @@ def run_window(
     ctrl = IsmcState(_t3(z, _INTE), _t3(z, _PHI), _t3(z, _VDPREV), z[_STARTED] != 0.0)
     phase, s_mid, seq = int(z[_PHASE]), float(z[_SMID]), int(z[_SEQ])
     path, nominal = _t11(z, _PATH), _t11(z, _NOMINAL)
-    lead_t, lead_s = float(z[_LEAD_T]), float(z[_LEAD_S])
-    own_t, own_s, eta = float(z[_OWN_T]), float(z[_OWN_S]), float(z[_ETA])
+    lead_t, lead_s, lead_hat = float(z[_LEAD_T]), float(z[_LEAD_S]), float(z[_LEAD_HAT])
+    own_t, own_s, own_hat, eta = float(z[_OWN_T]), float(z[_OWN_S]), float(z[_OWN_HAT]), float(z[_ETA])
     due, due_k, last_tx, s_check = float(z[_DUE]), float(z[_DUE_K]), float(z[_LAST_TX]), float(z[_S_CHECK])
     n_opp = opportunities.shape[0]
     o = 0
@@ -239,6 +258,7 @@ def run_window(
     status = OK
     while k < k1:
         t = k / rate
+        fresh = d < n_deliv and deliveries[d, 0] <= k
         while d < n_deliv and deliveries[d, 0] <= k:
             lead_t, lead_s = float(deliveries[d, 1]), float(deliveries[d, 2])
             d += 1
@@ -246,7 +266,7 @@ def run_window(
             s_hat, aoi = s, 0.0
         else:
             aoi = t - lead_t
-            s_hat = lead_s if hold else lead_s + u_lead / path_geometry(nominal, lead_s).rho * aoi
+            s_hat = predict(code, nominal, lead_s, aoi, u_lead, lead_hat, fresh)
         if cfg.has_switch and phase == 0 and t > cfg.switch_time:  # the same s_mid anchors every circle
             phase, s_mid = 1, s_hat
             nominal = tangent_circle(cfg.base, s_hat, cfg.radius)
@@ -290,8 +310,7 @@ def run_window(
             q = (s - s_check) * (s - s_check)  # the progress over the last check period, squared
             s_check = s
             if due == 0.0 and k - last_tx >= cfg.min_gap:
-                own_hat = own_s if hold else own_s + u_lead / path_geometry(nominal, own_s).rho * (t - own_t)
-                e = own_hat - s
+                e = predict(code, nominal, own_s, t - own_t, u_lead, own_hat, False) - s
                 if fires(trig, t, e, q, eta):
                     due, due_k = 1.0, float(k)
                 else:
@@ -306,9 +325,14 @@ def run_window(
                 m[SEND_SEQ], m[SEND_T], m[SEND_S] = seq, t, s
                 _put(m, SEND_POSITION, (x[0], x[1], x[2]))
                 m[SEND_WAITED] = 0.0 if periodic else k - due_k
-                own_t, own_s, last_tx, due = t, s, float(k), 0.0
+                own_t, own_s, own_hat, last_tx, due = t, s, s, float(k), 0.0
                 n_sent += 1
                 seq += 1
+        if code == PATH:  # the path estimates in use to step k + 1, on the nominal path of step k
+            if not cfg.is_leader:
+                lead_hat = parameter_step(nominal, s_hat, u_lead, 1.0 / rate)
+            if not periodic:
+                own_hat = parameter_step(nominal, own_hat, u_lead, 1.0 / rate)
         x, s, alpha_hat, beta_hat = x_next, s_next, a_next, b_next
         v_hat, G_hat, omega_hat, ctrl = vh, gh, om, ctrl_next
         k += 1
@@ -325,7 +349,7 @@ def run_window(
     z[_PHASE], z[_SMID], z[_SEQ] = phase, s_mid, seq
     _put(z, _PATH, path)
     _put(z, _NOMINAL, nominal)
-    z[_LEAD_T], z[_LEAD_S] = lead_t, lead_s
-    z[_OWN_T], z[_OWN_S], z[_ETA] = own_t, own_s, eta
+    z[_LEAD_T], z[_LEAD_S], z[_LEAD_HAT] = lead_t, lead_s, lead_hat
+    z[_OWN_T], z[_OWN_S], z[_OWN_HAT], z[_ETA] = own_t, own_s, own_hat, eta
     z[_DUE], z[_DUE_K], z[_LAST_TX], z[_S_CHECK] = due, due_k, last_tx, s_check
     return status, k, n_sent

@@ -168,6 +168,14 @@ def path_geometry(path: Packed, s: float) -> Geometry:
 
 
 @kernel
+def path_rho(path: Packed, s: float) -> float:
+    """ρ(s) = ‖η'(s)‖ of the packed path, m per unit s: ``path_geometry(path, s).rho`` bit for bit,
+    without the angles."""
+    xd, yd, zd = path_point(path, s)[1]
+    return math.sqrt(xd * xd + yd * yd + zd * zd)
+
+
+@kernel
 def tangent_circle(path: Packed, s_mid: float, radius: float) -> Packed:
     """The circle that leaves ``path`` at s_mid in its heading (C¹ in x–y; docs/math.md §9)."""
     g = path_geometry(path, s_mid)

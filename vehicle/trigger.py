@@ -9,7 +9,8 @@ s_i as it is then.
 
 What the rules look at is the error of its receivers' predictor (docs/math.md §9):
 e_i = ŝ_i − s_i, with ŝ_i = s_m + (U_l,d / ρ_0(s_m))(t − t_m) from the last message sent
-(s_m, t_m), or ŝ_i = s_m with ``hold``; and q_i = (s_i(t) − s_i(t − h))², the square of how far
+(s_m, t_m), or ŝ_i = s_m with ``hold``, or ds/dt = U_l,d / ρ_0(s) integrated from it with ``path``
+(``vehicle.formation.predict``, as its receivers do); and q_i = (s_i(t) − s_i(t − h))², the square of how far
 s_i moved over the last check period (the vehicle's own pace: a bounded scale, unlike the progress
 since the last message, against which a growing error would stay small for ever). With t in s, s
 dimensionless:

@@ -60,7 +60,7 @@ def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
             sc.vehicles[0].speed,
             sc.formation,
             sc.send_every(i),
-            sc.channel.estimate == "hold",
+            sc.channel.estimate,
             sc.trigger,
         )
         for i, v in enumerate(sc.vehicles)

@@ -2,7 +2,8 @@
 
 The parts, each against an uninterrupted twin: the link streams, the channel layer, the window
 rule, the wire message; then whole in-process runs interrupted at a window and resumed, on an
-ideal and on a lossy acoustic channel with the FOSMO (whose SOE memory is part of the state).
+ideal and on a lossy acoustic channel with the FOSMO (whose SOE memory is part of the state), there
+also with the path estimate (carried in the state array).
 """
 
 from __future__ import annotations
@@ -114,7 +115,9 @@ def test_a_checkpoint_crosses_the_wire() -> None:
         wire.decode_runtime(wire.encode_runtime(wire.Checkpoint(2, 3, 301, [1])))  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("channel", [[], LOSSY], ids=["ideal", "acoustic-lossy"])
+@pytest.mark.parametrize(
+    "channel", [[], LOSSY, [*LOSSY, "channel.estimate='path'"]], ids=["ideal", "acoustic-lossy", "path"]
+)
 def test_an_interrupted_run_resumes_bit_for_bit(tmp_path: Path, channel: list[str]) -> None:
     """Case 2 for 30 s, checkpoints every 10 s; a twin interrupted after 17 s resumes from the
     checkpoint at 10 s and ends with the same trajectories, maxima, channel counts and events;

@@ -44,13 +44,13 @@ PATH = SCurve()
 X0 = (0.0, 5.0, 0.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0)
 
 
-def member(hold: bool, send_every: int = 7) -> MemberConfig:
+def member(estimate: str, send_every: int = 7) -> MemberConfig:
     agent = AgentConfig(
         RATE, VehicleParams(), (0.0, 0.0, 0.0), Disturbance([DisturbancePhase(0.0)]), GuidanceGains(),
         IsmcGains(), Ndo(),
     )  # fmt: skip
     return MemberConfig(
-        1, agent, PathPlan(PATH), ((-5.0, 5.0, 0.0),), U_LEAD, FormationGains(), send_every, hold
+        1, agent, PathPlan(PATH), ((-5.0, 5.0, 0.0),), U_LEAD, FormationGains(), send_every, estimate
     )
 
 
@@ -66,7 +66,7 @@ def run(cfg: MemberConfig, arrivals: list[tuple[int, float, float]], k1: int = 3
 
 @pytest.mark.parametrize("hold", [False, True])
 def test_the_leader_estimate_takes_each_message_at_its_arrival_step(hold: bool) -> None:
-    rows, _, _ = run(member(hold), [(10, 0.004, 5.0), (20, 0.015, 7.0)])
+    rows, _, _ = run(member("hold" if hold else "extrapolate"), [(10, 0.004, 5.0), (20, 0.015, 7.0)])
     t, s_hat, aoi = rows[:, COL["t"]], rows[:, COL["s_hat_l"]], rows[:, COL["aoi"]]
     rate = lambda s: U_LEAD / PATH.geometry(s).rho  # noqa: E731  ṡ_l,nom along the nominal path
     for k in range(30):
@@ -79,7 +79,7 @@ def test_the_leader_estimate_takes_each_message_at_its_arrival_step(hold: bool) 
 
 
 def test_messages_every_send_period_carry_s_and_position_before_the_step() -> None:
-    rows, sends, _ = run(member(False, send_every=7), [])
+    rows, sends, _ = run(member("extrapolate", send_every=7), [])
     assert sends[:, SEND_SEQ].tolist() == [0, 1, 2, 3, 4]  # seq at k = 0, 7, 14, 21, 28
     for m in sends:
         k = round(m[SEND_T] * RATE)
@@ -93,7 +93,7 @@ def test_each_column_holds_the_field_the_table_names_it() -> None:
     """Step by step, a recorded row against the state before the step (``vehicle.fields``): t = k/rate,
     the plant state, s, the estimates α̂, β̂, Ĝ, the point of the vehicle's path at s, and |τ|
     against the window's maxima of |τ| over that one step."""
-    cfg = member(False)
+    cfg = member("extrapolate")
     z, frac, rec = member_init(cfg, X0, 0.0, 0.0), frac_init(cfg), SampleBuffer(20, 1)
     sends, none, opp = np.empty((1, SEND_FIELDS)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64)
     names = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
@@ -117,7 +117,7 @@ def test_each_column_holds_the_field_the_table_names_it() -> None:
 
 def test_a_window_boundary_is_exact() -> None:
     """Two windows [0, 13) and [13, 30) give what one window [0, 30) gives, bit for bit."""
-    cfg = member(False)
+    cfg = member("extrapolate")
     whole, _, z_whole = run(cfg, [(10, 0.004, 5.0), (20, 0.015, 7.0)])
     z, frac, rec = member_init(cfg, X0, 0.0, 0.0), frac_init(cfg), SampleBuffer(30, 1)
     sends = np.empty((10, SEND_FIELDS))
