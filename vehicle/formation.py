@@ -41,9 +41,9 @@ PackedFormation = tuple[bool, bool, float, float]  # (law B, arctan, k_Δ, δ_s)
 ESTIMATES = ("extrapolate", "hold", "path")
 """The estimates of a neighbour's s between messages (``channel.estimate``), by their code."""
 EXTRAPOLATE, HOLD, PATH = range(3)
-FLOW_STEP = 0.01
-"""s, the longest RK4 step of :func:`parameter_flow` (its truncation error over 10 s of the Case 2
-S-curve is below 1e-14 in s, under the rounding of the steps: docs/math.md §7.2)."""
+FLOW_STEP = 0.05
+"""s, the longest RK4 step of :func:`parameter_flow` (its error over 10 s of the Case 2 S-curve is
+below 3e-12 in s, as small as the rounding of the steps: docs/math.md §7.2)."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -83,14 +83,14 @@ def test_on_a_circle_the_path_estimate_is_the_frozen_rate(age: float) -> None:
 @pytest.mark.parametrize("s_m", [0.0, 7.0, 15.7, 30.0])
 def test_on_the_s_curve_the_path_estimate_is_the_solution_within_rk4_s_bound(s_m: float) -> None:
     """Over 10 s of age. RK4's error at step h is C h⁴ (checked: halving h from 0.5 s divides it by
-    about 16), so at FLOW_STEP = 10 ms it is at most the error at 0.25 s times (10 ms / 0.25 s)⁴,
-    here below 1e-15, plus the rounding of its 10³ steps (a few ulp each) and DOP853's own error;
-    measured: at most 2.2e-12. The frozen rate U/ρ_0(s_m) is off by 0.05 to 0.8."""
+    about 16), so at FLOW_STEP = 50 ms it is at most the error at 0.25 s times (50 ms / 0.25 s)⁴,
+    here at most 2.2e-12, plus the rounding of its 200 steps (a few ulp each) and DOP853's own
+    error. The frozen rate U/ρ_0(s_m) is off by 0.05 to 0.8."""
     ref = exact(s_m, 10.0)
     coarse, coarser = rk4(s_m, 10.0, 40) - ref, rk4(s_m, 10.0, 20) - ref
     assert 12.0 < coarser / coarse < 20.0  # fourth order
     got = parameter_flow(SCURVE, s_m, U, 10.0)
-    bound = abs(coarse) * (FLOW_STEP / 0.25) ** 4 + 1000 * 4 * EPS * abs(ref) + 1e-12
+    bound = abs(coarse) * (FLOW_STEP / 0.25) ** 4 + 200 * 4 * EPS * abs(ref) + 1e-12
     assert abs(got - ref) <= bound, (got - ref, bound)
     frozen = predict(EXTRAPOLATE, SCURVE, s_m, 10.0, U, math.nan, True)
     assert abs(frozen - ref) > 1e8 * abs(got - ref) and abs(frozen - ref) > 0.04
