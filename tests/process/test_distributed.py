@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from polling import log_now, running_record, until
 from proctree import descendants
 
 from channel.events import DROPPED, MEDIUM_LOSSES, Outcome
@@ -30,6 +31,8 @@ from coordinator.scenario.spec import load
 from coordinator.scenario.vehicles import vehicle_setups
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(180)]
+
+TELEMETRY_ROWS = 10  # rows of vehicle 0 in the log that show a run under way
 
 
 def _alive(pid: int) -> bool:
@@ -116,16 +119,26 @@ def _start_run(tmp_path: Path, duration: float) -> tuple[subprocess.Popen[bytes]
 
 
 def _wait_running(p: subprocess.Popen[bytes], out: Path, timeout: float = 60.0) -> dict:
-    """run.json is written as soon as the processes are up; then wait until the log has grown."""
+    """run.json once the processes are up (it says running then), and then a run log that reads
+    with more than ``TELEMETRY_ROWS`` rows of vehicle 0: the run is under way."""
+
+    def alive() -> None:
+        assert p.poll() is None, f"shoal run exited early:\n{(out.parent / 'shoal.err').read_text()}"
+
     deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        assert p.poll() is None, (out.parent / "shoal.err").read_text()
-        f = out / "run.json"
-        log = out / "run.mcap"
-        if f.is_file() and log.is_file() and log.stat().st_size > 20_000:
-            return json.loads(f.read_text())
-        time.sleep(0.02)
-    raise TimeoutError("the distributed run did not get going")
+    run = until(lambda: running_record(out / "run.json"), timeout, "run.json never said running", alive)
+
+    def under_way() -> bool | None:
+        log = log_now(out / "run.mcap")
+        return True if log is not None and len(log.telemetry(0)["t"]) > TELEMETRY_ROWS else None
+
+    until(
+        under_way,
+        max(0.0, deadline - time.monotonic()),
+        f"no {TELEMETRY_ROWS} telemetry rows in run.mcap",
+        alive,
+    )
+    return run
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
@@ -145,7 +158,7 @@ def test_sigterm_stops_every_child_and_leaves_a_readable_log(tmp_path: Path, sig
         assert p.returncode != 0
         log = read_log(out / "run.mcap")
         tel = log.telemetry(0)
-        assert len(tel["t"]) > 10 and tel["t"][0] == 0.0
+        assert len(tel["t"]) > TELEMETRY_ROWS and tel["t"][0] == 0.0  # what _wait_running saw, still there
         final = json.loads((out / "run.json").read_text())
         assert final["status"] == "interrupted"  # SIGTERM is turned into KeyboardInterrupt, like SIGINT
         assert (out / "scenario.toml").is_file()

@@ -36,6 +36,7 @@ import msgpack
 import numpy as np
 import pytest
 import zenoh
+from polling import running_record, until
 
 from channel import auth, keys, wire
 from channel.zconfig import listen_locators, local_config
@@ -68,16 +69,15 @@ class Run:
 
     def running(self) -> dict[str, Any]:
         """run.json once every process is up (it is written then, before the first window)."""
-        deadline = time.monotonic() + WAIT_S
-        path = self.out / "run.json"
-        while time.monotonic() < deadline:
-            assert self.proc.poll() is None, self.stderr()
-            if path.is_file():
-                run = json.loads(path.read_text())
-                if run.get("status") == "running":
-                    return run
-            time.sleep(0.01)  # a file written by another process: nothing to wait on but the file
-        raise TimeoutError(f"the run did not start:\n{self.stderr()}")
+        return until(
+            lambda: running_record(self.out / "run.json"),
+            WAIT_S,
+            lambda: f"the run did not start (run.json never said running):\n{self.stderr()}",
+            check=self._check_alive,
+        )
+
+    def _check_alive(self) -> None:
+        assert self.proc.poll() is None, f"shoal run exited before the run started:\n{self.stderr()}"
 
     def wait(self) -> int:
         return self.proc.wait(timeout=WAIT_S * 2)

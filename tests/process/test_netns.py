@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from polling import running_record, until
 
 from coordinator.engines.inprocess import run_formation
 from coordinator.scenario.spec import load
@@ -221,13 +222,15 @@ class Run:
 
     def running(self) -> None:
         """Return once every process is up (run.json says "running" then, before the first window)."""
-        path, deadline = self.out / "run.json", time.monotonic() + WAIT_S
-        while time.monotonic() < deadline:
-            assert self.proc.poll() is None, self.stderr()
-            if path.is_file() and json.loads(path.read_text()).get("status") == "running":
-                return
-            time.sleep(0.01)  # a file another process writes: nothing to wait on but the file
-        raise TimeoutError(f"the run did not start:\n{self.stderr()}")
+        until(
+            lambda: running_record(self.out / "run.json"),
+            WAIT_S,
+            lambda: f"the run did not start (run.json never said running):\n{self.stderr()}",
+            check=self._check_alive,
+        )
+
+    def _check_alive(self) -> None:
+        assert self.proc.poll() is None, f"shoal run exited before the run started:\n{self.stderr()}"
 
     def wait(self) -> int:
         try:

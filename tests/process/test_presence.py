@@ -36,6 +36,7 @@ from typing import IO, Any
 import msgpack
 import pytest
 import zenoh
+from polling import running_record, until
 from proctree import descendants
 
 from channel import auth, heartbeat, keys
@@ -107,17 +108,17 @@ class Run:
 
     def running(self) -> dict[str, Any]:
         """run.json once every process is up (it is written then, before the first window)."""
-        deadline = time.monotonic() + WAIT_S
-        path = self.out / "run.json"
-        while time.monotonic() < deadline:
-            assert _alive(self.coordinator), self.stderr()
-            if path.is_file():
-                run: dict[str, Any] = json.loads(path.read_text())
-                if run.get("status") == "running":
-                    self.children = {p["name"].removeprefix("run-"): int(p["pid"]) for p in run["processes"]}
-                    return run
-            time.sleep(0.01)  # a file written by another process: nothing to wait on but the file
-        raise TimeoutError(f"the run did not start:\n{self.stderr()}")
+        run = until(
+            lambda: running_record(self.out / "run.json"),
+            WAIT_S,
+            lambda: f"the run did not start (run.json never said running):\n{self.stderr()}",
+            check=self._check_alive,
+        )
+        self.children = {p["name"].removeprefix("run-"): int(p["pid"]) for p in run["processes"]}
+        return run
+
+    def _check_alive(self) -> None:
+        assert _alive(self.coordinator), f"the coordinator exited before the run started:\n{self.stderr()}"
 
     def await_exits(self, pids: set[int], timeout: float) -> dict[int, tuple[int, float]]:
         """(exit status, wall time) of each of ``pids`` once all have exited."""

@@ -36,12 +36,13 @@ from typing import Any
 import numpy as np
 import pytest
 import zenoh
+from polling import log_now, until
 
 from channel import auth, keys, wire
 from channel.zconfig import is_matched, listen_locators, local_config, reliable_publisher
 from coordinator.recording.export import export_csv
 from coordinator.recording.recorder import Recorder
-from coordinator.recording.runlog import LogNotReady, LogWriter, read_log
+from coordinator.recording.runlog import LogNotReady, LogWriter, RunLog, read_log
 from vehicle.fields import FORMATION_FIELDS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -395,14 +396,18 @@ def test_kill_9_keeps_every_flushed_window(
         for w in range(flushed):
             for key, payload, att in synth.window(w, rng):
                 pubs.put(key, payload, att)
+
         # evidence of a flush: the file, read while the recorder runs, holds every window so far
-        deadline = time.monotonic() + DEADLINE_S
-        while True:
-            live = read_log(rec.out)
-            if all(len(live.windows(i)) == flushed for i in range(len(VEHICLES))):
-                break
-            assert time.monotonic() < deadline, f"windows not flushed: {[live.windows(i) for i in range(3)]}"
-            time.sleep(0.01)
+        def all_flushed() -> RunLog | None:
+            now = log_now(rec.out)
+            ok = now is not None and all(len(now.windows(i)) == flushed for i in range(len(VEHICLES)))
+            return now if ok else None
+
+        def seen() -> str:
+            now = log_now(rec.out)
+            return f"windows not flushed: {None if now is None else [now.windows(i) for i in range(3)]}"
+
+        live = until(all_flushed, DEADLINE_S, seen)
         assert not live.complete
         for w in range(flushed, flushed + more):  # in flight when the kill comes
             for key, payload, att in synth.window(w, rng):
@@ -433,10 +438,14 @@ def test_kill_9_keeps_every_flushed_window(
 def _wait_flushed(rec: Rec, synth: Synth) -> None:
     """Wait (deadline, no fixed sleep) until the live log holds everything published so far."""
     want = {k: len(v) for k, v in synth.sent.items()}
-    deadline = time.monotonic() + DEADLINE_S
-    while read_log(rec.out).counts != want:
-        assert time.monotonic() < deadline, f"not flushed: {read_log(rec.out).counts} != {want}"
-        time.sleep(0.01)
+
+    def counts() -> dict[str, int] | None:
+        now = log_now(rec.out)
+        return None if now is None else now.counts
+
+    until(
+        lambda: True if counts() == want else None, DEADLINE_S, lambda: f"not flushed: {counts()} != {want}"
+    )
 
 
 def _tmax(synth: Synth, i: int, n_windows: int) -> tuple[float, float, float]:
