@@ -1,7 +1,7 @@
 """The distributed engine over real localhost Zenoh (docs/design.md §3, §5, §7).
 
 * a lockstep distributed run and an in-process run of the same scenario give bit-identical
-  trajectories;
+  trajectories, and so does a run on the real-time clock (--clock realtime) at any speed;
 * run.json names every process; none is left behind;
 * SIGTERM of ``shoal run`` stops every child within 5 s and leaves a readable partial log;
 * kill -9 of the coordinator: every vehicle and the recorder exit within 2 s, and so does every
@@ -27,11 +27,14 @@ from channel.events import DROPPED, MEDIUM_LOSSES, Outcome
 from coordinator.engines.clock import lockstep_windows
 from coordinator.engines.distributed import run_distributed
 from coordinator.engines.inprocess import run_formation
+from coordinator.engines.options import EngineOptions
+from coordinator.engines.results import FormationResult
 from coordinator.scenario.spec import load
 from coordinator.scenario.vehicles import vehicle_setups
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(180)]
 
+ROOT = Path(__file__).resolve().parents[2]
 TELEMETRY_ROWS = 10  # rows of vehicle 0 in the log that show a run under way
 
 
@@ -270,3 +273,36 @@ def test_inprocess_worker_processes_end_with_a_killed_coordinator(tmp_path: Path
     finally:
         if p.poll() is None:
             p.kill()
+
+
+@pytest.fixture(scope="module")
+def lockstep_run(tmp_path_factory: pytest.TempPathFactory) -> FormationResult:
+    sc = load(ROOT / "scenarios" / "case2.toml", ["run.duration=2", "run.observers=['fosmo']"])
+    return run_distributed(sc, "fosmo", tmp_path_factory.mktemp("lockstep"))
+
+
+@pytest.mark.parametrize("speed", [20.0, 1.0])
+def test_realtime_clock_gives_the_lockstep_trajectories_bit_for_bit(
+    lockstep_run: FormationResult, tmp_path: Path, speed: float
+) -> None:
+    """Pacing only delays the grants (``Pacer``): the windows, and so every result, are those of
+    lockstep. At --speed 20 the 2 s run is due in 0.1 s and the vehicles set the pace; at --speed 1
+    every grant waits for the wall clock. What differs is the wall time and run.json's figures."""
+    sc = load(ROOT / "scenarios" / "case2.toml", ["run.duration=2", "run.observers=['fosmo']"])
+    t0 = time.monotonic()
+    paced = run_distributed(sc, "fosmo", tmp_path, EngineOptions(clock="realtime", speed=speed))
+    wall = time.monotonic() - t0
+    assert paced.errors == () and lockstep_run.errors == ()
+    for name, r in lockstep_run.vehicles.items():
+        d = paced.vehicles[name]
+        assert set(d.traj) == set(r.traj), name
+        for key, arr in r.traj.items():
+            assert d.traj[key].tobytes() == arr.tobytes(), (name, key)
+        assert d.tau_abs_max == r.tau_abs_max, name
+    for name, ev in lockstep_run.events.items():
+        assert paced.events[name].tobytes() == ev.tobytes(), name
+    assert paced.channel == lockstep_run.channel
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert run["status"] == "ok" and run["clock"] == "realtime" and run["speed"] == speed
+    assert run["realtime"]["speed"] == speed and run["realtime"]["windows"] == 21  # [0, 1), [1, 101), …
+    assert wall > 1.901 / speed  # paced: the last window, at 1.901 s, is not granted before 1.901 / speed s
