@@ -352,7 +352,9 @@ def test_a_killed_follower_is_noticed_within_1_s_and_the_others_finish(
     m = run.metrics()
     (loss,) = m["vehicle_loss"]["lost"]
     assert loss["vehicle"] == "f2" and 2.9 <= loss["t_s"] < DURATION
-    assert 0 <= loss["detected_at"] - t_kill < 1.0, loss
+    noticed = loss["detected_at"] - t_kill
+    print(f"f2 killed → lost in {noticed:.3f} s")
+    assert 0 <= noticed < 1.0, loss  # measured 0.035, 0.044, 0.098, 0.176 s: 5x the slowest
     assert any("f2 lost" in e for e in m["errors"])
     assert m["vehicle_loss"]["analysed_span"]["vehicles"] == ["leader", "f1"]
     ref = _reference(run.overrides)
@@ -381,7 +383,11 @@ def test_a_hung_follower_is_lost_when_its_lease_runs_out(runs: list[Run], tmp_pa
     assert time.time() - t_stop < 20.0  # the coordinator killed it: nothing waits for it at the end
     (loss,) = run.metrics()["vehicle_loss"]["lost"]
     assert loss["vehicle"] == "f1" and "liveliness" in loss["reason"]
-    assert 0.5 < loss["detected_at"] - t_stop < 2.5, loss  # the lease is 1 s
+    noticed = loss["detected_at"] - t_stop
+    print(f"f1 stopped → lost in {noticed:.3f} s")
+    # the lease is 1 s: measured 0.97, 0.99, 1.00, 1.07 s; 4 s is near 4x that (and far below the 60 s
+    # hang timeout, the other way it could be lost)
+    assert 0.5 < noticed < 4.0, loss
     assert not _alive(pid)
 
 

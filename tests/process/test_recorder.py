@@ -476,7 +476,7 @@ def test_exits_3_within_2_s_when_the_coordinator_token_goes(
     code = _wait_exit(rec, timeout=5.0)
     elapsed = time.monotonic() - t0
     assert code == 3, rec.output()
-    assert elapsed < 2.0, f"took {elapsed:.2f} s"
+    assert elapsed < 2.0, f"took {elapsed:.2f} s"  # measured 0.32, 0.32, 0.48, 0.49 s: 4x the slowest
     log = read_log(rec.out)
     assert log.complete and log.end is not None and log.end["reason"] == "coordinator-lost"
     assert log.counts == {k: len(v) for k, v in synth.sent.items()}
