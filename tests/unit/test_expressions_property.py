@@ -87,8 +87,17 @@ def _first_failure(node: ast.expr, t: float) -> tuple[str, str] | None:
     try:
         value = _python(text, t)
     except (ArithmeticError, ValueError) as exc:
-        return text, type(exc).__name__
+        return text, "complex" if _complex_power(node, t) else type(exc).__name__
     return (text, "complex") if isinstance(value, complex) else None
+
+
+def _complex_power(node: ast.expr, t: float) -> bool:
+    """A negative base to a non-integer power: a complex power (nan in the program, as in C's
+    ``pow``) even where Python, computing the complex number, overflows first."""
+    if not (isinstance(node, ast.BinOp) and isinstance(node.op, ast.Pow)):
+        return False
+    base, power = (_python(ast.unparse(x), t) for x in (node.left, node.right))
+    return isinstance(base, float) and isinstance(power, float) and base < 0 and not power.is_integer()
 
 
 #: What the program gives where Python fails (module docstring: inf or nan instead): a division
@@ -124,7 +133,7 @@ def test_the_compiled_program_gives_what_python_gives_on_floats(expr: str, t: fl
     [("1 / (t - t)", "ZeroDivisionError"), ("0.0 ** -(t + 1)", "ZeroDivisionError"),
      ("exp(t + 1000)", "OverflowError"), ("(t + 10.0) ** 400", "OverflowError"),
      ("sin(exp(t + 1000))", "OverflowError"), ("sqrt(-1 - t)", "ValueError"),
-     ("(-8.0 - t) ** 0.5", "complex")],
+     ("(-8.0 - t) ** 0.5", "complex"), ("(-14.0 - t) ** 269.5", "complex")],
 )  # fmt: skip
 def test_where_python_fails_the_program_gives_inf_or_nan(expr: str, how: str) -> None:
     """The cases the property test above draws only now and then, each once."""

@@ -65,6 +65,7 @@ def test_the_table_is_a_leaf_module() -> None:
 def test_docs_outputs_lists_every_recorded_field_with_its_unit() -> None:
     """The run record's table in docs/outputs.md §1 is the table of ``vehicle.fields``, row by row."""
     text = (ROOT / "docs" / "outputs.md").read_text(encoding="utf-8")
+    text = text[text.index("### The run record") : text.index("## 2. ")]  # §1's table, not §4's columns
     listed = [RecordedField(*m) for m in re.findall(r"^\| `(\w+)` \| ([^|]+?) \| ([^|]+?) \|$", text, re.M)]
     assert listed == list(RECORDED)
 
