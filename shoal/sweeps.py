@@ -54,5 +54,5 @@ def sweep(
             style=FigureStyle(), quiet=not progress,
         )  # fmt: skip
         table = pd.read_csv(summary["results"])
-        table["error"] = table["error"].fillna("").astype(str)  # "": the run succeeded
+        table["error"] = ["" if pd.isna(e) else str(e) for e in table["error"]]  # "": the run succeeded
         return table
