@@ -140,7 +140,10 @@ class LogWriter:
     its attachments are written and flushed at construction, so a log that exists has a header.
     ``durable``: fsync where ``flush`` is asked to (a scratch log that is read back and deleted
     within the same process need not be). The first write that fails raises its ``OSError``,
-    named, and is kept in ``failed``; every call after it writes nothing.
+    named, and is kept in ``failed``; every call after it writes nothing. So does every call after
+    a record whose write never returned (a Ctrl-C inside it): the writer can no longer vouch for
+    that record's bytes or for the data CRC, so the log stays torn there, read up to its last
+    whole record as after kill -9, instead of finished with a CRC that does not match.
     """
 
     def __init__(
@@ -176,6 +179,8 @@ class LogWriter:
         self.messages = 0  # payload messages written
         self.dirty = False  # something written since the last flush
         self._finished = False
+        self._in_record = False  # a record's write under way
+        self._cut = False  # a record's write never returned: write nothing more
         text = json.dumps(dict(header), sort_keys=False)
         self._w.start(profile="", library=f"{FORMAT}/{FORMAT_VERSION}; mcap-python/{mcap.__version__}")
         self._w.add_metadata(
@@ -202,13 +207,26 @@ class LogWriter:
             self._seq[cid] = 0
         return cid
 
+    def _open_record(self) -> bool:
+        """Whether a record may be written now (the class docstring: not after a cut one)."""
+        if self._in_record:  # the previous record's write never returned
+            self._cut = True
+        self._in_record = not self._cut
+        return not self._cut
+
+    def _close_record(self) -> None:
+        self._in_record = False
+
     def _next_seq(self, cid: int) -> int:
         seq = self._seq[cid]
         self._seq[cid] = seq + 1
         return seq & 0xFFFFFFFF
 
     def message(self, key: str, payload: bytes, log_time: int, attachment: bytes | None = None) -> int:
-        """Record one sample; returns its sequence number on the key's channel."""
+        """Record one sample; returns its sequence number on the key's channel (-1: not written,
+        the log was cut)."""
+        if not self._open_record():
+            return -1
         cid = self._channel(key, PAYLOAD_ENCODING)
         seq = self._next_seq(cid)
         sim = self._sim_ns(key, payload)
@@ -219,29 +237,39 @@ class LogWriter:
             self._w.add_message(aid, log_time, attachment, log_time, seq)
         self.messages += 1
         self.dirty = True
+        self._close_record()
         return seq
 
     def rejected(
         self, key: str, reason: str, payload: bytes, log_time: int, attachment: bytes | None
     ) -> None:
         """Record a sample that failed authentication, with the reason (kept for the post-mortem)."""
+        if not self._open_record():
+            return
         cid = self._channel(key, REJECTED_ENCODING, "rejected")
         data = wire.encode_rejected(reason, payload, attachment)
         self._w.add_message(cid, log_time, data, log_time, self._next_seq(cid))
         self.dirty = True
+        self._close_record()
 
     def throttled(self, key: str, counts: Mapping[str, int], log_time: int) -> None:
         """Record how many refused samples of ``key`` were counted without being kept, by reason."""
+        if not self._open_record():
+            return
         cid = self._channel(key, THROTTLED_ENCODING, "throttled")
         data = json.dumps(dict(counts), sort_keys=True).encode()
         self._w.add_message(cid, log_time, data, log_time, self._next_seq(cid))
         self.dirty = True
+        self._close_record()
 
     def liveliness(self, key: str, alive: bool, log_time: int) -> None:
         """Record a liveliness token appearing (``alive``) or disappearing."""
+        if not self._open_record():
+            return
         cid = self._channel(key, LIVELINESS_ENCODING)
         self._w.add_message(cid, log_time, b"put" if alive else b"delete", log_time, self._next_seq(cid))
         self.dirty = True
+        self._close_record()
 
     @property
     def failed(self) -> OSError | None:
@@ -258,12 +286,13 @@ class LogWriter:
 
     def finish(self, reason: str, why: str = "") -> None:
         """Write the end metadata and the summary; the file is complete afterwards. Idempotent;
-        nothing once a write has failed (the file stays cut at the failure)."""
-        if self._finished or self.failed is not None:
+        nothing once a write has failed or was cut (the file stays cut there)."""
+        if self._finished or self.failed is not None or not self._open_record():
             return
         self._finished = True
         self._w.add_metadata(END_METADATA, {"reason": reason, "why": why, "messages": str(self.messages)})
         self._w.finish()
+        self._close_record()
         self.flush(sync=True)
 
     def _kind(self, key: str) -> str:

@@ -265,3 +265,29 @@ def test_a_log_only_begun_is_not_ready_and_a_foreign_file_is_refused(tmp_path: P
         read_log(foreign)
     assert not isinstance(exc.value, runlog.LogNotReady)
     assert read_log(path).header["run_id"] == RUN  # the whole header: ready
+
+
+def test_a_record_cut_by_an_interrupt_leaves_the_log_torn_not_finished_with_a_bad_crc(tmp_path: Path) -> None:
+    """A Ctrl-C inside a record's write: nothing more is written, ``finish`` included, so the log
+    reads as torn up to its last whole record (and resumes) instead of complete but corrupt."""
+    path = tmp_path / "run.mcap"
+    with path.open("wb") as f:
+        log = LogWriter(f, _header())
+        for w in range(3):
+            log.message(
+                keys.clock(RUN), wire.encode_runtime(wire.Grant(w, w * STEPS, (w + 1) * STEPS, (w, w))), w
+            )
+        real = log._w.add_message
+
+        def cut(*args: Any) -> None:
+            f.write(b"\x05\x00\x00")  # the first bytes of a record, then the interrupt
+            raise KeyboardInterrupt
+
+        log._w.add_message = cut  # type: ignore[method-assign]
+        with pytest.raises(KeyboardInterrupt):
+            log.message(keys.clock(RUN), wire.encode_runtime(wire.Grant(3, 30, 40, (3, 3))), 3)
+        log._w.add_message = real  # type: ignore[method-assign]
+        assert log.message(keys.clock(RUN), wire.encode_runtime(wire.Grant(4, 40, 50, (4, 4))), 4) == -1
+        log.finish("abort")
+    read = read_log(path)
+    assert not read.complete and read.counts[keys.clock(RUN)] == 3
