@@ -17,7 +17,7 @@ dimensionless:
 
 * ``periodic``: every opportunity (the paper's exchange; the default);
 * ``static``: |e_i| ≥ c₀ + c₁ e^{−αt};
-* ``relative``: |e_i| ≥ σ √q_i + c₀ (σ check periods' worth of the vehicle's own progress);
+* ``progress``: |e_i| ≥ σ √q_i + c₀ (σ check periods' worth of the vehicle's own progress);
 * ``dynamic`` (an internal variable η ≥ 0, η(0) = η₀): η̇ = −λη + δ(σ q_i − e_i²), integrated by
   forward Euler over h while nothing is due and the minimum interval has passed; fire when
   η + θ(σ q_i − e_i²) ≤ 0. Between events σq − e² > −η/θ, so η stays ≥ 0 when h(λ + δ/θ) ≤ 1
@@ -25,19 +25,32 @@ dimensionless:
 
 With every threshold zero each rule fires at every check, which is periodic exchange at the
 comm period.
+
+``progress`` was called ``relative``; it is not a relative trigger in the sense of Tabuada (2007)
+or Dimarogonas et al. (2012), whose threshold is proportional to a quantity that vanishes at
+coordination: √q_i is the vehicle's own pace (about h·ṡ_i once moving), so its threshold is
+nearly constant. A threshold that vanishes at coordination is no option for the one sender whose
+messages any control law uses, the leader (docs/math.md §7.2: a follower's speed law uses s_l, the
+leader's uses nothing received): the leader has no coordination error of its own, and the
+followers' errors do not reach it (with ``channel.listen = "leader"`` it hears nothing). The old
+name is refused with a line naming the new one (``RENAMED_RULES``).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Literal
 
 from vehicle.compiled import inlined
 
-Rule = Literal["periodic", "static", "relative", "dynamic"]
-RULES: tuple[Rule, ...] = ("periodic", "static", "relative", "dynamic")
-PERIODIC, STATIC, RELATIVE, DYNAMIC = range(4)
+Rule = Literal["periodic", "static", "progress", "dynamic"]
+RULES: tuple[Rule, ...] = ("periodic", "static", "progress", "dynamic")
+PERIODIC, STATIC, PROGRESS, DYNAMIC = range(4)
+#: Former rule names and what they are called now.
+RENAMED_RULES: Mapping[str, Rule] = MappingProxyType({"relative": "progress"})
 PackedTrigger = tuple[int, float, float, float, float, float, float, float]  # code, c0, c1, α, σ, λ, δ, θ
 
 
@@ -58,6 +71,8 @@ class TriggerGains:
     min_interval_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.rule in RENAMED_RULES:
+            raise ValueError(f"TriggerGains.rule: {renamed_rule(self.rule)}")
         if self.rule not in RULES:
             raise ValueError(f"TriggerGains.rule must be one of {list(RULES)}, got {self.rule!r}")
         for name in ("c0", "c1", "alpha", "sigma", "lam", "delta", "eta0", "min_interval_s"):
@@ -88,13 +103,23 @@ class TriggerGains:
         )  # fmt: skip
 
 
+def renamed_rule(old: str) -> str:
+    """What to say of the former rule name ``old`` (a key of ``RENAMED_RULES``)."""
+    new = RENAMED_RULES[old]
+    return (
+        f"{old!r} is now called {new!r} (the same rule, |e| >= sigma sqrt(q) + c0: its threshold "
+        f"follows the vehicle's own progress per check, not its coordination error); the rule must be "
+        f"one of {list(RULES)}"
+    )
+
+
 @inlined
 def fires(g: PackedTrigger, t: float, e: float, q: float, eta: float) -> bool:
     """Whether the rule ``g`` fires at time t (s) with predictor error e, progress q and η."""
     code, c0, c1, alpha, sigma, _lam, _delta, theta = g
     if code == STATIC:
         return abs(e) >= c0 + c1 * math.exp(-alpha * t)
-    if code == RELATIVE:
+    if code == PROGRESS:
         return abs(e) >= sigma * math.sqrt(q) + c0
     if code == DYNAMIC:
         return eta + theta * (sigma * q - e * e) <= 0.0

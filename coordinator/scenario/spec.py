@@ -32,7 +32,7 @@ from vehicle.guidance import GuidanceGains
 from vehicle.model import CHANNELS, Disturbance, DisturbancePhase, VehicleParams
 from vehicle.observers import OBSERVERS, FosmoGains, Ndo, Smo
 from vehicle.paths import Circle, Helix, SCurve
-from vehicle.trigger import TriggerGains
+from vehicle.trigger import RENAMED_RULES, TriggerGains, renamed_rule
 
 SCHEMA_VERSION = 1
 PATH_TYPES: dict[str, type] = {"helix": Helix, "scurve": SCurve, "circle": Circle}
@@ -456,6 +456,8 @@ def _convert(value: Any, tp: Any, where: str) -> Any:
         return _convert(value, members[0], where)
     if origin is Literal:
         allowed = typing.get_args(tp)
+        if where == "trigger.rule" and value in RENAMED_RULES:
+            raise ScenarioError(f"{where}: {renamed_rule(value)}")
         if value not in allowed:
             raise ScenarioError(f"{where}: must be one of {list(allowed)}, got {value!r}")
         return value

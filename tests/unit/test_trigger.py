@@ -41,10 +41,10 @@ def run(tmp_path: Path, name: str, *sets: str) -> tuple[FormationResult, dict[in
 @pytest.mark.parametrize(
     "rule", [
         ["trigger.rule='static'"],
-        ["trigger.rule='relative'"],
+        ["trigger.rule='progress'"],
         ["trigger.rule='dynamic'", "trigger.lam=2.0", "trigger.delta=1.0", "trigger.theta=1.0"],
     ],
-    ids=["static", "relative", "dynamic"],
+    ids=["static", "progress", "dynamic"],
 )  # fmt: skip
 def test_a_zero_threshold_is_periodic_exchange(tmp_path: Path, rule: list[str]) -> None:
     ref, ref_msgs = run(tmp_path, "periodic")
@@ -83,7 +83,7 @@ def test_events_are_never_closer_than_the_check_period_or_the_minimum_interval(
     tmp_path: Path, min_interval: float
 ) -> None:
     _, msgs = run(
-        tmp_path, "relative", "trigger.rule='relative'", "trigger.sigma=0.05", "trigger.c0=0.001",
+        tmp_path, "progress", "trigger.rule='progress'", "trigger.sigma=0.05", "trigger.c0=0.001",
         f"trigger.min_interval_s={min_interval}",
     )  # fmt: skip
     for i, m in msgs.items():

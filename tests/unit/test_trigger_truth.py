@@ -20,7 +20,8 @@ from channel.events import Outcome
 from coordinator.engines.inprocess import run_formation
 from coordinator.engines.results import FormationResult
 from coordinator.scenario.builtin import resolve_scenario_path
-from coordinator.scenario.spec import Scenario, load
+from coordinator.scenario.spec import Scenario, ScenarioError, load
+from vehicle.trigger import TriggerGains
 
 DURATION = 40.0  # before the switch at 150 s: every predictor runs on the S-curve
 U_LEADER = 2.5  # U_l,d of Case 2, m/s
@@ -48,18 +49,19 @@ class Rule:
     min_interval_s: float = 0.0
     predictor_rate: bool = True  # ŝ = s_m + (U_l,d/ρ_0(s_m))(t − t_m); False: ŝ = s_m
     eta: bool = True  # dynamic: η in the test; False: η ≡ 0 (a static rule on σq − e²)
+    root: bool = True  # progress: σ√q; False: σq (the square, a changed formula)
 
     def sets(self) -> list[str]:
         keys = ("c0", "c1", "alpha", "sigma", "lam", "delta", "theta", "eta0", "min_interval_s")
         return [f"trigger.rule='{self.rule}'", *(f"trigger.{k}={getattr(self, k)!r}" for k in keys)]
 
     def fires(self, t: float, e: float, q: float, eta: float) -> bool:
-        """§14's table: static |e| ≥ c₀ + c₁e^{−αt}; relative |e| ≥ σ√q + c₀; dynamic
+        """§14's table: static |e| ≥ c₀ + c₁e^{−αt}; progress |e| ≥ σ√q + c₀; dynamic
         η + θ(σq − e²) ≤ 0."""
         if self.rule == "static":
             return abs(e) >= self.c0 + self.c1 * math.exp(-self.alpha * t)
-        if self.rule == "relative":
-            return abs(e) >= self.sigma * math.sqrt(q) + self.c0
+        if self.rule == "progress":
+            return abs(e) >= self.sigma * (math.sqrt(q) if self.root else q) + self.c0
         return (eta if self.eta else 0.0) + self.theta * (self.sigma * q - e * e) <= 0.0
 
 
@@ -143,7 +145,7 @@ def check(rule: Rule, changed: Rule) -> dict[str, int]:
 
 
 STATIC = Rule("static", c0=0.004, c1=0.05, alpha=0.2)
-RELATIVE = Rule("relative", sigma=0.05, c0=0.001)
+PROGRESS = Rule("progress", sigma=0.05, c0=0.001)
 DYNAMIC = Rule("dynamic", sigma=0.002, lam=2.0, delta=4.0, theta=0.5, eta0=0.001)
 
 
@@ -153,10 +155,12 @@ STATIC_CHANGED = {
     "alpha-x1.1": replace(STATIC, alpha=1.1 * STATIC.alpha),
     "hold-predictor": replace(STATIC, predictor_rate=False),
 }
-RELATIVE_CHANGED = {
-    "sigma-x1.1": replace(RELATIVE, sigma=1.1 * RELATIVE.sigma),
-    "no-progress-term": replace(RELATIVE, sigma=0.0),
-    "no-floor": replace(RELATIVE, c0=0.0),
+PROGRESS_CHANGED = {
+    "sigma-x1.1": replace(PROGRESS, sigma=1.1 * PROGRESS.sigma),
+    "no-progress-term": replace(PROGRESS, sigma=0.0),
+    "no-floor": replace(PROGRESS, c0=0.0),
+    "q-not-its-root": replace(PROGRESS, root=False),
+    "sigma-on-the-floor-too": replace(PROGRESS, c0=PROGRESS.sigma * PROGRESS.c0),
 }
 DYNAMIC_CHANGED = {
     "theta-x1.1": replace(DYNAMIC, theta=1.1 * DYNAMIC.theta),
@@ -172,10 +176,19 @@ def test_the_static_rule_fires_where_the_reference_does(changed: Rule) -> None:
     assert all(20 < n < 0.9 * DURATION * 10 for n in sent.values()), sent
 
 
-@pytest.mark.parametrize("changed", RELATIVE_CHANGED.values(), ids=RELATIVE_CHANGED.keys())
-def test_the_relative_rule_fires_where_the_reference_does(changed: Rule) -> None:
-    sent = check(RELATIVE, changed)
+@pytest.mark.parametrize("changed", PROGRESS_CHANGED.values(), ids=PROGRESS_CHANGED.keys())
+def test_the_progress_rule_fires_where_the_reference_does(changed: Rule) -> None:
+    sent = check(PROGRESS, changed)
     assert all(20 < n < 0.9 * DURATION * 10 for n in sent.values()), sent
+
+
+def test_the_progress_rules_former_name_is_refused_with_its_new_one() -> None:
+    with pytest.raises(ScenarioError) as err:
+        scenario(replace(PROGRESS, rule="relative"))
+    msg = str(err.value)
+    assert "trigger.rule: 'relative' is now called 'progress'" in msg and "\n" not in msg
+    with pytest.raises(ValueError, match="is now called 'progress'"):
+        TriggerGains(rule="relative")  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("changed", DYNAMIC_CHANGED.values(), ids=DYNAMIC_CHANGED.keys())
