@@ -4,8 +4,8 @@ A sweep is a grid over any scenario keys (loss probability × delay × burst len
 seeds, …). Every grid point is one formation run of the base scenario with the ``[set]`` overrides
 and that point's values; the runs go to an executor (``coordinator.engines.pool``: spawned processes
 of this machine by default, or with ``--scheduler`` the workers of a Dask cluster,
-``coordinator.engines.cluster``), each returning one small row of metrics computed after
-``settle_s`` (no trajectories).
+``coordinator.engines.cluster``), each returning one small row of metrics computed over the
+analysis window [``settle_s``, ``until_s``) (``coordinator.sweep.window``; no trajectories).
 
 The sweep file: ``coordinator.sweep.spec``; the grid: ``coordinator.sweep.grid``; a point's row:
 ``coordinator.sweep.metrics``; where the runs go: ``coordinator.sweep.placement``.
@@ -14,7 +14,7 @@ OUT (``-o``, refused if not empty): ``results.csv`` (one row per run: ``run``, t
 then the metrics of ``METRIC_DOC``; the columns are fixed before any run, ``columns``), ``sweep.toml``
 (the resolved sweep: ``base = "base.toml"``, every default filled in; ``shoal sweep OUT/sweep.toml``
 repeats the sweep), ``base.toml`` (the base scenario file as read), ``aoi_samples.npz`` (per run,
-the followers' age of information after ``settle_s``, at most ``AOI_SAMPLES_MAX`` samples),
+the followers' age of information in the analysis window, at most ``AOI_SAMPLES_MAX`` samples),
 ``figures/`` (``coordinator.plots.sweep``) and, for the distributed engine, ``runs/<run>/`` with
 each run's log. A row lands in results.csv as its run finishes (``coordinator.sweep.results``);
 ``shoal sweep --resume OUT`` keeps the finished rows of an interrupted sweep and runs the others.
@@ -27,6 +27,7 @@ import json
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -41,6 +42,7 @@ from coordinator.sweep.metrics import PointResult
 from coordinator.sweep.placement import Placement, placement, run_sweep
 from coordinator.sweep.results import RESULTS, ResultsFile, appending, finish, read_finished
 from coordinator.sweep.spec import ENGINES, SEED_KEY, SweepError, SweepSpec, load_sweep, sweep_toml
+from coordinator.sweep.window import AnalysisWindow, check_window, resolved_until, sparse_warning
 
 
 class SweepProgress:
@@ -104,8 +106,6 @@ def _sweep_spec(
 ) -> tuple[SweepSpec, EngineOptions]:
     """The sweep to run (the file ``path``, or the sweep.toml of ``resume``) with ``engine`` if
     given, and the engine options of its runs."""
-    from dataclasses import replace
-
     if resume is not None and path is not None:
         raise SweepError("shoal sweep --resume: SWEEP cannot be given: the output directory says what runs")
     if resume is None and path is None:
@@ -153,7 +153,8 @@ def _run_into(
         duration = by_label[label].scenario.run.duration
         progress(label, duration, duration)  # a run lost with its worker has ended too
 
-    run_sweep(todo, spec.settle_s, table.out, opts, where.executor, progress, landed)
+    window = AnalysisWindow(spec.settle_s, spec.until_s)
+    run_sweep(todo, window, table.out, opts, where.executor, progress, landed)
 
 
 def sweep_command(
@@ -193,7 +194,9 @@ def sweep_run(
     resume: Path | None = None,
 ) -> dict[str, Any]:
     """Validate everything, run, write OUT; returns the summary (``out``, ``runs``, ``columns``,
-    ``wall_s``, ``results``: the path of results.csv, ``figures``, ``failed``: {run: error}).
+    ``window``: the analysis window ``{"settle_s", "until_s"}``, ``wall_s``, ``results``: the path
+    of results.csv, ``figures``, ``failed``: {run: error}). A window whose leader's messages are
+    few, or cannot be known ahead, is one warning line (``coordinator.sweep.window``).
     Status lines go to ``stream`` (default stderr), none with ``quiet``; failed runs are said there too.
     ``engine`` overrides ``[analysis] engine``; ``options``: the other engine options (router,
     clock, hang timeout), for every run of the sweep; ``scheduler``: run on Dask (``placement``);
@@ -207,6 +210,9 @@ def sweep_run(
         raise SweepError("shoal sweep --resume: -o cannot be given: the results go back into the directory")
     spec, opts = _sweep_spec(path, resume, engine, options)
     pts = points(spec)  # every scenario checked before anything is written or run
+    window = resolved_until(AnalysisWindow(spec.settle_s, spec.until_s), pts)
+    check_window(window, pts, spec.source)
+    spec = replace(spec, until_s=window.until_s)  # stated in the resolved sweep.toml
     cols = columns(spec.keys, pts)
     kept = {} if resume is None else read_finished(resume, cols, {p.label: dict(p.values) for p in pts})
     todo = [p for p in pts if p.label not in kept]
@@ -217,9 +223,12 @@ def sweep_run(
     out = resume if resume is not None else _start_out(out, spec, pts)
     info = io.StringIO() if quiet else err  # --quiet: failures and the summary only
     again = "" if resume is None else f" (resumed: {len(kept)} finished run(s) kept)"
+    if (sparse := sparse_warning(window, todo)) is not None:
+        print(sparse, file=err)
+    until = "the end" if window.until_s is None else f"{window.until_s:g} s"
     print(
         f"shoal: sweep {spec.source}: {len(todo)} runs of {spec.base.name} over {spec.keys}{again}, "
-        f"{spec.engine} engine, {where.words}, statistics after {spec.settle_s:g} s -> {out}",
+        f"{spec.engine} engine, {where.words}, statistics from {spec.settle_s:g} s to {until} -> {out}",
         file=info,
     )
     rows = {label: row for label, (row, _) in kept.items()}
@@ -250,6 +259,7 @@ def sweep_run(
         file=info,
     )
     return {
-        "out": str(out), "runs": len(grid_rows), "columns": cols, "wall_s": round(wall, 1),
+        "out": str(out), "runs": len(grid_rows), "columns": cols, "window": window.as_dict(),
+        "wall_s": round(wall, 1),
         "results": str(out / RESULTS), "figures": [str(f) for f in figures], "failed": failed,
     }  # fmt: skip

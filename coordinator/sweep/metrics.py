@@ -1,9 +1,10 @@
 """One sweep point: its run reduced to a row of results.csv (``METRIC_DOC``) and the AoI samples kept.
 
 The numbers are the formation study's (``coordinator.studies.formation.settled`` for the
-trajectories, ``coordinator.studies.formation.links`` for the channel) over t ≥ ``settle_s``, the
-same functions metrics.json uses over the whole run. A worker runs ``run_point`` and returns the
-``PointResult``, not the trajectories (docs/outputs.md §4).
+trajectories, ``coordinator.studies.formation.links`` for the channel) over the sweep's analysis
+window [``settle_s``, ``until_s``) (``coordinator.sweep.window``), the same functions metrics.json
+uses over the whole run: samples at times in it, messages sent in it, rates per second of it. A
+worker runs ``run_point`` and returns the ``PointResult``, not the trajectories (docs/outputs.md §4).
 """
 
 from __future__ import annotations
@@ -29,16 +30,18 @@ from coordinator.studies.formation.links import (
     ratio,
     receiver_tallies,
     sender_stats,
-    sent_counts,
+    sent_seqs,
     traffic,
 )
 from coordinator.studies.formation.settled import SettledMetrics, settled_metrics
+from coordinator.sweep.window import AnalysisWindow
 
 #: Most age-of-information samples kept per run for the histograms.
 AOI_SAMPLES_MAX = 4000
 
 #: The metric columns of results.csv (``<f>`` a follower, ``<v>`` any vehicle, ``<a-b>`` a pair).
-#: Everything is over t >= settle_s (messages: sent at t >= settle_s) unless said otherwise.
+#: Everything is over the analysis window settle_s <= t < until_s (messages: sent in it; rates: per
+#: second of it) unless said otherwise.
 METRIC_DOC: Mapping[str, str] = {
     "s_tilde_rms": "RMS of the believed coordination error s̃ = ŝ_l − s_f over every follower's samples, rad",
     "s_tilde_max": "max |s̃| (believed) over the followers, rad",
@@ -67,11 +70,11 @@ METRIC_DOC: Mapping[str, str] = {
     "aoi_median_s": "median age of information of the followers (pooled), s",
     "aoi_p95_s": "95th percentile of the followers' age of information, s",
     "aoi_max_s": "largest age of information of a follower, s",
-    "msgs_per_s": "coordination messages sent per vehicle and second over the whole run (mean over vehicles)",
-    "leader_msgs_per_s": "the leader's messages per second over the whole run",
-    "airtime_per_s": "on-air time of the coordination messages per vehicle and second over the whole run "
+    "msgs_per_s": "coordination messages sent per vehicle and second (mean over vehicles)",
+    "leader_msgs_per_s": "the leader's messages per second",
+    "airtime_per_s": "on-air time of the coordination messages per vehicle and second "
     "(mean over vehicles; preamble + frame at the channel-wide bitrate, 0 on the ideal channel), s/s",
-    "inter_event_p05_s": "5th percentile of the time between two of the leader's messages (whole run), s",
+    "inter_event_p05_s": "5th percentile of the time between two of the leader's messages, s",
     "inter_event_p50_s": "median time between two of the leader's messages, s",
     "inter_event_p95_s": "95th percentile of the time between two of the leader's messages, s",
     "lost_on_medium": "messages lost to a collision or to half-duplex on a shared medium, all receivers",
@@ -90,7 +93,7 @@ METRIC_DOC: Mapping[str, str] = {
 @dataclass(frozen=True)
 class PointResult:
     row: dict[str, Any]  # metrics (see METRIC_DOC), wall_s, error
-    aoi: np.ndarray  # followers' age of information after settle_s, s (float32, downsampled)
+    aoi: np.ndarray  # followers' age of information in the analysis window, s (float32, downsampled)
 
 
 #: The metrics of every run, before the per-vehicle ones (``metric_columns``).
@@ -139,18 +142,20 @@ def _formation_columns(st: SettledMetrics) -> dict[str, float]:
     }  # fmt: skip
 
 
-def _channel_columns(sc: Scenario, res: FormationResult, settle_s: float) -> dict[str, Any]:
-    """The channel columns of ``METRIC_DOC`` from the study's tallies (``studies.formation.links``)."""
+def _channel_columns(sc: Scenario, res: FormationResult, span: AnalysisWindow) -> dict[str, Any]:
+    """The channel columns of ``METRIC_DOC`` from the study's tallies (``studies.formation.links``)
+    over the window ``span``."""
     names = [v.name for v in sc.vehicles]
     steps = RunSteps(sc.run.rate, sc.run.steps)
-    window = receiver_tallies(res.events, names, steps, settle_s)
+    a, b = span.bounds(sc)
+    window = receiver_tallies(res.events, names, steps, a, b)
     whole = receiver_tallies(res.events, names, steps)
-    senders = sender_stats(res.events, names)
+    senders = sender_stats(res.events, names, a, b)
     gaps = senders[names[0]].gaps
-    counts = sent_counts(res.events, res.sent, names)
-    sent = list(counts.values())
-    air = traffic(counts, sc.channel.link_model(), sc.run.duration)
-    waits = np.concatenate([w.waits for w in sender_stats(res.events, names, settle_s).values()])
+    seqs = sent_seqs(res.events, res.sent, names, a, math.inf if span.reaches_end(sc) else b)
+    sent = [len(x) for x in seqs.values()]
+    air = traffic(seqs, sc.channel.link_model(), b - a)
+    waits = np.concatenate([w.waits for w in senders.values()])
 
     def total(tallies: Mapping[str, Tally], count: str) -> int:
         return sum(getattr(x, count) for x in tallies.values())
@@ -161,7 +166,7 @@ def _channel_columns(sc: Scenario, res: FormationResult, settle_s: float) -> dic
         "delivered": total(window, "delivered"), "dropped": total(window, "dropped_total"),
         "superseded": total(window, "superseded"),
         "delay_mean_s": _mean(np.concatenate([x.delays for x in window.values()])),
-        "msgs_per_s": float(np.mean(sent)) / sc.run.duration, "leader_msgs_per_s": sent[0] / sc.run.duration,
+        "msgs_per_s": float(np.mean(sent)) / (b - a), "leader_msgs_per_s": sent[0] / (b - a),
         "airtime_per_s": float(np.mean([x.airtime_per_s for x in air.values()])),
         "inter_event_p05_s": _quantile(gaps, 5), "inter_event_p50_s": _quantile(gaps, 50),
         "inter_event_p95_s": _quantile(gaps, 95),
@@ -170,15 +175,15 @@ def _channel_columns(sc: Scenario, res: FormationResult, settle_s: float) -> dic
     }  # fmt: skip
 
 
-def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointResult:
-    """The metrics of one run (``METRIC_DOC``): the formation study's statistics over t ≥
-    ``settle_s`` (``studies.formation.settled``, ``studies.formation.links``), and the AoI samples kept."""
+def point_metrics(sc: Scenario, res: FormationResult, span: AnalysisWindow) -> PointResult:
+    """The metrics of one run (``METRIC_DOC``): the formation study's statistics over the window
+    ``span`` (``studies.formation.settled``, ``studies.formation.links``), and the AoI samples kept."""
     names = [v.name for v in sc.vehicles]
     iotas = {v.name: v.iota for v in sc.vehicles}
     trajs = {n: res.vehicles[n].traj for n in names}
     pairs = analysis_pairs(iotas, sc.analysis.pairs)
-    st = settled_metrics(trajs, iotas, pairs, path_plan(sc), sc.run.rate, settle_s)
-    row = {**_formation_columns(st), **_channel_columns(sc, res, settle_s)}
+    st = settled_metrics(trajs, iotas, pairs, path_plan(sc), sc.run.rate, *span.bounds(sc))
+    row = {**_formation_columns(st), **_channel_columns(sc, res, span)}
     row = {k: row[k] for k in metric_columns(sc)}  # results.csv's column order
     stride = max(1, math.ceil(st.aoi.size / AOI_SAMPLES_MAX))
     return PointResult(row, st.aoi[::stride].astype(np.float32))
@@ -186,14 +191,15 @@ def point_metrics(sc: Scenario, res: FormationResult, settle_s: float) -> PointR
 
 def run_point(
     sc: Scenario,
-    settle_s: float,
+    span: AnalysisWindow,
     opts: EngineOptions,
     run_dir: str | None = None,
     *,
     progress: Any = None,
 ) -> PointResult:
     """One grid point: run ``sc`` on the engine of ``opts`` and reduce it to a row (a worker returns
-    this, not trajectories); ``run_dir``: where a distributed run puts its log and processes' logs.
+    this, not trajectories) over the analysis window ``span``; ``run_dir``: where a distributed run
+    puts its log and processes' logs.
 
     A run that raises gives a row with only ``wall_s`` and ``error``, so one failed point does not
     lose the others.
@@ -203,7 +209,7 @@ def run_point(
         res = run_engine(
             sc, sc.run.observers[0], opts, None if run_dir is None else Path(run_dir), "run", progress
         )
-        out = point_metrics(sc, res, settle_s)
+        out = point_metrics(sc, res, span)
         error = "; ".join(res.errors)
     except Exception as exc:  # a failed point is reported in its row, the sweep goes on
         out, error = PointResult({}, np.zeros(0, np.float32)), f"{type(exc).__name__}: {exc}"

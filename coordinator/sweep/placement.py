@@ -15,6 +15,7 @@ from coordinator.engines.pool import Executor, LocalPool, run_parallel
 from coordinator.sweep.grid import Point
 from coordinator.sweep.metrics import PointResult, failed_point, run_point
 from coordinator.sweep.spec import SweepError
+from coordinator.sweep.window import AnalysisWindow
 
 
 @dataclass(frozen=True)
@@ -58,20 +59,20 @@ def placement(scheduler: str | None, jobs: int | None, engine: str, runs: int) -
 
 def run_sweep(
     pts: Sequence[Point],
-    settle_s: float,
+    window: AnalysisWindow,
     out: Path,
     opts: EngineOptions,
     executor: Executor | None = None,
     progress: Any = None,
     on_done: Callable[[str, PointResult], None] | None = None,
 ) -> dict[str, PointResult]:
-    """Run every point on the engine of ``opts`` and ``executor`` (default: in-process runs on
-    every core, distributed ones one at a time, each in ``out/runs/<run>``); ``on_done(run,
-    result)`` as each run finishes. A run lost with its worker is a row with its error."""
+    """Run every point, its row over ``window``, on the engine of ``opts`` and ``executor``
+    (default: in-process runs on every core, distributed ones one at a time, each in
+    ``out/runs/<run>``); ``on_done(run, result)`` as each run finishes. A run lost with its worker
+    is a row with its error."""
     distributed = opts.engine == "distributed"
     tasks = {
-        p.label: (p.scenario, settle_s, opts, str(out / "runs" / p.label) if distributed else None)
-        for p in pts
+        p.label: (p.scenario, window, opts, str(out / "runs" / p.label) if distributed else None) for p in pts
     }
     executor = executor or LocalPool(1 if distributed else None)
     return run_parallel(run_point, tasks, progress, executor, on_done=on_done, failed=failed_point)

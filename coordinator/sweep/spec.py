@@ -12,7 +12,8 @@ SWEEP.toml::
     "channel.drop_prob" = [0.0, 0.2, 0.4]   # the Cartesian product, first key slowest
     "run.seed" = [0, 1]             # the seed key: figures show means and bands over it
     [analysis]
-    settle_s = 40.0                 # statistics over t >= settle_s (default 40 s)
+    settle_s = 40.0                 # statistics over settle_s <= t < until_s (default 40 s)
+    until_s = "end"                 # s, or "end" (the default): each run's end
     engine = "inprocess"            # or "distributed": one `shoal run`-like run per point
 
 Keys are dotted scenario key paths exactly as ``--set`` takes them (``vehicles.1.comm_period``);
@@ -36,7 +37,7 @@ SEED_KEY = "run.seed"
 ENGINES = ("inprocess", "distributed")
 DEFAULT_SETTLE_S = 40.0
 TOP_KEYS = ("base", "description", "set", "grid", "analysis", "provenance")
-ANALYSIS_KEYS = ("settle_s", "engine")
+ANALYSIS_KEYS = ("settle_s", "until_s", "engine")
 
 
 class SweepError(ScenarioError):
@@ -55,6 +56,7 @@ class SweepSpec:
     settle_s: float = DEFAULT_SETTLE_S
     engine: str = "inprocess"
     description: str = ""
+    until_s: float | None = None  # the analysis window's end, s; None: each run's end
 
     @property
     def keys(self) -> list[str]:
@@ -143,6 +145,7 @@ def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path =
         raise SweepError(
             f"{source}: analysis.settle_s: must be a finite number of seconds >= 0, got {settle!r}"
         )
+    until = _until_s(analysis, settle, source)
     engine = analysis.get("engine", "inprocess")
     if engine not in ENGINES:
         raise SweepError(f"{source}: analysis.engine: must be one of {list(ENGINES)}, got {engine!r}")
@@ -150,7 +153,22 @@ def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path =
         base_text = base.read_text(encoding="utf-8")
     except OSError as exc:
         raise SweepError(f"{source}: base: cannot read {base}: {exc}") from None
-    return SweepSpec(source, base, base_text, tuple(fixed), tuple(grid), float(settle), engine, description)
+    return SweepSpec(
+        source, base, base_text, tuple(fixed), tuple(grid), float(settle), engine, description, until
+    )
+
+
+def _until_s(analysis: Mapping[str, Any], settle: float, source: str) -> float | None:
+    """``[analysis] until_s``: the analysis window's end, s, after ``settle`` (None: "end", each run's)."""
+    until = analysis.get("until_s", "end")
+    if until == "end":
+        return None
+    if isinstance(until, bool) or not isinstance(until, int | float) or not (settle < until < math.inf):
+        raise SweepError(
+            f'{source}: analysis.until_s: must be "end" or a finite number of seconds > settle_s = '
+            f"{settle:g}, got {until!r}"
+        )
+    return float(until)
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
@@ -182,7 +200,9 @@ def sweep_toml(spec: SweepSpec, provenance: Mapping[str, str] = {}) -> str:  # n
         lines.append(f"description = {toml_value(spec.description)}")
     lines += ["", "[set]"] + [f"{q(k)} = {toml_value(v)}" for k, v in spec.fixed]
     lines += ["", "[grid]"] + [f"{q(k)} = {toml_value(list(v))}" for k, v in spec.grid]
-    lines += ["", "[analysis]", f"settle_s = {spec.settle_s!r}", f"engine = {toml_value(spec.engine)}"]
+    until = '"end"' if spec.until_s is None else repr(spec.until_s)
+    lines += ["", "[analysis]", f"settle_s = {spec.settle_s!r}", f"until_s = {until}"]
+    lines += [f"engine = {toml_value(spec.engine)}"]
     if provenance:
         lines += ["", "[provenance]"] + [f"{k} = {toml_value(v)}" for k, v in provenance.items()]
     return "\n".join(lines) + "\n"

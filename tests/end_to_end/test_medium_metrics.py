@@ -41,6 +41,7 @@ def test_a_periodic_run_without_a_medium_reports_what_it_did_before(tmp_path: Pa
     )
     m = _metrics(out)
     assert "transmissions" not in m
+    assert m["window"] == {"settle_s": 0.0, "until_s": 3.0}  # links, traffic: the whole run
     assert all(
         set(lm["dropped"]) == {"range", "loss", "outage", "topology"} and lm["superseded"] >= 0
         for lm in m["links"].values()

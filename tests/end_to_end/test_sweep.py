@@ -18,6 +18,7 @@ from coordinator.cli import main
 from coordinator.engines.inprocess import run_formation
 from coordinator.scenario.spec import load
 from coordinator.sweep.metrics import point_metrics
+from coordinator.sweep.window import AnalysisWindow
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
@@ -133,7 +134,7 @@ def test_point_metrics_agree_with_the_run(scenarios_dir: Path) -> None:
     over = ["run.duration=3", "run.observers=['ndo']", "channel.model='acoustic'", "channel.drop_prob=0.3"]
     sc = load(scenarios_dir / "case2.toml", over)
     res = run_formation(sc, "ndo")
-    out = point_metrics(sc, res, 0.0)
+    out = point_metrics(sc, res, AnalysisWindow(0.0))
     row = out.row
     assert row["delivered"] == sum(c["delivered"] for c in res.channel.values())
     assert row["superseded"] == sum(c["superseded"] for c in res.channel.values())
@@ -191,6 +192,9 @@ def test_invalid_grid_value_fails_up_front(tmp_path: Path, capsys: pytest.Captur
         (("[0.0, 0.5]", "[]"), "grid.channel.drop_prob: empty array"),
         (("[0.0, 0.5]", "0.5"), "grid.channel.drop_prob: must be an array of values"),
         (("settle_s = 1.0", "settle_s = 4.0"), "analysis.settle_s: 4 s leaves no samples"),
+        (("settle_s = 1.0", "settle_s = 1.0\nuntil_s = 4.5"),
+         "grid point 1 (r000): analysis.until_s: 4.5 s is past the run's end (run.duration = 4 s)"),
+        (("settle_s = 1.0", "settle_s = 1.0\nuntil_s = 1.0"), "analysis.until_s: must be \"end\" or a"),
         (('"run.seed" = [0, 1]', '"run.seed" = [0, 0]'), "grid.run.seed: value 0 listed twice"),
         (('base = "case2"', 'base = "case9"'), "base: case9: no such scenario file"),
         (('"channel.model"', '"channel.latency_s" = 0.1\n"channel.model"'),

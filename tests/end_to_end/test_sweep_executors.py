@@ -31,6 +31,7 @@ from coordinator.sweep.grid import columns, points
 from coordinator.sweep.metrics import failed_point, metric_columns, point_metrics
 from coordinator.sweep.results import read_finished, write_table
 from coordinator.sweep.spec import load_sweep
+from coordinator.sweep.window import AnalysisWindow
 
 pytestmark = pytest.mark.slow
 
@@ -178,7 +179,7 @@ def test_a_lost_dask_worker_is_an_error_row_not_a_lost_sweep() -> None:
 
 def test_the_columns_are_known_before_the_run(scenarios_dir: Path) -> None:
     sc = load(scenarios_dir / "case2.toml", ["run.duration=1", "run.observers=['ndo']"])
-    row = point_metrics(sc, run_formation(sc, "ndo"), 0.5).row
+    row = point_metrics(sc, run_formation(sc, "ndo"), AnalysisWindow(0.5)).row
     assert list(row) == metric_columns(sc)
 
 

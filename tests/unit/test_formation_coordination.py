@@ -92,7 +92,7 @@ def test_airtime_per_second_is_the_messages_times_their_airtime() -> None:
     link = LinkModel(preamble_s=0.005, header_bytes=8, bitrate_bps=4800.0)
     air = 0.005 + 8 * (8 + MIN_PAYLOAD_BYTES) / 4800.0  # src 0, seq < 128: the smallest message
     assert message_airtimes_s(link, 0, 10) == pytest.approx(np.full(10, air))
-    x = traffic({"leader": 10, "f1": 0}, link, 20.0)
+    x = traffic({"leader": np.arange(10), "f1": np.arange(0)}, link, 20.0)
     assert x["leader"].msgs_per_s == 0.5 and x["leader"].airtime_per_s == pytest.approx(10 * air / 20.0)
     assert x["f1"].airtime_per_s == 0.0
     assert message_airtimes_s(LinkModel(bitrate_bps=math.inf), 1, 200).sum() == 0.0  # ideal: no airtime

@@ -20,6 +20,7 @@ from coordinator.studies.formation.geometry import analysis_pairs
 from coordinator.studies.formation.links import RunSteps, link_metrics, receiver_tallies, traffic
 from coordinator.studies.formation.settled import settled_metrics
 from coordinator.sweep.metrics import point_metrics
+from coordinator.sweep.window import AnalysisWindow
 
 RATE, STEPS = 1000, 10_000  # a 10 s run
 D, S, L, C = Outcome.DELIVERED, Outcome.SUPERSEDED, Outcome.LOSS, Outcome.COLLISION
@@ -63,7 +64,7 @@ def test_a_sweep_row_is_the_studys_metrics_over_the_settle_window() -> None:
     trajs = make_formation(t_end=10.0)
     ev = _events()
     res = _result(trajs, ev)
-    row = point_metrics(sc, res, 2.0).row
+    row = point_metrics(sc, res, AnalysisWindow(2.0)).row
     steps = RunSteps(sc.run.rate, sc.run.steps)
     late = link_metrics(res.events, {n: np.zeros(0) for n in trajs}, list(trajs), steps, True, 2.0)
     assert row["dropped"] == sum(sum(m["dropped"].values()) for m in late.values()) == 2
@@ -83,8 +84,8 @@ def test_a_sweep_row_is_the_studys_metrics_over_the_settle_window() -> None:
     assert row["coord_err_m_rms"] == c.true_m_rms
     assert (row["along_track_rms"], row["cross_track_max"]) == (c.along_track_rms, c.cross_track_max)
     assert row["aoi_median_s"] == float(np.median(st.aoi))
-    sent = {"leader": 8, "f1": 0, "f2": 0}  # what the events show: 8 messages of the leader
-    air = traffic(sent, sc.channel.link_model(), 10.0)
+    sent = {"leader": np.arange(1, 8), "f1": np.arange(0), "f2": np.arange(0)}  # seq 1-7: t >= 2 s
+    air = traffic(sent, sc.channel.link_model(), 10.0 - 2.0)
     assert row["airtime_per_s"] == np.mean([x.airtime_per_s for x in air.values()]) > 0
 
 

@@ -23,6 +23,7 @@ from coordinator.engines.session import RunSession
 from coordinator.errors import WriteError, os_error_line
 from coordinator.recording.run_record import RunRecord
 from coordinator.recording.runlog import LogWriter, closing_log, read_log
+from coordinator.sweep.window import AnalysisWindow
 
 RUN = "0123456789ab"
 HEADER = {"run_id": RUN, "vehicles": ["L", "F1"], "rate": 1000}
@@ -159,5 +160,5 @@ def test_a_sweep_point_on_a_full_disk_is_an_error_row_of_one_line(monkeypatch: p
 
     monkeypatch.setattr(metrics, "run_engine", full)
     sc = load(resolve_scenario_path("case2"), ["run.duration=1"])
-    row = metrics.run_point(sc, 0.0, EngineOptions(engine="inprocess")).row
+    row = metrics.run_point(sc, AnalysisWindow(0.0), EngineOptions(engine="inprocess")).row
     assert row["error"] == f"WriteFailed: {line}" and row["wall_s"] is not None

@@ -1,7 +1,8 @@
 """Channel metrics of a formation run from the receivers' channel events (docs/outputs.md §2, §4).
 
-One definition of every count, over a window of sending times t_sent ≥ ``since_s`` (0 for
-metrics.json, ``settle_s`` for a sweep's results.csv):
+One definition of every count, over a window of sending times ``since_s`` ≤ t_sent < ``until_s``
+([0, end) for metrics.json, the sweep's analysis window [``settle_s``, ``until_s``) for its
+results.csv; edges snapped by ``T_EPS``, ``until_s`` = inf: to the run's end):
 
 * **delivered**: handed to the receiver's controller (``Outcome.DELIVERED``).
 * **superseded**: arrived after a newer message of the same sender (``Outcome.SUPERSEDED``); it
@@ -30,7 +31,7 @@ from channel.events import DROPPED, MEDIUM_LOSSES, Outcome
 from channel.links import LinkModel
 from channel.medium import airtime_s
 from channel.wire import PathParam, encode
-from coordinator.studies.statistics import T_EPS
+from coordinator.studies.statistics import in_window
 
 #: Events per receiver, ``{vehicle name: EVENT_DTYPE array}``, vehicles in scenario order.
 Events = Mapping[str, np.ndarray]
@@ -96,18 +97,18 @@ def ratio(a: int, b: int) -> float:
     return a / (a + b) if a + b else math.nan
 
 
-def window_rows(ev: np.ndarray, since_s: float) -> np.ndarray:
-    """The events of messages sent at t ≥ ``since_s``, s (edge snapped by ``T_EPS``)."""
-    return ev[ev["t_sent"] >= since_s - T_EPS]
+def window_rows(ev: np.ndarray, since_s: float, until_s: float = math.inf) -> np.ndarray:
+    """The events of messages sent at ``since_s`` ≤ t < ``until_s``, s (``in_window``)."""
+    return ev[in_window(ev["t_sent"], since_s, until_s)]
 
 
 def receiver_tallies(
-    events: Events, names: Sequence[str], run: RunSteps, since_s: float = 0.0
+    events: Events, names: Sequence[str], run: RunSteps, since_s: float = 0.0, until_s: float = math.inf
 ) -> dict[str, Tally]:
-    """Per receiver, the tally of every other vehicle's messages sent at t ≥ ``since_s``."""
+    """Per receiver, the tally of every other vehicle's messages sent in [``since_s``, ``until_s``)."""
     out = {}
     for i, n in enumerate(names):
-        rows = window_rows(events[n], since_s)
+        rows = window_rows(events[n], since_s, until_s)
         out[n] = Tally.of(rows[rows["src"] != i], run)
     return out
 
@@ -185,13 +186,15 @@ class SenderStats:
         return np.diff(self.send_times)
 
 
-def sender_stats(events: Events, names: Sequence[str], since_s: float = 0.0) -> dict[str, SenderStats]:
-    """Per vehicle, its ``SenderStats`` over messages sent (or due) at t ≥ ``since_s``."""
+def sender_stats(
+    events: Events, names: Sequence[str], since_s: float = 0.0, until_s: float = math.inf
+) -> dict[str, SenderStats]:
+    """Per vehicle, its ``SenderStats`` over messages sent (or due) in [``since_s``, ``until_s``)."""
     out = {}
     for src, name in enumerate(names):
-        seen = [window_rows(ev, since_s) for dst, ev in events.items() if dst != name and len(ev)]
+        seen = [window_rows(ev, since_s, until_s) for dst, ev in events.items() if dst != name and len(ev)]
         t = np.unique(np.concatenate([r[r["src"] == src]["t_sent"] for r in seen])) if seen else np.zeros(0)
-        own = window_rows(events[name], since_s)
+        own = window_rows(events[name], since_s, until_s)
         waits = own[(own["src"] == src) & (own["outcome"] == Outcome.WAITED)]["delay"]
         out[name] = SenderStats(t, waits)
     return out
@@ -220,25 +223,47 @@ def transmission_metrics(
     return out
 
 
+def sent_seqs(
+    events: Events,
+    sent: Mapping[str, int],
+    names: Sequence[str],
+    since_s: float = 0.0,
+    until_s: float = math.inf,
+) -> dict[str, np.ndarray]:
+    """Per vehicle, the sequence numbers of its messages sent in [``since_s``, ``until_s``),
+    increasing: those another vehicle's channel layer decided, and, for a window to the run's end
+    (``until_s`` = inf), the rest of the run's count ``sent`` (seq 0 … sent − 1): messages that no
+    channel layer decided, still under way at the end or heard by nobody."""
+    out = {}
+    for src, name in enumerate(names):
+        rows = [ev[ev["src"] == src] for dst, ev in events.items() if dst != name and len(ev)]
+        every = np.concatenate(rows) if rows else np.zeros(0, events[name].dtype)
+        seqs = np.unique(window_rows(every, since_s, until_s)["seq"])
+        if until_s == math.inf and name in sent:
+            seqs = np.union1d(seqs, np.setdiff1d(np.arange(sent[name]), every["seq"]))
+        out[name] = seqs.astype(np.int64)
+    return out  # fmt: skip
+
+
 def sent_counts(events: Events, sent: Mapping[str, int], names: Sequence[str]) -> dict[str, int]:
-    """Per vehicle, the messages it sent: ``sent`` (the run's count), else those the others saw."""
-    seen = sender_stats(events, names)
-    return {n: int(sent.get(n, len(seen[n].send_times))) for n in names}
+    """Per vehicle, the messages it sent over the run (``sent_seqs``)."""
+    return {n: len(x) for n, x in sent_seqs(events, sent, names).items()}
 
 
-def message_airtimes_s(model: LinkModel, src: int, n: int) -> np.ndarray:
-    """On-air time of each of the first ``n`` messages of sender ``src`` (seq 0 … n − 1), s: T_pre +
+def message_airtimes_s(model: LinkModel, src: int, seqs: int | Sequence[int] | np.ndarray) -> np.ndarray:
+    """On-air time of each message ``seqs`` of sender ``src`` (a count n: seq 0 … n − 1), s: T_pre +
     T_ser of its frame (``channel.medium.airtime_s`` of ``on_air_bytes`` of its encoded size, which
     depends on src and seq only); 0 on a link of unlimited bitrate and no preamble (ideal)."""
+    ks = range(seqs) if isinstance(seqs, int) else [int(k) for k in seqs]
     return np.array(
-        [airtime_s(model, on_air_bytes(model, len(encode(PathParam(src, k, 0.0, 0.0))))) for k in range(n)]
+        [airtime_s(model, on_air_bytes(model, len(encode(PathParam(src, k, 0.0, 0.0))))) for k in ks]
     )
 
 
 @dataclass(frozen=True)
 class Traffic:
-    """A vehicle's transmissions over a run of ``duration_s``: messages ``sent`` and their total
-    on-air time ``airtime_s``, s."""
+    """A vehicle's transmissions over a window of ``duration_s`` (the run, or a sweep's analysis
+    window): messages ``sent`` and their total on-air time ``airtime_s``, s."""
 
     sent: int
     airtime_s: float
@@ -246,12 +271,12 @@ class Traffic:
 
     @property
     def msgs_per_s(self) -> float:
-        """Messages per second of the run, 1/s."""
+        """Messages per second of the window, 1/s."""
         return self.sent / self.duration_s
 
     @property
     def airtime_per_s(self) -> float:
-        """On-air time per second of the run (the fraction of time it transmits), s/s."""
+        """On-air time per second of the window (the fraction of time it transmits), s/s."""
         return self.airtime_s / self.duration_s
 
     def as_dict(self) -> dict[str, float]:
@@ -264,10 +289,11 @@ class Traffic:
         }
 
 
-def traffic(counts: Mapping[str, int], model: LinkModel, duration_s: float) -> dict[str, Traffic]:
-    """Per vehicle (``counts`` in scenario order: its sender index), its ``Traffic`` on the channel-wide
-    link ``model`` (the one a shared medium times frames by) over ``duration_s``, s."""
+def traffic(seqs: Mapping[str, np.ndarray], model: LinkModel, duration_s: float) -> dict[str, Traffic]:
+    """Per vehicle (``seqs`` in scenario order: its sender index), the ``Traffic`` of its messages
+    ``seqs`` (``sent_seqs``) on the channel-wide link ``model`` (the one a shared medium times frames
+    by) over a window of ``duration_s``, s."""
     return {
-        n: Traffic(c, float(message_airtimes_s(model, i, c).sum()), duration_s)
-        for i, (n, c) in enumerate(counts.items())
+        n: Traffic(len(x), float(message_airtimes_s(model, i, x).sum()), duration_s)
+        for i, (n, x) in enumerate(seqs.items())
     }

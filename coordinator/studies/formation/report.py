@@ -2,8 +2,9 @@
 
 ``analyse_variant`` gives one variant's metrics.json entry (the formation metrics of
 ``formation_record`` over the analysed span, the channel metrics of ``links`` over the whole run,
-and the run's own keys) with the trajectories the figures use; ``formation_report`` the whole
-metrics.json, ``comparison_text`` comparison.md. No files, no clock, no plotting.
+which its ``window`` states, and the run's own keys) with the trajectories the figures use;
+``formation_report`` the whole metrics.json, ``comparison_text`` comparison.md. No files, no clock,
+no plotting.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from coordinator.studies.formation.geometry import Traj, Vec3, analysis_pairs
 from coordinator.studies.formation.links import (
     RunSteps,
     link_metrics,
-    sent_counts,
+    sent_seqs,
     traffic,
     transmission_metrics,
 )
@@ -109,10 +110,11 @@ def analyse_variant(sc: Scenario, res: FormationResult, engine: str) -> VariantA
     aoi = {n: r.traj["aoi"] for n, r in res.vehicles.items()}
     steps = RunSteps(sc.run.rate, sc.run.steps)
     m["links"] = link_metrics(res.events, aoi, names, steps, shared, pairs=pairs)
-    counts = sent_counts(res.events, res.sent, names)
+    seqs = sent_seqs(res.events, res.sent, names)
     m["traffic"] = {
-        n: x.as_dict() for n, x in traffic(counts, sc.channel.link_model(), sc.run.duration).items()
+        n: x.as_dict() for n, x in traffic(seqs, sc.channel.link_model(), sc.run.duration).items()
     }
+    m["window"] = {"settle_s": 0.0, "until_s": sc.run.duration}  # coordination, links, traffic
     if shared or sc.trigger.rule != "periodic":
         m["transmissions"] = transmission_metrics(res.events, res.sent, names, sc.run.duration)
     m["engine"] = engine

@@ -1,6 +1,7 @@
-"""Formation statistics after a settle time: the trajectory metrics of a sweep point (docs/outputs.md §4).
+"""Formation statistics over an analysis window: the trajectory metrics of a sweep point (docs/outputs.md §4).
 
-Over the samples at t ≥ ``since_s`` (edge snapped by ``T_EPS``): the coordination error s̃ per
+Over the samples at ``since_s`` ≤ t < ``until_s`` (the sweep's [settle_s, until_s), edges snapped
+by ``T_EPS``): the coordination error s̃ per
 follower (rad), the distance error |p_a − p_b| − |ι_a − ι_b| per analysed pair against the phase's
 target (m, ``geometry.analysis_pairs``), the path error max(|x_e|, |y_e|, |z_e|) of every vehicle
 (m), the followers' age of information (s) and their true coordination and slot errors
@@ -30,7 +31,7 @@ from coordinator.studies.formation.geometry import (
     phase_at,
     target_distances,
 )
-from coordinator.studies.statistics import T_EPS, MaxRms
+from coordinator.studies.statistics import MaxRms, in_window
 from vehicle.formation import PathPlan
 
 
@@ -88,13 +89,15 @@ def settled_metrics(
     plan: PathPlan,
     rate: int,
     since_s: float,
+    until_s: float = math.inf,
 ) -> SettledMetrics:
-    """``SettledMetrics`` over t ≥ ``since_s``, s; ``trajs`` leader first, all sampled at the same times;
-    ``plan`` the nominal paths (its switch time, s, phases the targets), ``rate`` control steps per s."""
+    """``SettledMetrics`` over ``since_s`` ≤ t < ``until_s``, s; ``trajs`` leader first, all sampled
+    at the same times; ``plan`` the nominal paths (its switch time, s, phases the targets), ``rate``
+    control steps per s."""
     switch_time = plan.switch_time
     names = list(trajs)
     t = np.asarray(trajs[names[0]]["t"], dtype=float)
-    keep = t >= since_s - T_EPS
+    keep = in_window(t, since_s, until_s)
     st = {f: np.asarray(trajs[f]["s_tilde"], dtype=float)[keep] for f in names[1:]}
     dist = distance_errors(trajs, iotas, pairs, switch_time, keep)
     path = [path_error(trajs[n])[keep] for n in names]
