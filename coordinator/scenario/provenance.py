@@ -9,6 +9,8 @@ from importlib import metadata
 
 from coordinator.scenario.spec import Scenario
 
+DRAWN = ("replication", "vary")  # what a drawn scenario's provenance says (spec.from_dict)
+
 
 def version(pkg: str) -> str:
     try:
@@ -18,7 +20,8 @@ def version(pkg: str) -> str:
 
 
 def with_provenance(sc: Scenario) -> Scenario:
-    """``sc`` with the versions and machine that produced its run (docs/numerics.md §3)."""
+    """``sc`` with the versions and machine that produced its run (docs/numerics.md §3); the
+    replication and ``[vary]`` a drawn scenario records (``coordinator.scenario.vary``) are kept."""
     import numpy as np
 
     from vehicle import compiled
@@ -33,4 +36,5 @@ def with_provenance(sc: Scenario) -> Scenario:
         ("machine", platform.machine()),
         ("created", time.strftime("%Y-%m-%dT%H:%M:%S%z")),
     )
-    return replace(sc, provenance=prov)
+    drawn = tuple((k, v) for k, v in sc.provenance if k in DRAWN)
+    return replace(sc, provenance=prov + drawn)

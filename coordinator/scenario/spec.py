@@ -26,6 +26,7 @@ import numpy as np
 from channel.emulation import MAX_PAYLOAD_BYTES, ChannelSpec, LinkOverride, on_air_bytes
 from channel.medium import SLOTTED, airtime_steps, check_tdma, opportunities, steps_of, tdma_slot_s
 from coordinator.errors import ScenarioError
+from coordinator.scenario.vary import VarySpec, drawn, take_replication
 from vehicle.control import IsmcGains
 from vehicle.formation import FormationGains
 from vehicle.guidance import GuidanceGains
@@ -556,14 +557,33 @@ def _check_path(path: Helix | SCurve | Circle, where: str) -> None:
 
 
 def from_dict(raw: dict[str, Any], source: str = "scenario") -> Scenario:
-    """Validate a parsed TOML table into a ``Scenario``; errors are prefixed by ``source``."""
-    raw = dict(raw)
+    """Validate a parsed TOML table into a ``Scenario``; errors are prefixed by ``source``.
+
+    A ``[vary]`` section and ``run.replication`` (``coordinator.scenario.vary``) are taken out
+    first and the rest validated; then, unless there is neither (or only replication 0), that
+    replication's draws go into the resolved table (``to_toml``), which is validated again: the ``Scenario``
+    holds the drawn values (its provenance says which replication of which ``[vary]``)."""
     try:
-        path = _build_path(raw.pop("path", {"type": "helix"}), "path")
-        raw.pop("provenance", None)
-        return _scenario_with_path(raw, path)
+        raw, table, k = take_replication(raw)
+        sc = _validated(raw)
+        if table is None and k == 0:
+            return sc
+        spec = None if table is None else build(VarySpec, table, "vary")
     except ScenarioError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
+    try:
+        sc = _validated(drawn(tomllib.loads(to_toml(sc)), spec, k))
+    except ScenarioError as exc:
+        raise ScenarioError(f"{source}: replication {k} of [vary] gives an invalid scenario: {exc}") from None
+    prov = (("replication", str(k)),) + (() if spec is None else (("vary", spec.describe()),))
+    return replace(sc, provenance=prov)
+
+
+def _validated(raw: dict[str, Any]) -> Scenario:
+    raw = dict(raw)
+    path = _build_path(raw.pop("path", {"type": "helix"}), "path")
+    raw.pop("provenance", None)
+    return _scenario_with_path(raw, path)
 
 
 def _scenario_with_path(raw: dict[str, Any], path: PathSpec) -> Scenario:

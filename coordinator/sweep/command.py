@@ -2,8 +2,9 @@
 
 A sweep is a grid over any scenario keys (loss probability × delay × burst length × comm period ×
 seeds, …). Every grid point is one formation run of the base scenario with the ``[set]`` overrides
-and that point's values; the runs go to an executor (``coordinator.engines.pool``: spawned processes
-of this machine by default, or with ``--scheduler`` the workers of a Dask cluster,
+and that point's values (``replications = N``: N runs, replication k on ``run.replication = k``,
+``coordinator.sweep.grid``); the runs go to an executor (``coordinator.engines.pool``: spawned
+processes of this machine by default, or with ``--scheduler`` the workers of a Dask cluster,
 ``coordinator.engines.cluster``), each returning one small row of metrics computed after
 ``settle_s`` (no trajectories).
 
@@ -11,13 +12,14 @@ The sweep file: ``coordinator.sweep.spec``; the grid: ``coordinator.sweep.grid``
 ``coordinator.sweep.metrics``; where the runs go: ``coordinator.sweep.placement``.
 
 OUT (``-o``, refused if not empty): ``results.csv`` (one row per run: ``run``, the swept values,
-then the metrics of ``METRIC_DOC``; the columns are fixed before any run, ``columns``), ``sweep.toml``
-(the resolved sweep: ``base = "base.toml"``, every default filled in; ``shoal sweep OUT/sweep.toml``
-repeats the sweep), ``base.toml`` (the base scenario file as read), ``aoi_samples.npz`` (per run,
-the followers' age of information after ``settle_s``, at most ``AOI_SAMPLES_MAX`` samples),
-``figures/`` (``coordinator.plots.sweep``) and, for the distributed engine, ``runs/<run>/`` with
-each run's log. A row lands in results.csv as its run finishes (``coordinator.sweep.results``);
-``shoal sweep --resume OUT`` keeps the finished rows of an interrupted sweep and runs the others.
+``replication``, ``seed``, then the metrics of ``METRIC_DOC``; the columns are fixed before any
+run, ``columns``), ``sweep.toml`` (the resolved sweep: ``base = "base.toml"``, every default
+filled in; ``shoal sweep OUT/sweep.toml`` repeats the sweep), ``base.toml`` (the base scenario
+file as read), ``aoi_samples.npz`` (per run, the followers' age of information after
+``settle_s``, at most ``AOI_SAMPLES_MAX`` samples), ``figures/`` (``coordinator.plots.sweep``)
+and, for the distributed engine, ``runs/<run>/`` with each run's log. A row lands in results.csv
+as its run finishes (``coordinator.sweep.results``); ``shoal sweep --resume OUT`` keeps the
+finished rows of an interrupted sweep and runs the others.
 """
 
 from __future__ import annotations
@@ -40,7 +42,15 @@ from coordinator.sweep.grid import Point, columns, points
 from coordinator.sweep.metrics import PointResult
 from coordinator.sweep.placement import Placement, placement, run_sweep
 from coordinator.sweep.results import RESULTS, ResultsFile, appending, finish, read_finished
-from coordinator.sweep.spec import ENGINES, SEED_KEY, SweepError, SweepSpec, load_sweep, sweep_toml
+from coordinator.sweep.spec import (
+    ENGINES,
+    SEED_KEY,
+    SweepError,
+    SweepSpec,
+    load_sweep,
+    sweep_toml,
+    with_replications,
+)
 
 
 class SweepProgress:
@@ -100,10 +110,14 @@ def resumed_sweep(out: Path) -> Path:
 
 
 def _sweep_spec(
-    path: str | Path | None, resume: Path | None, engine: str | None, options: EngineOptions | None
+    path: str | Path | None,
+    resume: Path | None,
+    engine: str | None,
+    options: EngineOptions | None,
+    replications: int | None = None,
 ) -> tuple[SweepSpec, EngineOptions]:
-    """The sweep to run (the file ``path``, or the sweep.toml of ``resume``) with ``engine`` if
-    given, and the engine options of its runs."""
+    """The sweep to run (the file ``path``, or the sweep.toml of ``resume``) with ``engine`` and
+    ``replications`` if given, and the engine options of its runs."""
     from dataclasses import replace
 
     if resume is not None and path is not None:
@@ -111,6 +125,8 @@ def _sweep_spec(
     if resume is None and path is None:
         raise SweepError("shoal sweep: give a SWEEP file, or --resume OUT")
     spec = load_sweep(resumed_sweep(resume) if resume is not None else str(path))
+    if replications is not None:
+        spec = with_replications(spec, replications)
     if engine is not None:
         if engine not in ENGINES:
             raise SweepError(f"--engine: must be one of {list(ENGINES)}, got {engine!r}")
@@ -123,10 +139,12 @@ def _sweep_spec(
 
 def _start_out(out: Path | None, spec: SweepSpec, pts: Sequence[Point]) -> Path:
     """A new OUT holding base.toml and the resolved sweep.toml."""
+    from dataclasses import replace
+
     from coordinator.scenario.provenance import with_provenance
 
     out = prepare_out_dir(out, spec)
-    provenance = dict(with_provenance(pts[0].scenario).provenance)
+    provenance = dict(with_provenance(replace(pts[0].scenario, provenance=())).provenance)
     (out / "base.toml").write_text(spec.base_text, encoding="utf-8")
     (out / "sweep.toml").write_text(sweep_toml(spec, provenance), encoding="utf-8")
     return out
@@ -147,7 +165,7 @@ def _run_into(
     by_label = {p.label: p for p in todo}
 
     def landed(label: str, res: PointResult) -> None:
-        rows[label] = {"run": label, **dict(by_label[label].values), **res.row}
+        rows[label] = {"run": label, **by_label[label].cells, **res.row}
         aoi[label] = res.aoi
         table.add(label, rows[label], res.aoi)
         duration = by_label[label].scenario.run.duration
@@ -191,6 +209,7 @@ def sweep_run(
     allow_large: bool = False,
     scheduler: str | None = None,
     resume: Path | None = None,
+    replications: int | None = None,
 ) -> dict[str, Any]:
     """Validate everything, run, write OUT; returns the summary (``out``, ``runs``, ``columns``,
     ``wall_s``, ``results``: the path of results.csv, ``figures``, ``failed``: {run: error}).
@@ -198,17 +217,18 @@ def sweep_run(
     ``engine`` overrides ``[analysis] engine``; ``options``: the other engine options (router,
     clock, hang timeout), for every run of the sweep; ``scheduler``: run on Dask (``placement``);
     ``resume``: the output directory of an interrupted sweep (then no ``path``, no ``out``), whose
-    finished runs are kept and the others run; a sweep estimated beyond the machine
+    finished runs are kept and the others run; ``replications``: runs per grid point, instead of
+    the file's ``replications``; a sweep estimated beyond the machine
     (``coordinator.scenario.size``) is refused unless ``allow_large``."""
     from coordinator.plots import sweep as sweep_plots
 
     err = stream if stream is not None else sys.stderr
     if resume is not None and out is not None:
         raise SweepError("shoal sweep --resume: -o cannot be given: the results go back into the directory")
-    spec, opts = _sweep_spec(path, resume, engine, options)
+    spec, opts = _sweep_spec(path, resume, engine, options, replications)
     pts = points(spec)  # every scenario checked before anything is written or run
     cols = columns(spec.keys, pts)
-    kept = {} if resume is None else read_finished(resume, cols, {p.label: dict(p.values) for p in pts})
+    kept = {} if resume is None else read_finished(resume, cols, {p.label: p.cells for p in pts})
     todo = [p for p in pts if p.label not in kept]
     where = placement(scheduler, jobs, spec.engine, len(todo))
     if todo and not allow_large:
@@ -217,8 +237,9 @@ def sweep_run(
     out = resume if resume is not None else _start_out(out, spec, pts)
     info = io.StringIO() if quiet else err  # --quiet: failures and the summary only
     again = "" if resume is None else f" (resumed: {len(kept)} finished run(s) kept)"
+    reps = f" x {spec.replications} replications" if spec.replications > 1 else ""
     print(
-        f"shoal: sweep {spec.source}: {len(todo)} runs of {spec.base.name} over {spec.keys}{again}, "
+        f"shoal: sweep {spec.source}: {len(todo)} runs of {spec.base.name} over {spec.keys}{reps}{again}, "
         f"{spec.engine} engine, {where.words}, statistics after {spec.settle_s:g} s -> {out}",
         file=info,
     )

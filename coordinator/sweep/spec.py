@@ -5,6 +5,8 @@ SWEEP.toml::
     base = "case2"                  # scenario file (relative to this file, or to the working
                                     # directory) or built-in name, as ``shoal run`` takes it
     description = "..."             # optional
+    replications = 4                # runs per grid point (default 1): replication k of each point
+                                    # (run.replication = k: the base's [vary] draws, run.seed + k)
     [set]                           # fixed overrides, applied to every run (TOML values)
     "run.duration" = 60
     "channel.model" = "acoustic"
@@ -17,8 +19,9 @@ SWEEP.toml::
 
 Keys are dotted scenario key paths exactly as ``--set`` takes them (``vehicles.1.comm_period``);
 TOML sub-tables (``[grid.channel] drop_prob = [...]``) are the same keys. Unknown sweep keys, empty
-grids and a key both set and swept are ``SweepError``; the grid points' scenarios are built by
-``coordinator.sweep.grid.points``.
+grids and a key both set and swept are ``SweepError``, and so is ``run.replication`` in [set] or
+[grid] (the sweep sets it) and, with replications > 1, a swept ``run.seed`` (the seed follows the
+replication); the grid points' scenarios are built by ``coordinator.sweep.grid.points``.
 """
 
 from __future__ import annotations
@@ -26,16 +29,17 @@ from __future__ import annotations
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from coordinator.scenario.spec import ScenarioError, toml_value
 
 SEED_KEY = "run.seed"
+REPLICATION_KEY = "run.replication"  # set by the sweep on every run: 0 .. replications - 1
 ENGINES = ("inprocess", "distributed")
 DEFAULT_SETTLE_S = 40.0
-TOP_KEYS = ("base", "description", "set", "grid", "analysis", "provenance")
+TOP_KEYS = ("base", "description", "replications", "set", "grid", "analysis", "provenance")
 ANALYSIS_KEYS = ("settle_s", "engine")
 
 
@@ -55,6 +59,7 @@ class SweepSpec:
     settle_s: float = DEFAULT_SETTLE_S
     engine: str = "inprocess"
     description: str = ""
+    replications: int = 1  # runs per grid point, replication k = 0 .. replications - 1
 
     @property
     def keys(self) -> list[str]:
@@ -62,7 +67,26 @@ class SweepSpec:
 
     @property
     def size(self) -> int:
+        """Grid points (each run ``replications`` times)."""
         return math.prod(len(v) for _, v in self.grid)
+
+
+def check_replications(n: Any, keys: list[str], where: str) -> int:
+    """``n`` as the sweep's replications (an integer >= 1) for the swept ``keys``, or a one-line
+    ``SweepError``: with replications > 1 the seed follows the replication, so none is swept."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise SweepError(f"{where}: must be an integer >= 1 (runs per grid point), got {n!r}")
+    if n > 1 and SEED_KEY in keys:
+        raise SweepError(
+            f'{where}: {n} replications run each point on run.seed + k (k = 0..{n - 1}): drop "{SEED_KEY}" '
+            "from [grid] (set the base seed in [set]), or sweep seeds with replications = 1"
+        )
+    return n
+
+
+def with_replications(spec: SweepSpec, n: int) -> SweepSpec:
+    """``spec`` run ``n`` times per grid point (``shoal.sweep(..., replications=n)``)."""
+    return replace(spec, replications=check_replications(n, spec.keys, "replications"))
 
 
 def _flatten(table: Mapping[str, Any], where: str, prefix: str = "") -> list[tuple[str, Any]]:
@@ -135,6 +159,16 @@ def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path =
         if any(key == k for k, _ in fixed):
             raise SweepError(f"{source}: grid.{key}: also in [set]; a key is either fixed or swept")
         grid.append((key, tuple(values)))
+    for key, _ in [*fixed, *grid]:
+        if key == REPLICATION_KEY:
+            section = "grid" if any(k == key for k, _ in grid) else "set"
+            raise SweepError(
+                f"{source}: {section}.{key}: the sweep sets each run's replication; give "
+                "replications = N at the top level instead"
+            )
+    replications = check_replications(
+        raw.get("replications", 1), [k for k, _ in grid], f"{source}: replications"
+    )
     analysis = raw.get("analysis", {})
     if extra := sorted(set(analysis) - set(ANALYSIS_KEYS)):
         raise SweepError(f"{source}: analysis: unknown keys {extra}; allowed {list(ANALYSIS_KEYS)}")
@@ -150,7 +184,10 @@ def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path =
         base_text = base.read_text(encoding="utf-8")
     except OSError as exc:
         raise SweepError(f"{source}: base: cannot read {base}: {exc}") from None
-    return SweepSpec(source, base, base_text, tuple(fixed), tuple(grid), float(settle), engine, description)
+    return SweepSpec(
+        source, base, base_text, tuple(fixed), tuple(grid), float(settle), engine, description,
+        replications=replications,
+    )  # fmt: skip
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
@@ -180,6 +217,7 @@ def sweep_toml(spec: SweepSpec, provenance: Mapping[str, str] = {}) -> str:  # n
     lines.append('base = "base.toml"')
     if spec.description:
         lines.append(f"description = {toml_value(spec.description)}")
+    lines.append(f"replications = {spec.replications}")
     lines += ["", "[set]"] + [f"{q(k)} = {toml_value(v)}" for k, v in spec.fixed]
     lines += ["", "[grid]"] + [f"{q(k)} = {toml_value(list(v))}" for k, v in spec.grid]
     lines += ["", "[analysis]", f"settle_s = {spec.settle_s!r}", f"engine = {toml_value(spec.engine)}"]
