@@ -174,5 +174,15 @@ def test_a_sweep_returns_the_rows_of_its_results_csv(tmp_path: Path) -> None:
             assert (
                 str(got[k]) == v or (v == "" and pd.isna(got[k])) or float(got[k]) == pytest.approx(float(v))
             )
-    with pytest.raises(shoal.ScenarioError, match="no replications yet"):
-        shoal.sweep(tmp_path / "tiny.toml", replications=2)
+    assert list(table.columns[:4]) == ["run", "channel.drop_prob", "replication", "seed"]
+    with pytest.raises(shoal.ScenarioError, match=r"^replications: must be an integer >= 1 \(runs per grid point\), got 0$"):
+        shoal.sweep(tmp_path / "tiny.toml", replications=0)
+
+
+def test_a_sweep_runs_each_point_replications_times(tmp_path: Path) -> None:
+    (tmp_path / "tiny.toml").write_text(TINY_SWEEP)
+    table = shoal.sweep(tmp_path / "tiny.toml", jobs=1, replications=2, out=tmp_path / "out")
+    assert list(table["run"]) == ["r000-00", "r000-01", "r001-00", "r001-01"]
+    assert list(table["replication"]) == [0, 1, 0, 1] and list(table["seed"]) == [0, 1, 0, 1]
+    assert list(table["error"]) == [""] * 4
+    assert "\nreplications = 2\n" in (tmp_path / "out" / "sweep.toml").read_text()
