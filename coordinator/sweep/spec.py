@@ -123,6 +123,20 @@ def _resolve_base(text: str, sweep_dir: Path) -> Path:
     return resolve_scenario_path(text)
 
 
+def _replications(
+    raw: Mapping[str, Any], fixed: list[tuple[str, Any]], grid: list[tuple[str, Any]], source: str
+) -> int:
+    """The top-level ``replications`` (``check_replications``), with ``run.replication`` in
+    neither [set] nor [grid]."""
+    for section, items in (("set", fixed), ("grid", grid)):
+        if any(k == REPLICATION_KEY for k, _ in items):
+            raise SweepError(
+                f"{source}: {section}.{REPLICATION_KEY}: the sweep sets each run's replication; "
+                "give replications = N at the top level instead"
+            )
+    return check_replications(raw.get("replications", 1), [k for k, _ in grid], f"{source}: replications")
+
+
 def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path = Path(".")) -> SweepSpec:
     """Validate a parsed SWEEP.toml table (the scenarios are built and checked by ``points``)."""
     if extra := sorted(set(raw) - set(TOP_KEYS)):
@@ -159,16 +173,7 @@ def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path =
         if any(key == k for k, _ in fixed):
             raise SweepError(f"{source}: grid.{key}: also in [set]; a key is either fixed or swept")
         grid.append((key, tuple(values)))
-    for key, _ in [*fixed, *grid]:
-        if key == REPLICATION_KEY:
-            section = "grid" if any(k == key for k, _ in grid) else "set"
-            raise SweepError(
-                f"{source}: {section}.{key}: the sweep sets each run's replication; give "
-                "replications = N at the top level instead"
-            )
-    replications = check_replications(
-        raw.get("replications", 1), [k for k, _ in grid], f"{source}: replications"
-    )
+    replications = _replications(raw, fixed, grid, source)
     analysis = raw.get("analysis", {})
     if extra := sorted(set(analysis) - set(ANALYSIS_KEYS)):
         raise SweepError(f"{source}: analysis: unknown keys {extra}; allowed {list(ANALYSIS_KEYS)}")

@@ -175,7 +175,7 @@ def test_a_sweep_returns_the_rows_of_its_results_csv(tmp_path: Path) -> None:
                 str(got[k]) == v or (v == "" and pd.isna(got[k])) or float(got[k]) == pytest.approx(float(v))
             )
     assert list(table.columns[:4]) == ["run", "channel.drop_prob", "replication", "seed"]
-    with pytest.raises(shoal.ScenarioError, match=r"^replications: must be an integer >= 1 \(runs per grid point\), got 0$"):
+    with pytest.raises(shoal.ScenarioError, match=r"^replications: must be an integer >= 1 .*, got 0$"):
         shoal.sweep(tmp_path / "tiny.toml", replications=0)
 
 

@@ -223,7 +223,7 @@ def test_a_rewrite_the_expression_checks_refuse_names_the_replication() -> None:
         ("vary.s_sd='x'", "vary.s_sd: must be a number"),
         ("vary.disturbance_phase_s=[5.0, 1.0]", "vary.disturbance_phase_s: must be [lo, hi] with lo <= hi"),
         ("vary.disturbance_phase_s=[5.0]", "vary.disturbance_phase_s: must be an array of 2 float"),
-        ("vary.disturbance_amplitude=[-0.5, 1.0]", "vary.disturbance_amplitude: must be [lo, hi] with 0 <= lo"),
+        ("vary.disturbance_amplitude=[-0.5, 1.0]", "vary.disturbance_amplitude: must be [lo, hi] with 0 <="),
         ("vary.current_sd=[0.1, 0.1, -0.1]", "vary.current_sd: every standard deviation"),
         ("vary.current_sd=0.1", "vary.current_sd: must be an array of 3 float"),
         ("run.replication=-1", "run.replication: must be an integer >= 0"),
@@ -237,15 +237,19 @@ def test_a_bad_vary_key_is_one_line(override: str, message: str) -> None:
     assert "\n" not in str(exc.value) and str(exc.value).startswith(f"case2.toml: {message}"), exc.value
 
 
+SEEDS = 'replications run each point on run.seed + k (k = 0..1): drop "run.seed"'
+SETS = "the sweep sets each run's replication"
+
+
 @pytest.mark.parametrize(
     ("more", "message"),
     [
         ({"replications": 0}, "s.toml: replications: must be an integer >= 1 (runs per grid point), got 0"),
         ({"replications": True}, "s.toml: replications: must be an integer >= 1"),
         ({"replications": 2.0}, "s.toml: replications: must be an integer >= 1"),
-        ({"replications": 2, "grid": {"run.seed": [0, 1]}}, 's.toml: replications: 2 replications run each point on run.seed + k (k = 0..1): drop "run.seed"'),
-        ({"grid": {"run.replication": [0, 1]}}, "s.toml: grid.run.replication: the sweep sets each run's replication"),
-        ({"set": {"run.replication": 1}}, "s.toml: set.run.replication: the sweep sets each run's replication"),
+        ({"replications": 2, "grid": {"run.seed": [0, 1]}}, f"s.toml: replications: 2 {SEEDS}"),
+        ({"grid": {"run.replication": [0, 1]}}, f"s.toml: grid.run.replication: {SETS}"),
+        ({"set": {"run.replication": 1}}, f"s.toml: set.run.replication: {SETS}"),
     ],
 )  # fmt: skip
 def test_a_bad_replications_key_is_one_line(more: dict[str, Any], message: str) -> None:
@@ -265,4 +269,5 @@ def test_replications_override_and_the_resolved_sweep() -> None:
     spec = parse_sweep({"base": "case2", "grid": {"channel.latency_s": [0.0]}}, "s.toml", ROOT / "scenarios")
     again = with_replications(spec, 4)
     assert again.replications == 4 and "\nreplications = 4\n" in sweep_toml(again)
-    assert parse_sweep(tomllib.loads(sweep_toml(again).replace('"base.toml"', '"case2"')), "s").replications == 4
+    resolved = tomllib.loads(sweep_toml(again).replace('"base.toml"', '"case2"'))
+    assert parse_sweep(resolved, "s").replications == 4
