@@ -129,6 +129,16 @@ def test_one_replication_is_the_sweep_of_today() -> None:
     assert pts[1].scenario == case2("run.seed=7", *VARY, "channel.latency_s=0.5")
 
 
+def test_a_vary_key_can_be_swept() -> None:
+    raw = {
+        "base": "case2", "set": {"run.duration": 2.0}, "grid": {"vary.s_sd": [0.0, 0.5]},
+        "analysis": {"settle_s": 1.0},
+    }  # fmt: skip
+    still, varied = (p.scenario for p in points(parse_sweep(raw, "s.toml", ROOT / "scenarios")))
+    assert [v.initial_s for v in still.vehicles] == [v.initial_s for v in case2().vehicles]
+    assert all(v.initial_s != 0.0 for v in varied.vehicles)
+
+
 def test_the_draws_follow_the_stated_distributions() -> None:
     """Over 1000 replications (of the resolved table alone): sample means and standard deviations
     within 5 standard errors, uniform draws inside [lo, hi] and spread over it."""
