@@ -281,3 +281,17 @@ def test_replications_override_and_the_resolved_sweep() -> None:
     assert again.replications == 4 and "\nreplications = 4\n" in sweep_toml(again)
     resolved = tomllib.loads(sweep_toml(again).replace('"base.toml"', '"case2"'))
     assert parse_sweep(resolved, "s").replications == 4
+
+
+def test_the_command_line_runs_a_replication(capsys: pytest.CaptureFixture[str]) -> None:
+    """``shoal validate case2 --set … --set run.replication=3`` prints the drawn scenario, which
+    ``shoal run`` on it repeats (no [vary] left in it)."""
+    from coordinator.cli import main
+
+    sets = [a for o in ["run.duration=2.0", *VARY, "run.replication=3"] for a in ("--set", o)]
+    assert main(["validate", "case2", *sets]) == 0
+    text = capsys.readouterr().out
+    assert "[vary]" not in text and "seed = 3\n" in text
+    assert from_dict(tomllib.loads(text), "scenario.toml") == replace(
+        case2(*VARY, "run.replication=3"), provenance=()
+    )
