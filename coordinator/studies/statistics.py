@@ -1,4 +1,5 @@
-"""Window statistics shared by the reports: half-open time windows, max and RMS, trajectory checks.
+"""Statistics shared by the reports: half-open time windows, max and RMS, trajectory checks, and
+the mean of replications with its Student t confidence interval.
 
 Pure functions on numpy arrays. A trajectory is a ``dict[str, np.ndarray]`` of 1-D float arrays of
 one length N sampled at the step times t_k, s (keys and units in ``coordinator.studies.observers.report``
@@ -12,11 +13,16 @@ Conventions
 * A window that holds no sample is omitted by the callers, never filled with NaN.
 * Every statistic is a plain Python float, so the records built from them can be written with
   ``json.dumps``.
+* Replications (``MeanCI``, docs/outputs.md §4): n independent values x_1..x_n of one quantity,
+  their mean x̄, sample standard deviation s (ddof = 1) and the Student t interval
+  x̄ ± t_{1−α/2, n−1} · s / √n, which covers the true mean with probability 1 − α when the x_i are
+  normal (and approximately otherwise, by the central limit theorem).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import math
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
@@ -31,6 +37,8 @@ PATH_ERROR_KEYS: Mapping[str, str] = MappingProxyType({"x_e": "xe", "y_e": "ye",
 
 #: A half-open time window [a, b), s.
 Window = tuple[float, float]
+#: Confidence level of the intervals of replications (``MeanCI``).
+CONFIDENCE = 0.95
 
 
 def window_label(a: float, b: float) -> str:
@@ -158,3 +166,37 @@ def check_traj(traj: Mapping[str, np.ndarray], keys: Sequence[str], who: str) ->
     if t.size > 1 and not np.all(np.diff(t) > 0):
         raise ValueError(f"{who}: t must be strictly increasing")
     return t
+
+
+@dataclass(frozen=True)
+class MeanCI:
+    """The mean of n replications and its Student t confidence interval, in the units of the values.
+
+    ``std`` is the sample standard deviation (ddof = 1); ``ci_low``, ``ci_high`` =
+    mean ∓ t_{(1+level)/2, n−1} · std / √n. n = 1: ``std`` and the interval are NaN (one value says
+    nothing of the spread); n = 0: everything but n is NaN.
+    """
+
+    n: int
+    mean: float
+    std: float
+    ci_low: float
+    ci_high: float
+
+    @classmethod
+    def of(cls, values: Iterable[float], level: float = CONFIDENCE) -> MeanCI:
+        """The statistics of ``values``, leaving out any that is not a finite number (NaN: a metric
+        a run does not have)."""
+        x = np.asarray(list(values), dtype=float)
+        x = x[np.isfinite(x)]
+        n = int(x.size)
+        if n == 0:
+            return cls(0, math.nan, math.nan, math.nan, math.nan)
+        mean = float(x.mean())
+        if n == 1:
+            return cls(1, mean, math.nan, math.nan, math.nan)
+        from scipy import stats  # here: its import (0.3 s) is spared every report that has no replications
+
+        std = float(x.std(ddof=1))
+        half = float(stats.t.ppf((1 + level) / 2, n - 1)) * std / math.sqrt(n)
+        return cls(n, mean, std, mean - half, mean + half)

@@ -15,6 +15,8 @@ then the metrics of ``METRIC_DOC``; the columns are fixed before any run, ``colu
 (the resolved sweep: ``base = "base.toml"``, every default filled in; ``shoal sweep OUT/sweep.toml``
 repeats the sweep), ``base.toml`` (the base scenario file as read), ``aoi_samples.npz`` (per run,
 the followers' age of information after ``settle_s``, at most ``AOI_SAMPLES_MAX`` samples),
+``summary.csv`` (per grid point, every metric's mean, standard deviation and 95 % t interval over
+the replications) and, with ``[analysis] compare``, ``paired.csv`` (``coordinator.sweep.summary``),
 ``figures/`` (``coordinator.plots.sweep``) and, for the distributed engine, ``runs/<run>/`` with
 each run's log. A row lands in results.csv as its run finishes (``coordinator.sweep.results``);
 ``shoal sweep --resume OUT`` keeps the finished rows of an interrupted sweep and runs the others.
@@ -40,7 +42,8 @@ from coordinator.sweep.grid import Point, columns, points
 from coordinator.sweep.metrics import PointResult
 from coordinator.sweep.placement import Placement, placement, run_sweep
 from coordinator.sweep.results import RESULTS, ResultsFile, appending, finish, read_finished
-from coordinator.sweep.spec import ENGINES, SEED_KEY, SweepError, SweepSpec, load_sweep, sweep_toml
+from coordinator.sweep.spec import ENGINES, SweepError, SweepSpec, load_sweep, sweep_toml
+from coordinator.sweep.summary import point_keys, write_summary
 
 
 class SweepProgress:
@@ -193,7 +196,8 @@ def sweep_run(
     resume: Path | None = None,
 ) -> dict[str, Any]:
     """Validate everything, run, write OUT; returns the summary (``out``, ``runs``, ``columns``,
-    ``wall_s``, ``results``: the path of results.csv, ``figures``, ``failed``: {run: error}).
+    ``wall_s``, ``results``: the path of results.csv, ``tables``: those of summary.csv and paired.csv,
+    ``figures``, ``failed``: {run: error}).
     Status lines go to ``stream`` (default stderr), none with ``quiet``; failed runs are said there too.
     ``engine`` overrides ``[analysis] engine``; ``options``: the other engine options (router,
     clock, hang timeout), for every run of the sweep; ``scheduler``: run on Dask (``placement``);
@@ -238,18 +242,21 @@ def sweep_run(
         grid_rows = [rows[p.label] for p in pts]
         samples = {p.label: aoi[p.label] for p in pts}
         finish(out, grid_rows, cols, samples)
-        drawing = workers.submit(
-            sweep_plots.sweep_figures(grid_rows, spec.grid, samples, out / "figures", SEED_KEY)
-        )
+        compare = None if spec.compare is None else (spec.compare, dict(spec.grid)[spec.compare])
+        summary, tables = write_summary(out, grid_rows, cols, spec.keys, compare)
+        grid = [(k, v) for k, v in spec.grid if k in point_keys(spec.keys)]
+        drawing = workers.submit(sweep_plots.sweep_figures(grid_rows, summary, grid, samples, out / "figures"))
         figures = [f.result() for f in drawing]
     failed = {r["run"]: r["error"] for r in grid_rows if r["error"]}
     for label, msg in failed.items():
         print(f"shoal: run {label} failed: {msg}", file=err)
     print(
-        f"shoal: wrote {out / RESULTS} ({len(grid_rows)} rows) and {len(figures)} figures in {wall:.1f} s",
+        f"shoal: wrote {out / RESULTS} ({len(grid_rows)} rows), {', '.join(p.name for p in tables)} "
+        f"and {len(figures)} figures in {wall:.1f} s",
         file=info,
     )
     return {
         "out": str(out), "runs": len(grid_rows), "columns": cols, "wall_s": round(wall, 1),
-        "results": str(out / RESULTS), "figures": [str(f) for f in figures], "failed": failed,
+        "results": str(out / RESULTS), "tables": [str(p) for p in tables],
+        "figures": [str(f) for f in figures], "failed": failed,
     }  # fmt: skip

@@ -14,6 +14,7 @@ SWEEP.toml::
     [analysis]
     settle_s = 40.0                 # statistics over t >= settle_s (default 40 s)
     engine = "inprocess"            # or "distributed": one `shoal run`-like run per point
+    compare = "channel.drop_prob"   # optional: paired.csv, each value against the first listed
 
 Keys are dotted scenario key paths exactly as ``--set`` takes them (``vehicles.1.comm_period``);
 TOML sub-tables (``[grid.channel] drop_prob = [...]``) are the same keys. Unknown sweep keys, empty
@@ -36,7 +37,7 @@ SEED_KEY = "run.seed"
 ENGINES = ("inprocess", "distributed")
 DEFAULT_SETTLE_S = 40.0
 TOP_KEYS = ("base", "description", "set", "grid", "analysis", "provenance")
-ANALYSIS_KEYS = ("settle_s", "engine")
+ANALYSIS_KEYS = ("settle_s", "engine", "compare")
 
 
 class SweepError(ScenarioError):
@@ -55,6 +56,7 @@ class SweepSpec:
     settle_s: float = DEFAULT_SETTLE_S
     engine: str = "inprocess"
     description: str = ""
+    compare: str | None = None  # [analysis] compare: a swept key, its first value the baseline
 
     @property
     def keys(self) -> list[str]:
@@ -146,11 +148,31 @@ def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path =
     engine = analysis.get("engine", "inprocess")
     if engine not in ENGINES:
         raise SweepError(f"{source}: analysis.engine: must be one of {list(ENGINES)}, got {engine!r}")
+    compare = _compare(analysis.get("compare"), dict(grid), source)
     try:
         base_text = base.read_text(encoding="utf-8")
     except OSError as exc:
         raise SweepError(f"{source}: base: cannot read {base}: {exc}") from None
-    return SweepSpec(source, base, base_text, tuple(fixed), tuple(grid), float(settle), engine, description)
+    return SweepSpec(
+        source, base, base_text, tuple(fixed), tuple(grid), float(settle), engine, description, compare
+    )
+
+
+def _compare(key: Any, grid: Mapping[str, tuple[Any, ...]], source: str) -> str | None:
+    """``[analysis] compare``: None, or a swept key of two values or more other than the seed."""
+    if key is None:
+        return None
+    swept = [k for k in grid if k != SEED_KEY]
+    if key in swept and len(grid[key]) >= 2:
+        return str(key)
+    why = (
+        {SEED_KEY: "is the replication axis"}.get(key, "has one value")
+        if key in list(grid)
+        else "is not swept"
+    )
+    raise SweepError(
+        f"{source}: analysis.compare: {key!r} {why}; compare a swept key of two values or more: {swept}"
+    )
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
@@ -183,6 +205,7 @@ def sweep_toml(spec: SweepSpec, provenance: Mapping[str, str] = {}) -> str:  # n
     lines += ["", "[set]"] + [f"{q(k)} = {toml_value(v)}" for k, v in spec.fixed]
     lines += ["", "[grid]"] + [f"{q(k)} = {toml_value(list(v))}" for k, v in spec.grid]
     lines += ["", "[analysis]", f"settle_s = {spec.settle_s!r}", f"engine = {toml_value(spec.engine)}"]
+    lines += [f"compare = {toml_value(spec.compare)}"] if spec.compare is not None else []
     if provenance:
         lines += ["", "[provenance]"] + [f"{k} = {toml_value(v)}" for k, v in provenance.items()]
     return "\n".join(lines) + "\n"
