@@ -1,26 +1,34 @@
 """Figures of a parameter sweep (``shoal sweep``): formation error, delivery, age of information.
 
-``plot_sweep(rows, grid, aoi, out_dir)`` takes the result rows (one dict per run: the swept values
-under their keys, the metrics of ``coordinator.sweep.metrics.METRIC_DOC``), the grid (``(key, values)`` in
-file order) and each run's age-of-information samples, and writes:
+``plot_sweep(rows, summary, grid, aoi, out_dir)`` takes the result rows (one dict per run: the swept
+values under their keys, the metrics of ``coordinator.sweep.metrics.METRIC_DOC``), the summary rows
+(one per grid point: its swept values, ``n`` and ``<metric>_mean``, ``_std``, ``_ci_low``,
+``_ci_high``, as ``coordinator.sweep.summary`` writes them to summary.csv), the grid of the point
+keys (``(key, values)`` in file order, the replication axis left out) and each run's
+age-of-information samples, and writes:
 
-* ``error_vs_<key>.png`` for every swept key but the seed: RMS s̃ (rad) and RMS inter-vehicle
-  distance error (m) against the key, one line per combination of the other swept keys, the mean
-  over seeds with a min–max band;
-* ``heatmap_<key1>_<key2>.png`` over the first two swept non-seed keys: both errors, mean over
-  seeds (and any further keys), the value printed in each cell;
-* ``delivery_ratio.png``: delivered / (delivered + dropped) against each swept non-seed key
-  (one panel per key, lines and bands as above);
-* ``aoi_hist.png``: the followers' age of information, one panel per grid point (pooled over
-  seeds), or per value of the first non-seed key when there are more than ``MAX_AOI_PANELS`` points;
+* ``error_vs_<key>.png`` for every point key: RMS s̃ (rad) and RMS inter-vehicle distance error (m)
+  against the key, the mean over the replications with its 95 % t interval as a band; one line per
+  combination of the other keys (legend: their key = value pairs), and with three keys or more one
+  row of panels per value of the first other key (at most ``MAX_LINES`` lines per panel and
+  ``MAX_PANELS`` rows: the first ones, the title says how many are shown);
+* ``heatmap_<key1>_<key2>.png`` over the first two point keys: both errors, the mean over the
+  replications (and over any further keys, of the points' means), the value printed in each cell;
+* ``delivery_ratio.png``: delivered / (delivered + dropped) against each point key (one column
+  of panels per key, lines, bands and rows as above);
+* ``aoi_hist.png``: the followers' age of information, one panel per grid point (pooled over the
+  replications), or per value of the first key when there are more than ``MAX_AOI_PANELS`` points;
 * when the message rate differs between runs (a swept comm period, an event trigger, a medium):
   ``error_vs_messages.png``, the RMS distance error of every run against the messages per vehicle
-  and second it took, one colour per value of the first swept key, and ``inter_event_times.png``,
-  the leader's inter-event times per run (median and 5th–95th percentile) against its rate.
+  and second it took, and ``inter_event_times.png``, the leader's inter-event times per run
+  (median and 5th–95th percentile) against its rate; in both one colour per combination of every
+  point key but the last (legend: key = value pairs), with three keys or more one panel per value
+  of the first; in the first the points' means are joined along the last key.
 
 Non-numeric values (strings, arrays) are placed at equal spacing and labelled. A failed run (no
-metrics) is left out of means and bands. Figures are ``matplotlib.figure.Figure`` objects, without
-pyplot (no backend is chosen).
+metrics) is left out of means and bands; a point of one successful run has no band. Figures are
+``matplotlib.figure.Figure`` objects, without pyplot (no backend is chosen); ``*_figure`` builds a
+figure, ``plot_*`` saves it.
 """
 
 from __future__ import annotations
@@ -47,6 +55,9 @@ ERROR_METRICS: tuple[tuple[str, str], ...] = (
     ("s_tilde_rms", "RMS s̃ (rad)"),
     ("dist_err_rms", "RMS distance error (m)"),
 )
+#: Most lines (series) of one panel, and most rows of panels, of the figures against a key.
+MAX_LINES = 8
+MAX_PANELS = 6
 #: Most panels of the AoI histogram figure before it groups by the first key only.
 MAX_AOI_PANELS = 12
 AOI_BINS = 60
@@ -98,51 +109,106 @@ def _select(rows: Sequence[Row], fixed: Mapping[str, Any]) -> list[Row]:
     return [r for r in rows if all(_same(r.get(k), v) for k, v in fixed.items())]
 
 
-def _lines(ax: Axes, rows: Sequence[Row], grid: Grid, xkey: str, metric: str, seed_key: str) -> None:
-    """Mean over seeds against ``xkey`` with a min–max band, one line per other-key combination."""
+def _combos(grid: Grid, keys: Sequence[str]) -> list[dict[str, Any]]:
+    """Every combination of the values of ``keys`` (grid order), as {key: value}."""
     g = dict(grid)
-    xvals = list(g[xkey])
-    others = [(k, list(v)) for k, v in grid if k not in (xkey, seed_key)]
+    return [dict(zip(keys, c, strict=True)) for c in itertools.product(*(list(g[k]) for k in keys))]
+
+
+def _label(fixed: Mapping[str, Any], empty: str) -> str:
+    return ", ".join(f"{short(k)} = {_fmt(v)}" for k, v in fixed.items()) or empty
+
+
+class Layout:
+    """The panels (one per value of a panel key) and the lines of each (one per combination of
+    the line keys) of a figure, cut to ``MAX_PANELS`` and ``MAX_LINES``."""
+
+    def __init__(self, grid: Grid, panel_key: str | None, line_keys: Sequence[str]) -> None:
+        panels = _combos(grid, [panel_key]) if panel_key is not None else [{}]
+        lines = _combos(grid, line_keys)
+        self.panels, self.lines = panels[:MAX_PANELS], lines[:MAX_LINES]
+        cut = [f"{len(self.panels)} of {len(panels)} panels"] if len(panels) > MAX_PANELS else []
+        cut += [f"{len(self.lines)} of {len(lines)} lines"] if len(lines) > MAX_LINES else []
+        self.note = f" — the first {' and '.join(cut)} shown" if cut else ""
+
+    @classmethod
+    def against(cls, grid: Grid, xkey: str) -> Layout:
+        """Against ``xkey``: one line per combination of the other keys; with two others or more,
+        one panel per value of the first of them."""
+        others = [k for k, _ in grid if k != xkey]
+        return cls(grid, others[0], others[1:]) if len(others) >= 2 else cls(grid, None, others)
+
+    @classmethod
+    def scatter(cls, grid: Grid) -> Layout:
+        """Runs against their message rate: one series per combination of every key but the last
+        (per value of the key if there is one), one panel per value of the first of three or more."""
+        keys = [k for k, _ in grid]
+        if len(keys) >= 3:
+            return cls(grid, keys[0], keys[1:-1])
+        return cls(grid, None, keys[:1])
+
+
+def _band(
+    rows: Sequence[Row], fixed: Mapping[str, Any], xkey: str, xvals: Sequence[Any], metric: str
+) -> np.ndarray:
+    """(mean, ci_low, ci_high) × the values of ``xkey``: the summary rows of ``fixed`` (NaN where none)."""
+    out = np.full((3, len(xvals)), math.nan)
+    for r in _select(rows, fixed):
+        j = _index(xvals, r.get(xkey))
+        out[:, j] = [_metric(r, f"{metric}_{s}") for s in ("mean", "ci_low", "ci_high")]
+    return out
+
+
+def _lines(
+    ax: Axes, summary: Sequence[Row], grid: Grid, xkey: str, metric: str, layout: Layout, panel: Row
+) -> None:
+    """The mean over the replications against ``xkey`` with its 95 % t interval as a band, one line
+    per line of ``layout`` in the ``panel``."""
+    xvals = list(dict(grid)[xkey])
     pos, labels = _positions(xvals)
-    for combo in itertools.product(*(vals for _, vals in others)):
-        fixed = dict(zip([k for k, _ in others], combo, strict=True))
-        sel = _select(rows, fixed)
-        mean, lo, hi = (np.full(len(xvals), math.nan) for _ in range(3))
-        for j, x in enumerate(xvals):
-            vals = np.array([_metric(r, metric) for r in sel if _same(r.get(xkey), x)])
-            vals = vals[np.isfinite(vals)]
-            if vals.size:
-                mean[j], lo[j], hi[j] = vals.mean(), vals.min(), vals.max()
-        label = ", ".join(f"{short(k)} = {_fmt(v)}" for k, v in fixed.items()) or "all runs"
-        (line,) = ax.plot(pos, mean, marker="o", label=label)
+    for fixed in layout.lines:
+        mean, lo, hi = _band(summary, {**panel, **fixed}, xkey, xvals, metric)
+        (line,) = ax.plot(pos, mean, marker="o", label=_label(fixed, "mean"))
         ax.fill_between(pos, lo, hi, color=line.get_color(), alpha=0.2, linewidth=0)
     ax.set_xlabel(xkey)
+    if panel:
+        ax.set_title(_label(panel, ""), fontsize=9)
     if labels is not None:
         ax.set_xticks(pos, labels)
     ax.grid(True, alpha=0.3)
 
 
-def _seeds_note(grid: Grid, seed_key: str) -> str:
-    n = len(dict(grid).get(seed_key, [0]))
-    return f"mean over {n} seed(s), band min–max" if n > 1 else "one seed per point"
+def replications_note(summary: Sequence[Row]) -> str:
+    """How many replications the means are over, for a title."""
+    ns = sorted({int(r["n"]) for r in summary})
+    if not ns or ns[-1] <= 1:
+        return "one run per point, no interval"
+    n = f"{ns[0]}" if len(ns) == 1 else f"{ns[0]}–{ns[-1]}"
+    return f"mean of n = {n} replications, band: 95 % t interval"
 
 
-def plot_error_vs_key(rows: Sequence[Row], grid: Grid, xkey: str, out: Path, seed_key: str) -> Path:
-    fig = Figure(figsize=(6 * len(ERROR_METRICS), 4.2))
-    axes = fig.subplots(1, len(ERROR_METRICS), squeeze=False)
-    for ax, (metric, ylabel) in zip(axes[0], ERROR_METRICS, strict=True):
-        _lines(ax, rows, grid, xkey, metric, seed_key)
-        ax.set_ylabel(ylabel)
-        top = ax.get_ylim()[1]
-        ax.set_ylim(0, 1.1 * top if np.isfinite(top) and top > 0 else 1.0)
+def error_vs_key_figure(summary: Sequence[Row], grid: Grid, xkey: str) -> Figure:
+    layout = Layout.against(grid, xkey)
+    fig = Figure(figsize=(6 * len(ERROR_METRICS), 4.2 * len(layout.panels)))
+    axes = fig.subplots(len(layout.panels), len(ERROR_METRICS), squeeze=False)
+    for row, panel in zip(axes, layout.panels, strict=True):
+        for ax, (metric, ylabel) in zip(row, ERROR_METRICS, strict=True):
+            _lines(ax, summary, grid, xkey, metric, layout, panel)
+            ax.set_ylabel(ylabel)
+            top = ax.get_ylim()[1]
+            ax.set_ylim(0, 1.1 * top if np.isfinite(top) and top > 0 else 1.0)
     legend(axes[0][0], fontsize=8)
-    fig.suptitle(f"Formation error after settling against {xkey} ({_seeds_note(grid, seed_key)})")
+    fig.suptitle(f"Formation error after settling against {xkey} ({replications_note(summary)}){layout.note}")
     fig.tight_layout()
-    return save_figure(fig, out / f"error_vs_{_fname(xkey)}.png")
+    return fig
 
 
-def plot_heatmap(rows: Sequence[Row], grid: Grid, k1: str, k2: str, out: Path) -> Path:
-    """Both errors over (k1 rows, k2 columns), mean over every other key (seeds included)."""
+def plot_error_vs_key(summary: Sequence[Row], grid: Grid, xkey: str, out: Path) -> Path:
+    return save_figure(error_vs_key_figure(summary, grid, xkey), out / f"error_vs_{_fname(xkey)}.png")
+
+
+def plot_heatmap(summary: Sequence[Row], grid: Grid, k1: str, k2: str, out: Path) -> Path:
+    """Both errors over (k1 rows, k2 columns): the points' means, averaged over every other key."""
     g = dict(grid)
     v1, v2 = list(g[k1]), list(g[k2])
     fig = Figure(figsize=(5.5 * len(ERROR_METRICS), 4.4))
@@ -151,7 +217,7 @@ def plot_heatmap(rows: Sequence[Row], grid: Grid, k1: str, k2: str, out: Path) -
         m = np.full((len(v1), len(v2)), math.nan)
         for i, a in enumerate(v1):
             for j, b in enumerate(v2):
-                vals = np.array([_metric(r, metric) for r in _select(rows, {k1: a, k2: b})])
+                vals = np.array([_metric(r, f"{metric}_mean") for r in _select(summary, {k1: a, k2: b})])
                 vals = vals[np.isfinite(vals)]
                 if vals.size:
                     m[i, j] = vals.mean()
@@ -168,36 +234,43 @@ def plot_heatmap(rows: Sequence[Row], grid: Grid, k1: str, k2: str, out: Path) -
         ax.set_xlabel(k2)
         ax.set_ylabel(k1)
         ax.set_title(label)
-    fig.suptitle("Formation error after settling, mean over seeds")
+    fig.suptitle("Formation error after settling, mean over the replications")
     fig.tight_layout()
     return save_figure(fig, out / f"heatmap_{_fname(k1)}_{_fname(k2)}.png")
 
 
-def plot_delivery(rows: Sequence[Row], grid: Grid, keys: Sequence[str], out: Path, seed_key: str) -> Path:
-    n = max(1, len(keys))
-    fig = Figure(figsize=(5.5 * n, 4.2))
-    axes = fig.subplots(1, n, squeeze=False)
-    for ax, key in zip(axes[0], keys, strict=False):
-        _lines(ax, rows, grid, key, "delivery", seed_key)
-        ax.set_ylabel("delivery ratio (delivered / (delivered + dropped))")
-        ax.set_ylim(0, 1.05)
-        legend(ax, fontsize=8)
-    if not keys:  # only seeds swept: one bar per run
+def plot_delivery(rows: Sequence[Row], summary: Sequence[Row], grid: Grid, out: Path) -> Path:
+    """The delivery ratio against every point key (a column of panels each); only replications
+    swept: one bar per run."""
+    keys = [k for k, _ in grid]
+    layouts = [Layout.against(grid, k) for k in keys]
+    nrows = max((len(lay.panels) for lay in layouts), default=1)
+    fig = Figure(figsize=(5.5 * max(1, len(keys)), 4.2 * nrows))
+    axes = fig.subplots(nrows, max(1, len(keys)), squeeze=False)
+    for col, (key, lay) in enumerate(zip(keys, layouts, strict=True)):
+        for i, ax in enumerate(axes[:, col]):
+            if i >= len(lay.panels):
+                ax.set_visible(False)
+                continue
+            _lines(ax, summary, grid, key, "delivery", lay, lay.panels[i])
+            ax.set_ylabel("delivery ratio (delivered / (delivered + dropped))")
+            ax.set_ylim(0, 1.05)
+        legend(axes[0][col], fontsize=8)
+    if not keys:
         ax = axes[0][0]
         ax.bar([str(r["run"]) for r in rows], [_metric(r, "delivery") for r in rows])
         ax.set_ylabel("delivery ratio")
         ax.set_ylim(0, 1.05)
-    fig.suptitle(f"Delivery ratio after settling ({_seeds_note(grid, seed_key)})")
+    note = "".join(dict.fromkeys(lay.note for lay in layouts))
+    fig.suptitle(f"Delivery ratio after settling ({replications_note(summary)}){note}")
     fig.tight_layout()
     return save_figure(fig, out / "delivery_ratio.png")
 
 
-def plot_aoi_hist(
-    rows: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out: Path, seed_key: str
-) -> Path:
-    """Histograms of the followers' age of information per grid point (pooled over seeds)."""
-    keys = [k for k, _ in grid if k != seed_key]
-    combos = list(itertools.product(*(list(v) for k, v in grid if k != seed_key)))
+def plot_aoi_hist(rows: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out: Path) -> Path:
+    """Histograms of the followers' age of information per grid point (pooled over replications)."""
+    keys = [k for k, _ in grid]
+    combos = list(itertools.product(*(list(v) for _, v in grid)))
     if len(combos) > MAX_AOI_PANELS:
         keys = keys[:1]
         combos = [(v,) for v in dict(grid)[keys[0]]]
@@ -239,78 +312,88 @@ def plot_aoi_hist(
         ax.set_xlabel("age of information (s)")
     for ax in axes[:, 0]:
         ax.set_ylabel("density (1/s)")
-    fig.suptitle("Followers' age of information after settling (pooled over seeds; mean —, p95 - -)")
+    fig.suptitle("Followers' age of information after settling (pooled over replications; mean —, p95 - -)")
     fig.tight_layout()
     return save_figure(fig, out / "aoi_hist.png")
 
 
-def _series(rows: Sequence[Row], grid: Grid, seed_key: str) -> list[tuple[str, list[Row]]]:
-    """The runs grouped by the value of the first swept non-seed key (one group if there is none)."""
-    keys = [k for k, _ in grid if k != seed_key]
-    if not keys:
-        return [("all runs", list(rows))]
-    return [(f"{short(keys[0])} = {_fmt(v)}", _select(rows, {keys[0]: v})) for v in dict(grid)[keys[0]]]
+def _scatter_axes(grid: Grid) -> tuple[Figure, list[Axes], Layout]:
+    """A figure of one panel per panel of ``Layout.scatter`` (up to three a row)."""
+    layout = Layout.scatter(grid)
+    n = len(layout.panels)
+    cols = min(n, 3)
+    fig = Figure(figsize=(7.5 if n == 1 else 5.5 * cols, 4.8 if n == 1 else 4.2 * math.ceil(n / cols)))
+    axes = list(fig.subplots(math.ceil(n / cols), cols, squeeze=False).flat)
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return fig, axes[:n], layout
 
 
-def plot_error_vs_messages(rows: Sequence[Row], grid: Grid, out: Path, seed_key: str) -> Path:
+def error_vs_messages_figure(rows: Sequence[Row], summary: Sequence[Row], grid: Grid) -> Figure:
     """RMS distance error against the messages each vehicle sent per second: one marker per run,
-    one colour per value of the first swept key, each grid point's seeds joined by their mean."""
-    fig = Figure(figsize=(7.5, 4.8))
-    ax = fig.subplots()
-    for label, sel in _series(rows, grid, seed_key):
-        x = np.array([_metric(r, "msgs_per_s") for r in sel])
-        y = np.array([_metric(r, "dist_err_rms") for r in sel])
-        ok = np.isfinite(x) & np.isfinite(y) & (x > 0)
-        if not ok.any():
-            continue
-        order = np.argsort(x[ok], kind="stable")
-        (line,) = ax.plot(x[ok][order], y[ok][order], marker="o", linestyle="none", alpha=0.7, label=label)
-        by_x: dict[float, list[float]] = {}
-        for a, b in zip(x[ok], y[ok], strict=True):
-            by_x.setdefault(round(float(a), 6), []).append(float(b))
-        xs = sorted(by_x)
-        ax.plot(xs, [float(np.mean(by_x[v])) for v in xs], color=line.get_color(), linewidth=1, alpha=0.6)
-    return _log_log(
-        fig, ax, "coordination messages per vehicle and second", "RMS distance error (m)",
-        "Formation error against the messages it took (every run)", out / "error_vs_messages.png",
-    )  # fmt: skip
+    one colour per series of ``Layout.scatter``, the points' means joined in grid order."""
+    fig, axes, layout = _scatter_axes(grid)
+    for ax, panel in zip(axes, layout.panels, strict=True):
+        for fixed in layout.lines:
+            sel = _select(rows, {**panel, **fixed})
+            x = np.array([_metric(r, "msgs_per_s") for r in sel])
+            y = np.array([_metric(r, "dist_err_rms") for r in sel])
+            ok = np.isfinite(x) & np.isfinite(y) & (x > 0)
+            if not ok.any():
+                continue
+            (dots,) = ax.plot(
+                x[ok], y[ok], marker="o", linestyle="none", alpha=0.7, label=_label(fixed, "every run")
+            )
+            points = _select(summary, {**panel, **fixed})
+            mx = np.array([_metric(r, "msgs_per_s_mean") for r in points])
+            my = np.array([_metric(r, "dist_err_rms_mean") for r in points])
+            keep = np.isfinite(mx) & np.isfinite(my) & (mx > 0)
+            ax.plot(mx[keep], my[keep], color=dots.get_color(), linewidth=1, alpha=0.6)
+        _log_log(ax, "coordination messages per vehicle and second", "RMS distance error (m)", panel)
+    return _titled(fig, axes, f"Formation error against the messages it took (every run){layout.note}")
 
 
-def plot_inter_event(rows: Sequence[Row], grid: Grid, out: Path, seed_key: str) -> Path:
+def plot_error_vs_messages(rows: Sequence[Row], summary: Sequence[Row], grid: Grid, out: Path) -> Path:
+    return save_figure(error_vs_messages_figure(rows, summary, grid), out / "error_vs_messages.png")
+
+
+def plot_inter_event(rows: Sequence[Row], grid: Grid, out: Path) -> Path:
     """The leader's inter-event times per run (median, 5th to 95th percentile) against its
-    messages per second, one colour per value of the first swept key."""
-    fig = Figure(figsize=(7.5, 4.8))
-    ax = fig.subplots()
-    for label, sel in _series(rows, grid, seed_key):
-        x = np.array([_metric(r, "leader_msgs_per_s") for r in sel])
-        q = np.array([[_metric(r, f"inter_event_p{p}_s") for p in ("05", "50", "95")] for r in sel]).reshape(
-            -1, 3
-        )
-        ok = np.isfinite(x) & np.isfinite(q).all(axis=1) & (x > 0)
-        if not ok.any():
-            continue
-        yerr = np.vstack([q[ok, 1] - q[ok, 0], q[ok, 2] - q[ok, 1]])
-        ax.errorbar(
-            x[ok], q[ok, 1], yerr=yerr, marker="o", linestyle="none", capsize=3, alpha=0.8, label=label
-        )
-    return _log_log(
-        fig, ax, "the leader's messages per second", "time between two of its messages (s)",
-        "Inter-event times of the leader per run: median, 5th to 95th percentile",
-        out / "inter_event_times.png",
-    )  # fmt: skip
+    messages per second, one colour per series of ``Layout.scatter``."""
+    fig, axes, layout = _scatter_axes(grid)
+    for ax, panel in zip(axes, layout.panels, strict=True):
+        for fixed in layout.lines:
+            sel = _select(rows, {**panel, **fixed})
+            x = np.array([_metric(r, "leader_msgs_per_s") for r in sel])
+            q = np.array([[_metric(r, f"inter_event_p{p}_s") for p in ("05", "50", "95")] for r in sel])
+            q = q.reshape(-1, 3)
+            ok = np.isfinite(x) & np.isfinite(q).all(axis=1) & (x > 0)
+            if not ok.any():
+                continue
+            yerr = np.vstack([q[ok, 1] - q[ok, 0], q[ok, 2] - q[ok, 1]])
+            ax.errorbar(x[ok], q[ok, 1], yerr=yerr, marker="o", linestyle="none", capsize=3, alpha=0.8,
+                        label=_label(fixed, "every run"))  # fmt: skip
+        _log_log(ax, "the leader's messages per second", "time between two of its messages (s)", panel)
+    title = f"Inter-event times of the leader per run: median, 5th to 95th percentile{layout.note}"
+    return save_figure(_titled(fig, axes, title), out / "inter_event_times.png")
 
 
-def _log_log(fig: Figure, ax: Axes, xlabel: str, ylabel: str, title: str, path: Path) -> Path:
-    """Log scales on both axes, labels, grid, legend and title; the figure saved to ``path``."""
+def _log_log(ax: Axes, xlabel: str, ylabel: str, panel: Row) -> None:
+    """Log scales on both axes, labels, grid and the panel's title."""
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(True, which="both", alpha=0.3)
-    legend(ax, fontsize=8)
+    if panel:
+        ax.set_title(_label(panel, ""), fontsize=9)
+
+
+def _titled(fig: Figure, axes: Sequence[Axes], title: str) -> Figure:
+    legend(axes[0], fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return fig
 
 
 def _varies(rows: Sequence[Row], metric: str) -> bool:
@@ -319,27 +402,27 @@ def _varies(rows: Sequence[Row], metric: str) -> bool:
 
 
 def plot_sweep(
-    rows: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out_dir: Path, seed_key: str = "run.seed"
+    rows: Sequence[Row], summary: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out_dir: Path
 ) -> list[Path]:
     """Every sweep figure (see the module docstring) into ``out_dir``; returns the paths written."""
-    return [fn(*args) for fn, args in sweep_figures(rows, grid, aoi, out_dir, seed_key)]
+    return [fn(*args) for fn, args in sweep_figures(rows, summary, grid, aoi, out_dir)]
 
 
 def sweep_figures(
-    rows: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out_dir: Path, seed_key: str = "run.seed"
+    rows: Sequence[Row], summary: Sequence[Row], grid: Grid, aoi: Mapping[str, np.ndarray], out_dir: Path
 ) -> list[tuple[Any, tuple[Any, ...]]]:
     """The figures of :func:`plot_sweep` as (function, arguments), for drawing one by one or in
-    parallel (``coordinator.plots.workers``)."""
+    parallel (``coordinator.plots.workers``). ``grid``: the point keys and their values."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    keys = [k for k, _ in grid if k != seed_key]
+    keys = [k for k, _ in grid]
     figures: list[tuple[Any, tuple[Any, ...]]] = [
-        (plot_error_vs_key, (rows, grid, k, out_dir, seed_key)) for k in keys
+        (plot_error_vs_key, (summary, grid, k, out_dir)) for k in keys
     ]
     if len(keys) >= 2:
-        figures.append((plot_heatmap, (rows, grid, keys[0], keys[1], out_dir)))
-    figures.append((plot_delivery, (rows, grid, keys, out_dir, seed_key)))
-    figures.append((plot_aoi_hist, (rows, grid, aoi, out_dir, seed_key)))
+        figures.append((plot_heatmap, (summary, grid, keys[0], keys[1], out_dir)))
+    figures.append((plot_delivery, (rows, summary, grid, out_dir)))
+    figures.append((plot_aoi_hist, (rows, grid, aoi, out_dir)))
     if _varies(rows, "msgs_per_s"):  # the message rate was swept, or set by a trigger or the medium
-        figures.append((plot_error_vs_messages, (rows, grid, out_dir, seed_key)))
-        figures.append((plot_inter_event, (rows, grid, out_dir, seed_key)))
+        figures.append((plot_error_vs_messages, (rows, summary, grid, out_dir)))
+        figures.append((plot_inter_event, (rows, grid, out_dir)))
     return figures

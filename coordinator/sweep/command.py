@@ -245,7 +245,9 @@ def sweep_run(
         compare = None if spec.compare is None else (spec.compare, dict(spec.grid)[spec.compare])
         summary, tables = write_summary(out, grid_rows, cols, spec.keys, compare)
         grid = [(k, v) for k, v in spec.grid if k in point_keys(spec.keys)]
-        drawing = workers.submit(sweep_plots.sweep_figures(grid_rows, summary, grid, samples, out / "figures"))
+        drawing = workers.submit(
+            sweep_plots.sweep_figures(grid_rows, summary, grid, samples, out / "figures")
+        )
         figures = [f.result() for f in drawing]
     failed = {r["run"]: r["error"] for r in grid_rows if r["error"]}
     for label, msg in failed.items():
