@@ -33,6 +33,7 @@ base = "case2"
 "run.seed" = [0, 1]
 [analysis]
 settle_s = 1.0
+compare = "channel.latency_s"
 """
 KEYS = ["channel.drop_prob", "channel.latency_s", "run.seed"]
 METRICS = [
@@ -49,8 +50,8 @@ def shoal(*args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
     )
 
 
-def read_rows(out: Path) -> list[dict[str, str]]:
-    with (out / "results.csv").open(newline="") as f:
+def read_rows(out: Path, name: str = "results.csv") -> list[dict[str, str]]:
+    with (out / name).open(newline="") as f:
         return list(csv.DictReader(f))
 
 
@@ -99,6 +100,24 @@ def test_tiny_sweep_writes_the_table_and_the_figures(tiny: tuple[Path, Path]) ->
     with np.load(out / "aoi_samples.npz") as z:
         assert sorted(z.files) == [r["run"] for r in rows]
         assert all(z[k].size > 0 and np.all(z[k] > 0) for k in z.files)
+
+
+def test_the_summary_holds_each_grid_points_replications(tiny: tuple[Path, Path]) -> None:
+    """summary.csv: the two seeds of each point; paired.csv: latency 0.5 s against none, per loss."""
+    rows, summary, paired = (read_rows(tiny[1], f) for f in ("results.csv", "summary.csv", "paired.csv"))
+    assert len(summary) == 4 and list(summary[0])[:4] == [*KEYS[:2], "n", "n_failed"]
+    for s, pair in zip(summary, zip(rows[::2], rows[1::2], strict=True), strict=True):
+        assert (s["n"], s["n_failed"]) == ("2", "0")
+        x = np.array([float(r["dist_err_rms"]) for r in pair])
+        assert float(s["dist_err_rms_mean"]) == pytest.approx(x.mean(), rel=1e-12)
+        assert float(s["dist_err_rms_std"]) == pytest.approx(x.std(ddof=1), rel=1e-12)
+        assert float(s["dist_err_rms_ci_low"]) <= x.min() <= x.max() <= float(s["dist_err_rms_ci_high"])
+    assert [(p["channel.drop_prob"], p["channel.latency_s"], p["baseline"], p["n"]) for p in paired] == [
+        ("0.0", "0.5", "0.0", "2"), ("0.5", "0.5", "0.0", "2")
+    ]  # fmt: skip
+    for p in paired:  # the delay grows by the latency
+        low, mean, high = (float(p[f"delay_mean_s_diff_{s}"]) for s in ("ci_low", "mean", "ci_high"))
+        assert 0.4 < mean < 0.6 and low <= mean <= high
 
 
 def test_delivery_ratio_falls_with_drop_prob(tiny: tuple[Path, Path]) -> None:
@@ -195,6 +214,8 @@ def test_invalid_grid_value_fails_up_front(tmp_path: Path, capsys: pytest.Captur
         (('base = "case2"', 'base = "case9"'), "base: case9: no such scenario file"),
         (('"channel.model"', '"channel.latency_s" = 0.1\n"channel.model"'),
          "grid.channel.latency_s: also in [set]"),
+        (('compare = "channel.latency_s"', 'compare = "run.duration"'),
+         "analysis.compare: 'run.duration' is not swept; compare a swept key"),
     ],
 )  # fmt: skip
 def test_invalid_sweep_fails_clearly(
