@@ -127,6 +127,7 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resumes_to_the_uninterrupted_ta
     assert f"{RUNS - len(partial) + 1}/{RUNS - len(partial) + 1} runs" in err
     assert lines(out) == lines(pooled)  # grid order, every value bit for bit
     assert samples(out) == samples(pooled)
+    assert (out / "summary.csv").read_bytes() == (pooled / "summary.csv").read_bytes()
 
 
 def test_a_failing_point_is_an_error_row_and_the_others_complete(
@@ -147,6 +148,11 @@ def test_a_failing_point_is_an_error_row_and_the_others_complete(
         diverges = "1000.0" in r["vehicles.2.initial_velocity"]
         assert ("diverged" in r["error"]) == diverges, r
         assert (r["s_tilde_rms"] == "") == diverges and float(r["wall_s"]) > 0
+    with (tmp_path / "out" / "summary.csv").open(newline="") as f:
+        summary = list(csv.DictReader(f))
+    assert [(s["n"], s["n_failed"]) for s in summary] == [("1", "0"), ("0", "1")] * 2  # failed: left out
+    assert [s["s_tilde_rms_mean"] == "nan" for s in summary] == [False, True] * 2
+    assert all(s["s_tilde_rms_std"] == s["s_tilde_rms_ci_low"] == "nan" for s in summary)  # n ≤ 1: no spread
 
 
 def _crash_or_double(x: int, progress: object = None) -> int:
