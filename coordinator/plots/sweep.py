@@ -245,7 +245,7 @@ def plot_delivery(rows: Sequence[Row], summary: Sequence[Row], grid: Grid, out: 
     keys = [k for k, _ in grid]
     layouts = [Layout.against(grid, k) for k in keys]
     nrows = max((len(lay.panels) for lay in layouts), default=1)
-    fig = Figure(figsize=(5.5 * max(1, len(keys)), 4.2 * nrows))
+    fig = Figure(figsize=(5.5 * max(1, len(keys)), 4.2 * nrows), layout="constrained")
     axes = fig.subplots(nrows, max(1, len(keys)), squeeze=False)
     for col, (key, lay) in enumerate(zip(keys, layouts, strict=True)):
         for i, ax in enumerate(axes[:, col]):
@@ -263,7 +263,6 @@ def plot_delivery(rows: Sequence[Row], summary: Sequence[Row], grid: Grid, out: 
         ax.set_ylim(0, 1.05)
     note = "".join(dict.fromkeys(lay.note for lay in layouts))
     fig.suptitle(f"Delivery ratio after settling ({replications_note(summary)}){note}")
-    fig.tight_layout()
     return save_figure(fig, out / "delivery_ratio.png")
 
 
@@ -385,6 +384,7 @@ def _log_log(ax: Axes, xlabel: str, ylabel: str, panel: Row) -> None:
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(True, which="both", alpha=0.3)
+    ax.xaxis.set_minor_formatter(NullFormatter())  # the decades only: minor labels collide in panels
     if panel:
         ax.set_title(_label(panel, ""), fontsize=9)
 
