@@ -31,19 +31,18 @@ from coordinator.sweep.summary import (
     write_summary,
 )
 
-#: t_{0.975, ν} from a printed table (NIST/SEMATECH e-Handbook, Table 1.3.6.7.2), ν = 3 and 9.
-T975 = {3: 3.182, 9: 2.262}
+#: t_{0.975, ν} from a printed table (NIST/SEMATECH e-Handbook, Table 1.3.6.7.2), ν = 2, 3 and 9.
+T975 = {2: 4.303, 3: 3.182, 9: 2.262}
 
 
 def test_t_interval_is_mean_plus_minus_the_tabulated_quantile() -> None:
-    x = np.array([1.0, 2.0, 3.0, 4.0, 7.5])
-    st = MeanCI.of([*x[:4]])
+    """x̄ ± t_{0.975, n−1} · s/√n, against the printed quantiles (three decimals: 5e-4 of s/√n)."""
+    st = MeanCI.of([1.0, 2.0, 3.0, 4.0])
     s = math.sqrt(sum((v - 2.5) ** 2 for v in (1, 2, 3, 4)) / 3)
     assert st.n == 4 and st.mean == 2.5 and st.std == pytest.approx(s, rel=1e-12)
     half = T975[3] * s / 2
-    assert st.ci_low == pytest.approx(2.5 - half, abs=5e-4 * s) and st.ci_high == pytest.approx(
-        2.5 + half, abs=5e-4 * s
-    )
+    assert st.ci_low == pytest.approx(2.5 - half, abs=5e-4 * s / 2)
+    assert st.ci_high == pytest.approx(2.5 + half, abs=5e-4 * s / 2)
     ten = np.arange(10.0) ** 1.5
     st10 = MeanCI.of(ten)
     assert (st10.ci_high - st10.mean) / (ten.std(ddof=1) / math.sqrt(10)) == pytest.approx(T975[9], abs=5e-4)
@@ -137,6 +136,13 @@ def test_seeds_swept_in_the_grid_are_the_replications() -> None:
     ]
 
 
+def _run(rows: list[dict[str, Any]], rule: str, p: float, rep: int) -> dict[str, Any]:
+    (hit,) = [
+        x for x in rows if (x["trigger.rule"], x["channel.drop_prob"], x["replication"]) == (rule, p, rep)
+    ]
+    return hit
+
+
 def test_paired_interval_is_the_interval_of_the_differences() -> None:
     rows = _rows()
     paired = paired_rows(rows, KEYS, "trigger.rule", RULES, ["dist_err_rms", "delivery"], ["replication"])
@@ -144,29 +150,21 @@ def test_paired_interval_is_the_interval_of_the_differences() -> None:
         (v, p, "static") for p in DROPS for v in RULES[1:]
     ]
     for r in paired:
-
-        def run(rule: str, rep: int, p: float = r["channel.drop_prob"]) -> dict[str, Any]:
-            (hit,) = [
-                x
-                for x in rows
-                if (x["trigger.rule"], x["channel.drop_prob"], x["replication"]) == (rule, p, rep)
-            ]
-            return hit
-
-        pairs = [(run(r["trigger.rule"], k), run("static", k)) for k in range(4)]
+        p = r["channel.drop_prob"]
+        pairs = [(_run(rows, r["trigger.rule"], p, k), _run(rows, "static", p, k)) for k in range(4)]
         pairs = [(a, b) for a, b in pairs if not a["error"] and not b["error"]]
         assert r["n"] == len(pairs) and r["n_failed"] == 4 - len(pairs)
         for m in ("dist_err_rms", "delivery"):
             d = np.array([a[m] - b[m] for a, b in pairs])
             d = d[np.isfinite(d)]
-            half = T975[d.size - 1] * d.std(ddof=1) / math.sqrt(d.size) if d.size in (4, 10) else None
+            half = T975[d.size - 1] * d.std(ddof=1) / math.sqrt(d.size)  # by hand, the table's t
             assert r[f"{m}_diff_mean"] == pytest.approx(d.mean(), rel=1e-12)
-            st = MeanCI.of(d)
-            assert (r[f"{m}_diff_ci_low"], r[f"{m}_diff_ci_high"]) == (st.ci_low, st.ci_high)
-            if half is not None:
-                assert r[f"{m}_diff_ci_high"] - r[f"{m}_diff_mean"] == pytest.approx(half, rel=2e-4)
-    # drop 0.5, replication 1 of "static" failed: both comparisons at 0.5 lose that pair
+            assert r[f"{m}_diff_ci_high"] - d.mean() == pytest.approx(half, rel=2e-4)
+            assert d.mean() - r[f"{m}_diff_ci_low"] == pytest.approx(half, rel=2e-4)
+    # drop 0.5, replication 1 of "static" failed: both comparisons at 0.5 lose that pair; one
+    # delivery of "relative" at 0 is NaN: that difference is left out
     assert [r["n"] for r in paired] == [4, 4, 3, 3]
+    assert math.isnan(_run(rows, "relative", 0.0, 1)["delivery"])
 
 
 def test_pairs_are_matched_by_replication_not_by_order() -> None:
