@@ -195,8 +195,10 @@ class MeanCI:
         mean = float(x.mean())
         if n == 1:
             return cls(1, mean, math.nan, math.nan, math.nan)
-        from scipy import stats  # here: its import (0.3 s) is spared every report that has no replications
+        # the t quantile as scipy.stats.t.ppf evaluates it, without importing scipy.stats (0.5 to
+        # 4 s) or its per-call overhead (30 times the evaluation); imported here, not by every report
+        from scipy.special import stdtrit
 
         std = float(x.std(ddof=1))
-        half = float(stats.t.ppf((1 + level) / 2, n - 1)) * std / math.sqrt(n)
+        half = float(stdtrit(n - 1, (1 + level) / 2)) * std / math.sqrt(n)
         return cls(n, mean, std, mean - half, mean + half)

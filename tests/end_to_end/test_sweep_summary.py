@@ -48,6 +48,16 @@ def test_t_interval_is_mean_plus_minus_the_tabulated_quantile() -> None:
     assert (st10.ci_high - st10.mean) / (ten.std(ddof=1) / math.sqrt(10)) == pytest.approx(T975[9], abs=5e-4)
 
 
+@pytest.mark.parametrize("n", [2, 3, 10, 100])
+def test_the_quantile_is_scipy_stats_t(n: int) -> None:
+    from scipy import stats
+
+    x = np.linspace(0.0, 1.0, n) ** 2
+    st = MeanCI.of(x)
+    lo, hi = stats.t.interval(0.95, n - 1, loc=x.mean(), scale=stats.sem(x))
+    assert st.ci_low == pytest.approx(lo, rel=1e-13) and st.ci_high == pytest.approx(hi, rel=1e-13)
+
+
 def test_one_value_has_no_spread_and_none_no_mean() -> None:
     one, none = MeanCI.of([0.3, math.nan]), MeanCI.of([])
     assert one.n == 1 and one.mean == 0.3
