@@ -17,6 +17,7 @@ SWEEP.toml::
     settle_s = 40.0                 # statistics over settle_s <= t < until_s (default 40 s)
     until_s = "end"                 # s, or "end" (the default): each run's end
     engine = "inprocess"            # or "distributed": one `shoal run`-like run per point
+    compare = "channel.drop_prob"   # optional: paired.csv, each value against the first listed
 
 Keys are dotted scenario key paths exactly as ``--set`` takes them (``vehicles.1.comm_period``);
 TOML sub-tables (``[grid.channel] drop_prob = [...]``) are the same keys. Unknown sweep keys, empty
@@ -41,7 +42,7 @@ REPLICATION_KEY = "run.replication"  # set by the sweep on every run: 0 .. repli
 ENGINES = ("inprocess", "distributed")
 DEFAULT_SETTLE_S = 40.0
 TOP_KEYS = ("base", "description", "replications", "set", "grid", "analysis", "provenance")
-ANALYSIS_KEYS = ("settle_s", "until_s", "engine")
+ANALYSIS_KEYS = ("settle_s", "until_s", "engine", "compare")
 
 
 class SweepError(ScenarioError):
@@ -62,6 +63,7 @@ class SweepSpec:
     description: str = ""
     until_s: float | None = None  # the analysis window's end, s; None: each run's end
     replications: int = 1  # runs per grid point, replication k = 0 .. replications - 1
+    compare: str | None = None  # [analysis] compare: a swept key, its first value the baseline
 
     @property
     def keys(self) -> list[str]:
@@ -188,13 +190,14 @@ def parse_sweep(raw: Mapping[str, Any], source: str = "sweep", sweep_dir: Path =
     engine = analysis.get("engine", "inprocess")
     if engine not in ENGINES:
         raise SweepError(f"{source}: analysis.engine: must be one of {list(ENGINES)}, got {engine!r}")
+    compare = _compare(analysis.get("compare"), dict(grid), source)
     try:
         base_text = base.read_text(encoding="utf-8")
     except OSError as exc:
         raise SweepError(f"{source}: base: cannot read {base}: {exc}") from None
     return SweepSpec(
         source, base, base_text, tuple(fixed), tuple(grid), float(settle), engine, description,
-        until, replications,
+        until, replications, compare,
     )  # fmt: skip
 
 
@@ -209,6 +212,23 @@ def _until_s(analysis: Mapping[str, Any], settle: float, source: str) -> float |
             f"{settle:g}, got {until!r}"
         )
     return float(until)
+
+
+def _compare(key: Any, grid: Mapping[str, tuple[Any, ...]], source: str) -> str | None:
+    """``[analysis] compare``: None, or a swept key of two values or more other than the seed."""
+    if key is None:
+        return None
+    swept = [k for k in grid if k != SEED_KEY]
+    if key in swept and len(grid[key]) >= 2:
+        return str(key)
+    why = (
+        {SEED_KEY: "is the replication axis"}.get(key, "has one value")
+        if key in list(grid)
+        else "is not swept"
+    )
+    raise SweepError(
+        f"{source}: analysis.compare: {key!r} {why}; compare a swept key of two values or more: {swept}"
+    )
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
@@ -244,6 +264,7 @@ def sweep_toml(spec: SweepSpec, provenance: Mapping[str, str] = {}) -> str:  # n
     until = '"end"' if spec.until_s is None else repr(spec.until_s)
     lines += ["", "[analysis]", f"settle_s = {spec.settle_s!r}", f"until_s = {until}"]
     lines += [f"engine = {toml_value(spec.engine)}"]
+    lines += [f"compare = {toml_value(spec.compare)}"] if spec.compare is not None else []
     if provenance:
         lines += ["", "[provenance]"] + [f"{k} = {toml_value(v)}" for k, v in provenance.items()]
     return "\n".join(lines) + "\n"
