@@ -22,6 +22,8 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from channel.interference import Heard
+
 SLOTTED_STREAM = 2**32 + 1  # spawn key (vehicle, SLOTTED_STREAM): slotted ALOHA's per-slot draws
 CSMA_STREAM = 2**32 + 2  # spawn key (vehicle, CSMA_STREAM): CSMA's points of wanting to send
 
@@ -39,7 +41,8 @@ def slotted_aloha(slot: int, p: float, steps: int, rng: np.random.Generator) -> 
     return starts[rng.random(starts.size) < p]
 
 
-def carrier_busy(heard: Iterable[tuple[int, int, int, int]], step: int) -> bool:
+def carrier_busy(heard: Iterable[Heard], step: int) -> bool:
     """Whether a vehicle senses the medium busy at ``step``: one of the on-air intervals
-    [start, end) (steps, at its position) of the other vehicles' frames it heard covers the step."""
-    return any(start <= step < end for start, end, _src, _seq in heard)
+    [start, end) (steps, at its position) of the other vehicles' frames it heard that reach it
+    (within the interference range, ``channel.interference``) covers the step."""
+    return any(h.start <= step < h.end and h.reaches for h in heard)

@@ -23,7 +23,8 @@ import numpy as np
 
 from channel import links
 from channel.events import ChannelEvent, Outcome
-from channel.medium import COLLISION, Medium, MediumSpec, airtime_steps
+from channel.interference import signal_of
+from channel.medium import HALF_DUPLEX, OUTCOMES, Medium, MediumSpec, airtime_steps, check_receiver
 from channel.phy import PhyParams
 from channel.wire import PathParam, WireError, decode, decode_position, encode
 
@@ -173,6 +174,7 @@ class ChannelSpec:
                 )
             if self.model != "acoustic":
                 raise ValueError("ChannelSpec.medium: a shared medium needs model = 'acoustic'")
+            check_receiver(self.medium, self.phy)
             timing = ("latency_s", "bitrate_bps")
             if any(getattr(o, n) is not None for o in self.per_link for n in timing):
                 raise ValueError(
@@ -246,7 +248,7 @@ class ChannelStats:
     invalid: int = 0  # did not decode
     wrong_sender: int = 0  # decoded, but names another sender than the key it came on
     last_error: str = ""
-    collided: int = 0  # lost on a shared medium to another reception overlapping it
+    collided: int = 0  # lost on a shared medium to another reception overlapping it (collision, interference)
     half_duplex: int = 0  # lost on a shared medium while this vehicle transmitted
 
 
@@ -318,7 +320,7 @@ class Inbox:
         if spec.medium.shared:
             wide = spec.link_model()
             air = airtime_steps(wide, on_air_bytes(wide, MAX_PAYLOAD_BYTES), rate)
-            self.medium = Medium(spec.medium, air, math.ceil(wide.latency_s * rate - 1e-9))
+            self.medium = Medium(spec.medium, air, math.ceil(wide.latency_s * rate - 1e-9), spec.phy)
             self._longest = air  # no reception lasts longer: what ended before k0 - it is settled
 
     def on_payload(self, payload: bytes, attachment: bytes | None = None, src: int | None = None) -> None:
@@ -384,7 +386,7 @@ class Inbox:
             arrive = max(r.sent_step + 1, math.ceil(d.t_arrive_s * self.rate - 1e-9))
             start = arrive - airtime_steps(model, size, self.rate)
             if self.medium is not None and d.reason in ("delivered", "loss"):  # its sound reaches us
-                self.medium.hear(start, arrive, r.src, r.seq)
+                self.medium.hear(start, arrive, r.src, r.seq, signal_of(model, u, dist, size, d))
             heard = self.spec.hears(r.src, self.dst)  # checked after the draws: streams stay aligned
             if not heard or not d.delivered:
                 self.stats.dropped += 1
@@ -415,12 +417,11 @@ class Inbox:
             lost = None if self.medium is None else self.medium.fate(p.start, p.step, p.src, p.seq)
             if lost is not None:
                 self.stats.dropped += 1
-                if lost == COLLISION:
-                    self.stats.collided += 1
-                else:
+                if lost == HALF_DUPLEX:
                     self.stats.half_duplex += 1
-                code = Outcome.COLLISION if lost == COLLISION else Outcome.HALF_DUPLEX
-                self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, code, p.delay))
+                else:
+                    self.stats.collided += 1
+                self._events.append(ChannelEvent(p.src, p.seq, p.msg.t, k, OUTCOMES[lost], p.delay))
                 continue
             old = self.latest.get(p.src)
             if old is not None and old.seq >= p.seq:

@@ -30,6 +30,7 @@ class Outcome(enum.IntEnum):
     COLLISION = 6  # lost on a shared medium to another reception overlapping it
     HALF_DUPLEX = 7  # lost on a shared medium while the receiver transmitted
     WAITED = 8  # the sender's own event: a due message waited this long for its transmit opportunity
+    INTERFERED = 9  # lost on a shared medium to the interference of overlapping receptions (by SINR)
 
     @property
     def label(self) -> str:
@@ -38,8 +39,8 @@ class Outcome(enum.IntEnum):
 
 
 DROPPED = (Outcome.RANGE, Outcome.LOSS, Outcome.OUTAGE, Outcome.TOPOLOGY, Outcome.COLLISION,
-           Outcome.HALF_DUPLEX)  # fmt: skip
-MEDIUM_LOSSES = (Outcome.COLLISION, Outcome.HALF_DUPLEX)  # only on a shared medium (channel.medium)
+           Outcome.HALF_DUPLEX, Outcome.INTERFERED)  # fmt: skip
+MEDIUM_LOSSES = (Outcome.COLLISION, Outcome.HALF_DUPLEX, Outcome.INTERFERED)  # on a shared medium only
 
 
 class ChannelEvent(NamedTuple):

@@ -35,13 +35,26 @@ from typing import Any, Literal
 import numpy as np
 
 from channel.access import CSMA_STREAM, SLOTTED_STREAM, carrier_busy, slot_probability, slotted_aloha
+from channel.events import Outcome
+from channel.interference import (
+    DEFAULT_FLOOR_DB,
+    INTERFERENCE,
+    Heard,
+    Interference,
+    Signal,
+    interfered,
+    interference_range_m,
+    worst_inr,
+)
 from channel.links import LinkModel, serialization_s
+from channel.phy import PhyParams
 
 Access = Literal["none", "aloha", "tdma", "slotted_aloha", "csma"]
 ACCESS: tuple[Access, ...] = ("none", "aloha", "tdma", "slotted_aloha", "csma")
 SLOTTED: tuple[Access, ...] = ("tdma", "slotted_aloha")  # the schemes that transmit at slot starts
 ALOHA_STREAM = 2**32  # spawn key (vehicle, ALOHA_STREAM): apart from every link's (src, dst < 2**32)
-COLLISION, HALF_DUPLEX = "collision", "half_duplex"
+COLLISION, HALF_DUPLEX, INTERFERED = "collision", "half_duplex", "interfered"
+OUTCOMES = {COLLISION: Outcome.COLLISION, HALF_DUPLEX: Outcome.HALF_DUPLEX, INTERFERED: Outcome.INTERFERED}
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,7 +67,9 @@ class MediumSpec:
     slots: tuple[int, ...] = ()  # TDMA: vehicle i's slot; empty: vehicle i in slot i
     p_slot: float = 0.0  # slotted ALOHA: chance to transmit in a slot; 0: one frame per comm period
     half_duplex: bool = True  # a receiver loses what arrives while it transmits
-    collisions: bool = True  # overlapping receptions are lost
+    collisions: bool = True  # overlapping receptions interfere (both lost, or by SINR: interference)
+    interference: Interference = "collision"  # "collision": any overlap loses both; "sinr": capture
+    interference_floor_db: float | None = None  # X, dB below the noise (with [channel.phy]); None: 10
 
     def __post_init__(self) -> None:
         if self.access not in ACCESS:
@@ -75,6 +90,13 @@ class MediumSpec:
             raise ValueError(
                 f"MediumSpec.p_slot: must lie in [0, 1] (0: one frame per comm period), got {self.p_slot!r}"
             )
+        if self.interference not in INTERFERENCE:
+            raise ValueError(
+                f"MediumSpec.interference: must be one of {list(INTERFERENCE)}, got {self.interference!r}"
+            )
+        x = self.interference_floor_db
+        if x is not None and not (math.isfinite(x) and 0.0 <= x <= 100.0):
+            raise ValueError(f"MediumSpec.interference_floor_db: must lie in [0, 100] dB, got {x!r}")
         if self.p_slot > 0 and self.access != "slotted_aloha":
             raise ValueError(
                 f"MediumSpec.p_slot: needs access = 'slotted_aloha' (it alone draws per slot), "
@@ -192,18 +214,46 @@ def check_tdma(medium: MediumSpec, model: LinkModel, payload_bytes: int, extent_
         )
 
 
+def check_receiver(medium: MediumSpec, receiver: PhyParams | None) -> None:
+    """Refuse the SINR rule or an interference floor without a ``[channel.phy]`` receiver: both need
+    the received powers it computes (docs/channels.md §13.1)."""
+    if receiver is not None or not medium.shared:
+        return
+    if medium.interference == "sinr":
+        raise ValueError(
+            "MediumSpec.interference: 'sinr' needs a [channel.phy] receiver (the received powers come "
+            "from its sonar equation); add one or use 'collision'"
+        )
+    if medium.interference_floor_db is not None:
+        raise ValueError(
+            "MediumSpec.interference_floor_db: sets the interference range from a [channel.phy] "
+            "receiver's sonar equation; without one, leave it out"
+        )
+
+
 class Medium:
     """What one receiver's share of the medium holds: the on-air intervals [start, end) in steps of
-    every transmission that reached it and of its own (module docstring)."""
+    every transmission that reached it and of its own (module docstring). ``receiver``: the
+    ``[channel.phy]`` receiver, which sets the interference range and the SINR rule's PER."""
 
-    def __init__(self, spec: MediumSpec, longest: int, own_latency: int) -> None:
+    def __init__(
+        self, spec: MediumSpec, longest: int, own_latency: int, receiver: PhyParams | None = None
+    ) -> None:
         self.spec = spec
         self.longest, self.own_latency = longest, own_latency
-        self.heard: list[tuple[int, int, int, int]] = []  # (start, end, src, seq)
+        self.receiver = receiver
+        self.reach_m = math.inf  # the interference range R_i (channel.interference), m
+        if receiver is not None:
+            floor = DEFAULT_FLOOR_DB if spec.interference_floor_db is None else spec.interference_floor_db
+            self.reach_m = interference_range_m(receiver, floor)
+        self.heard: list[Heard] = []
         self.own: list[tuple[int, int]] = []
 
-    def hear(self, start: int, end: int, src: int, seq: int) -> None:
-        self.heard.append((start, end, src, seq))
+    def hear(self, start: int, end: int, src: int, seq: int, signal: Signal | None = None) -> None:
+        """A frame's sound reached this receiver's position, on air over [start, end); beyond the
+        interference range it neither interferes nor is sensed (``Heard.reaches``)."""
+        reaches = signal is None or signal.distance_m <= self.reach_m
+        self.heard.append(Heard(start, end, src, seq, reaches, signal))
 
     def transmitted(self, step: int, airtime: int) -> None:
         """This vehicle sent a frame at ``step`` that is on air for ``airtime`` steps after its latency."""
@@ -211,14 +261,23 @@ class Medium:
         self.own.append((start, start + airtime))
 
     def fate(self, start: int, end: int, src: int, seq: int) -> str | None:
-        """Why the reception [start, end) of (src, seq) is lost, or None if it is not."""
+        """Why the reception [start, end) of (src, seq) is lost, or None if it is not: half-duplex,
+        then an overlapping frame that reaches it (a collision, or by SINR interference)."""
         if self.spec.half_duplex and any(a < end and start < b for a, b in self.own):
             return HALF_DUPLEX
-        if self.spec.collisions and any(
-            a < end and start < b and (s, q) != (src, seq) for a, b, s, q in self.heard
-        ):
+        if not self.spec.collisions:
+            return None
+        others = [
+            h for h in self.heard
+            if h.reaches and h.start < end and start < h.end and (h.src, h.seq) != (src, seq)
+        ]  # fmt: skip
+        if not others:
+            return None
+        if self.spec.interference == "collision":
             return COLLISION
-        return None
+        me = next(h.signal for h in self.heard if (h.src, h.seq) == (src, seq))
+        assert me is not None and self.receiver is not None  # sinr needs [channel.phy] (check_receiver)
+        return INTERFERED if interfered(self.receiver, me, worst_inr(others, start, end)) else None
 
     def clear(self, steps: np.ndarray) -> np.ndarray:
         """Under CSMA the steps of ``steps`` at which no other vehicle's frame is arriving here
@@ -229,12 +288,21 @@ class Medium:
 
     def forget(self, before: int) -> None:
         """Drop the intervals that ended before step ``before`` (nothing still to decide overlaps them)."""
-        self.heard = [h for h in self.heard if h[1] > before]
+        self.heard = [h for h in self.heard if h.end > before]
         self.own = [o for o in self.own if o[1] > before]
 
     def snapshot(self) -> dict[str, Any]:
-        return {"heard": [list(h) for h in self.heard], "own": [list(o) for o in self.own]}
+        heard = [[*h[:5], None if h.signal is None else list(h.signal)] for h in self.heard]
+        return {"heard": heard, "own": [list(o) for o in self.own]}
 
     def restore(self, snap: dict[str, Any]) -> None:
-        self.heard = [(int(a), int(b), int(s), int(q)) for a, b, s, q in snap["heard"]]
+        self.heard = [_heard(h) for h in snap["heard"]]
         self.own = [(int(a), int(b)) for a, b in snap["own"]]
+
+
+def _heard(row: list[Any]) -> Heard:
+    """A ``Heard`` from its snapshot row."""
+    start, end, src, seq, reaches, sig = row
+    signal = None if sig is None else Signal(float(sig[0]), float(sig[1]), float(sig[2]), int(sig[3]),
+                                             float(sig[4]), float(sig[5]))  # fmt: skip
+    return Heard(int(start), int(end), int(src), int(seq), bool(reaches), signal)

@@ -288,16 +288,27 @@ class PhyParams:
 
     def per_at(self, distance_m: float, bitrate_bps: float, bits: int, gain: float = 1.0) -> float:
         """PER of a ``bits``-bit frame at ``distance_m`` m and ``bitrate_bps`` bit/s, the received power
-        scaled by the fading ``gain`` (docs/channels.md §8).
+        scaled by the fading ``gain`` (docs/channels.md §8): ``per_of(ebn0_at(d, R, g), bits)``.
 
         The chain ``transmission_loss_db`` → ``snr_db`` → ``ebn0`` → ``ber_bpsk``/``ber_fsk`` →
-        ``packet_error``, with what does not depend on the distance taken out once:
-        ``Eb/N0 = gain · 10^((SL + DI − NL + G_c)/10) · B/R · exp(−k ln d − α ln(10) d/10⁴)``
-        (d ≥ 1 m), the same number as the chain to rounding (tests/channel/test_phy.py) at about
-        half its cost.
+        ``packet_error``, with what does not depend on the distance taken out once, the same number
+        as the chain to rounding (tests/channel/test_phy.py) at about half its cost.
         """
+        return self.per_of(self.ebn0_at(distance_m, bitrate_bps, gain), bits)
+
+    def ebn0_at(self, distance_m: float, bitrate_bps: float, gain: float = 1.0) -> float:
+        """Eb/N0 (a ratio) at ``distance_m`` m and ``bitrate_bps`` bit/s, the received power scaled by
+        ``gain``: ``g · 10^((SL + DI − NL + G_c)/10) · B/R · exp(−k ln d − α ln(10) d/10⁴)`` (d ≥ 1 m)."""
         d = distance_m if distance_m > 1.0 else 1.0
         loss = math.exp(-self.spreading * math.log(d) - self._nepers_per_m * d)  # d^−k · 10^(−α d/10⁴)
-        x = gain * self._ebn0_hz / bitrate_bps * loss
+        return gain * self._ebn0_hz / bitrate_bps * loss
+
+    def ebn0_per_snr(self, bitrate_bps: float) -> float:
+        """Eb/N0 over SNR (ratios): ``10^(G_c/10) · B/R`` (docs/channels.md §8)."""
+        return 10.0 ** (self.coding_gain_db / 10.0) * 1000.0 * self.bandwidth_khz / bitrate_bps
+
+    def per_of(self, ebn0_ratio: float, bits: int) -> float:
+        """PER of a ``bits``-bit frame at Eb/N0 (a ratio): ``1 − (1 − BER)^bits`` of this modulation."""
+        x = ebn0_ratio
         ber = 0.5 * math.erfc(math.sqrt(x)) if self.modulation == "bpsk" else 0.5 * math.exp(-0.5 * x)
         return -math.expm1(bits * math.log1p(-ber))

@@ -50,6 +50,7 @@ PHRASES = {
     Outcome.TOPOLOGY: "no link",
     Outcome.COLLISION: "lost to a collision",
     Outcome.HALF_DUPLEX: "lost to half-duplex",
+    Outcome.INTERFERED: "lost to interference",
     Outcome.WAITED: "waited for its transmit opportunity",
 }  # what the log line says of each outcome
 INFO, WARNING = 2, 3  # foxglove.Log levels

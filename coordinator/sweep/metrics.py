@@ -59,8 +59,8 @@ METRIC_DOC: Mapping[str, str] = {
     "delivery_whole_run": "the same over every message of the run",
     "delivered": "messages delivered, all receivers",
     "dropped": "messages dropped by the channel or the medium (range, loss, outage, topology, collision, "
-    "half-duplex) that would have arrived before the end of the run (a message still under way at the "
-    "end is neither), all receivers",
+    "half-duplex, interference) that would have arrived before the end of the run (a message still "
+    "under way at the end is neither), all receivers",
     "superseded": "messages that arrived after a newer one of the same sender, all receivers",
     "delay_mean_s": "mean channel delay of the delivered messages, s",
     "aoi_mean_s": "mean age of information of the followers (pooled), s",
@@ -74,7 +74,8 @@ METRIC_DOC: Mapping[str, str] = {
     "inter_event_p05_s": "5th percentile of the time between two of the leader's messages (whole run), s",
     "inter_event_p50_s": "median time between two of the leader's messages, s",
     "inter_event_p95_s": "95th percentile of the time between two of the leader's messages, s",
-    "lost_on_medium": "messages lost to a collision or to half-duplex on a shared medium, all receivers",
+    "lost_on_medium": "messages lost to a collision, half-duplex or interference on a shared medium, "
+    "all receivers",
     "waited_mean_s": "mean wait of a due message for its transmit opportunity (event trigger under "
     "TDMA), every vehicle, s",
     "s_tilde_rms_<f>": "RMS believed s̃ of follower f, rad",

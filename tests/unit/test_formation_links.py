@@ -46,6 +46,7 @@ def test_dropped_is_the_channel_or_medium_loss_and_not_superseded() -> None:
         "topology": 0,
         "collision": 1,
         "half_duplex": 0,
+        "interfered": 0,
     }
     assert m["delay_mean_s"] == pytest.approx(0.2) and m["aoi_mean_s"] == 0.25
     after = receiver_tallies(ev, ["leader", "f1"], RunSteps(RATE, STEPS), since_s=2.0)["f1"]

@@ -7,7 +7,7 @@ metrics.json, ``settle_s`` for a sweep's results.csv):
 * **superseded**: arrived after a newer message of the same sender (``Outcome.SUPERSEDED``); it
   was delivered late, so it is not dropped.
 * **dropped**: lost by the channel model or the medium (``Outcome`` in ``DROPPED``: range, loss,
-  outage, topology, collision, half-duplex) *and* it would have arrived within the run.
+  outage, topology, collision, half-duplex, interfered) *and* it would have arrived within the run.
 * **in flight at the end**: dropped, but it would have arrived after the last step. A drop is
   decided when the message is sent, a delivery only on arrival, so such a message is counted
   neither delivered nor dropped: a long delay does not bias the delivery ratio.
@@ -82,7 +82,7 @@ class Tally:
 
     @property
     def lost_on_medium(self) -> int:
-        """Messages lost to a collision or to half-duplex (a shared medium only)."""
+        """Messages lost to a collision, half-duplex or interference (a shared medium only)."""
         return sum(self.dropped[o] for o in MEDIUM_LOSSES)
 
     @property
@@ -144,7 +144,7 @@ def link_metrics(
     """metrics.json ``links``: per directed link ``"src->dst"`` that carried a message, in both
     directions of each of the analysed ``pairs`` (so that the entry grows with N, not N²; None:
     every link), the counts of the module docstring (``dropped`` by reason; collisions and
-    half-duplex only on a ``shared`` medium), the mean and 95th percentile of the delivered
+    half-duplex and interference only on a ``shared`` medium), the mean and 95th percentile of the delivered
     messages' delay (s) and, on links from the leader, those of the follower's age of information
     ``aoi[dst]`` (s, samples at t ≥ ``since_s``: pass them so)."""
     reasons = [o for o in DROPPED if shared or o not in MEDIUM_LOSSES]
