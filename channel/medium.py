@@ -221,12 +221,12 @@ def check_receiver(medium: MediumSpec, receiver: PhyParams | None) -> None:
         return
     if medium.interference == "sinr":
         raise ValueError(
-            "MediumSpec.interference: 'sinr' needs a [channel.phy] receiver (the received powers come "
-            "from its sonar equation); add one or use 'collision'"
+            "ChannelSpec.medium: interference = 'sinr' needs a [channel.phy] receiver (the received powers "
+            "come from its sonar equation); add one or use interference = 'collision'"
         )
     if medium.interference_floor_db is not None:
         raise ValueError(
-            "MediumSpec.interference_floor_db: sets the interference range from a [channel.phy] "
+            "ChannelSpec.medium: interference_floor_db sets the interference range from a [channel.phy] "
             "receiver's sonar equation; without one, leave it out"
         )
 

@@ -240,16 +240,19 @@ def test_acoustic_channel_with_loss_is_identical_in_both_engines(
          "trigger.c0=0.05"],
         ["channel.medium.access='tdma'", "channel.medium.slot_s=0.25", "channel.listen='leader'",
          "trigger.rule='static'", "trigger.c0=0.05"],
+        ["channel.medium.access='aloha'", "channel.comm_period=1.0", "channel.medium.interference='sinr'",
+         "channel.phy.fading='rayleigh'", "trigger.rule='static'", "trigger.c0=0.05"],
     ],
-    ids=["tdma-static-trigger", "aloha-dynamic-trigger", "csma-static-trigger", "tdma-leader-only"],
+    ids=["tdma-static-trigger", "aloha-dynamic-trigger", "csma-static-trigger", "tdma-leader-only",
+         "aloha-sinr-rayleigh"],
 )  # fmt: skip
 def test_a_shared_medium_and_triggers_are_identical_in_both_engines(
     scenarios_dir: Path, tmp_path: Path, medium: list[str]
 ) -> None:
-    """A shared medium (slots or random access, collisions and half-duplex) with event-triggered
-    sending: the same transmissions, the same channel decisions and the same trajectories. With
-    ``listen = "leader"`` only the leader transmits, once per 0.25 s slot, and nothing is lost on
-    the medium."""
+    """A shared medium (slots or random access, collisions or interference by SINR with fading,
+    and half-duplex) with event-triggered sending: the same transmissions, the same channel
+    decisions and the same trajectories. With ``listen = "leader"`` only the leader transmits, once
+    per 0.25 s slot, and nothing is lost on the medium."""
     sets = ["run.duration=10", "channel.model='acoustic'", "channel.preset='bursty_shallow_v1'", *medium]
     sc = load(scenarios_dir / "case2.toml", sets)
     ref = run_formation(sc, "fosmo")
@@ -260,6 +263,8 @@ def test_a_shared_medium_and_triggers_are_identical_in_both_engines(
     ).sum() > 0  # delivered, and some waited for a slot …
     if "tdma" in medium[0]:  # slots that hold a frame: nothing lost on the medium
         assert not np.isin(codes, MEDIUM_LOSSES).any()
+    if "channel.medium.interference='sinr'" in medium:  # overlaps decided by SINR, never as collisions
+        assert (codes == Outcome.INTERFERED).sum() > 0 and not (codes == Outcome.COLLISION).any()
     if "channel.listen='leader'" in medium:
         received = np.concatenate([ev[ev["outcome"] != Outcome.WAITED] for ev in ref.events.values()])
         assert set(received["src"].tolist()) == {0} and np.all(np.rint(received["t_sent"] * 1000) % 250 == 0)

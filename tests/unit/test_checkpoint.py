@@ -156,13 +156,19 @@ def test_an_interrupted_run_resumes_bit_for_bit(tmp_path: Path, channel: list[st
         assert states == [point.states[i]]
 
 
-def test_a_csma_run_resumes_bit_for_bit(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "interference",
+    [[], ["channel.medium.interference='sinr'", "channel.phy.fading='rayleigh'"]],
+    ids=["collision", "sinr-rayleigh"],
+)
+def test_a_csma_run_resumes_bit_for_bit(tmp_path: Path, interference: list[str]) -> None:
     """CSMA senses at a window's start what the vehicle's medium heard (``Medium.clear``): that is
     the inbox's medium state, in the checkpoint, so a run interrupted after 12 s and resumed from
-    its checkpoint at 5 s or 10 s ends with the same events and trajectories."""
+    its checkpoint at 5 s or 10 s ends with the same events and trajectories; by SINR, the heard
+    frames' received powers and loss draws are in it too."""
     sets = ["run.duration=15", "run.observers=['ndo']", "channel.model='acoustic'",
             "channel.preset='bursty_shallow_v1'", "channel.comm_period=1.0",
-            "channel.medium.access='csma'"]  # fmt: skip
+            "channel.medium.access='csma'", *interference]  # fmt: skip
     sc = load(resolve_scenario_path("case2"), sets)
     full = run_formation(sc, "ndo", log_path=tmp_path / "full.mcap", checkpoint_every=5.0)
 
