@@ -6,7 +6,9 @@ Prints (1) µs per message of ``PhyParams.per_at`` alone and of ``links.draws`` 
 for a ``Sonar`` link (without fading, Rician) against the presets' loss models, best of
 ``--repeat``; (2) the in-process wall time of ``case2_bursty`` for ``--duration`` simulated
 seconds without and with a ``[channel.phy]`` receiver (the worked example's, on top of the
-preset's Gilbert–Elliott loss), ``--runs`` pairs alternating.
+preset's Gilbert–Elliott loss), ``--runs`` pairs alternating; (3) µs per delivery decision on a
+shared medium (``Medium.fate`` of a frame overlapped by 0, 1 or 4 others among 8 heard, and
+``interference.signal_of``, what the SINR rule adds per heard message), collision against SINR.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ import tomllib
 from pathlib import Path
 
 from channel import links
+from channel.interference import signal_of
+from channel.medium import Medium, MediumSpec
 from channel.phy import PhyParams
 from coordinator.engines.inprocess import run_formation
 from coordinator.scenario.spec import from_dict
@@ -62,6 +66,30 @@ def per_message(n: int, repeat: int) -> None:
         print(f"| draws + decide, {name} | {_best(run, repeat) / n * 1e6:.2f} |")
 
 
+def medium_decisions(n: int, repeat: int) -> None:
+    """``Medium.fate`` of frame (0, 0) on air over [1000, 1165), with ``overlap`` other frames
+    overlapping it (1000-step spacing keeps the rest apart), by collision and by SINR."""
+    model = MODELS["Sonar + GE, no fading"]
+    rng, state = links.link_rng(1, 0, 1), links.LinkState()
+    signals = []
+    for k in range(8):
+        u = links.draws(rng, 5)
+        d, state = links.decide(model, state, u, 0.0, 100.0 + 400.0 * k, 40)
+        signals.append(signal_of(model, u, 100.0 + 400.0 * k, 40, d))
+    for overlap in (0, 1, 4):
+        for rule in ("collision", "sinr"):
+            medium = Medium(MediumSpec(access="aloha", interference=rule), 165, 0, PhyParams())  # type: ignore[arg-type]
+            for k, sig in enumerate(signals):
+                start = 1000 + (20 * k if 0 < k <= overlap else (0 if k == 0 else 3000 * k))
+                medium.hear(start, start + 165, k, 0, sig)
+            t = _best(lambda m=medium: [m.fate(1000, 1165, 0, 0) for _ in range(n)], repeat)
+            print(f"| Medium.fate, {overlap} overlapping of 8 heard, {rule} | {t / n * 1e6:.2f} |")
+    u = links.draws(rng, 5)
+    d, _ = links.decide(model, state, u, 0.0, 500.0, 40)
+    t = _best(lambda: [signal_of(model, u, 500.0, 40, d) for _ in range(n)], repeat)
+    print(f"| interference.signal_of (per heard message) | {t / n * 1e6:.2f} |")
+
+
 def case2_walls(duration: float, runs: int) -> None:
     raw = tomllib.loads((ROOT / "scenarios" / "case2_bursty.toml").read_text(encoding="utf-8"))
     raw["run"]["duration"] = duration
@@ -94,6 +122,10 @@ def main() -> None:
     print(f"| per message ({args.n} messages, best of {args.repeat}) | µs |")
     print("|---|---|")
     per_message(args.n, args.repeat)
+    print()
+    print(f"| one delivery decision on a medium ({args.n} calls, best of {args.repeat}) | µs |")
+    print("|---|---|")
+    medium_decisions(args.n, args.repeat)
     print()
     print("| in-process run | wall s per run | best |")
     print("|---|---|---|")

@@ -23,7 +23,6 @@ noise, and it neither interferes nor is sensed (CSMA), under either rule.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Literal, NamedTuple
 
@@ -83,11 +82,13 @@ def worst_inr(others: Sequence[Heard], start: int, end: int) -> float:
     """The largest interference-to-noise ratio ``Σ_j I_j(t)/N`` over t in [start, end): the sum of the
     ``snr`` of the frames of ``others`` on air at t. A sum of interval indicators peaks at a start, so
     only ``start`` and the starts of the others inside the interval are tried."""
-    points = [start, *(h.start for h in others if start < h.start < end)]
     best = 0.0
-    for t in points:
-        total = math.fsum(h.signal.snr for h in others if h.start <= t < h.end and h.signal is not None)
-        best = max(best, total)
+    for t in (start, *(h.start for h in others if start < h.start < end)):
+        total = 0.0  # summed in the order heard: the same in every engine and after a resume
+        for h in others:
+            if h.start <= t < h.end and h.signal is not None:
+                total += h.signal.snr
+        best = total if total > best else best
     return best
 
 

@@ -244,6 +244,7 @@ class PhyParams:
     fading_k: float | None = field(init=False, repr=False, compare=False)  # K (0: Rayleigh); None: none
     _ebn0_hz: float = field(init=False, repr=False, compare=False)  # 10^((SL + DI − NL + G_c)/10)·B, Hz
     _nepers_per_m: float = field(init=False, repr=False, compare=False)  # α·ln(10)/10⁴, 1/m
+    _coded_hz: float = field(init=False, repr=False, compare=False)  # 10^(G_c/10)·B, Hz
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in _BOUNDS.items():
@@ -279,6 +280,7 @@ class PhyParams:
         object.__setattr__(self, "noise_level_db", nl)
         object.__setattr__(self, "_ebn0_hz", 10.0 ** (margin / 10.0) * 1000.0 * b)
         object.__setattr__(self, "_nepers_per_m", alpha * math.log(10.0) / 1e4)
+        object.__setattr__(self, "_coded_hz", 10.0 ** (self.coding_gain_db / 10.0) * 1000.0 * b)
         k = None if self.fading == "none" else (0.0 if self.fading == "rayleigh" else float(self.rician_k))
         object.__setattr__(self, "fading_k", k)
 
@@ -305,7 +307,7 @@ class PhyParams:
 
     def ebn0_per_snr(self, bitrate_bps: float) -> float:
         """Eb/N0 over SNR (ratios): ``10^(G_c/10) · B/R`` (docs/channels.md §8)."""
-        return 10.0 ** (self.coding_gain_db / 10.0) * 1000.0 * self.bandwidth_khz / bitrate_bps
+        return self._coded_hz / bitrate_bps
 
     def per_of(self, ebn0_ratio: float, bits: int) -> float:
         """PER of a ``bits``-bit frame at Eb/N0 (a ratio): ``1 − (1 − BER)^bits`` of this modulation."""
