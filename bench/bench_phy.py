@@ -6,7 +6,8 @@ Prints (1) µs per message of ``PhyParams.per_at`` alone and of ``links.draws`` 
 for a ``Sonar`` link (without fading, Rician) against the presets' loss models, best of
 ``--repeat``; (2) the in-process wall time of ``case2_bursty`` for ``--duration`` simulated
 seconds without and with a ``[channel.phy]`` receiver (the worked example's, on top of the
-preset's Gilbert–Elliott loss), ``--runs`` pairs alternating; (3) µs per delivery decision on a
+preset's Gilbert–Elliott loss), and of ``case2_aloha`` with it by collision and by SINR, ``--runs``
+rounds alternating; (3) µs per delivery decision on a
 shared medium (``Medium.fate`` of a frame overlapped by 0, 1 or 4 others among 8 heard, and
 ``interference.signal_of``, what the SINR rule adds per heard message), collision against SINR.
 """
@@ -19,6 +20,7 @@ import platform
 import time
 import tomllib
 from pathlib import Path
+from typing import Any
 
 from channel import links
 from channel.interference import signal_of
@@ -91,24 +93,28 @@ def medium_decisions(n: int, repeat: int) -> None:
 
 
 def case2_walls(duration: float, runs: int) -> None:
-    raw = tomllib.loads((ROOT / "scenarios" / "case2_bursty.toml").read_text(encoding="utf-8"))
-    raw["run"]["duration"] = duration
-    plain = from_dict(raw)
-    raw["channel"]["phy"] = {}
-    with_phy = from_dict(raw)
-    run_formation(plain)  # warm-up: compile and cache the kernels
-    walls: dict[str, list[float]] = {"without phy": [], "with phy": []}
+    """Alternating in-process runs: ``case2_bursty`` without and with the receiver, and
+    ``case2_aloha`` with it, by collision and by SINR."""
+    cases: dict[str, Any] = {}
+    for name, phy, rule in (("case2_bursty", None, None), ("case2_bursty", {}, None),
+                            ("case2_aloha", {}, "collision"), ("case2_aloha", {}, "sinr")):  # fmt: skip
+        raw = tomllib.loads((ROOT / "scenarios" / f"{name}.toml").read_text(encoding="utf-8"))
+        raw["run"]["duration"] = duration
+        if phy is not None:
+            raw["channel"]["phy"] = phy
+        if rule is not None:
+            raw["channel"]["medium"]["interference"] = rule
+        label = f"{name} {duration:g} s, " + ("without phy" if phy is None else "with phy")
+        cases[label + ("" if rule is None else f", {rule}")] = from_dict(raw)
+    run_formation(next(iter(cases.values())))  # warm-up: compile and cache the kernels
+    walls: dict[str, list[float]] = {name: [] for name in cases}
     for _ in range(runs):
-        for name, sc in (("without phy", plain), ("with phy", with_phy)):
+        for name, sc in cases.items():
             t0 = time.perf_counter()
             run_formation(sc)
             walls[name].append(time.perf_counter() - t0)
     for name, w in walls.items():
-        print(
-            f"| case2_bursty {duration:g} s, {name} | "
-            + ", ".join(f"{x:.2f}" for x in w)
-            + f" | {min(w):.2f} |"
-        )
+        print(f"| {name} | " + ", ".join(f"{x:.2f}" for x in w) + f" | {min(w):.2f} |")
 
 
 def main() -> None:
@@ -116,7 +122,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=200_000, help="messages per model and run")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--duration", type=float, default=60.0, help="simulated s of each Case 2 run")
-    ap.add_argument("--runs", type=int, default=3, help="Case 2 pairs, alternating")
+    ap.add_argument("--runs", type=int, default=3, help="rounds of the Case 2 runs, alternating")
     args = ap.parse_args()
     print(f"# bench_phy: python {platform.python_version()}, {platform.machine()}, {os.cpu_count()} cores")
     print(f"| per message ({args.n} messages, best of {args.repeat}) | µs |")

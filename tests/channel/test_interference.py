@@ -99,7 +99,7 @@ def test_the_medium_computes_the_hand_snr_of_each_frame_and_the_worst_sinr() -> 
 
 def test_a_far_interferer_below_the_noise_changes_nothing_a_nearer_weak_one_only_collides() -> None:
     """At 12 km the interferer's level is ≈ 30 dB below the noise, beyond the interference range
-    (10 dB below, ≈ 9.1 km): under either rule the near frame is delivered, as it is alone. At 8 km
+    (10 dB below, ≈ 9.0 km): under either rule the near frame is delivered, as it is alone. At 8 km
     (≈ 3 dB below the noise) it still reaches the receiver: a collision loses the near frame, the
     SINR rule (its SINR ≈ 71 dB) does not."""
     assert snr_db_by_hand(12_000.0) < -20.0 and -5.0 < snr_db_by_hand(8000.0) < 0.0
@@ -186,9 +186,9 @@ def test_the_interference_range_solves_the_sonar_equation(keys: dict[str, float]
 
 def test_the_default_interference_range_is_about_9_km() -> None:
     """The worked example of docs/channels.md §8 (SL 180 dB, NL 75.5 dB): 10 dB below the noise at
-    TL = 114.5 dB, i.e. 15 log10 R + 6.1 R/km = 114.5 dB: R ≈ 9.1 km (docs/channels.md §13.1)."""
+    TL = 114.5 dB, i.e. 15 log10 R + 6.1 R/km = 114.5 dB: R ≈ 9.0 km (docs/channels.md §13.1)."""
     r = interference_range_m(PhyParams(), 10.0)
-    assert 9000.0 < r < 9200.0
+    assert 8950.0 < r < 9100.0
     assert snr_db_by_hand(r) == pytest.approx(-10.0, abs=1e-9)
 
 
