@@ -267,14 +267,15 @@ class Medium:
             return HALF_DUPLEX
         if not self.spec.collisions:
             return None
-        others = [
+        overlapping = (
             h for h in self.heard
             if h.reaches and h.start < end and start < h.end and (h.src, h.seq) != (src, seq)
-        ]  # fmt: skip
+        )  # fmt: skip
+        if self.spec.interference == "collision":  # the first overlap settles it
+            return None if next(overlapping, None) is None else COLLISION
+        others = list(overlapping)
         if not others:
             return None
-        if self.spec.interference == "collision":
-            return COLLISION
         me = next(h.signal for h in self.heard if (h.src, h.seq) == (src, seq))
         assert me is not None and self.receiver is not None  # sinr needs [channel.phy] (check_receiver)
         return INTERFERED if interfered(self.receiver, me, worst_inr(others, start, end)) else None
