@@ -13,11 +13,14 @@ channel and one modem type (the channel-wide link model):
   the medium idle (both ``channel.access``). A vehicle sends its newest s_i at each opportunity (latest
   value), or, with an event trigger (``vehicle.trigger``), at the first opportunity after the
   trigger fired.
-* **At a receiver** every transmission that reaches it (within ``range_m``, not in an outage)
+* **At a receiver** every transmission that reaches it (within ``range_m``, not in an outage; with
+  a ``[channel.phy]`` receiver also within the interference range, ``channel.interference``)
   occupies the medium over its on-air interval ``[t_arrive − T_pre − T_ser, t_arrive)`` in control
   steps (``Medium``). A message whose interval overlaps another's is lost to a **collision** (both
-  are lost: no capture), and one that overlaps the receiver's own transmission
-  ``[t_send + T_fix, t_send + T_fix + T_pre + T_ser)`` is lost to **half-duplex**. Both are
+  are lost: no capture), or with ``interference = "sinr"`` it is decoded at its worst SINR over
+  its airtime and lost only if its link's loss draw says so (**interfered**, capture;
+  ``channel.interference``, docs/channels.md §13.1); one that overlaps the receiver's own
+  transmission ``[t_send + T_fix, t_send + T_fix + T_pre + T_ser)`` is lost to **half-duplex**. All are
   decided when the message would arrive, in the window that delivers it: every transmission that
   could overlap it was sent before that window started, because with a medium the lockstep
   lookahead is one step (a window ends right after a transmit opportunity; docs/design.md §5).
