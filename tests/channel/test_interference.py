@@ -5,6 +5,7 @@ the interference range against a closed-form solve (Lambert W)."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -211,3 +212,21 @@ def test_bad_interference_keys_are_refused_in_one_line(
     with pytest.raises(ScenarioError) as err:
         load(scenarios_dir / "case2.toml", [*base, *sets])
     assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_a_restored_medium_holds_the_same_frames_and_decides_alike() -> None:
+    """The heard frames' signals (powers, draws) are part of the snapshot: a medium restored from it
+    (through JSON, as plain data) holds equal frames and takes the same SINR decisions."""
+    box = Inbox(9, RATE, spec("sinr"), {0: 0.0, 1: 0.0})
+    for src, seq, t, x in (NEAR, FAR):
+        box.on_payload(encode(PathParam(src, seq, t, 1.0)), encode_position((x, 0.0, 0.0)), src)
+    box.decide(2051, RX)
+    assert box.medium is not None
+    twin = Inbox(9, RATE, spec("sinr"), {0: 0.0, 1: 0.0}).medium
+    assert twin is not None
+    twin.restore(json.loads(json.dumps(box.medium.snapshot())))
+    assert twin.heard == box.medium.heard and all(h.signal is not None for h in twin.heard)
+    for h in twin.heard:
+        assert twin.fate(h.start, h.end, h.src, h.seq) == box.medium.fate(h.start, h.end, h.src, h.seq)
+    far, near = sorted(twin.heard)
+    assert [twin.fate(h.start, h.end, h.src, h.seq) for h in (far, near)] == ["interfered", None]
