@@ -71,7 +71,7 @@ NEAR, FAR = (0, 0, 2.05, 100.0), (1, 0, 0.0, 3000.0)
 
 
 def test_a_strong_frame_survives_a_weak_one_by_sinr_and_both_are_lost_as_a_collision() -> None:
-    s_near, s_far = snr_db_by_hand(100.0), snr_db_by_hand(3000.0)  # ≈ 73.9 and 33.9 dB
+    s_near, s_far = snr_db_by_hand(100.0), snr_db_by_hand(3000.0)  # ≈ 73.9 and 34.0 dB
     sinr_near = s_near - 10 * math.log10(1 + 10 ** (s_far / 10))  # S/(N + I) with N = 1
     sinr_far = s_far - 10 * math.log10(1 + 10 ** (s_near / 10))
     assert per_by_hand(sinr_near) < 1e-12 and per_by_hand(sinr_far) == 1.0  # by hand: capture
