@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
@@ -40,6 +41,26 @@ _OVERRIDES = ("latency_s", "sound_speed_mps", "bitrate_bps", "range_m", "payload
 def on_air_bytes(model: links.LinkModel, encoded: int) -> int:
     """The coordination message's payload on air: the link's packed size, or its encoded size."""
     return model.payload_bytes or encoded
+
+
+def modem_busy(spec: ChannelSpec, src: int, rate: int) -> Callable[[int], int]:
+    """How many control steps the n-th frame of vehicle ``src`` keeps its modem busy
+    (``channel.modem``): the airtime of its message on air (``on_air_bytes`` of its encoded size,
+    which depends on src and seq only, seq = n) on the channel-wide link model, in whole steps; one
+    step on the ideal channel. A vehicle has one modem, so per-link overrides do not change it."""
+    if spec.model == "ideal":
+        return lambda n: 1
+    model = spec.link_model()
+    sizes: dict[int, int] = {}
+
+    def busy(n: int) -> int:
+        size = on_air_bytes(model, len(encode(PathParam(src, n, 0.0, 0.0))))
+        got = sizes.get(size)
+        if got is None:
+            got = sizes[size] = airtime_steps(model, size, rate)
+        return got
+
+    return busy
 
 
 def _overridden(base: links.LinkModel, o: ChannelSpec | LinkOverride, owner: str) -> links.LinkModel:

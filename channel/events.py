@@ -2,9 +2,11 @@
 
 docs/design.md §6, docs/outputs.md §3. Every receiver's channel layer logs one event per message
 it decided (delivered, superseded or dropped, and why), and every sender one per due message that
-waited for its transmit opportunity. The outcome codes are :class:`Outcome`, the only place they
-are defined; an array of events is a structured array of :data:`EVENT_DTYPE`, whose field names
-every consumer uses (``ev["outcome"] == Outcome.DELIVERED``), never column numbers.
+waited for its transmit opportunity or its modem, and one per message its modem never sent
+because a newer one replaced it while it waited (``channel.modem``). The outcome codes are
+:class:`Outcome`, the only place they are defined; an array of events is a structured array of
+:data:`EVENT_DTYPE`, whose field names every consumer uses (``ev["outcome"] ==
+Outcome.DELIVERED``), never column numbers.
 """
 
 from __future__ import annotations
@@ -15,11 +17,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["DROPPED", "EVENT_DTYPE", "MEDIUM_LOSSES", "ChannelEvent", "Outcome", "events_array"]
+__all__ = ["DROPPED", "EVENT_DTYPE", "MEDIUM_LOSSES", "SENDER", "ChannelEvent", "Outcome", "events_array"]
 
 
 class Outcome(enum.IntEnum):
-    """What happened to one message at one receiver (or, ``WAITED``, at its sender)."""
+    """What happened to one message at one receiver (or, ``WAITED`` and ``REPLACED``, at its sender)."""
 
     DELIVERED = 0  # handed to the controller
     SUPERSEDED = 1  # arrived after a newer message of the same sender
@@ -30,6 +32,7 @@ class Outcome(enum.IntEnum):
     COLLISION = 6  # lost on a shared medium to another reception overlapping it
     HALF_DUPLEX = 7  # lost on a shared medium while the receiver transmitted
     WAITED = 8  # the sender's own event: a due message waited this long for its transmit opportunity
+    REPLACED = 9  # the sender's own event: a message waiting for its busy modem, replaced by a newer one
 
     @property
     def label(self) -> str:
@@ -40,17 +43,20 @@ class Outcome(enum.IntEnum):
 DROPPED = (Outcome.RANGE, Outcome.LOSS, Outcome.OUTAGE, Outcome.TOPOLOGY, Outcome.COLLISION,
            Outcome.HALF_DUPLEX)  # fmt: skip
 MEDIUM_LOSSES = (Outcome.COLLISION, Outcome.HALF_DUPLEX)  # only on a shared medium (channel.medium)
+SENDER = (Outcome.WAITED, Outcome.REPLACED)  # a sender's events about its own messages (channel.modem)
 
 
 class ChannelEvent(NamedTuple):
     """One decision of the channel layer about one message (logged for the recorder)."""
 
     src: int  # the sender's vehicle index
-    seq: int  # the message's sequence number
+    seq: int  # the message's sequence number (replaced: that of the frame that carried its successor)
     t_sent: float  # s, when it was sent
-    step: int  # control step at which it was decided (delivered, superseded, dropped) or sent (waited)
+    step: int  # control step at which it was decided (delivered, superseded, dropped), sent (waited)
+    #            or replaced (replaced)
     outcome: int  # an Outcome
-    delay: float  # s: the channel delay the model gave it (also if dropped); waited: how long it waited
+    delay: float  # s: the channel delay the model gave it (also if dropped); waited, replaced: how
+    #               long it waited
 
 
 EVENT_DTYPE = np.dtype(

@@ -27,6 +27,7 @@ import numpy as np
 
 from channel.emulation import ChannelSpec, Inbox
 from channel.events import ChannelEvent, Outcome
+from channel.modem import Schedule
 from channel.wire import PathParam
 from vehicle.fields import COLUMN, FORMATION_FIELDS, ROW_FIELDS, TAU_NAMES
 from vehicle.member import (
@@ -132,14 +133,17 @@ class VehicleRuntime:
         who: str,
         keep: str = "all",
         opportunities: np.ndarray | None = None,
+        modem: Schedule | None = None,
     ) -> None:
         """``opportunities``: the steps at which it may transmit (``channel.medium.opportunities``);
-        default every send period."""
+        default every send period. ``modem``: under periodic exchange its modem's schedule
+        (``channel.modem``), whose waits and replaced messages it logs."""
         self.cfg = cfg
         self.inbox = inbox
         self.opportunities = (
             np.arange(0, steps, cfg.send_every, dtype=np.int64) if opportunities is None else opportunities
         )
+        self.modem = modem
         self.state = member_init(cfg, x0, s0, inbox.latest[0].s if 0 in inbox.latest else 0.0)
         self.frac = frac_init(cfg)
         self.rec = SampleBuffer(steps, record_every, keep)
@@ -240,9 +244,12 @@ class VehicleRuntime:
             send(m, (row[SEND_POSITION], row[SEND_POSITION + 1], row[SEND_POSITION + 2]))
             box.transmitted(m)
             self.sent += 1
+            k_sent = round(t * self._rate)
+            if self.modem is not None:  # periodic: it waited for the modem, if at all
+                wait = k_sent - int(self.modem.due[np.searchsorted(self.modem.sent, k_sent)])
             if wait > 0:
-                k_sent, waited_s = round(t * self._rate), wait / self._rate
-                waited.append(ChannelEvent(cfg.index, seq, t, k_sent, Outcome.WAITED, waited_s))
+                waited.append(ChannelEvent(cfg.index, seq, t, k_sent, Outcome.WAITED, wait / self._rate))
+        waited = self._replaced(k0, k1) + waited
         t = k / self._rate
         if status == STATE_NOT_FINITE:
             state = tuple(map(float, self.state[LAYOUT["x"]]))
@@ -255,6 +262,17 @@ class VehicleRuntime:
                 f"{self.who}: diverged by t = {k1 / self._rate:.3f} s (state not finite)"
             )
         return box.drain_events() + waited
+
+    def _replaced(self, k0: int, k1: int) -> list[ChannelEvent]:
+        """The messages a newer one replaced at steps k0 ≤ k < k1 while they waited for the modem
+        (``Outcome.REPLACED``: seq of the frame that carried the newest, due time, the step it was
+        replaced at, how long it had waited, s)."""
+        if self.modem is None:
+            return []
+        rep = self.modem.replaced
+        rows = rep[(rep[:, 1] >= k0) & (rep[:, 1] < k1)].tolist()
+        r, i = self._rate, self.cfg.index
+        return [ChannelEvent(i, n, due / r, k, Outcome.REPLACED, (k - due) / r) for due, k, n in rows]
 
 
 @dataclass(frozen=True)
@@ -278,6 +296,7 @@ class VehicleSetup:
     name: str
     checkpoint_steps: int = 0  # a checkpoint at the start of each window holding a multiple of it (0: none)
     opportunities: np.ndarray | None = None  # the steps it may transmit at (None: every send period)
+    modem: Schedule | None = None  # periodic exchange: its modem's schedule (channel.modem)
     resume: dict[str, Any] | None = None  # the checkpoint to continue from (VehicleService.checkpoint)
 
     @property
@@ -298,7 +317,7 @@ class VehicleSetup:
         )
         rt = VehicleRuntime(
             self.member, self.x0, self.s0, inbox, self.steps, self.record_every, self.name, keep,
-            self.opportunities,
+            self.opportunities, self.modem,
         )  # fmt: skip
         if self.resume is not None:
             rt.restore(self.resume["runtime"])

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from mcap.writer import CompressionType, IndexType, Writer
 
-from channel.events import Outcome
+from channel.events import SENDER, Outcome
 from vehicle.fields import BY_NAME
 
 TF_HZ = 20.0  # poses per second in /tf (the recorded rate is 100 Hz)
@@ -51,6 +51,7 @@ PHRASES = {
     Outcome.COLLISION: "lost to a collision",
     Outcome.HALF_DUPLEX: "lost to half-duplex",
     Outcome.WAITED: "waited for its transmit opportunity",
+    Outcome.REPLACED: "was replaced by a newer message while it waited for the modem",
 }  # what the log line says of each outcome
 INFO, WARNING = 2, 3  # foxglove.Log levels
 
@@ -302,6 +303,8 @@ def event_log(
         text += f" after {delay:.3f} s"
     elif outcome == Outcome.WAITED:
         text = f"{link.split(' ->')[0]}: message {seq} sent at t = {t_sent:.3f} s {what} for {delay:.3f} s"
-    level = INFO if outcome in (Outcome.DELIVERED, Outcome.SUPERSEDED, Outcome.WAITED) else WARNING
+    elif outcome == Outcome.REPLACED:
+        text = f"{link.split(' ->')[0]}: the message due at t = {t_sent:.3f} s {what} ({delay:.3f} s)"
+    level = INFO if outcome in (Outcome.DELIVERED, Outcome.SUPERSEDED, *SENDER) else WARNING
     return ns, {"timestamp": _stamp(ns), "level": level, "message": text,
                 "name": f"channel {link}", "file": "", "line": 0}  # fmt: skip

@@ -23,8 +23,9 @@ from typing import Any, Literal, Union
 
 import numpy as np
 
-from channel.emulation import MAX_PAYLOAD_BYTES, ChannelSpec, LinkOverride, on_air_bytes
+from channel.emulation import MAX_PAYLOAD_BYTES, ChannelSpec, LinkOverride, modem_busy, on_air_bytes
 from channel.medium import SLOTTED, airtime_steps, check_tdma, opportunities, steps_of, tdma_slot_s
+from channel.modem import Schedule, schedule
 from coordinator.errors import ScenarioError
 from vehicle.control import IsmcGains
 from vehicle.formation import FormationGains
@@ -335,7 +336,43 @@ class Scenario:
         )
 
     def opportunities(self, i: int) -> np.ndarray:
-        """The steps at which vehicle i may transmit (``channel.medium.opportunities``). On a shared
+        """The steps at which vehicle i may transmit: with periodic exchange those at which its
+        modem sends a frame (``modem(i).sent``); with an event trigger every opportunity of the
+        access scheme, on independent links only those at which its longest frame still ends
+        within the run (``trigger_busy_steps``)."""
+        opps = self.access_opportunities(i)
+        if self.trigger.rule == "periodic":
+            return self.modem(i).sent
+        return opps[opps + self.trigger_busy_steps(i) <= self.run.steps]
+
+    def modem(self, i: int) -> Schedule:
+        """Vehicle i's frames under periodic exchange (``channel.modem.schedule``): a message comes
+        due at each of its access opportunities, and its modem sends one frame at a time."""
+        busy = modem_busy(self.channel, i, self.run.rate)
+        return schedule(self.access_opportunities(i), busy, self.run.steps)
+
+    def trigger_busy_steps(self, i: int) -> int:
+        """With an event trigger on independent links, the steps the longest frame vehicle i can
+        send in the run keeps its modem busy (its sequence numbers stay below its number of
+        opportunities; ``emulation.modem_busy``); 0 otherwise. On a shared medium every scheme's
+        opportunities are already at least a frame's airtime apart (docs/channels.md §13)."""
+        if self.trigger.rule == "periodic" or self.channel.medium.shared:
+            return 0
+        last = max(len(self.access_opportunities(i)) - 1, 0)
+        return modem_busy(self.channel, i, self.run.rate)(last)
+
+    def vehicle_trigger(self, i: int) -> TriggerGains:
+        """The event trigger as vehicle i runs it: its minimum interval at least
+        ``trigger_busy_steps(i)``, so that no event comes due while its modem still transmits
+        (``channel.modem``)."""
+        busy = self.trigger_busy_steps(i) / self.run.rate
+        if busy <= self.trigger.min_interval_s:
+            return self.trigger
+        return replace(self.trigger, min_interval_s=busy)
+
+    def access_opportunities(self, i: int) -> np.ndarray:
+        """The steps at which vehicle i may transmit under the access scheme
+        (``channel.medium.opportunities``). On a shared
         medium with ``listen = "leader"`` only the leader transmits, in a TDMA cycle of one slot: no
         receiver takes the followers' messages (docs/channels.md §15), so they send none."""
         busy, medium, n = 0, self.channel.medium, len(self.vehicles)

@@ -66,7 +66,7 @@ def member_configs(sc: Scenario, observer: str) -> list[MemberConfig]:
             sc.formation,
             sc.send_every(i),
             sc.channel.estimate,
-            sc.trigger,
+            sc.vehicle_trigger(i),
         )
         for i, v in enumerate(sc.vehicles)
     ]
@@ -97,6 +97,7 @@ def vehicle_setups(
             f"vehicle {v.name} ({observer})",
             steps,
             sc.opportunities(i),
+            sc.modem(i) if sc.trigger.rule == "periodic" else None,
             None if resume is None else resume[i],
         )  # fmt: skip
         for i, (cfg, v) in enumerate(zip(member_configs(sc, observer), sc.vehicles, strict=True))

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from channel.events import DROPPED
+from channel.events import DROPPED, SENDER
 from coordinator.engines.inprocess import run_formation
 from coordinator.engines.results import FormationResult
 from coordinator.scenario.spec import Scenario, ScenarioError, load
@@ -80,13 +80,15 @@ def test_listening_to_the_leader_alone_changes_nothing_the_controllers_use(scena
     leader = run_formation(
         load(scenarios_dir / "case2_bursty.toml", [*sets, "channel.listen='leader'"]), "ndo"
     )
-    assert {n: set(ev["src"].tolist()) for n, ev in every.events.items()} == {
+    heard = {n: ev[~np.isin(ev["outcome"], SENDER)] for n, ev in every.events.items()}  # received
+    only = {n: ev[~np.isin(ev["outcome"], SENDER)] for n, ev in leader.events.items()}
+    assert {n: set(ev["src"].tolist()) for n, ev in heard.items()} == {
         "leader": {1, 2}, "f1": {0, 2}, "f2": {0, 1}
     }  # fmt: skip
-    assert len(leader.events["leader"]) == 0
+    assert len(only["leader"]) == 0
     for name in ("f1", "f2"):
-        ev = every.events[name]
-        assert leader.events[name].tobytes() == ev[ev["src"] == 0].tobytes(), name
+        ev = heard[name]
+        assert only[name].tobytes() == ev[ev["src"] == 0].tobytes(), name
     lost = sum(int(np.isin(ev["outcome"], DROPPED).sum()) for ev in leader.events.values())
     assert lost > 20  # the links from the leader really lose messages
     for name, r in every.vehicles.items():

@@ -229,6 +229,24 @@ def test_acoustic_channel_with_loss_is_identical_in_both_engines(
             assert dist.vehicles[name].traj[key].tobytes() == arr.tobytes(), (name, key)
 
 
+def test_a_modem_that_replaces_messages_is_identical_in_both_engines(
+    scenarios_dir: Path, tmp_path: Path
+) -> None:
+    """200 bps: a frame is on air for 1.925 s at 10 Hz, so the modem sends one in about 20 due
+    messages and logs the others as replaced (``channel.modem``; a third frame, at 3.85 s, would
+    outlast the run): the same in both engines."""
+    sets = ["run.duration=5", "channel.model='acoustic'", "channel.preset='short_range_fast_v1'",
+            "channel.bitrate_bps=200"]  # fmt: skip
+    sc = load(scenarios_dir / "case2.toml", sets)
+    ref = run_formation(sc, "fosmo")
+    dist = run_distributed(sc, "fosmo", tmp_path)
+    assert (ref.events["leader"]["outcome"] == Outcome.REPLACED).sum() == 36  # 18 per frame at 0, 1.925 s
+    for name, ev in ref.events.items():
+        assert dist.events[name].tobytes() == ev.tobytes(), name
+        for key, arr in ref.vehicles[name].traj.items():
+            assert dist.vehicles[name].traj[key].tobytes() == arr.tobytes(), (name, key)
+
+
 @pytest.mark.parametrize(
     "medium",
     [

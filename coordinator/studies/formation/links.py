@@ -271,3 +271,23 @@ def traffic(counts: Mapping[str, int], model: LinkModel, duration_s: float) -> d
         n: Traffic(c, float(message_airtimes_s(model, i, c).sum()), duration_s)
         for i, (n, c) in enumerate(counts.items())
     }
+
+
+def modem_metrics(
+    events: Events, names: Sequence[str], traffics: Mapping[str, Traffic], duration_s: float
+) -> dict[str, Any]:
+    """metrics.json ``modem``: per vehicle its modem's ``utilisation`` (its on-air time over the run's
+    length, ``Traffic.airtime_per_s``; at most 1, since its frames never overlap and none outlasts
+    the run, ``channel.modem``) and the messages it never sent because a newer one replaced them
+    while they waited for it (``replaced``, ``Outcome.REPLACED``); and the ``offered_load`` G of the
+    medium: every vehicle's attempted on-air time over the run's length (s/s, the frames a shared
+    medium would have to carry; with N vehicles on ALOHA, N·airtime/period)."""
+    replaced = {
+        n: int(np.count_nonzero((events[n]["src"] == i) & (events[n]["outcome"] == Outcome.REPLACED)))
+        for i, n in enumerate(names)
+    }
+    return {
+        "utilisation": {n: t.airtime_per_s for n, t in traffics.items()},
+        "replaced": replaced,
+        "offered_load": sum(t.airtime_s for t in traffics.values()) / duration_s,
+    }

@@ -22,6 +22,7 @@ from coordinator.studies.formation.geometry import Traj, Vec3, analysis_pairs
 from coordinator.studies.formation.links import (
     RunSteps,
     link_metrics,
+    modem_metrics,
     sent_counts,
     traffic,
     transmission_metrics,
@@ -110,9 +111,9 @@ def analyse_variant(sc: Scenario, res: FormationResult, engine: str) -> VariantA
     steps = RunSteps(sc.run.rate, sc.run.steps)
     m["links"] = link_metrics(res.events, aoi, names, steps, shared, pairs=pairs)
     counts = sent_counts(res.events, res.sent, names)
-    m["traffic"] = {
-        n: x.as_dict() for n, x in traffic(counts, sc.channel.link_model(), sc.run.duration).items()
-    }
+    traffics = traffic(counts, sc.channel.link_model(), sc.run.duration)
+    m["traffic"] = {n: x.as_dict() for n, x in traffics.items()}
+    m["modem"] = modem_metrics(res.events, names, traffics, sc.run.duration)
     if shared or sc.trigger.rule != "periodic":
         m["transmissions"] = transmission_metrics(res.events, res.sent, names, sc.run.duration)
     m["engine"] = engine
