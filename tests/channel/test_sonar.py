@@ -228,12 +228,12 @@ def test_a_formation_spread_beyond_the_cliff_loses_its_links(scenarios_dir: Path
 
     near_sc = _spread(scenarios_dir, 500.0)
     near = link_table(near_sc, run_formation(near_sc, "ndo"))  # 0.5 and 1 km apart
-    assert all(m["delivered"] == m["sent"] > 40 for m in near.values())
+    assert all(m["delivered"] == m["sent"] > 25 for m in near.values())  # a frame every 0.165 s
     far_sc = _spread(scenarios_dir, 2500.0)  # 2.5 and 5 km apart
     runs = [run_formation(far_sc, "ndo") for _ in range(2)]
     far = link_table(far_sc, runs[0])
     assert all(
-        m["delivered"] == 0 and m["dropped"]["loss"] + m["in_flight_at_end"] == m["sent"] > 40
+        m["delivered"] == 0 and m["dropped"]["loss"] + m["in_flight_at_end"] == m["sent"] > 25
         for m in far.values()
     )
     for name, r in runs[0].vehicles.items():  # the same scenario and seed: the same bytes
