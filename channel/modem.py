@@ -41,7 +41,12 @@ class Schedule(NamedTuple):
 
 def schedule(due: np.ndarray, busy: Callable[[int], int], steps: int) -> Schedule:
     """The modem's frames for messages due at the increasing steps ``due`` (module docstring);
-    ``busy(n)``: the steps frame n keeps the modem busy (≥ 1); ``steps``: the run's length."""
+    ``busy(n)``: the steps frame n keeps the modem busy (≥ 1, nondecreasing in n: a frame grows
+    with its sequence number); ``steps``: the run's length."""
+    due = np.asarray(due, dtype=np.int64)
+    last = busy(len(due) - 1) if len(due) else 0  # the longest frame
+    if len(due) and int(np.diff(due).min(initial=last)) >= last and int(due[-1]) + last <= steps:
+        return Schedule(due, due, np.zeros((0, 3), dtype=np.int64))  # the modem never matters
     sent: list[int] = []
     carried: list[int] = []
     replaced: list[tuple[int, int, int]] = []

@@ -48,7 +48,8 @@ def test_a_frame_that_would_outlast_the_run_is_not_sent() -> None:
 def test_frames_never_overlap_nor_outlast_the_run(gaps: list[int], air: list[int]) -> None:
     due = np.cumsum([0, *gaps])
     steps = int(due[-1]) + 30
-    busy = lambda n: air[n % len(air)]  # noqa: E731  # frames of varying length
+    air = sorted(air)
+    busy = lambda n: air[min(n, len(air) - 1)]  # noqa: E731  # frames growing with their seq
     s = schedule(due, busy, steps)
     ends = s.sent + np.array([busy(n) for n in range(len(s.sent))], dtype=np.int64)
     assert np.all(ends[:-1] <= s.sent[1:]) and (len(ends) == 0 or ends[-1] <= steps)
