@@ -64,7 +64,11 @@ def modem_busy(spec: ChannelSpec, src: int, rate: int) -> Callable[[int], int]:
 
 
 def _overridden(base: links.LinkModel, o: ChannelSpec | LinkOverride, owner: str) -> links.LinkModel:
-    """``base`` with the non-None override fields of ``o`` (timing, range, and the loss shorthands)."""
+    """``base`` with the non-None override fields of ``o`` (timing, range, and the loss shorthands).
+
+    A loss shorthand replaces the state loss alone (docs/channels.md §10): on a preset whose loss
+    is a ``RangeLoss`` (tiers or soft edge on top of a state loss) it becomes that range model's
+    ``base``, so ``bursty_shallow_v1`` keeps its 2000 m tier under ``drop_prob``."""
     changes: dict[str, object] = {n: v for n in _OVERRIDES if (v := getattr(o, n, None)) is not None}
     ge = (o.p_good_to_bad, o.p_bad_to_good)
     if (ge[0] is None) != (ge[1] is None):
@@ -74,12 +78,15 @@ def _overridden(base: links.LinkModel, o: ChannelSpec | LinkOverride, owner: str
         raise ValueError(
             f"{owner}: drop_prob, p_good_to_bad/p_bad_to_good and three_state: choose one loss model"
         )
+    state: links.StateLoss | None = None
     if o.three_state is not None:
-        changes["loss"] = o.three_state
+        state = o.three_state
     elif o.drop_prob is not None:
-        changes["loss"] = links.Bernoulli(o.drop_prob)
+        state = links.Bernoulli(o.drop_prob)
     elif ge[0] is not None and ge[1] is not None:
-        changes["loss"] = links.GilbertElliott(ge[0], ge[1], loss_in_good=0.0, loss_in_bad=1.0)
+        state = links.GilbertElliott(ge[0], ge[1], loss_in_good=0.0, loss_in_bad=1.0)
+    if state is not None:  # the state loss only: a range part (tiers, soft edge) stays
+        changes["loss"] = replace(base.loss, base=state) if isinstance(base.loss, links.RangeLoss) else state
     return replace(base, **changes)  # type: ignore[arg-type]
 
 

@@ -10,7 +10,12 @@ Symbols and units (docs/channels.md §1):
 
 * ``T_fix = latency_s`` (s), ``T_pre = preamble_s`` (s),
   ``T_ser = 8·(header_bytes + payload_bytes) / bitrate_bps`` (s), ``tau = distance_m / sound_speed_mps``
-  (s, send-time distance: the caller chooses the distance, docs/channels.md §3), jitter
+  (s, send-time distance: the caller chooses the distance, docs/channels.md §3). A modem with frames
+  (``frame_bytes > 0``: the Micro-Modem presets) packs header + payload into
+  ``F = ceil((header_bytes + payload_bytes) / frame_bytes)`` whole frames in ``P = ceil(F /
+  frames_per_packet)`` packets, each with ``packet_overhead_s`` of probe and acquisition:
+  ``T_pre = preamble_s + P·packet_overhead_s`` and ``T_ser = F·8·frame_bytes / bitrate_bps``
+  (``airtime_s = T_pre + T_ser``, docs/channels.md §4). Jitter
   ``J = jitter_s · u_jitter``, i.e. **uniform on [0, jitter_s)** (never negative, so ``min_delay_s``
   stays a lower bound).
 * ``delay = T_fix + T_pre + T_ser + tau + J`` and ``t_arrive_s = t_send_s + delay``. No MAC wait: the
@@ -329,6 +334,9 @@ class LinkModel:
     jitter_s: float = 0.0  # J ~ uniform on [0, jitter_s), s
     range_m: float = math.inf  # hard cut-off: delivered only if distance_m <= range_m
     max_frame_bytes: float = math.inf  # header + payload must fit (a ValueError otherwise; no fragmentation)
+    frame_bytes: int = 0  # a modem frame, B: header + payload are packed into whole frames (0: no frames)
+    frames_per_packet: int = 1  # frames one packet carries (a longer message takes several packets)
+    packet_overhead_s: float = 0.0  # s per packet: its probe, acquisition and synchronisation
     payload_bytes: int = (
         0  # the coordination message's size on air, B (a modem packs it); 0: its encoded size
     )
@@ -336,9 +344,18 @@ class LinkModel:
     allow_air: bool = False  # accept sound_speed_mps < 1400 (air, tanks, deliberate tests)
 
     def __post_init__(self) -> None:
-        for name in ("latency_s", "preamble_s", "jitter_s"):
+        for name in ("latency_s", "preamble_s", "jitter_s", "packet_overhead_s"):
             _nonneg_finite("LinkModel", name, getattr(self, name))
         _count("LinkModel", "header_bytes", self.header_bytes)
+        _count("LinkModel", "frame_bytes", self.frame_bytes)
+        if _count("LinkModel", "frames_per_packet", self.frames_per_packet) < 1:
+            raise ValueError(
+                f"LinkModel.frames_per_packet must be an integer >= 1, got {self.frames_per_packet!r}"
+            )
+        if self.frame_bytes and self.bitrate_bps == math.inf:
+            raise ValueError(
+                "LinkModel.frame_bytes: frames need a finite bitrate_bps (frame time 8·frame_bytes/R)"
+            )
         _count("LinkModel", "payload_bytes", self.payload_bytes)
         _positive_or_inf("LinkModel", "bitrate_bps", self.bitrate_bps, "bit/s")
         _positive_or_inf("LinkModel", "range_m", self.range_m, "m")
@@ -371,6 +388,7 @@ class LinkModel:
 
 
 def _frame_bits(model: LinkModel, payload_bytes: int) -> int:
+    """Bits on air: 8·(header + payload), or with frames 8·frame_bytes per frame, the last padded."""
     n = _count("", "payload_bytes", payload_bytes)
     frame = model.header_bytes + n
     if frame > model.max_frame_bytes:
@@ -378,20 +396,52 @@ def _frame_bits(model: LinkModel, payload_bytes: int) -> int:
             f"payload_bytes: header {model.header_bytes} + payload {n} = {frame} B exceeds "
             f"max_frame_bytes {model.max_frame_bytes:g} of the link"
         )
+    if model.frame_bytes:
+        return 8 * model.frame_bytes * -(-frame // model.frame_bytes)
     return 8 * frame
 
 
+def frames(model: LinkModel, payload_bytes: int) -> int:
+    """Modem frames a message takes: ``ceil((header_bytes + payload_bytes) / frame_bytes)``, 0 without
+    frames (docs/channels.md §4)."""
+    return _frame_bits(model, payload_bytes) // (8 * model.frame_bytes) if model.frame_bytes else 0
+
+
+def packets(model: LinkModel, payload_bytes: int) -> int:
+    """Packets a message takes: ``ceil(frames / frames_per_packet)``, 0 without frames."""
+    return -(-frames(model, payload_bytes) // model.frames_per_packet)
+
+
+def packet_s(model: LinkModel) -> float:
+    """A full packet's duration, s: ``packet_overhead_s + frames_per_packet·8·frame_bytes/R``."""
+    return model.packet_overhead_s + model.frames_per_packet * 8 * model.frame_bytes / model.bitrate_bps
+
+
 def serialization_s(model: LinkModel, payload_bytes: int) -> float:
-    """``T_ser = 8·(header_bytes + payload_bytes) / bitrate_bps`` (0 for an unlimited bitrate)."""
+    """``T_ser``: the bits on air over the bit rate, ``8·(header_bytes + payload_bytes) / bitrate_bps``,
+    with frames ``frames·8·frame_bytes / bitrate_bps`` (0 for an unlimited bitrate)."""
     return _frame_bits(model, payload_bytes) / model.bitrate_bps
 
 
+def _packet_overhead_s(model: LinkModel, payload_bytes: int) -> float:
+    return packets(model, payload_bytes) * model.packet_overhead_s
+
+
+def airtime_s(model: LinkModel, payload_bytes: int) -> float:
+    """How long one message occupies the medium and its sender's modem, s: ``T_pre + T_ser``, with
+    frames ``preamble_s + packets·packet_overhead_s + frames·8·frame_bytes/R`` (docs/channels.md §4)."""
+    return model.preamble_s + _packet_overhead_s(model, payload_bytes) + serialization_s(model, payload_bytes)
+
+
 def delay_s(model: LinkModel, distance_m: float, payload_bytes: int, jitter_draw: float) -> float:
-    """``T_fix + T_pre + T_ser + d/c + jitter_s·u`` in s, with ``jitter_draw = u`` uniform on [0, 1)."""
-    return _delay_s(model, distance_m, _frame_bits(model, payload_bytes), jitter_draw)
+    """``T_fix + airtime + d/c + jitter_s·u`` in s, with ``jitter_draw = u`` uniform on [0, 1)."""
+    bits, over = _frame_bits(model, payload_bytes), _packet_overhead_s(model, payload_bytes)
+    return _delay_s(model, distance_m, over, bits, jitter_draw)
 
 
-def _delay_s(model: LinkModel, distance_m: float, frame_bits: int, jitter_draw: float) -> float:
+def _delay_s(
+    model: LinkModel, distance_m: float, overhead: float, frame_bits: int, jitter_draw: float
+) -> float:
     if not 0.0 <= distance_m < math.inf:
         raise ValueError(f"distance_m must be finite and >= 0, got {distance_m!r}")
     if not 0.0 <= jitter_draw < 1.0:
@@ -399,6 +449,7 @@ def _delay_s(model: LinkModel, distance_m: float, frame_bits: int, jitter_draw: 
     return (
         model.latency_s
         + model.preamble_s
+        + overhead
         + frame_bits / model.bitrate_bps
         + distance_m / model.sound_speed_mps
         + model.jitter_s * jitter_draw
@@ -410,7 +461,8 @@ def min_delay_s(model: LinkModel, payload_bytes_min: int) -> float:
 
     This is the link's contribution to the lockstep lookahead (docs/design.md §5, docs/channels.md §12).
     """
-    return model.latency_s + model.preamble_s + _frame_bits(model, payload_bytes_min) / model.bitrate_bps
+    bits, over = _frame_bits(model, payload_bytes_min), _packet_overhead_s(model, payload_bytes_min)
+    return model.latency_s + model.preamble_s + over + bits / model.bitrate_bps
 
 
 # --------------------------------------------------------------------------------------------------
@@ -524,7 +576,7 @@ def decide(
     if not math.isfinite(t_send_s):
         raise ValueError(f"t_send_s must be finite, got {t_send_s!r}")
     bits = _frame_bits(model, payload_bytes)
-    d = _delay_s(model, distance_m, bits, u_jit)
+    d = _delay_s(model, distance_m, _packet_overhead_s(model, payload_bytes), bits, u_jit)
     t_arrive = t_send_s + d
 
     loss = model.loss
@@ -689,6 +741,8 @@ def mean_burst_length(model: LinkModel | LossModel, distance_m: float = 0.0) -> 
 # presets (docs/channels.md §10; timing and loss only: the MAC, half-duplex and collision columns are not
 # part of this module)
 
+PSK_PACKET_S = 3.0  # s, a full packet of micromodem_psk_v1, its probe included (PRESET_BASIS)
+
 PRESETS: Mapping[str, LinkModel] = MappingProxyType(
     {
         "ideal_v1": LinkModel(sound_speed_mps=math.inf),
@@ -696,13 +750,17 @@ PRESETS: Mapping[str, LinkModel] = MappingProxyType(
             preamble_s=0.005, header_bytes=8, bitrate_bps=4800.0, sound_speed_mps=1500.0, range_m=1000.0,
             loss=Bernoulli(0.01),
         ),
+        # WHOI Micro-Modem rate 0, FH-FSK: 80 bps, one 32 B frame per packet (3.2 s on air)
         "micromodem_fsk_v1": LinkModel(
-            header_bytes=8, bitrate_bps=80.0, sound_speed_mps=1500.0, max_frame_bytes=32, payload_bytes=16,
+            header_bytes=8, bitrate_bps=80.0, sound_speed_mps=1500.0, payload_bytes=16,
+            frame_bytes=32, frames_per_packet=1,
             loss=RangeLoss(d50_m=5000.0, width_m=250.0, base=Bernoulli(0.10)),
         ),
+        # its highest PSK rate: 5000 bps, 8 frames of 64 B in a packet of 3 s with its probe
         "micromodem_psk_v1": LinkModel(
-            preamble_s=0.005, header_bytes=8, bitrate_bps=5000.0, sound_speed_mps=1500.0, max_frame_bytes=64,
-            payload_bytes=16, loss=RangeLoss(d50_m=3000.0, width_m=250.0, base=Bernoulli(0.05)),
+            header_bytes=8, bitrate_bps=5000.0, sound_speed_mps=1500.0, payload_bytes=16,
+            frame_bytes=64, frames_per_packet=8, packet_overhead_s=PSK_PACKET_S - 8 * 64 * 8 / 5000.0,
+            loss=RangeLoss(d50_m=3000.0, width_m=250.0, base=Bernoulli(0.05)),
         ),
         "bursty_shallow_v1": LinkModel(
             preamble_s=0.005, header_bytes=8, bitrate_bps=2400.0, sound_speed_mps=1500.0,
@@ -724,14 +782,19 @@ PRESET_BASIS: Mapping[str, str] = MappingProxyType(
             "DESERT sample; preamble 5 ms [S] UnetStack; Bernoulli 1 % [S] UWSim-NET floor; 8 B header [E]"
         ),
         "micromodem_fsk_v1": (
-            "80 bps [L] WHOI FH-FSK; soft edge d50 5000 m, w 250 m and Bernoulli 10 % [E]; 8 B header, "
-            "32 B max on air (header included) [E]; no preamble given in docs/channels.md §10 (0 here); "
-            "s_i packed into 16 B on air (sender 1 B, seq 3 B, t float32 4 B, s float64 8 B) [E]: "
-            "24 B take 2.4 s"
+            "WHOI Micro-Modem rate 0, FH-FSK [L] (Freitag et al., OCEANS 2005; the Micro-Modem's rate "
+            "table): 80 bps, frames of 32 B, one frame per packet; no packet overhead figure given, 0 "
+            "taken [E], so a packet is its frame, 3.2 s on air. s_i packed into 16 B (sender 1 B, seq 3 B, "
+            "t float32 4 B, s float64 8 B) + 8 B header [E]: 24 B, one frame (padded to 32 B), one packet, "
+            "3.2 s; an unpacked message (payload_bytes = 0: 48-58 B with the header) takes 2 frames in "
+            "2 packets, 6.4 s. Soft edge d50 5000 m, w 250 m and Bernoulli 10 % [E]"
         ),
         "micromodem_psk_v1": (
-            "up to ≈ 5 kbps [L] WHOI PSK mode, 5000 bps taken; preamble 5 ms [S] UnetStack; 8 B header, "
-            "64 B max on air, s_i in 16 B [E]; soft edge d50 3000 m, w 250 m, Bernoulli 5 % [E]"
+            "WHOI Micro-Modem, its highest PSK rate [L] (same sources): about 5 kbps, 5000 bps taken; "
+            "several frames per packet, frames of 64 B, 8 per packet [L]; a full packet about 3 s with "
+            "its probe [L], 3.0 s taken, so the per-packet overhead (probe, acquisition) is "
+            "3.0 - 8 x 64 x 8 / 5000 = 2.1808 s [E]. s_i in 16 B + 8 B header [E]: one frame, one packet, "
+            "2.1808 + 0.1024 = 2.2832 s on air. Soft edge d50 3000 m, w 250 m, Bernoulli 5 % [E]"
         ),
         "bursty_shallow_v1": (
             "tiers 2000/2500/3000 m and 2400 bps [S] UnetStack; preamble 5 ms [S] UnetStack (as in the "

@@ -35,7 +35,8 @@ from typing import Any, Literal
 import numpy as np
 
 from channel.access import CSMA_STREAM, SLOTTED_STREAM, carrier_busy, slot_probability, slotted_aloha
-from channel.links import LinkModel, serialization_s
+from channel.links import LinkModel
+from channel.links import airtime_s as links_airtime_s
 
 Access = Literal["none", "aloha", "tdma", "slotted_aloha", "csma"]
 ACCESS: tuple[Access, ...] = ("none", "aloha", "tdma", "slotted_aloha", "csma")
@@ -148,7 +149,7 @@ def _renewal_points(rng: np.random.Generator, period_steps: int, steps: int, bus
 
 def airtime_s(model: LinkModel, payload_bytes: int) -> float:
     """T_pre + T_ser: how long one frame of ``payload_bytes`` occupies the medium (s)."""
-    return model.preamble_s + serialization_s(model, payload_bytes)
+    return links_airtime_s(model, payload_bytes)
 
 
 def airtime_steps(model: LinkModel, payload_bytes: int, rate: int) -> int:

@@ -279,16 +279,38 @@ def test_gilbert_elliott_overrides_give_bursts() -> None:
 
 
 def test_a_modem_with_small_frames_carries_the_message_packed() -> None:
-    """micromodem_fsk_v1 carries 32 B frames: the encoded message (up to 50 B) would not fit, the
-    packed 16 B of the preset do, and they are what its serialization time counts."""
+    """micromodem_fsk_v1 carries 32 B frames, one per packet: the packed 16 B of the preset and its
+    8 B header fill one frame (3.2 s at 80 bps); the encoded message (up to 50 B) would span two
+    frames, hence two packets (6.4 s)."""
     from channel.emulation import MAX_PAYLOAD_BYTES, on_air_bytes
-    from channel.links import PRESETS, serialization_s
+    from channel.links import PRESETS, airtime_s, packets
 
     m = ChannelSpec(model="acoustic", preset="micromodem_fsk_v1").link_model()
-    with pytest.raises(ValueError, match="exceeds max_frame_bytes 32"):
-        serialization_s(m, MAX_PAYLOAD_BYTES)
-    assert on_air_bytes(m, MAX_PAYLOAD_BYTES) == 16 and serialization_s(m, 16) == pytest.approx(2.4)
+    assert on_air_bytes(m, MAX_PAYLOAD_BYTES) == 16 and airtime_s(m, 16) == pytest.approx(3.2)
+    assert packets(m, MAX_PAYLOAD_BYTES) == 2 and airtime_s(m, MAX_PAYLOAD_BYTES) == pytest.approx(6.4)
     assert on_air_bytes(PRESETS["short_range_fast_v1"], 43) == 43  # no packing: the encoded size
+
+
+def test_a_loss_override_replaces_the_state_loss_and_keeps_the_range_tiers() -> None:
+    """``drop_prob`` (or the Gilbert keys, or a three-state table) on ``bursty_shallow_v1``
+    replaces its Gilbert–Elliott chain and keeps its 2000 m tier, channel-wide and per link: a
+    message at 2100 m is still out of range, one at 1000 m lost only at the override's rate."""
+    from channel.emulation import LinkOverride
+    from channel.links import Bernoulli, GilbertElliott, LinkState, RangeLoss, decide
+
+    spec = ChannelSpec(
+        model="acoustic", preset="bursty_shallow_v1", drop_prob=0.2,
+        per_link=(LinkOverride(src=0, dst=1, p_good_to_bad=0.1, p_bad_to_good=0.5),),
+    )  # fmt: skip
+    wide, link = spec.link_model(1, 0), spec.link_model(0, 1)
+    assert wide.loss == RangeLoss(
+        comm_range_m=2000.0, detection_range_m=2500.0, interference_range_m=3000.0, base=Bernoulli(0.2)
+    )
+    assert isinstance(link.loss, RangeLoss) and link.loss.base == GilbertElliott(0.1, 0.5)
+    assert link.loss.comm_range_m == 2000.0
+    far = decide(wide, LinkState(), [0.0, 0.99, 0.5], 0.0, 2100.0, 16)[0]
+    near = [decide(wide, LinkState(), [0.0, u, 0.5], 0.0, 1000.0, 16)[0].reason for u in (0.19, 0.21)]
+    assert far.reason == "range" and near == ["loss", "delivered"]
 
 
 def test_per_link_overrides_apply_to_their_link_only() -> None:

@@ -27,12 +27,16 @@ from channel.links import (
     Outage,
     RangeLoss,
     ThreeState,
+    airtime_s,
     decide,
     delay_s,
     draws,
+    frames,
     link_rng,
     mean_burst_length,
     min_delay_s,
+    packet_s,
+    packets,
     per_from_ber,
     serialization_s,
     stationary_distribution,
@@ -395,7 +399,9 @@ INVALID: list[tuple[str, Callable[[], object]]] = [
     ("distance_m", lambda: decide(LinkModel(), LinkState(), [0.1, 0.5, 0.2], 0.0, -1.0, 8)),
     ("t_send_s", lambda: decide(LinkModel(), LinkState(), [0.1, 0.5, 0.2], math.inf, 1.0, 8)),
     ("payload_bytes", lambda: delay_s(LinkModel(), 1.0, -8, 0.0)),
-    ("max_frame_bytes", lambda: min_delay_s(PRESETS["micromodem_fsk_v1"], 25)),  # 8 + 25 > 32 B
+    ("max_frame_bytes", lambda: min_delay_s(LinkModel(header_bytes=8, max_frame_bytes=32), 25)),  # 33 > 32 B
+    ("frames_per_packet", lambda: LinkModel(bitrate_bps=80.0, frame_bytes=32, frames_per_packet=0)),
+    ("frame_bytes", lambda: LinkModel(frame_bytes=32)),  # frames need a finite bit rate
     ("state", lambda: decide(LinkModel(loss=BURSTY_GE), LinkState("medium"), [0.1, 0.5, 0.2], 0.0, 1.0, 8)),
 ]
 
@@ -439,12 +445,14 @@ def test_presets_match_channels_md() -> None:
     assert stationary_loss(s, 1000.5) == 1.0
 
     m = PRESETS["micromodem_fsk_v1"]
-    assert (m.sound_speed_mps, m.bitrate_bps, m.header_bytes, m.max_frame_bytes, m.payload_bytes) == (
-        1500.0, 80.0, 8, 32, 16,
+    assert (m.sound_speed_mps, m.bitrate_bps, m.header_bytes, m.frame_bytes, m.frames_per_packet) == (
+        1500.0, 80.0, 8, 32, 1,
     )  # fmt: skip
+    assert m.payload_bytes == 16 and m.packet_overhead_s == 0.0
     assert m.loss == RangeLoss(d50_m=5000.0, width_m=250.0, base=Bernoulli(0.10))
-    assert min_delay_s(m, 24) == pytest.approx(3.2)  # 32 B on air at 80 bps
-    assert delay_s(m, 5000.0, 24, 0.0) - min_delay_s(m, 24) == pytest.approx(10 / 3)
+    assert min_delay_s(m, 24) == pytest.approx(3.2)  # 8 + 24 = 32 B: exactly one frame
+    assert min_delay_s(m, 25) == pytest.approx(6.4)  # 33 B: two frames, one per packet
+    assert delay_s(m, 5000.0, 16, 0.0) - min_delay_s(m, 16) == pytest.approx(10 / 3)
     assert stationary_loss(m, 0.0) == pytest.approx(0.10, abs=1e-8)
     assert stationary_loss(m, 5000.0) == pytest.approx(1 - 0.5 * 0.9)
 
@@ -457,3 +465,24 @@ def test_presets_match_channels_md() -> None:
     assert mean_burst_length(b) == pytest.approx(2.8, abs=0.05)
     assert mean_burst_length(b, 2500.0) == math.inf and stationary_loss(b, 2500.0) == 1.0
     assert mean_burst_length(NoLoss()) == 0.0
+
+
+def test_micromodem_airtimes_from_the_published_frames() -> None:
+    """By hand from docs/channels.md §10. FSK (rate 0): 80 bps, one 32 B frame per packet, no
+    overhead. PSK: 5000 bps, 8 frames of 64 B per packet, a full packet 3 s with its probe, so
+    2.1808 s of overhead per packet and 0.1024 s per frame."""
+    fsk, psk = PRESETS["micromodem_fsk_v1"], PRESETS["micromodem_psk_v1"]
+    assert airtime_s(fsk, 16) == pytest.approx(32 * 8 / 80)  # s_i packed: 24 B, one frame padded to 32 B
+    assert airtime_s(fsk, 40) == pytest.approx(2 * 3.2)  # the encoded 40 B: 48 B, two frames, two packets
+    assert packet_s(fsk) == pytest.approx(3.2)
+    overhead = 3.0 - 8 * 64 * 8 / 5000
+    assert psk.packet_overhead_s == pytest.approx(overhead) and packet_s(psk) == pytest.approx(3.0)
+    assert airtime_s(psk, 16) == pytest.approx(overhead + 64 * 8 / 5000)  # 2.2832 s: the probe dominates
+    assert (frames(psk, 8 * 64 - 8), packets(psk, 8 * 64 - 8)) == (8, 1)
+    assert airtime_s(psk, 8 * 64 - 8) == pytest.approx(3.0)  # a full packet
+    assert (frames(psk, 8 * 64 - 7), packets(psk, 8 * 64 - 7)) == (9, 2)
+    assert airtime_s(psk, 8 * 64 - 7) == pytest.approx(2 * overhead + 9 * 64 * 8 / 5000)
+    assert delay_s(psk, 1500.0, 16, 0.0) == pytest.approx(airtime_s(psk, 16) + 1.0)  # + 1500 m at 1500 m/s
+    short = PRESETS["short_range_fast_v1"]  # no frames: preamble + bits over the bit rate, as before
+    assert (frames(short, 40), packets(short, 40)) == (0, 0)
+    assert airtime_s(short, 40) == 0.005 + 48 * 8 / 4800

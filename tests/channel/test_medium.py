@@ -54,10 +54,10 @@ def test_airtime_and_arrival_equal_the_formulas() -> None:
 
 def test_two_senders_at_once_collide_where_their_arrivals_overlap_and_nowhere_else() -> None:
     """Vehicles 0 and 1 send at t = 1 s from x = 0 and x = 1500 m. Halfway (x = 750 m) the two
-    frames arrive together: both are lost. At x = −600 m the second arrives 1 s after the first,
-    longer than a frame (0.19 s): both are delivered."""
+    frames arrive together: both are lost. At x = −400 m the second arrives 1 s after the first,
+    longer than a frame (0.19 s): both are delivered (from 1900 m, inside the preset's 2000 m tier)."""
     sp, a, b = spec(), (0.0, 0.0, 0.0), (1500.0, 0.0, 0.0)
-    for where, lost in (((750.0, 0.0, 0.0), True), ((-600.0, 0.0, 0.0), False)):
+    for where, lost in (((750.0, 0.0, 0.0), True), ((-400.0, 0.0, 0.0), False)):
         box = Inbox(2, RATE, sp, {0: 0.0, 1: 0.0})
         feed(box, 0, 0, 1.0, a)
         feed(box, 1, 0, 1.0, b)

@@ -127,3 +127,18 @@ def test_a_run_whose_modem_replaces_messages_resumes_bit_for_bit(scenarios_dir: 
         assert np.array_equal(full.events[name], res.events[name]), name
         assert (full.events[name]["outcome"] == Outcome.REPLACED).sum() > 200
     assert res.channel == full.channel and res.errors == ()
+
+
+@pytest.mark.slow
+def test_case_2_runs_on_micromodem_fsk_v1(scenarios_dir: Path) -> None:
+    """The packed s_i and its header fill one 32 B frame, 3.2 s on air at 80 bps: Case 2 accepts the
+    preset, and its modem sends a frame every 3.2 s (the messages due in between are replaced)."""
+    sets = ["run.duration=10", "run.observers=['ndo']", "channel.model='acoustic'",
+            "channel.preset='micromodem_fsk_v1'"]  # fmt: skip
+    sc = load(scenarios_dir / "case2.toml", sets)
+    assert sc.modem(0).sent.tolist() == [0, 3200, 6400]  # the next would end after 10 s
+    res = run_formation(sc, "ndo")
+    got = res.events["f1"][res.events["f1"]["src"] == 0]
+    done = got[got["outcome"] == Outcome.DELIVERED]
+    assert len(done) >= 1 and np.all(done["delay"] >= 3.2)
+    assert sorted(set(got["t_sent"].tolist())) == [0.0, 3.2, 6.4]
