@@ -142,3 +142,18 @@ def test_case_2_runs_on_micromodem_fsk_v1(scenarios_dir: Path) -> None:
     done = got[got["outcome"] == Outcome.DELIVERED]
     assert len(done) >= 1 and np.all(done["delay"] >= 3.2)
     assert sorted(set(got["t_sent"].tolist())) == [0.0, 3.2, 6.4]
+
+
+@pytest.mark.slow
+def test_an_event_trigger_waits_out_its_modem_on_independent_links(scenarios_dir: Path) -> None:
+    """200 bps: the longest frame the run can send (seq < 100: 40 B + 8 B header) is 1.925 s on
+    air. A trigger that fires at every 0.1 s check (c₀ = 0) is not checked again until its modem
+    is free, so frames go out at the first check after it, 2 s apart, never closer."""
+    sets = [*SLOW, "run.duration=10", "channel.bitrate_bps=200", "trigger.rule='static'"]
+    sc = load(scenarios_dir / "case2.toml", sets)
+    busy = sc.trigger_busy_steps(0)
+    assert busy == 1925 and sc.vehicle_trigger(0).min_interval_s == 1.925
+    res = run_formation(sc, "ndo")
+    sent = np.unique(res.events["f1"][res.events["f1"]["src"] == 0]["t_sent"])
+    assert sent.tolist() == pytest.approx([0.0, 2.0, 4.0, 6.0, 8.0])  # the last ends at 9.925 s
+    assert res.sent["leader"] == 5
