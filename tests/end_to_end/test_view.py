@@ -104,11 +104,16 @@ def test_channel_events_are_all_there_with_their_reasons(run: Path) -> None:
     assert dropped and all(
         any(w in m["message"] for w in ("lost", "out of range", "outage")) for m in dropped
     )
+    own = (
+        "waited for",
+        "replaced by a newer",
+    )  # the senders' events (bursty_shallow_v1's modem, 0.165 s a frame)
     assert all(
         "delivered after" in m["message"]
         for m in logs
-        if m["level"] == 2 and "superseded" not in m["message"]
+        if m["level"] == 2 and "superseded" not in m["message"] and not any(w in m["message"] for w in own)
     )
+    assert any(own[1] in m["message"] for m in logs) and any(own[0] in m["message"] for m in logs)
 
 
 def test_the_scene_draws_vehicles_paths_and_the_formation(run: Path) -> None:
