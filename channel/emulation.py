@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
@@ -43,8 +44,32 @@ def on_air_bytes(model: links.LinkModel, encoded: int) -> int:
     return model.payload_bytes or encoded
 
 
+def modem_busy(spec: ChannelSpec, src: int, rate: int) -> Callable[[int], int]:
+    """How many control steps the n-th frame of vehicle ``src`` keeps its modem busy
+    (``channel.modem``): the airtime of its message on air (``on_air_bytes`` of its encoded size,
+    which depends on src and seq only, seq = n) on the channel-wide link model, in whole steps; one
+    step on the ideal channel. A vehicle has one modem, so per-link overrides do not change it."""
+    if spec.model == "ideal":
+        return lambda n: 1
+    model = spec.link_model()
+    sizes: dict[int, int] = {}
+
+    def busy(n: int) -> int:
+        size = on_air_bytes(model, len(encode(PathParam(src, n, 0.0, 0.0))))
+        got = sizes.get(size)
+        if got is None:
+            got = sizes[size] = airtime_steps(model, size, rate)
+        return got
+
+    return busy
+
+
 def _overridden(base: links.LinkModel, o: ChannelSpec | LinkOverride, owner: str) -> links.LinkModel:
-    """``base`` with the non-None override fields of ``o`` (timing, range, and the loss shorthands)."""
+    """``base`` with the non-None override fields of ``o`` (timing, range, and the loss shorthands).
+
+    A loss shorthand replaces the state loss alone (docs/channels.md §10): on a preset whose loss
+    is a ``RangeLoss`` (tiers or soft edge on top of a state loss) it becomes that range model's
+    ``base``, so ``bursty_shallow_v1`` keeps its 2000 m tier under ``drop_prob``."""
     changes: dict[str, object] = {n: v for n in _OVERRIDES if (v := getattr(o, n, None)) is not None}
     ge = (o.p_good_to_bad, o.p_bad_to_good)
     if (ge[0] is None) != (ge[1] is None):
@@ -54,12 +79,15 @@ def _overridden(base: links.LinkModel, o: ChannelSpec | LinkOverride, owner: str
         raise ValueError(
             f"{owner}: drop_prob, p_good_to_bad/p_bad_to_good and three_state: choose one loss model"
         )
+    state: links.StateLoss | None = None
     if o.three_state is not None:
-        changes["loss"] = o.three_state
+        state = o.three_state
     elif o.drop_prob is not None:
-        changes["loss"] = links.Bernoulli(o.drop_prob)
+        state = links.Bernoulli(o.drop_prob)
     elif ge[0] is not None and ge[1] is not None:
-        changes["loss"] = links.GilbertElliott(ge[0], ge[1], loss_in_good=0.0, loss_in_bad=1.0)
+        state = links.GilbertElliott(ge[0], ge[1], loss_in_good=0.0, loss_in_bad=1.0)
+    if state is not None:  # the state loss only: a range part (tiers, soft edge) stays
+        changes["loss"] = replace(base.loss, base=state) if isinstance(base.loss, links.RangeLoss) else state
     return replace(base, **changes)  # type: ignore[arg-type]
 
 

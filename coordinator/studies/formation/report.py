@@ -23,6 +23,7 @@ from coordinator.studies.formation.geometry import Traj, Vec3, analysis_pairs
 from coordinator.studies.formation.links import (
     RunSteps,
     link_metrics,
+    modem_metrics,
     sent_seqs,
     traffic,
     transmission_metrics,
@@ -111,9 +112,9 @@ def analyse_variant(sc: Scenario, res: FormationResult, engine: str) -> VariantA
     steps = RunSteps(sc.run.rate, sc.run.steps)
     m["links"] = link_metrics(res.events, aoi, names, steps, shared, pairs=pairs)
     seqs = sent_seqs(res.events, res.sent, names)
-    m["traffic"] = {
-        n: x.as_dict() for n, x in traffic(seqs, sc.channel.link_model(), sc.run.duration).items()
-    }
+    traffics = traffic(seqs, sc.channel.link_model(), sc.run.duration)
+    m["traffic"] = {n: x.as_dict() for n, x in traffics.items()}
+    m["modem"] = modem_metrics(res.events, names, traffics, sc.run.duration)
     m["window"] = {"settle_s": 0.0, "until_s": sc.run.duration}  # coordination, links, traffic
     if shared or sc.trigger.rule != "periodic":
         m["transmissions"] = transmission_metrics(res.events, res.sent, names, sc.run.duration)
