@@ -23,7 +23,9 @@ age-of-information samples, and writes:
   and second it took, and ``inter_event_times.png``, the leader's inter-event times per run
   (median and 5th–95th percentile) against its rate; in both one colour per combination of every
   point key but the last (legend: key = value pairs), with three keys or more one panel per value
-  of the first; in the first the points' means are joined along the last key.
+  of the first; in the first the points' means are joined along the last key; and, with the true
+  coordination error, ``pareto.png`` (``coordinator.plots.pareto``): its mean and interval against
+  the messages and the airtime per vehicle and second, one front per exchange scheme.
 
 Non-numeric values (strings, arrays) are placed at equal spacing and labelled. A failed run (no
 metrics) is left out of means and bands; a point of one successful run has no band. Figures are
@@ -45,6 +47,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import NullFormatter
 
+from coordinator.plots import pareto
 from coordinator.plots.drawing import legend, save_figure
 
 Row = Mapping[str, Any]
@@ -425,4 +428,6 @@ def sweep_figures(
     if _varies(rows, "msgs_per_s"):  # the message rate was swept, or set by a trigger or the medium
         figures.append((plot_error_vs_messages, (rows, summary, grid, out_dir)))
         figures.append((plot_inter_event, (rows, grid, out_dir)))
+    if pareto.wanted(rows, summary):
+        figures.append((pareto.plot_pareto, (summary, grid, out_dir)))
     return figures
