@@ -67,9 +67,7 @@ def pareto_front(x: Sequence[float], y: Sequence[float]) -> list[int]:
     front = [
         i
         for i in ok
-        if not any(
-            xs[j] <= xs[i] and ys[j] <= ys[i] and (xs[j] < xs[i] or ys[j] < ys[i]) for j in ok
-        )
+        if not any(xs[j] <= xs[i] and ys[j] <= ys[i] and (xs[j] < xs[i] or ys[j] < ys[i]) for j in ok)
     ]
     return sorted(front, key=lambda i: (xs[i], ys[i], i))
 
