@@ -6,10 +6,12 @@ follower's samples of the analysis window (``coord_err_rms``, rad), against the 
 messages sent per vehicle and second (``msgs_per_s``), and against their on-air time per vehicle
 and second (``airtime_per_s``, s/s), both axes logarithmic. Every grid point is one marker at its
 means over the replications, with the 95 % t intervals of ``summary.csv`` (``<metric>_ci_low``,
-``<metric>_ci_high``) as error bars in both axes (none for a point of one run). Each series, one
+``<metric>_ci_high``) as error bars in both axes (none for a point of one run; an interval that
+reaches 0 or below runs to the axis' edge, and the title says so). Each series, one
 exchange scheme, has its non-dominated front (``pareto_front``: fewer messages or less error than
 every other point of the series) drawn as a step line: at a cost between two front points the best
-error the series reaches is the cheaper one's.
+error the series reaches is the cheaper one's. One colour per trigger rule (per value of the first
+scheme key swept), one marker and line style per loss (per combination of the other scheme keys).
 
 A series is one combination of the values of the swept keys that name a scheme (``SCHEME_KEYS``:
 the trigger rule, the access scheme, the loss, the channel), every other swept key being its tuning
@@ -54,7 +56,10 @@ COSTS: tuple[tuple[str, str], ...] = (
     ("airtime_per_s", "on-air time per vehicle and second (s/s)"),
 )
 #: Most series drawn (the first ones in grid order; the title says so).
-MAX_SERIES = 10
+MAX_SERIES = 12
+#: Colours of the first scheme key's values; (marker, front line style) of the others' combinations.
+COLOURS = ("tab:blue", "tab:green", "tab:purple", "tab:red", "tab:orange", "tab:brown", "tab:gray")
+STYLES = (("o", "-"), ("s", "--"), ("^", ":"), ("D", "-."))
 STATS = ("mean", "ci_low", "ci_high")
 
 
@@ -124,10 +129,26 @@ def intervals(points: Sequence[Row], metric: str) -> np.ndarray:
     return np.array([[_number(r, f"{metric}_{s}") for r in points] for s in STATS]).reshape(3, -1)
 
 
-def _panel(ax: Axes, groups: Mapping[tuple[tuple[str, str], ...], list[Row]], cost: str) -> int:
+Name = tuple[tuple[str, str], ...]
+
+
+def looks(names: Sequence[Name]) -> dict[Name, tuple[str, str, str]]:
+    """(colour, marker, line style) of each series: one colour per value of its first scheme key
+    (the rule, when swept), one marker and line style per combination of the others (the loss)."""
+    firsts = list(dict.fromkeys(n[:1] for n in names))
+    rests = list(dict.fromkeys(n[1:] for n in names))
+    return {
+        n: (COLOURS[firsts.index(n[:1]) % len(COLOURS)], *STYLES[rests.index(n[1:]) % len(STYLES)])
+        for n in names
+    }
+
+
+def _panel(ax: Axes, groups: Mapping[Name, list[Row]], cost: str) -> tuple[int, bool]:
     """One panel: every series' points with both intervals and its front; returns how many points
-    could not be drawn (a cost or error that is not positive and finite)."""
-    left_out = 0
+    could not be drawn (a cost or error that is not positive and finite) and whether an interval
+    reaches 0 or below (its bar then runs to the axis' edge)."""
+    left_out, to_edge = 0, False
+    style = looks(list(groups))
     for name, points in groups.items():
         x, y = intervals(points, cost), intervals(points, ERROR[0])
         ok = np.isfinite(x[0]) & np.isfinite(y[0]) & (x[0] > 0) & (y[0] > 0)
@@ -135,19 +156,21 @@ def _panel(ax: Axes, groups: Mapping[tuple[tuple[str, str], ...], list[Row]], co
         if not ok.any():
             continue
         x, y = x[:, ok], y[:, ok]
-        bars = ax.errorbar(
+        to_edge |= bool((x[1] <= 0).any() or (y[1] <= 0).any())
+        colour, marker, line = style[name]
+        ax.errorbar(
             x[0], y[0], xerr=[x[0] - x[1], x[2] - x[0]], yerr=[y[0] - y[1], y[2] - y[0]],
-            marker="o", markersize=4, linestyle="none", capsize=2, elinewidth=0.8, alpha=0.85,
-            label=", ".join(f"{k} = {v}" for k, v in name) or "every point",
+            color=colour, marker=marker, markersize=4, linestyle="none", capsize=2, elinewidth=0.7,
+            alpha=0.85, label=", ".join(f"{k} = {v}" for k, v in name) or "every point",
         )  # fmt: skip
         front = pareto_front(x[0], y[0])
-        ax.step(x[0][front], y[0][front], where="post", color=bars[0].get_color(), linewidth=1.4)
+        ax.step(x[0][front], y[0][front], where="post", color=colour, linestyle=line, linewidth=1.4)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.xaxis.set_minor_formatter(NullFormatter())
     ax.grid(True, which="both", alpha=0.3)
     ax.set_ylabel(ERROR[1])
-    return left_out
+    return left_out, to_edge
 
 
 def pareto_figure(summary: Sequence[Row], grid: Grid) -> Figure:
@@ -157,11 +180,15 @@ def pareto_figure(summary: Sequence[Row], grid: Grid) -> Figure:
     fig = Figure(figsize=(13, 5.4))
     axes = fig.subplots(1, len(COSTS), squeeze=False)[0]
     notes = []
+    to_edge = False
     for ax, (cost, label) in zip(axes, COSTS, strict=True):
-        left_out = _panel(ax, shown, cost)
+        left_out, edge = _panel(ax, shown, cost)
+        to_edge |= edge
         ax.set_xlabel(label)
         if left_out:
             notes.append(f"{left_out} point(s) without a positive {cost} left out")
+    if to_edge:
+        notes.append("a bar to the axis' edge: its interval reaches 0 or below")
     legend(axes[0], fontsize=8)
     ns = sorted({int(n) for r in summary if math.isfinite(n := _number(r, "n"))})
     reps = "n = " + (f"{ns[0]}" if len(set(ns)) == 1 else f"{ns[0]}–{ns[-1]}") if ns else "no runs"
@@ -169,7 +196,7 @@ def pareto_figure(summary: Sequence[Row], grid: Grid) -> Figure:
         notes.append(f"the first {MAX_SERIES} of {len(groups)} series shown")
     fig.suptitle(
         f"Cost against true coordination error: means over {reps} replications, bars: 95 % t "
-        f"interval, lines: each series' non-dominated front" + "".join(f"; {n}" for n in notes),
+        f"interval, lines: each series' non-dominated front" + "".join(f";\n{n}" for n in notes),
         fontsize=10,
     )
     fig.tight_layout()

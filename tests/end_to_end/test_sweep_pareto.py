@@ -1,7 +1,8 @@
 """The Pareto-front figure in a real sweep: Case 2 cut to 10 s, a periodic, a held-back static and a
 dynamic trigger under two losses, two replications; ``figures/pareto.png`` is written, the static
-rule without threshold held back by 1 s sends exactly one message a second (periodic exchange at
-1 s), and the figure drawn from the sweep's summary.csv has its intervals as error bars."""
+rule without threshold held back by 1 s checked every 0.1 s is periodic exchange at 1 s (every
+metric of every run equal to those of a comm period of 1 s), and the figure drawn from the sweep's
+summary.csv has its intervals as error bars."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from coordinator.sweep.results import number
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(400)]
 
-TINY = """\
+TEMPLATE = """\
 base = "case2"
 replications = 2
 [set]
@@ -28,31 +29,44 @@ replications = 2
 "channel.preset" = "short_range_fast_v1"
 "vary.pose_sd" = [0.5, 0.5, 0.1, 0.05]
 [grid]
-"trigger" = [{ rule = "periodic" }, { rule = "static", c0 = 0.0, min_interval_s = 1.0 },
-             { rule = "dynamic", sigma = 10.0 }]
+@SCHEMES@
 "channel.drop_prob" = [0.0, 0.5]
 [analysis]
 settle_s = 4.0
 """
+TINY = TEMPLATE.replace(
+    "@SCHEMES@",
+    '"trigger" = [{ rule = "periodic" }, { rule = "static", c0 = 0.0, min_interval_s = 1.0 }, '
+    '{ rule = "dynamic", sigma = 10.0 }]',
+)
+#: The same runs with the periodic rule at a comm period of 1 s.
+EVERY_SECOND = TEMPLATE.replace("@SCHEMES@", '"channel.comm_period" = [1.0]')
 TRIGGERS = tomllib.loads(TINY)["grid"]["trigger"]
+
+
+def _sweep(d: Path, name: str, text: str) -> Path:
+    (d / f"{name}.toml").write_text(text)
+    res = subprocess.run(
+        [sys.executable, "-m", "coordinator.cli", "sweep", str(d / f"{name}.toml"), "-o", str(d / name),
+         "-j", "2", "-q"], capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    return d / name
 
 
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    d = tmp_path_factory.mktemp("pareto")
-    (d / "tiny.toml").write_text(TINY)
-    res = subprocess.run(
-        [sys.executable, "-m", "coordinator.cli", "sweep", str(d / "tiny.toml"), "-o", str(d / "out"),
-         "-j", "2", "-q"], capture_output=True, text=True, timeout=360,
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr
-    return d / "out"
+    return _sweep(tmp_path_factory.mktemp("pareto"), "tiny", TINY)
+
+
+def _csv(out: Path, name: str = "results.csv") -> list[dict[str, str]]:
+    with (out / name).open(newline="") as f:
+        return list(csv.DictReader(f))
 
 
 def _summary(out: Path) -> list[dict[str, object]]:
     """summary.csv read back, the trigger cell parsed to its table as the sweep holds it."""
-    with (out / "summary.csv").open(newline="") as f:
-        rows = list(csv.DictReader(f))
+    rows = _csv(out, "summary.csv")
     keys = ("trigger", "channel.drop_prob")
     return [{k: tomllib.loads(f"t = {v}")["t"] if k in keys else number(v or "nan") for k, v in r.items()}
             for r in rows]  # fmt: skip
@@ -70,6 +84,16 @@ def test_a_static_rule_held_back_by_one_second_is_periodic_at_one_second(swept: 
     held = [r for r in rows if r["trigger"] == TRIGGERS[1]]
     assert [(r["msgs_per_s_mean"], r["msgs_per_s_std"]) for r in held] == [(1.0, 0.0)] * 2
     assert [r["msgs_per_s_mean"] for r in rows if r["trigger"] == TRIGGERS[0]] == [10.0, 10.0]
+
+
+def test_the_held_back_static_rule_is_the_periodic_rule_at_its_interval(swept: Path) -> None:
+    """Every metric of every run (replications and losses) equal, to the last digit."""
+    periodic = _csv(_sweep(swept.parent, "every_second", EVERY_SECOND))
+    held = [r for r in _csv(swept) if r["trigger"] == '{rule = "static", c0 = 0.0, min_interval_s = 1.0}']
+    assert len(held) == len(periodic) == 4
+    for a, b in zip(held, periodic, strict=True):
+        same = {k: a[k] for k in a if k not in ("run", "trigger", "wall_s")}
+        assert same == {k: b[k] for k in same}
 
 
 def test_the_bars_of_the_sweeps_figure_are_its_summary_intervals(swept: Path) -> None:
