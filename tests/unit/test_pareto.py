@@ -87,6 +87,11 @@ def test_a_series_is_a_scheme_and_a_static_rule_without_threshold_is_periodic() 
     assert pareto.scheme({"trigger.rule": "static", "trigger.c0": 0.0}, ["trigger.rule"]) == (
         ("rule", "static"),
     )
+    # an access scheme is a series, the bit rate its tuning
+    sweep_access = ["channel.medium.access", "channel.bitrate_bps"]
+    assert pareto.scheme({"channel.medium.access": "tdma", "channel.bitrate_bps": 300.0}, sweep_access) == (
+        ("access", "tdma"),
+    )
 
 
 def _bars(ax: Axes) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
