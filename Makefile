@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: run test bench lint
+.PHONY: run test bench lint readme-figure
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,6 +17,11 @@ run: $(BIN)/.installed          ## the paper's Case 2, one OS process per AUV ov
 
 test: $(BIN)/.installed         ## the test suite (about 10 minutes on 2 cores)
 	$(BIN)/pytest -q
+
+readme-figure: $(BIN)/.installed  ## the README's figure, docs/figures/readme_case2.png, from a fresh Case 2 run
+	rm -rf runs/readme-case2
+	$(BIN)/shoal run case2 -q -o runs/readme-case2
+	$(BIN)/python docs/figures/readme_case2.py runs/readme-case2
 
 bench: $(BIN)/.installed        ## benchmarks (not tests); results go into BENCHMARKS.md
 	$(BIN)/python bench/bench_step.py

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib import colormaps
@@ -43,6 +43,9 @@ from coordinator.studies.formation.geometry import (
     target_distances,
 )
 
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
+
 #: Fixed colours of the Case 2 vehicles; other names take the spare cycle.
 VEHICLE_COLOURS = {"leader": "tab:blue", "f1": "tab:red", "f2": "tab:green"}
 #: Period of the formation snapshots in the path figures, s.
@@ -56,7 +59,7 @@ MANY = 6
 #: Most entries in one column of a legend outside the axes.
 LEGEND_ROWS = 16
 
-__all__ = ["MAX_POINTS", "plot_formation_runs"]
+__all__ = ["MAX_POINTS", "draw_formation_3d", "plot_formation_runs"]
 
 
 def _env(t: np.ndarray, x: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -166,7 +169,34 @@ def _path_heading(tr: Traj) -> np.ndarray:
 # Fig. 9: the formation in space
 
 
-# long: one figure, both panels drawn in the same loop over the snapshots
+def draw_formation_3d(
+    ax3: Axes3D, trajs: Mapping[str, Traj], pairs: Sequence[tuple[str, str]], snaps: Sequence[int]
+) -> None:
+    """Into the 3-D axes ``ax3``: the leader's reference path (dashed), every vehicle's path and, at
+    the samples ``snaps``, each vehicle marked and the analysed ``pairs`` joined by grey lines (NED,
+    m; the z axis inverted so that down is down)."""
+    names = list(trajs)
+    col = _colours(names)
+    lead = trajs[names[0]]
+    k = stride_for(len(lead["t"]))
+    ax3.plot(decimate(lead["xf"], k), decimate(lead["yf"], k), decimate(lead["zf"], k), "k--", lw=0.8,
+             label="leader path")  # fmt: skip
+    for name, tr in trajs.items():
+        k = stride_for(len(tr["t"]))
+        ax3.plot(decimate(tr["x"], k), decimate(tr["y"], k), decimate(tr["z"], k), color=col[name], lw=1.0,
+                 label=_label(name))  # fmt: skip
+    for i in snaps:
+        at = {n: (float(tr["x"][i]), float(tr["y"][i]), float(tr["z"][i])) for n, tr in trajs.items()}
+        for a, b in ((at[p], at[q]) for p, q in pairs):
+            ax3.plot([a[0], b[0]], [a[1], b[1]], [a[2], b[2]], color="0.3", lw=0.8)
+        for name, p in at.items():
+            ax3.scatter([p[0]], [p[1]], [p[2]], color=col[name], s=14, depthshade=False)
+    ax3.invert_zaxis()
+    ax3.set_xlabel("x (north) [m]")
+    ax3.set_ylabel("y (east) [m]")
+    ax3.set_zlabel("z (down) [m]")
+
+
 def plot_formation_3d(
     trajs: Mapping[str, Traj],
     pairs: Sequence[tuple[str, str]],
@@ -176,11 +206,10 @@ def plot_formation_3d(
 ) -> Path:
     """``formation_3d.png``: 3-D paths and plan view with formation snapshots (cf. paper Fig. 9).
 
-    NED axes: x north, y east, z down, m; the z axis is inverted so that down is down. Every
-    ``every`` s each vehicle is marked and the vehicles are joined by grey lines, so the
-    line-abreast and the triangle formations show (the analysed ``pairs`` only, O(N) lines); the
-    times are written next to the leader
-    (inside the circle after ``switch_time``). The leader's reference path is dashed.
+    NED axes: x north, y east, z down, m (``draw_formation_3d``). Every ``every`` s each vehicle is
+    marked and the vehicles are joined by grey lines, so the line-abreast and the triangle
+    formations show (the analysed ``pairs`` only, O(N) lines); the times are written next to the
+    leader (inside the circle after ``switch_time``). The leader's reference path is dashed.
     """
     names = list(trajs)
     col = _colours(names)
@@ -191,43 +220,28 @@ def plot_formation_3d(
     gs = fig.add_gridspec(2, 1, height_ratios=(1.35, 1.0))
     ax3 = fig.add_subplot(gs[0], projection="3d")
     ax2 = fig.add_subplot(gs[1])
+    draw_formation_3d(ax3, trajs, pairs, snaps)
     k = stride_for(len(t))
-    ax3.plot(
-        decimate(lead["xf"], k),
-        decimate(lead["yf"], k),
-        decimate(lead["zf"], k),
-        "k--",
-        lw=0.8,
-        label="leader path",
-    )
     ax2.plot(decimate(lead["xf"], k), decimate(lead["yf"], k), "k--", lw=0.8, label="leader path")
     for name, tr in trajs.items():
         k = stride_for(len(tr["t"]))
-        x, y, z = decimate(tr["x"], k), decimate(tr["y"], k), decimate(tr["z"], k)
-        ax3.plot(x, y, z, color=col[name], lw=1.0, label=_label(name))
-        ax2.plot(x, y, color=col[name], lw=1.0, label=_label(name))
+        ax2.plot(decimate(tr["x"], k), decimate(tr["y"], k), color=col[name], lw=1.0, label=_label(name))
     for i in snaps:
-        pts = [(float(tr["x"][i]), float(tr["y"][i]), float(tr["z"][i])) for tr in trajs.values()]
+        pts = [(float(tr["x"][i]), float(tr["y"][i])) for tr in trajs.values()]
         at = dict(zip(names, pts, strict=True))
         for a, b in ((at[p], at[q]) for p, q in pairs):
-            ax3.plot([a[0], b[0]], [a[1], b[1]], [a[2], b[2]], color="0.3", lw=0.8)
             ax2.plot([a[0], b[0]], [a[1], b[1]], color="0.3", lw=0.8)
         for name, p in zip(names, pts, strict=True):
-            ax3.scatter([p[0]], [p[1]], [p[2]], color=col[name], s=14, depthshade=False)
             ax2.plot(p[0], p[1], "o", color=col[name], ms=4)
         late = switch_time is not None and t[i] > switch_time
         ax2.annotate(
             f"{t[i]:.0f} s",
-            (pts[0][0], pts[0][1]),
+            pts[0],
             textcoords="offset points",
             xytext=(-30, -14) if late else (6, 6),
             fontsize="small",
             color="0.25",
         )
-    ax3.invert_zaxis()
-    ax3.set_xlabel("x (north) [m]")
-    ax3.set_ylabel("y (east) [m]")
-    ax3.set_zlabel("z (down) [m]")
     ax3.set_title(f"3-D paths, formation every {every:g} s (cf. paper Fig. 9)")
     _legend(ax3, len(names) + 1, loc="upper left")
     ax2.set_xlabel("x (north) [m]")
