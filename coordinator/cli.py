@@ -149,11 +149,19 @@ def add_output_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="print only warnings, errors and the summary")
 
 
+def add_no_figures_argument(p: argparse.ArgumentParser) -> None:
+    """``--no-figures`` of the commands that analyse a run (``FigureStyle.figures``)."""
+    p.add_argument(
+        "--no-figures", action="store_true",
+        help="write metrics, trajectories and views, but no figures (shoal analyze RUN_DIR draws them)",
+    )  # fmt: skip
+
+
 def figure_style(args: argparse.Namespace) -> FigureStyle:
     from coordinator.plots.style import FigureStyle
 
     try:
-        return FigureStyle(args.figure_format, args.dpi)
+        return FigureStyle(args.figure_format, args.dpi, not getattr(args, "no_figures", False))
     except ValueError as exc:
         raise ScenarioError(f"shoal {args.command}: {exc}") from None
 
@@ -324,6 +332,7 @@ def add_run_command(sub: Commands) -> None:
     """``shoal run SCENARIO`` and ``shoal run --resume RUN_DIR`` (``cmd_run``)."""
     run = sub.add_parser("run", help="run a scenario and write metrics and figures")
     add_output_arguments(run)
+    add_no_figures_argument(run)
     run.add_argument("scenario", nargs="?", help="scenario TOML file or built-in name (case1, case2)")
     run.add_argument(
         "--resume", type=Path, metavar="RUN_DIR",
@@ -401,6 +410,7 @@ def add_analyze_command(sub: Commands) -> None:
     )
     ana.add_argument("run_dir", type=Path)
     add_output_arguments(ana)
+    add_no_figures_argument(ana)
     ana.set_defaults(func=cmd_analyze)
 
 

@@ -16,10 +16,12 @@ DPI = 110
 
 @dataclass(frozen=True)
 class FigureStyle:
-    """How figures are written: ``format`` png (default), pdf or svg; ``dpi`` of raster output."""
+    """How figures are written: ``format`` png (default), pdf or svg; ``dpi`` of raster output;
+    ``figures`` False: none are drawn (``--no-figures``: metrics, trajectories and views only)."""
 
     format: str = "png"
     dpi: int = DPI
+    figures: bool = True
 
     def __post_init__(self) -> None:
         if self.format not in FIGURE_FORMATS:

@@ -76,7 +76,7 @@ class FigureWorkers:
         self._pool = spawn_pool(self.jobs, nice=10)  # they end with this process, and yield to the run
         self._tmp = Path(tempfile.mkdtemp(prefix="shoal-figures-"))
         self._sets = 0
-        for _ in range(self.jobs):
+        for _ in range(self.jobs if self.style.figures else 0):
             self._pool.submit(_warm)
 
     def draw(self, figures: Sequence[Figure], trajs: Trajectories) -> list[Future[Path]]:
@@ -91,6 +91,10 @@ class FigureWorkers:
             for k, col in traj.items():
                 np.save(files[name][k], col)
         return [self._pool.submit(_draw, fn, files, args, self.style) for fn, args in figures]
+
+    def draw_figures(self, figures: Sequence[Figure], trajs: Trajectories) -> list[Future[Path]]:
+        """``draw`` for a run's figures: none if the style draws no figures (``FigureStyle.figures``)."""
+        return self.draw(figures, trajs) if self.style.figures else []
 
     def submit(self, figures: Sequence[Figure]) -> list[Future[Path]]:
         """Draw every figure of ``figures`` (plot functions and all their arguments, pickled to the

@@ -139,7 +139,7 @@ def redraw_figures(run_dir: Path, fig_dir: Path, style: FigureStyle | None = Non
             drawing = draw_formation_figures(plan.scenario, variants, fig_dir, workers, say_nothing)
         else:
             trajs = {name: observer_result(res).traj for name, (_, _, res) in recorded.items()}
-            drawing = workers.draw(observer_figures(fig_dir), trajs)
+            drawing = workers.draw_figures(observer_figures(fig_dir), trajs)
         return [f.result() for f in drawing]
 
 

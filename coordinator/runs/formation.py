@@ -168,7 +168,7 @@ def draw_formation_figures(
         if len(v.trajs) >= 2 and v.samples >= 2:
             switch = None if sc.switch is None else sc.switch.time
             out = fig_dir if i == 0 else fig_dir / name
-            figures += workers.draw(formation_figures(v.iotas, v.pairs, switch, out), dict(v.trajs))
+            figures += workers.draw_figures(formation_figures(v.iotas, v.pairs, switch, out), dict(v.trajs))
         else:
             say(f"shoal: {name}: no formation figures: the analysed span has {len(v.trajs)} vehicle(s) "
                 f"and {v.samples} sample(s)")  # fmt: skip

@@ -91,7 +91,9 @@ def analyse_observers(
 
     say(f"shoal: analysing {len(results)} run(s): trajectories, metrics and figures into {run_dir}")
     save_trajectories(results, run_dir)
-    drawing = workers.draw(observer_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()})
+    drawing = workers.draw_figures(
+        observer_figures(run_dir / "figures"), {n: r.traj for n, r in results.items()}
+    )
     views = [
         workers.draw([(write_view, ({}, sc.run.rate, run_dir / f"view-{n}.mcap"))], {r.vehicle: r.traj})[0]
         for n, r in results.items()

@@ -53,6 +53,21 @@ def test_analyze_rebuilds_the_analysis_byte_for_byte(done: Path, tmp_path: Path)
         assert (copy / npz.relative_to(done)).read_bytes() == npz.read_bytes()
 
 
+def test_no_figures_writes_the_same_run_directory_but_its_figures(
+    done: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "bare"
+    assert main([*RUN, "-o", str(out), "--quiet", "--no-figures"]) == 0
+    assert json.loads(capsys.readouterr().out)["figures"] == []
+    assert [p for p in (out / "figures").rglob("*") if p.is_file()] == []
+    assert (out / "comparison.md").read_bytes() == (done / "comparison.md").read_bytes()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert _without_wall(metrics) == _without_wall(json.loads((done / "metrics.json").read_text()))
+    assert sorted(p.name for p in out.glob("view*.mcap")) == sorted(p.name for p in done.glob("view*.mcap"))
+    for npz in (done / "trajectories").rglob("*.npz"):
+        assert (out / npz.relative_to(done)).read_bytes() == npz.read_bytes()
+
+
 def test_an_interrupted_analysis_is_finished_by_analyze(done: Path, tmp_path: Path) -> None:
     out = tmp_path / "interrupted"
     p = subprocess.Popen(
@@ -69,7 +84,7 @@ def test_an_interrupted_analysis_is_finished_by_analyze(done: Path, tmp_path: Pa
     rest = p.stderr.read()
     assert p.wait(timeout=60) == 130, "".join(lines) + rest
     assert f"`shoal analyze {out}` finishes it" in rest
-    assert main(["analyze", str(out), "--quiet"]) == 0
+    assert main(["analyze", str(out), "--quiet", "--no-figures"]) == 0  # what is checked: the metrics
     rebuilt = json.loads((out / "metrics.json").read_text())
     assert _without_wall(rebuilt) == _without_wall(json.loads((done / "metrics.json").read_text()))
 
@@ -89,14 +104,15 @@ def test_analyze_refuses_what_is_not_a_run_directory(
 def test_quiet_prints_the_summary_only(tmp_path: Path) -> None:
     res = subprocess.run(
         [sys.executable, "-m", "coordinator.cli", "run", "case1", "--engine", "inprocess", "--quiet",
-         "--set", "run.duration=2", "--set", "run.observers=['ndo']", "-o", str(tmp_path / "q")],
+         "--no-figures", "--set", "run.duration=2", "--set", "run.observers=['ndo']",
+         "-o", str(tmp_path / "q")],
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert res.returncode == 0, res.stderr
     assert res.stderr == ""
     assert json.loads(res.stdout)["run_dir"] == str(tmp_path / "q")
     loud = subprocess.run(
-        [sys.executable, "-m", "coordinator.cli", "run", "case1", "--engine", "inprocess",
+        [sys.executable, "-m", "coordinator.cli", "run", "case1", "--engine", "inprocess", "--no-figures",
          "--set", "run.duration=2", "--set", "run.observers=['ndo']", "-o", str(tmp_path / "l")],
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
@@ -123,6 +139,7 @@ def test_a_trajectory_cut_short_by_the_log_is_analysed_over_the_common_span(tmp_
     from dataclasses import replace
 
     from coordinator.engines.inprocess import run_formation
+    from coordinator.plots.style import FigureStyle
     from coordinator.plots.workers import FigureWorkers
     from coordinator.runs.formation import analyse_formation
     from coordinator.runs.progress import say_nothing
@@ -137,7 +154,7 @@ def test_a_trajectory_cut_short_by_the_log_is_analysed_over_the_common_span(tmp_
         "vehicle f1: the log lacks its telemetry from window 41 on, which it acked; its trajectory ends there"
     )
     cut = replace(res, vehicles={**res.vehicles, "f1": short}, errors=(gap,))
-    with FigureWorkers() as workers:
+    with FigureWorkers(style=FigureStyle(figures=False)) as workers:  # what is checked: the metrics
         summary = analyse_formation(sc, {"B-tanh": cut}, tmp_path, "inprocess", workers, say_nothing)
     m = json.loads((tmp_path / "metrics.json").read_text())["variants"]["B-tanh"]
     assert summary["errors"] == [f"B-tanh: {gap}"] and m["errors"] == [gap]

@@ -15,16 +15,16 @@ from coordinator.cli import main
 pytestmark = pytest.mark.timeout(300)
 
 
+IN_PROCESS = ["--engine", "inprocess", "-q", "--no-figures"]  # what is checked: metrics.json
+
+
 def _metrics(out: Path) -> dict:
     return json.loads((out / "metrics.json").read_text())["variants"]["B-tanh"]
 
 
 def test_a_tdma_run_reports_its_transmissions_and_no_losses_on_the_medium(tmp_path: Path) -> None:
     out = tmp_path / "tdma"
-    assert (
-        main(["run", "case2_tdma", "--engine", "inprocess", "-q", "--set", "run.duration=15", "-o", str(out)])
-        == 0
-    )
+    assert main(["run", "case2_tdma", *IN_PROCESS, "--set", "run.duration=15", "-o", str(out)]) == 0
     m = _metrics(out)
     for name, tx in m["transmissions"].items():  # a 0.75 s cycle: 20 slots in 15 s, the first at its offset
         assert tx["sent"] == 20 and tx["per_s"] == pytest.approx(20 / 15), name
@@ -36,9 +36,7 @@ def test_a_tdma_run_reports_its_transmissions_and_no_losses_on_the_medium(tmp_pa
 
 def test_a_periodic_run_without_a_medium_reports_what_it_did_before(tmp_path: Path) -> None:
     out = tmp_path / "plain"
-    assert (
-        main(["run", "case2", "--engine", "inprocess", "-q", "--set", "run.duration=3", "-o", str(out)]) == 0
-    )
+    assert main(["run", "case2", *IN_PROCESS, "--set", "run.duration=3", "-o", str(out)]) == 0
     m = _metrics(out)
     assert "transmissions" not in m
     assert all(

@@ -21,7 +21,16 @@ DURATION = 6.0
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("view") / "run"
-    args = ["run", "case2_bursty", "--engine", "inprocess", "--set", f"run.duration={DURATION}", "-q"]
+    args = [
+        "run",
+        "case2_bursty",
+        "--engine",
+        "inprocess",
+        "--set",
+        f"run.duration={DURATION}",
+        "-q",
+        "--no-figures",
+    ]
     assert main([*args, "-o", str(out)]) == 0
     return out
 

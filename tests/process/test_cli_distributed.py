@@ -58,7 +58,17 @@ def test_run_joins_an_external_router(tmp_path: Path) -> None:
         local_config("router", listen=["tcp/127.0.0.1:0"], adminspace=True, lease_ms=None)
     ) as router:
         loc = listen_locators(router)[0]
-        res = shoal("run", "case2", "--set", "run.duration=1", "--connect", loc, "-o", str(tmp_path / "run"))
+        res = shoal(
+            "run",
+            "case2",
+            "--set",
+            "run.duration=1",
+            "--connect",
+            loc,
+            "--no-figures",
+            "-o",
+            str(tmp_path / "run"),
+        )
     assert res.returncode == 0, res.stderr
     assert json.loads((tmp_path / "run" / "run.json").read_text())["router"] == loc
 
@@ -87,7 +97,17 @@ def test_realtime_clock_is_paced_by_the_wall_clock(tmp_path: Path) -> None:
     """
     out = tmp_path / "r"
     res = shoal(
-        "run", "case2", "--set", "run.duration=2", "--clock", "realtime", "--speed", "0.5", "-o", str(out)
+        "run",
+        "case2",
+        "--set",
+        "run.duration=2",
+        "--clock",
+        "realtime",
+        "--speed",
+        "0.5",
+        "--no-figures",
+        "-o",
+        str(out),
     )
     assert res.returncode == 0, res.stderr
     sim, wall = grant_times(out)
@@ -105,7 +125,7 @@ def test_a_realtime_run_that_cannot_keep_up_says_so(tmp_path: Path) -> None:
     metrics.json and run.json, and one warning line on stderr says the run is behind real time."""
     out = tmp_path / "r"
     res = shoal("run", "case2", "--set", "run.duration=1", "--set", "channel.comm_period=0.001",
-                "--clock", "realtime", "--speed", "20", "-o", str(out))  # fmt: skip
+                "--clock", "realtime", "--speed", "20", "--no-figures", "-o", str(out))  # fmt: skip
     assert res.returncode == 0, res.stderr
     warnings = [line for line in res.stderr.splitlines() if "behind real time" in line]
     assert len(warnings) == 1 and "--speed 20" in warnings[0], res.stderr

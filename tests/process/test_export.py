@@ -30,7 +30,16 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     for engine in ("inprocess", "distributed"):
         out[engine] = base / engine
         _shoal(
-            "run", "case2_bursty", "--engine", engine, "--set", "run.duration=4", "-q", "-o", str(out[engine])
+            "run",
+            "case2_bursty",
+            "--engine",
+            engine,
+            "--set",
+            "run.duration=4",
+            "-q",
+            "--no-figures",
+            "-o",
+            str(out[engine]),
         )
         for fmt in ("csv", "parquet"):
             _shoal("export", str(out[engine]), "--format", fmt)

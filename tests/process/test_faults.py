@@ -54,11 +54,15 @@ WAIT_S = 60.0  # generous bound for "eventually"; never a sleep where a conditio
 class Run:
     """``shoal run case2`` as a child process, and what it wrote."""
 
-    def __init__(self, tmp: Path, name: str, overrides: list[str], args: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self, tmp: Path, name: str, overrides: list[str], args: tuple[str, ...] = (), figures: bool = False
+    ) -> None:
+        """``figures``: draw the figures too (only where the run's analysis is part of what is checked)."""
         self.out = tmp / name
         self.err = tmp / f"{name}.err"
         self.overrides = [f"run.duration={DURATION}", *overrides]
         cmd = [sys.executable, "-m", "coordinator.cli", "run", "case2", "-o", str(self.out), *args]
+        cmd += [] if figures else ["--no-figures"]
         for o in self.overrides:
             cmd += ["--set", o]
         with self.err.open("wb") as f:
@@ -344,7 +348,7 @@ def _kill_at_window(run: Run, name: str, w: int) -> tuple[dict[str, Any], float]
 def test_a_killed_follower_is_noticed_within_1_s_and_the_others_finish(
     runs: list[Run], tmp_path: Path
 ) -> None:
-    run = Run(tmp_path, "lost_f2", [])
+    run = Run(tmp_path, "lost_f2", [], figures=True)  # the analysis of a span without f2, figures too
     runs.append(run)
     _, t_kill = _kill_at_window(run, "f2", 30)
     assert run.wait() == 1, run.stderr()  # the run completes; the loss is an error of the run

@@ -90,7 +90,7 @@ class Run:
         self.out = tmp / "run"
         self.err = tmp / "shoal.err"
         cmd = [sys.executable, "-c", REAPER, str(self.err), sys.executable, "-m", "coordinator.cli"]
-        cmd += ["run", "case2", "-o", str(self.out), *args]
+        cmd += ["run", "case2", "--no-figures", "-o", str(self.out), *args]  # checked: the processes
         self.reaper = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE)
         self._lines: queue.SimpleQueue[dict[str, Any]] = queue.SimpleQueue()
         assert self.reaper.stdout is not None

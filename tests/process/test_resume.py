@@ -26,7 +26,7 @@ from coordinator.recording.resume import last_checkpoint
 from coordinator.recording.runlog import LogNotReady, read_log
 
 pytestmark = [pytest.mark.zenoh, pytest.mark.slow, pytest.mark.timeout(300)]
-RUN = ["run", "case2", "-q", "--set", "run.duration=120"]
+RUN = ["run", "case2", "-q", "--no-figures", "--set", "run.duration=120"]  # checked: trajectories, metrics
 WINDOW_AT_20_S = 200  # windows [0, 1), [1, 101), …: the one holding step 20 000 is window 200
 
 
@@ -79,7 +79,7 @@ def _alive(pid: int) -> bool:
 
 def _resume(out: Path) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [sys.executable, "-m", "coordinator.cli", "run", "--resume", str(out)],
+        [sys.executable, "-m", "coordinator.cli", "run", "--resume", str(out), "--no-figures"],
         capture_output=True, text=True, timeout=240,
     )  # fmt: skip
 
