@@ -68,11 +68,12 @@ Trajectories = Mapping[str, Mapping[str, np.ndarray]]
 
 
 class FigureWorkers:
-    """Up to ``jobs`` (default: the number of cores) processes that draw figures."""
+    """Up to ``jobs`` (default: the number of cores) processes that draw figures; one, which
+    imports no matplotlib, for a style that draws none (it writes the views)."""
 
     def __init__(self, jobs: int | None = None, style: FigureStyle | None = None) -> None:
-        self.jobs = max(1, jobs or os.cpu_count() or 1)
         self.style = style or FigureStyle()
+        self.jobs = max(1, jobs or os.cpu_count() or 1) if self.style.figures else 1
         self._pool = spawn_pool(self.jobs, nice=10)  # they end with this process, and yield to the run
         self._tmp = Path(tempfile.mkdtemp(prefix="shoal-figures-"))
         self._sets = 0
