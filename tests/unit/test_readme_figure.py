@@ -1,6 +1,7 @@
-"""The README's figure (coordinator.studies.formation.overview) draws what the analysis computes: on a
-short Case 2 run across the switch, its error panels' lines are the true coordination error
-s_l − s_f of every follower, sample for sample; and the figure committed for the README is there."""
+"""The README's figure (coordinator.studies.formation.overview, figures.overview_figure) draws
+what the analysis computes: on a short Case 2 run across the switch, its error panels' lines are
+the true coordination error s_l − s_f of every follower, sample for sample; and the figure
+committed for the README is there."""
 
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ import numpy as np
 from coordinator.engines.inprocess import run_formation
 from coordinator.scenario.builtin import resolve_scenario_path
 from coordinator.scenario.spec import Scenario, load
-from coordinator.studies.formation.figures import ZOOM_T
+from coordinator.studies.formation.figures import ZOOM_T, overview_figure
 from coordinator.studies.formation.geometry import Traj, analysis_pairs
-from coordinator.studies.formation.overview import coordination_errors, overview_figure, readme_figure
+from coordinator.studies.formation.overview import coordination_errors, readme_figure
 
 ROOT = Path(__file__).resolve().parents[2]
 SETS = ("run.duration=30.0", "switch.time=25.0")  # past ZOOM_T (20 s) and across the switch

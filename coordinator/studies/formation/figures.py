@@ -59,7 +59,7 @@ MANY = 6
 #: Most entries in one column of a legend outside the axes.
 LEGEND_ROWS = 16
 
-__all__ = ["MAX_POINTS", "draw_formation_3d", "plot_formation_runs"]
+__all__ = ["MAX_POINTS", "draw_formation_3d", "overview_figure", "plot_formation_runs"]
 
 
 def _env(t: np.ndarray, x: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
@@ -640,6 +640,54 @@ def _plot_distance_errors(
     axs[0, 0].figure.suptitle("Inter-vehicle distance errors against the targets |ι_i − ι_j|")
     axs[-1, 0].set_xlabel("t [s]")
     return save_figure(fig, out_dir / "distances.png")
+
+
+# long: one figure, the 3-D panel and both error panels
+def overview_figure(
+    trajs: Mapping[str, Traj],
+    errors: Mapping[str, np.ndarray],
+    pairs: Sequence[tuple[str, str]],
+    switch_time: float | None,
+    title: str = "",
+) -> Figure:
+    """The README's figure (``coordinator.studies.formation.overview``), returned, not saved.
+
+    Left: the paths and the formation every ``SNAPSHOT_EVERY`` s (``draw_formation_3d``; ``trajs``
+    leader first, the analysed ``pairs`` joined). Right: ``errors``, the true coordination error
+    e_c = s_l − s_f of every follower at the leader's samples (path-parameter units,
+    ``coordination.true_coordination_error``): the formation vector ι enters the reference path,
+    not s, so the desired difference is 0 (black) and e_c > 0 when a follower is behind. Every
+    sample is drawn, so the lines are the computed errors exactly. Top: the whole run; bottom:
+    t ≥ ``ZOOM_T`` s, y-range set outside the first ``SWITCH_CLIP_S`` s after ``switch_time``.
+    """
+    names = list(trajs)
+    col = _colours(names)
+    t = np.asarray(trajs[names[0]]["t"], float)
+    fig = Figure(figsize=(11.0, 4.8), layout="constrained")
+    gs = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.15))
+    ax3 = fig.add_subplot(gs[:, 0], projection="3d")
+    draw_formation_3d(ax3, trajs, pairs, _snapshot_indices(t, SNAPSHOT_EVERY))
+    ax3.set_title(f"Paths, formation every {SNAPSHOT_EVERY:g} s", fontsize="medium")
+    legend(ax3, loc="upper left", fontsize="small")
+    excl = None if switch_time is None else (switch_time, switch_time + SWITCH_CLIP_S)
+    axs = [fig.add_subplot(gs[0, 1]), fig.add_subplot(gs[1, 1])]
+    for ax, t_min in zip(axs, (-math.inf, ZOOM_T), strict=True):
+        m = t >= t_min
+        ax.axhline(0.0, color="k", lw=0.8, label="desired: 0")
+        for name, e in errors.items():
+            ax.plot(t[m], np.asarray(e, float)[m], color=col[name], lw=1.0, label=_label(name))
+        if t_min > -math.inf and m.any():
+            _clip_outside(ax, t[m], [np.asarray(e, float)[m] for e in errors.values()], excl, "")
+        _switch_line(ax, switch_time, float(t[-1]))
+        ax.set_ylabel("s_l − s_f")
+        ax.grid(True, lw=0.3)
+    axs[0].set_title("True coordination error of the followers", fontsize="medium")
+    axs[1].set_title(f"t ≥ {ZOOM_T:g} s", fontsize="small")
+    axs[1].set_xlabel("t [s]")
+    legend(axs[0], loc="upper right", fontsize="small", ncol=len(errors) + 1)
+    if title:
+        fig.suptitle(title)
+    return fig
 
 
 def plot_formation_runs(
