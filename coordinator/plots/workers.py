@@ -68,15 +68,16 @@ Trajectories = Mapping[str, Mapping[str, np.ndarray]]
 
 
 class FigureWorkers:
-    """Up to ``jobs`` (default: the number of cores) processes that draw figures."""
+    """Up to ``jobs`` (default: the number of cores) processes that draw figures; one, which
+    imports no matplotlib, for a style that draws none (it writes the views)."""
 
     def __init__(self, jobs: int | None = None, style: FigureStyle | None = None) -> None:
-        self.jobs = max(1, jobs or os.cpu_count() or 1)
         self.style = style or FigureStyle()
+        self.jobs = max(1, jobs or os.cpu_count() or 1) if self.style.figures else 1
         self._pool = spawn_pool(self.jobs, nice=10)  # they end with this process, and yield to the run
         self._tmp = Path(tempfile.mkdtemp(prefix="shoal-figures-"))
         self._sets = 0
-        for _ in range(self.jobs):
+        for _ in range(self.jobs if self.style.figures else 0):
             self._pool.submit(_warm)
 
     def draw(self, figures: Sequence[Figure], trajs: Trajectories) -> list[Future[Path]]:
@@ -91,6 +92,10 @@ class FigureWorkers:
             for k, col in traj.items():
                 np.save(files[name][k], col)
         return [self._pool.submit(_draw, fn, files, args, self.style) for fn, args in figures]
+
+    def draw_figures(self, figures: Sequence[Figure], trajs: Trajectories) -> list[Future[Path]]:
+        """``draw`` for a run's figures: none if the style draws no figures (``FigureStyle.figures``)."""
+        return self.draw(figures, trajs) if self.style.figures else []
 
     def submit(self, figures: Sequence[Figure]) -> list[Future[Path]]:
         """Draw every figure of ``figures`` (plot functions and all their arguments, pickled to the
