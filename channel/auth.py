@@ -18,6 +18,11 @@ the children in the environment (``SHOAL_RUN_KEY``, hex) like the Zenoh credenti
 command line (docs/zenoh.md §13).
 
 A rejected message is counted by reason and dropped; it never stops a process (docs/design.md §4).
+
+The key ``UNSEALED`` (None) is that of a bus no other process can reach, the in-process engine's
+in-memory bus (docs/design.md §7): a ``Signer`` under it seals nothing (the attachment is the
+extra bytes alone) and a ``Verifier`` checks only sizes. What travels there was published by the
+process itself, so a tag would authenticate nothing.
 """
 
 from __future__ import annotations
@@ -40,6 +45,7 @@ OVERSIZED, UNAUTHENTICATED, REPLAYED, WRONG_SENDER, MALFORMED = (
     "oversized", "unauthenticated", "replayed", "wrong_sender", "malformed",
 )  # fmt: skip
 REASONS = (OVERSIZED, UNAUTHENTICATED, REPLAYED, WRONG_SENDER, MALFORMED)
+UNSEALED = None  # the key of a bus only this process reaches: nothing sealed, nothing verified
 
 
 class Rejected(ValueError):
@@ -75,17 +81,24 @@ def _tag(key: bytes, topic: str, counter: bytes, extra: bytes, payload: bytes) -
     return hashlib.blake2b(msg, key=key, digest_size=TAG_BYTES).digest()
 
 
-class Signer:
-    """Seals what one process publishes: one counter per key expression."""
+def _checked(key: bytes | None) -> bytes | None:
+    if key is not UNSEALED and len(key) != KEY_BYTES:
+        raise ValueError(f"the run key must be {KEY_BYTES} bytes, got {len(key)}")
+    return key
 
-    def __init__(self, key: bytes) -> None:
-        if len(key) != KEY_BYTES:
-            raise ValueError(f"the run key must be {KEY_BYTES} bytes, got {len(key)}")
-        self._key = key
+
+class Signer:
+    """Seals what one process publishes: one counter per key expression (``UNSEALED``: nothing)."""
+
+    def __init__(self, key: bytes | None) -> None:
+        self._key = _checked(key)
         self._counters: dict[str, int] = {}
 
     def seal(self, topic: str, payload: bytes, extra: bytes = b"") -> bytes:
-        """The attachment that authenticates ``payload`` (with ``extra``) on ``topic``."""
+        """The attachment that authenticates ``payload`` (with ``extra``) on ``topic``; unsealed,
+        ``extra`` alone."""
+        if self._key is None:
+            return extra
         n = self._counters.get(topic, 0) + 1
         self._counters[topic] = n
         counter = n.to_bytes(COUNTER_BYTES, "big")
@@ -95,12 +108,11 @@ class Signer:
 class Verifier:
     """Opens what one process receives; keeps the last counter seen per key expression and counts
     every rejection by reason (``rejected``). Safe to call from several threads (the transport's
-    receive threads open, the main thread counts)."""
+    receive threads open, the main thread counts). Under ``UNSEALED`` it checks only the size,
+    and the whole attachment is the extra bytes."""
 
-    def __init__(self, key: bytes) -> None:
-        if len(key) != KEY_BYTES:
-            raise ValueError(f"the run key must be {KEY_BYTES} bytes, got {len(key)}")
-        self._key = key
+    def __init__(self, key: bytes | None) -> None:
+        self._key = _checked(key)
         self._last: dict[str, int] = {}
         self.rejected: Counter[str] = Counter()
         self._lock = threading.Lock()
@@ -108,10 +120,16 @@ class Verifier:
     def open(self, topic: str, payload: bytes, attachment: bytes | None, max_bytes: int) -> bytes:
         """The extra bytes of an authentic, fresh message of at most ``max_bytes``; raises ``Rejected``
         (and counts it) otherwise."""
+        if self._key is None:
+            if len(payload) <= max_bytes:
+                return attachment or b""
+            self.count(OVERSIZED)
+            raise Rejected(OVERSIZED, f"{len(payload)} bytes on {topic}, at most {max_bytes}")
         with self._lock:
             return self._open(topic, payload, attachment, max_bytes)
 
     def _open(self, topic: str, payload: bytes, attachment: bytes | None, max_bytes: int) -> bytes:
+        assert self._key is not None
         try:
             if len(payload) > max_bytes:
                 raise Rejected(OVERSIZED, f"{len(payload)} bytes on {topic}, at most {max_bytes}")

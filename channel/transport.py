@@ -73,14 +73,15 @@ class Transport(Protocol):
 
 class Sealed:
     """Publishes on a transport with the run's authentication tag (``channel.auth``) in every
-    attachment, after which ``extra`` bytes may follow."""
+    attachment, after which ``extra`` bytes may follow; under ``auth.UNSEALED`` the attachment is
+    ``extra`` alone, and none where that is empty."""
 
     def __init__(self, bus: Transport, signer: Signer) -> None:
         self.bus = bus
         self._signer = signer
 
     def put(self, key: str, payload: bytes, extra: bytes = b"", bulk: bool = False) -> None:
-        self.bus.publish(key, payload, self._signer.seal(key, payload, extra), bulk)
+        self.bus.publish(key, payload, self._signer.seal(key, payload, extra) or None, bulk)
 
 
 @functools.lru_cache(maxsize=4096)

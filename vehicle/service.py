@@ -73,7 +73,7 @@ class VehicleService:
         index: int,
         run_id: str,
         bus: Transport,
-        key: bytes,
+        key: bytes | None,
         on_failure: Callable[[str], None] | None = None,
         checkpoint_steps: int = 0,
         resume: dict[str, Any] | None = None,
@@ -108,7 +108,7 @@ class VehicleService:
         setup: VehicleSetup,
         run_id: str,
         bus: Transport,
-        key: bytes,
+        key: bytes | None,
         on_failure: Callable[[str], None] | None = None,
     ) -> VehicleService:
         """The service of the vehicle of ``setup`` (restored from ``setup.resume`` if it has one)."""

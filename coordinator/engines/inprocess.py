@@ -9,7 +9,9 @@ the vehicles in vehicle order, each simulating its window in turn, and what a wi
 is delivered after every grant before it, never inside another vehicle's window. That is one of
 the orders the distributed engine may see, and a vehicle simulates a window only once it holds
 every message of the window's frontier, which were all delivered before the grant (they precede
-the acks of the window before), so the order does not matter (docs/design.md §5). The run log goes
+the acks of the window before), so the order does not matter (docs/design.md §5). Nothing on the
+bus is sealed or verified (``channel.auth.UNSEALED``): nothing outside this process can publish
+there. The run log goes
 to ``log_path`` when one is given, else to a scratch file deleted once read; the result is read
 back from it like a distributed run's.
 """
@@ -148,7 +150,7 @@ def _run_logged(
 ) -> FormationResult:
     """``run_formation`` with its log at ``path``; ``keep``: a run's own log (with ``run.json``, and
     fsynced), not a scratch one."""
-    key = auth.new_key()
+    key = auth.UNSEALED  # the in-memory bus: only this process publishes there (channel.auth)
     run_id, header = run_identity(sc, observer, "inprocess", resume)
     point = None if resume is None else resume.point
     started = {"run_id": run_id, "engine": "inprocess", "start": time.time(), "status": "running"}
@@ -188,7 +190,7 @@ def _run_logged(
 
 @contextlib.contextmanager
 def _live_view(
-    live: int | None, run_id: str, key: bytes, sc: Scenario, bus: MemoryTransport
+    live: int | None, run_id: str, key: bytes | None, sc: Scenario, bus: MemoryTransport
 ) -> Iterator[None]:
     """The run served to Foxglove on port ``live`` of 127.0.0.1 meanwhile (None: not served)."""
     view = (

@@ -101,7 +101,7 @@ class ControlPlane:
     """The coordinator's end of a run on ``bus``: it declares the coordinator's liveliness token,
     listens to acks, status reports and liveliness, and seals what it publishes."""
 
-    def __init__(self, bus: Transport, run_id: str, key: bytes) -> None:
+    def __init__(self, bus: Transport, run_id: str, key: bytes | None) -> None:
         self.bus, self.run_id = bus, run_id
         self.verifier = auth.Verifier(key)
         self._out = Sealed(bus, auth.Signer(key))

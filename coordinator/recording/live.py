@@ -51,7 +51,13 @@ class LiveView:
     for the run ``run_id`` of ``names`` (leader first) recording ``fields`` at ``rate`` steps/s."""
 
     def __init__(
-        self, run_id: str, key: bytes, names: Sequence[str], fields: Sequence[str], rate: int, port: int = 0
+        self,
+        run_id: str,
+        key: bytes | None,
+        names: Sequence[str],
+        fields: Sequence[str],
+        rate: int,
+        port: int = 0,
     ):
         import foxglove
 
@@ -129,7 +135,7 @@ class LiveView:
 
 
 def open_live(
-    port: int, run_id: str, key: bytes, names: Sequence[str], rate: int, bus: Transport
+    port: int, run_id: str, key: bytes | None, names: Sequence[str], rate: int, bus: Transport
 ) -> LiveView:
     """The live view of run ``run_id`` on ``bus``, listening; it says where on stderr."""
     view = LiveView(run_id, key, names, FORMATION_FIELDS, rate, port)

@@ -125,7 +125,7 @@ class Recorder:
     """The recorder's bookkeeping apart from Zenoh: feed it queue items, it writes the log and
     notes a stop command and the coordinator's liveliness."""
 
-    def __init__(self, log: LogWriter, run_id: str, key: bytes) -> None:
+    def __init__(self, log: LogWriter, run_id: str, key: bytes | None) -> None:
         self.log = log
         self.verifier = auth.Verifier(key)
         self.s_prefix = keys.root(run_id) + "/auv/"

@@ -97,3 +97,25 @@ def test_the_key_comes_from_the_environment_or_a_clear_error() -> None:
     with pytest.raises(ValueError, match="32 bytes"):
         auth.Signer(b"short")
     assert auth.new_key() != auth.new_key() and len(auth.new_key()) == auth.KEY_BYTES
+
+
+def test_unsealed_signer_adds_nothing_but_the_extra_bytes() -> None:
+    s = auth.Signer(auth.UNSEALED)
+    assert s.seal("shoal/r/clock", b"payload") == b""
+    assert s.seal("shoal/r/auv/0/s", b"payload", b"position") == b"position"
+
+
+def test_unsealed_verifier_checks_only_the_size() -> None:
+    v = auth.Verifier(auth.UNSEALED)
+    assert v.open("shoal/r/auv/0/s", b"p" * 8, b"position", 8) == b"position"
+    assert v.open("shoal/r/clock", b"p", None, 8) == b""
+    with pytest.raises(auth.Rejected) as exc:
+        v.open("shoal/r/clock", b"p" * 9, None, 8)
+    assert exc.value.reason == auth.OVERSIZED and v.counts() == {auth.OVERSIZED: 1}
+
+
+def test_a_key_of_the_wrong_length_is_still_refused() -> None:
+    with pytest.raises(ValueError, match="32 bytes"):
+        auth.Verifier(b"")
+    with pytest.raises(ValueError, match="32 bytes"):
+        auth.Signer(b"short")

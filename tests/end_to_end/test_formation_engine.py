@@ -183,3 +183,40 @@ def test_a_run_without_a_log_path_keeps_its_log_on_disk_and_leaves_nothing(
         )
     kept = {f"run{d}{ext}" for d in (10, 40) for ext in (".mcap", ".run.json")}
     assert {p.name for p in tmp_path.iterdir()} == kept  # no scratch directory left behind
+
+
+def test_the_unsealed_in_memory_bus_gives_the_sealed_trajectories_bit_for_bit(
+    scenarios_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The in-process engine seals nothing (``channel.auth.UNSEALED``); sealed under a run key, as
+    the Zenoh path is, the same run gives the same arrays and events, and only its log differs:
+    every message then carries a tag, where unsealed only a coordination message has an attachment
+    (the sender's position)."""
+    from types import SimpleNamespace
+
+    from channel import auth
+    from coordinator.engines import inprocess
+    from coordinator.recording.runlog import read_log
+
+    sc = load(scenarios_dir / "case2.toml", ["run.duration=5", "channel.model='acoustic'"])
+    for k in ("plain", "sealed"):
+        (tmp_path / k).mkdir()
+    plain = run_formation(sc, "fosmo", log_path=tmp_path / "plain" / "run.mcap")
+    monkeypatch.setattr(inprocess, "auth", SimpleNamespace(UNSEALED=auth.new_key()))
+    sealed = run_formation(sc, "fosmo", log_path=tmp_path / "sealed" / "run.mcap")
+    for name, r in plain.vehicles.items():
+        for key, arr in r.traj.items():
+            assert arr.tobytes() == sealed.vehicles[name].traj[key].tobytes(), (name, key)
+        assert plain.events[name].tobytes() == sealed.events[name].tobytes()
+    assert plain.channel == sealed.channel and plain.errors == sealed.errors == ()
+    logs = {k: read_log(tmp_path / k / "run.mcap") for k in ("plain", "sealed")}
+    assert len(logs["plain"].counts) == len(logs["sealed"].counts)
+    for key in logs["plain"].counts:  # shoal/<run>/...: the two runs have their own ids
+        rest = key.split("/", 2)[2]
+        atts = {k: log.attachments(f"shoal/{log.run_id}/{rest}") for k, log in logs.items()}
+        assert len(atts["plain"]) == len(atts["sealed"]) > 0, key
+        assert all(a is not None and len(a) >= auth.HEAD_BYTES for a in atts["sealed"]), key
+        if key.endswith("/s"):
+            assert [a[auth.HEAD_BYTES :] for a in atts["sealed"]] == atts["plain"], key
+        else:
+            assert atts["plain"] == [None] * len(atts["plain"]), key
