@@ -173,6 +173,7 @@ class LogWriter:
             enable_crcs=True,
             enable_data_crcs=True,
         )
+        self._records = _MessageRecords(self._w, self._stream)
         self._channels: dict[tuple[str, str], int] = {}
         self._kinds: dict[str, str] = {}
         self._seq: dict[int, int] = {}
@@ -203,6 +204,7 @@ class LogWriter:
         if cid is None:
             meta = {"part": part} if part else {}
             cid = self._w.register_channel(topic, encoding, 0, meta)
+            self._records.flush_writer()  # the channel record, before any message of it
             self._channels[(topic, encoding)] = cid
             self._seq[cid] = 0
         return cid
@@ -230,11 +232,11 @@ class LogWriter:
         cid = self._channel(key, PAYLOAD_ENCODING)
         seq = self._next_seq(cid)
         sim = self._sim_ns(key, payload)
-        self._w.add_message(cid, log_time, payload, sim if sim is not None else log_time, seq)
+        self._records.add(cid, seq, log_time, sim if sim is not None else log_time, payload)
         if attachment is not None:
             aid = self._channel(key, ATTACHMENT_ENCODING, "attachment")
             self._seq[aid] += 1
-            self._w.add_message(aid, log_time, attachment, log_time, seq)
+            self._records.add(aid, seq, log_time, log_time, attachment)
         self.messages += 1
         self.dirty = True
         self._close_record()
@@ -248,7 +250,7 @@ class LogWriter:
             return
         cid = self._channel(key, REJECTED_ENCODING, "rejected")
         data = wire.encode_rejected(reason, payload, attachment)
-        self._w.add_message(cid, log_time, data, log_time, self._next_seq(cid))
+        self._records.add(cid, self._next_seq(cid), log_time, log_time, data)
         self.dirty = True
         self._close_record()
 
@@ -258,7 +260,7 @@ class LogWriter:
             return
         cid = self._channel(key, THROTTLED_ENCODING, "throttled")
         data = json.dumps(dict(counts), sort_keys=True).encode()
-        self._w.add_message(cid, log_time, data, log_time, self._next_seq(cid))
+        self._records.add(cid, self._next_seq(cid), log_time, log_time, data)
         self.dirty = True
         self._close_record()
 
@@ -267,7 +269,7 @@ class LogWriter:
         if not self._open_record():
             return
         cid = self._channel(key, LIVELINESS_ENCODING)
-        self._w.add_message(cid, log_time, b"put" if alive else b"delete", log_time, self._next_seq(cid))
+        self._records.add(cid, self._next_seq(cid), log_time, log_time, b"put" if alive else b"delete")
         self.dirty = True
         self._close_record()
 
@@ -291,6 +293,7 @@ class LogWriter:
             return
         self._finished = True
         self._w.add_metadata(END_METADATA, {"reason": reason, "why": why, "messages": str(self.messages)})
+        self._records.count_into_statistics()
         self._w.finish()
         self._close_record()
         self.flush(sync=True)
@@ -325,6 +328,51 @@ class LogWriter:
         except (wire.WireError, OverflowError, ValueError):
             return None
         return ns if 0 <= ns <= _NS_MAX else None
+
+
+class _MessageRecords:
+    """The message records of a log, written to its stream directly rather than through
+    ``mcap.Writer.add_message``, whose Python per message (a record object, a record builder, the
+    statistics) cost the recorder more than the rest of its work (BENCHMARKS.md §3): one
+    ``struct`` pack and one write per record. The records are those the ``mcap`` writer writes
+    (opcode, length, channel id, sequence, log time, publish time, data), and so are the data
+    section's CRC, kept in the writer as it goes, since the writer writes the other records in
+    between (channels, metadata), and its statistics, handed to it before its summary
+    (``count_into_statistics``). Both live in the writer's private attributes (mcap 1.x); the
+    tests read every log back with the ``mcap`` reader, CRCs checked."""
+
+    _HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+
+    def __init__(self, w: Writer, stream: _Guarded) -> None:
+        self._w = w
+        self._write = stream.write
+        self.count = 0
+        self.start, self.end = 0, 0  # ns, the smallest and largest log time
+        self.per_channel: dict[int, int] = {}
+
+    def add(self, cid: int, seq: int, log_time: int, publish_time: int, data: bytes) -> None:
+        rec = self._HEAD.pack(_OP_MESSAGE, 22 + len(data), cid, seq, log_time, publish_time) + data
+        w = self._w
+        w._Writer__data_section_crc = zlib.crc32(rec, w._Writer__data_section_crc)  # type: ignore[attr-defined]
+        self._write(rec)
+        self.start = log_time if not self.count or log_time < self.start else self.start
+        self.end = log_time if log_time > self.end else self.end
+        self.count += 1
+        self.per_channel[cid] = self.per_channel.get(cid, 0) + 1
+
+    def flush_writer(self) -> None:
+        """Write what the writer holds back (it keeps a channel record until its next message)."""
+        self._w._Writer__flush()  # type: ignore[attr-defined]
+
+    def count_into_statistics(self) -> None:
+        """The messages written here into the writer's statistics record (before ``finish``)."""
+        st = self._w._Writer__statistics  # type: ignore[attr-defined]
+        st.message_start_time = self.start if not st.message_count else min(self.start, st.message_start_time)
+        st.message_end_time = max(self.end, st.message_end_time)
+        st.message_count += self.count
+        for cid, n in self.per_channel.items():
+            st.channel_message_counts[cid] += n
+        self.count, self.per_channel = 0, {}
 
 
 @contextlib.contextmanager

@@ -277,16 +277,16 @@ def test_a_record_cut_by_an_interrupt_leaves_the_log_torn_not_finished_with_a_ba
             log.message(
                 keys.clock(RUN), wire.encode_runtime(wire.Grant(w, w * STEPS, (w + 1) * STEPS, (w, w))), w
             )
-        real = log._w.add_message
+        real = log._records._write
 
         def cut(*args: Any) -> None:
             f.write(b"\x05\x00\x00")  # the first bytes of a record, then the interrupt
             raise KeyboardInterrupt
 
-        log._w.add_message = cut  # type: ignore[method-assign]
+        log._records._write = cut
         with pytest.raises(KeyboardInterrupt):
             log.message(keys.clock(RUN), wire.encode_runtime(wire.Grant(3, 30, 40, (3, 3))), 3)
-        log._w.add_message = real  # type: ignore[method-assign]
+        log._records._write = real
         assert log.message(keys.clock(RUN), wire.encode_runtime(wire.Grant(4, 40, 50, (4, 4))), 4) == -1
         log.finish("abort")
     read = read_log(path)
