@@ -3,16 +3,21 @@
 The run log (``runlog``) is the crash-safe record of what travelled on the bus, in shoal's own
 msgpack messages, which no viewer decodes. This file is made from it after the run, for Foxglove,
 Lichtblick and PlotJuggler. It is an MCAP file, zstd-compressed in chunks, with a message index
-and a summary. Every channel has a JSON schema and JSON messages, and the log time and publish
-time of every message are the simulated time (ns) it describes:
+and a summary. Every channel has a schema, and the log time and publish time of every message are
+the simulated time (ns) it describes:
 
-* ``/<vehicle>/signals`` (schema ``shoal.Signals``): one message per recorded sample with every
-  recorded field (docs/outputs.md §1). The schema's description of each field gives its unit and
-  meaning. The values are the trajectories' float64 values: JSON's shortest round-trip decimal,
-  read back bit for bit.
-* ``/tf`` (``foxglove.FrameTransform``): ``world`` → ``ned`` once (a half turn about x, so that
-  NED's down is down in a z-up 3-D view), then every vehicle's pose ``ned`` → ``<vehicle>``
-  (position x, y, z; attitude from pitch θ and yaw ψ, roll 0), at most ``TF_HZ`` per second.
+* ``/<vehicle>/signals`` (schema ``shoal.Signals``, Protobuf): every recorded field of the samples
+  at most ``SIGNAL_HZ`` per second, the instants of the poses in ``/tf`` (docs/outputs.md §1; every
+  recorded sample, 100 per second, stays in the run log and the trajectories). The schema is
+  proto3 ``package shoal; message Signals { double <field> = <n>; … }``, one double per field in
+  the order of the trajectories, numbered from 1 (``signals_descriptor``); the channel's metadata
+  gives each field's meaning and unit. The values are the trajectories' float64 values bit for
+  bit. A message is a fixed-size row (a field's key, then its 8 bytes) made for all samples at
+  once with numpy, so no Python runs per value.
+* ``/tf`` (``foxglove.FrameTransform``, JSON like the two below): ``world`` → ``ned`` once (a
+  half turn about x, so that NED's down is down in a z-up 3-D view), then every vehicle's pose
+  ``ned`` → ``<vehicle>`` (position x, y, z; attitude from pitch θ and yaw ψ, roll 0), at most
+  ``TF_HZ`` per second.
 * ``/scene`` (``foxglove.SceneUpdate``): each vehicle as a box in its own frame and the path it
   followed (its path points x_f, y_f, z_f) at the start; the formation's shape (lines from
   the leader to each follower) at most ``SHAPE_HZ`` per second.
@@ -37,9 +42,10 @@ from channel.events import Outcome
 from vehicle.fields import BY_NAME
 
 TF_HZ = 20.0  # poses per second in /tf (the recorded rate is 100 Hz)
+SIGNAL_HZ = TF_HZ  # samples per second in /<vehicle>/signals: at the poses' instants
 SHAPE_HZ = 2.0  # formation shapes per second in /scene
 PATH_POINTS = 2000  # at most this many points per path line
-SIGNAL_ROWS = 4096  # samples turned into JSON text at a time (bounds the Python floats held at once)
+SIGNAL_ROWS = 4096  # samples encoded at a time (bounds the memory of a block)
 VEHICLE_SIZE = (1.6, 0.3, 0.3)  # m, the box drawn for a vehicle (length, width, height)
 PHRASES = {
     Outcome.DELIVERED: "delivered",
@@ -133,13 +139,21 @@ class _View:
         self._channels: dict[str, int] = {}
         self._schemas: dict[str, int] = {}
 
-    def channel(self, topic: str, schema_name: str, schema: dict[str, Any]) -> int:
+    def channel(
+        self, topic: str, schema_name: str, schema: dict[str, Any] | bytes, meta: dict[str, str] | None = None
+    ) -> int:
+        """The channel of ``topic``: JSON messages under a JSON ``schema``, or Protobuf messages
+        under a ``schema`` that is a serialized FileDescriptorSet."""
         if topic not in self._channels:
+            binary = isinstance(schema, bytes)
             sid = self._schemas.get(schema_name)
             if sid is None:
-                data = json.dumps(schema).encode()
-                sid = self._schemas[schema_name] = self.w.register_schema(schema_name, "jsonschema", data)
-            self._channels[topic] = self.w.register_channel(topic, "json", sid)
+                data = schema if isinstance(schema, bytes) else json.dumps(schema).encode()
+                encoding = "protobuf" if binary else "jsonschema"
+                sid = self._schemas[schema_name] = self.w.register_schema(schema_name, encoding, data)
+            self._channels[topic] = self.w.register_channel(
+                topic, "protobuf" if binary else "json", sid, meta or {}
+            )
         return self._channels[topic]
 
     def put(self, cid: int, ns: int, msg: dict[str, Any] | bytes) -> None:
@@ -170,26 +184,64 @@ def write_view(
 
 
 def _signals(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None:
-    """One message per sample and vehicle, made ``SIGNAL_ROWS`` samples at a time."""
+    """One message per vehicle and sample at ``SIGNAL_HZ``, made ``SIGNAL_ROWS`` samples at a time."""
     for name, tr in trajs.items():
         fields = [f for f in tr if f in BY_NAME]
-        cid = view.channel(f"/{name}/signals", "shoal.Signals", signals_schema(fields))
-        template = signal_template(fields)
-        for a in range(0, len(tr["t"]), SIGNAL_ROWS):
-            cols = [np.asarray(tr[f][a : a + SIGNAL_ROWS], np.float64) for f in fields]
-            _signal_rows(view, cid, fields, template, cols)
+        meta = {f: f"{BY_NAME[f].description} [{BY_NAME[f].unit}]" for f in fields}
+        cid = view.channel(f"/{name}/signals", "shoal.Signals", signals_descriptor(fields), meta)
+        at = np.asarray(_every(np.asarray(tr["t"], np.float64), SIGNAL_HZ), np.int64)
+        for a in range(0, len(at), SIGNAL_ROWS):
+            k = at[a : a + SIGNAL_ROWS]
+            rows = signal_rows([np.asarray(tr[f], np.float64)[k] for f in fields])
+            size = rows.shape[1]
+            data = rows.tobytes()
+            for j, t in enumerate(np.asarray(tr["t"], np.float64)[k].tolist()):
+                view.put(cid, _ns(t), data[j * size : (j + 1) * size])
 
 
-def _signal_rows(view: _View, cid: int, fields: list[str], template: str, cols: list[np.ndarray]) -> None:
-    """The messages of one block of samples (one column per field)."""
-    rows = np.stack(cols, axis=1)
-    finite = np.all(np.isfinite(rows), axis=1, keepdims=False).reshape(-1)
-    for row, ok in zip(rows.tolist(), finite.tolist(), strict=True):
-        if ok:
-            view.put(cid, _ns(row[0]), (template % tuple(row)).encode())
-        else:  # JSON has no inf or nan: null, which no viewer misreads as a number
-            sample = dict(zip(fields, row, strict=True))
-            view.put(cid, _ns(row[0]), {f: v if math.isfinite(v) else None for f, v in sample.items()})
+def _varint(n: int) -> bytes:
+    """Protobuf's base-128 varint of n ≥ 0."""
+    out = bytearray()
+    while True:
+        low, n = n & 0x7F, n >> 7
+        out.append(low | (0x80 if n else 0))
+        if not n:
+            return bytes(out)
+
+
+def _field(number: int, value: bytes | str | int) -> bytes:
+    """One Protobuf field: a varint (an int) or a length-delimited one (bytes, text)."""
+    if isinstance(value, int):
+        return _varint(number << 3) + _varint(value)
+    data = value.encode() if isinstance(value, str) else value
+    return _varint(number << 3 | 2) + _varint(len(data)) + data
+
+
+def signals_descriptor(fields: Sequence[str]) -> bytes:
+    """The serialized ``google.protobuf.FileDescriptorSet`` of ``shoal.Signals``: proto3, one
+    optional double per field, numbered from 1 (FieldDescriptorProto name = 1, number = 3,
+    label = 4 (1: optional), type = 5 (1: double); DescriptorProto name = 1, field = 2;
+    FileDescriptorProto name = 1, package = 2, message_type = 4, syntax = 12; the set's file = 1)."""
+    message = _field(1, "Signals") + b"".join(
+        _field(2, _field(1, f) + _field(3, n) + _field(4, 1) + _field(5, 1)) for n, f in enumerate(fields, 1)
+    )
+    file = _field(1, "shoal/signals.proto") + _field(2, "shoal") + _field(4, message) + _field(12, "proto3")
+    return _field(1, file)
+
+
+def signal_rows(cols: Sequence[np.ndarray]) -> np.ndarray:
+    """The ``shoal.Signals`` messages of len(cols[0]) samples, one row of bytes each: for the n-th
+    column (from 1), the key (n << 3 | 1: a 64-bit field) and the value's 8 bytes, little-endian."""
+    keys = [_varint(n << 3 | 1) for n in range(1, len(cols) + 1)]
+    rows = np.empty((len(cols[0]), sum(len(k) + 8 for k in keys)), np.uint8)
+    at = 0
+    for key, col in zip(keys, cols, strict=True):
+        rows[:, at : at + len(key)] = np.frombuffer(key, np.uint8)
+        rows[:, at + len(key) : at + len(key) + 8] = (
+            np.ascontiguousarray(col, "<f8").view(np.uint8).reshape(-1, 8)
+        )
+        at += len(key) + 8
+    return rows
 
 
 def _transforms(view: _View, trajs: Mapping[str, Mapping[str, np.ndarray]]) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import struct
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -26,16 +27,73 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
+def _pb_fields(data: bytes) -> list[tuple[int, int, Any]]:
+    """The fields of a Protobuf message as (number, wire type, value): an independent reading of
+    the wire format (varints, 64-bit little-endian doubles, length-delimited bytes)."""
+
+    def varint(at: int) -> tuple[int, int]:
+        n = shift = 0
+        while True:
+            b = data[at]
+            n, shift, at = n | (b & 0x7F) << shift, shift + 7, at + 1
+            if not b & 0x80:
+                return n, at
+
+    out, at = [], 0
+    while at < len(data):
+        key, at = varint(at)
+        number, wire = key >> 3, key & 7
+        if wire == 0:
+            value, at = varint(at)
+        elif wire == 1:
+            value, at = struct.unpack_from("<d", data, at)[0], at + 8
+        elif wire == 2:
+            size, at = varint(at)
+            value, at = data[at : at + size], at + size
+        else:
+            raise AssertionError(f"wire type {wire}")
+        out.append((number, wire, value))
+    return out
+
+
+def _signals_decoder(descriptor: bytes) -> dict[int, str]:
+    """Field number → name of ``shoal.Signals`` from its FileDescriptorSet, every field a double."""
+    (file,) = [v for n, _, v in _pb_fields(descriptor) if n == 1]
+    f = {n: v for n, _, v in _pb_fields(file)}
+    assert (f[2], f[12]) == (b"shoal", b"proto3")
+    message = _pb_fields(f[4])
+    assert message[0] == (1, 2, b"Signals")
+    names = {}
+    for n, _, field in message[1:]:
+        assert n == 2
+        d = {k: v for k, _, v in _pb_fields(field)}
+        assert (d[4], d[5]) == (1, 1)  # optional, double
+        names[d[3]] = d[1].decode()
+    return names
+
+
 def _read(path: Path) -> tuple[Any, dict[str, list[tuple[int, int, Any]]]]:
-    """(summary, {topic: [(log_time, publish_time, decoded JSON)]})."""
+    """(summary, {topic: [(log_time, publish_time, decoded message)]}): JSON, or the signals'
+    Protobuf as {field: value}."""
     by_topic: dict[str, list[tuple[int, int, Any]]] = defaultdict(list)
     with path.open("rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
         for schema, channel, message in reader.iter_messages():
-            assert schema is not None and schema.encoding == "jsonschema" and json.loads(schema.data)
-            assert channel.message_encoding == "json"
-            by_topic[channel.topic].append((message.log_time, message.publish_time, json.loads(message.data)))
+            assert schema is not None
+            if channel.topic.endswith("/signals"):
+                assert (schema.name, schema.encoding, channel.message_encoding) == (
+                    "shoal.Signals", "protobuf", "protobuf",
+                )  # fmt: skip
+                names = _signals_decoder(schema.data)
+                fields = _pb_fields(message.data)
+                assert all(wire == 1 for _, wire, _ in fields)
+                decoded: Any = {names[n]: v for n, _, v in fields}
+            else:
+                assert schema.encoding == "jsonschema" and json.loads(schema.data)
+                assert channel.message_encoding == "json"
+                decoded = json.loads(message.data)
+            by_topic[channel.topic].append((message.log_time, message.publish_time, decoded))
     return summary, by_topic
 
 
@@ -61,16 +119,24 @@ def test_every_channel_has_a_schema_and_the_file_is_chunked_and_indexed(run: Pat
         assert times[0] >= 0 and times[-1] <= DURATION * 1e9, topic  # simulated time, not the wall clock
 
 
-def test_signals_read_back_equal_the_trajectories_bit_for_bit(run: Path) -> None:
-    _, by_topic = _read(run / "view.mcap")
+def test_signals_read_back_equal_the_trajectories_bit_for_bit_at_the_poses_rate(run: Path) -> None:
+    """Every field of every fifth recorded sample (20 of the 100 per second, the last one too),
+    bit for bit, at the instants of the poses; each field's unit in the channel's metadata."""
+    summary, by_topic = _read(run / "view.mcap")
+    tf = by_topic["/tf"]
     for name in ("leader", "f1", "f2"):
         msgs = by_topic[f"/{name}/signals"]
         with np.load(run / "trajectories" / "B-tanh" / f"{name}.npz") as z:
-            assert len(msgs) == len(z["t"])
+            n = len(z["t"])
+            at = [*range(0, n, 5), *([n - 1] if (n - 1) % 5 else [])]
+            assert len(msgs) == len(at) and 0.9 * 20 * DURATION <= len(at) <= 20 * DURATION + 2
             for field in z.files:
                 back = np.array([m[field] for _, _, m in msgs], dtype=np.float64)
-                assert back.tobytes() == z[field].tobytes(), (name, field)
-            assert [lt for lt, _, _ in msgs] == [round(t * 1e9) for t in z["t"].tolist()]
+                assert back.tobytes() == z[field][at].tobytes(), (name, field)
+            assert [lt for lt, _, _ in msgs] == [round(t * 1e9) for t in z["t"][at].tolist()]
+            assert [lt for lt, _, m in tf[1:] if m["child_frame_id"] == name] == [lt for lt, _, _ in msgs]
+        (meta,) = [c.metadata for c in summary.channels.values() if c.topic == f"/{name}/signals"]
+        assert set(meta) == set(z.files) and meta["u"].endswith("[m/s]") and meta["t"].endswith("[s]")
 
 
 def test_poses_stand_ned_right_way_up_and_follow_the_vehicles(run: Path) -> None:
