@@ -496,13 +496,14 @@ Empty = Callable[[tuple[int, int]], np.ndarray]  # allocates a float64 array of 
 
 class _Chosen(NamedTuple):
     """The blocks of a per-window key that count, in window order: window, index of the message
-    in the key's ``_Refs`` (``at``), and for telemetry the fields per row and bytes of rows (for events
-    the number of rows, and zeros)."""
+    in the key's ``_Refs`` (``at``), and for telemetry the fields per row, the bytes of rows and
+    where the rows begin in the payload (for events the number of rows, and zeros)."""
 
     window: np.ndarray
     at: np.ndarray
     n_fields: np.ndarray
     n_bytes: np.ndarray
+    rows_at: np.ndarray
 
 
 @dataclass
@@ -619,7 +620,7 @@ class RunLog:
 
     def _choose(self, key: str, vehicle: int) -> _Chosen:
         events = key == keys.events(self.run_id, vehicle)
-        cols: list[array[int]] = [array("q") for _ in range(4)]  # window, message, fields or rows, bytes
+        cols: list[array[int]] = [array("q") for _ in range(5)]  # as _Chosen
         refs = self._index.get(key, _Refs())
         for j, e in enumerate(self._read(refs, range(len(refs)))):
             try:
@@ -627,9 +628,10 @@ class RunLog:
             except wire.WireError:
                 continue
             if not events and isinstance(m, wire.Telemetry) and m.src == vehicle:
-                _append(cols, (m.w, j, m.n_fields, len(m.rows)))
+                # where these bytes are in the payload (any place holding them is as good)
+                _append(cols, (m.w, j, m.n_fields, len(m.rows), e.data.rindex(m.rows)))
             elif events and isinstance(m, wire.Events) and m.dst == vehicle:
-                _append(cols, (m.w, j, len(m.rows), 0))
+                _append(cols, (m.w, j, len(m.rows), 0, 0))
         arrays = [np.array(a, dtype=np.int64) for a in cols]
         _, first = np.unique(arrays[0], return_index=True)  # sorted windows, the first copy of each
         return _Chosen(*(a[first] for a in arrays))
@@ -651,8 +653,9 @@ class RunLog:
         Every Telemetry block of ``auv/<vehicle>/telemetry`` that decodes is used once per window
         index (the first copy wins), in window order, up to window ``until_window`` (excluded).
         ``"tau_abs_max"`` is the running maximum of |τ| (3 floats) from the last window, or zeros
-        if there is none. The blocks are read and decoded one at a time into the columns, rows of
-        one float64 array of shape (fields, samples) that ``empty`` allocates.
+        if there is none. The blocks are read one at a time into the columns, rows of one float64
+        array of shape (fields, samples) that ``empty`` allocates, from where the choice of blocks
+        found their rows: each block is decoded once, when chosen (the last one twice).
         """
         fields = self.header.get("fields")
         if not isinstance(fields, list) or not fields or not all(isinstance(f, str) for f in fields):
@@ -669,13 +672,18 @@ class RunLog:
             )
         sizes = chosen.n_bytes // (8 * nf)
         cols = empty((nf, int(sizes.sum())))  # C order: every column is contiguous
-        r, tmax = 0, (0.0, 0.0, 0.0)
-        for b, n in zip(self._blocks(key, chosen), sizes.tolist(), strict=True):
-            assert isinstance(b, wire.Telemetry)
-            cols[:, r : r + n] = np.frombuffer(b.rows, dtype="<f8").reshape(n, nf).T
-            r, tmax = r + n, b.tau_abs_max
+        r = 0
+        refs = self._index.get(key, _Refs())
+        blocks = zip(
+            self._read(refs, chosen.at.tolist()), sizes.tolist(), chosen.rows_at.tolist(), strict=True
+        )
+        for e, n, at in blocks:  # the rows where _choose found them: no second decoding
+            cols[:, r : r + n] = np.frombuffer(e.data, dtype="<f8", count=n * nf, offset=at).reshape(n, nf).T
+            r += n
+        last = next(self._blocks(key, _Chosen(*(a[-1:] for a in chosen))), None)
+        assert last is None or isinstance(last, wire.Telemetry)
         out = {name: cols[j] for j, name in enumerate(fields)}
-        out["tau_abs_max"] = np.array(tmax, dtype=np.float64)
+        out["tau_abs_max"] = np.array((0.0, 0.0, 0.0) if last is None else last.tau_abs_max, dtype=np.float64)
         return out
 
     def states(self, vehicle: int) -> dict[str, np.ndarray]:
@@ -773,7 +781,7 @@ class RunLog:
         return {"seq": seq[:k].copy(), "t": t[:k].copy(), "s": s[:k].copy(), "log_time": lt[:k].copy()}
 
 
-def _append(cols: list[array[int]], values: tuple[int, int, int, int]) -> None:
+def _append(cols: list[array[int]], values: tuple[int, ...]) -> None:
     for col, v in zip(cols, values, strict=True):
         col.append(v)
 
