@@ -13,7 +13,9 @@ interpreter with ``PYTHONPATH`` at that tree:
 * **view.mcap**: ``write_view`` of that Case 2 result with a run log kept, its CPU time
   (``time.process_time``, so threads count) against the CPU of the run itself, and its size
   against the run log's.
-* **sweep**: ``shoal sweep SWEEP -q -j 2`` (the command as typed), runs per minute over its wall.
+* **sweep**: ``shoal sweep SWEEP -q -j 2`` (the command as typed), runs per minute over its wall
+  and over half its CPU time (the command and its workers): the rate two idle cores would give,
+  which a machine shared with other jobs cannot show in its wall time.
 
 Pass the tree of an earlier commit (``git worktree add /tmp/perf-base REV``) to compare before and
 after. Prints one Markdown table per measure, best / median of the repeats.
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -74,18 +77,26 @@ def case2(tree: Path, duration: float, tmp: Path, view: bool) -> dict[str, float
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
-def sweep(tree: Path, name: str, tmp: Path) -> float:
-    """Runs per minute of ``shoal sweep NAME -q -j 2`` on ``tree``."""
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def sweep(tree: Path, name: str, tmp: Path) -> tuple[float, float]:
+    """(runs per minute over the wall time, runs per minute that its CPU time allows on 2 cores) of
+    ``shoal sweep NAME -q -j 2`` on ``tree``: the CPU of the command and its workers (waited for,
+    so counted in this process's children), halved, as the wall time of two idle cores."""
     out = Path(tempfile.mkdtemp(dir=tmp)) / "sweep"
     env = {**os.environ, "PYTHONPATH": str(tree)}
-    t0 = time.perf_counter()
+    c0, t0 = _children_cpu(), time.perf_counter()
     argv = [sys.executable, "-m", "coordinator.cli", "sweep", name, "-o", str(out), "-q", "-j", "2"]
     p = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=1800, cwd=tree)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, _children_cpu() - c0
     shutil.rmtree(out.parent, ignore_errors=True)
     if p.returncode != 0:
         raise SystemExit(f"bench_overhead: sweep on {tree}: {p.stderr.strip().splitlines()[-1:]}")
-    return 60 * int(json.loads(p.stdout)["runs"]) / wall
+    runs = int(json.loads(p.stdout)["runs"])
+    return 60 * runs / wall, 60 * runs / (cpu / 2)
 
 
 def best_median(xs: list[float], fmt: str, high: bool = False) -> str:
@@ -104,7 +115,7 @@ def main() -> None:
     args = ap.parse_args()
     trees = [t.resolve() for t in (args.tree or [ROOT])]
     runs: dict[Path, list[dict[str, float]]] = {t: [] for t in trees}
-    rates: dict[Path, list[float]] = {t: [] for t in trees}
+    rates: dict[Path, list[tuple[float, float]]] = {t: [] for t in trees}
     tmp = Path(tempfile.mkdtemp(prefix="shoal-bench-overhead-"))
     try:
         for _ in range(args.repeats):
@@ -140,10 +151,13 @@ def main() -> None:
                   f"{rs[0]['view_bytes'] / rs[0]['log_bytes']:.2f} |")  # fmt: skip
     if not args.no_sweep:
         print()
-        print(f"| tree | `shoal sweep {args.sweep} -q -j 2`, runs per minute |")
-        print("|---|---|")
+        print(f"| tree | `shoal sweep {args.sweep} -q -j 2`: runs per minute (wall) | the same from its CPU "
+              "time on 2 cores |")  # fmt: skip
+        print("|---|---|---|")
         for t, xs in rates.items():
-            print(f"| {t} | {best_median(xs, '.0f', high=True)} |")
+            by_wall = best_median([x[0] for x in xs], ".0f", high=True)
+            by_cpu = best_median([x[1] for x in xs], ".0f", high=True)
+            print(f"| {t} | {by_wall} | {by_cpu} |")
 
 
 if __name__ == "__main__":
