@@ -40,6 +40,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CHILD = r"""
 import json, sys, time
 from pathlib import Path
+import coordinator
+assert Path(coordinator.__file__).resolve().parents[1] == Path(sys.argv[1]).resolve(), coordinator.__file__
 from coordinator.engines.inprocess import run_formation, run_single
 from coordinator.recording.view import write_view
 from coordinator.scenario.spec import load
@@ -70,7 +72,7 @@ def case2(tree: Path, duration: float, tmp: Path, view: bool) -> dict[str, float
     out = Path(tempfile.mkdtemp(dir=tmp))
     env = {**os.environ, "PYTHONPATH": str(tree)}
     argv = [sys.executable, "-c", CHILD, str(tree), str(duration), str(out), "1" if view else "0"]
-    p = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=1800)
+    p = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=1800, cwd=tree)  # -c: cwd first
     shutil.rmtree(out, ignore_errors=True)
     if p.returncode != 0:
         raise SystemExit(f"bench_overhead: {tree}: {p.stderr.strip().splitlines()[-1:]}")

@@ -67,6 +67,9 @@ _STATE_PARTS = (
     "next_seq",
 )
 
+_STATE_AT = np.concatenate([np.arange(LAYOUT[p].start, LAYOUT[p].stop) for p in _STATE_PARTS])
+"""Where ``STATE_FIELDS`` are in a member's state array, in order."""
+
 Sender = Callable[[PathParam, tuple[float, float, float]], None]  # (message, sender position at sending, m)
 
 
@@ -155,7 +158,7 @@ class VehicleRuntime:
 
     def state_vector(self) -> tuple[float, ...]:
         """The current state as floats named by ``STATE_FIELDS`` (sent at every window boundary)."""
-        return tuple(float(v) for part in _STATE_PARTS for v in self.state[LAYOUT[part]])
+        return tuple(self.state[_STATE_AT].tolist())
 
     def snapshot(self, frontier: tuple[int, ...]) -> dict[str, Any]:
         """Everything the vehicle's future depends on, as plain data, at the start of the window

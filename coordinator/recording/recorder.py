@@ -90,6 +90,7 @@ LOST_MAX_S = 1.0  # … or this long after the coordinator's token went (exit wi
 ROUTER_GONE_S = 1.0  # no router for this long: the coordinator (its embedded router) is gone
 ROUTER_CHECK_S = 0.25
 COORDINATOR_WAIT_S = 30.0  # no coordinator token this long after startup: nobody is running us
+LIMITS_KEPT = 4096  # keys whose payload limit is kept (a flood of new keys is only computed)
 
 Prefix = tuple[RunLog, ResumePoint]  # what a resumed run's log begins with (recording.resume)
 
@@ -144,6 +145,7 @@ class Recorder:
         self._throttled: dict[str, Counter[str]] = {}  # key → reason → refused and not kept
         self._throttle_dirty = False
         self._throttle_lock = threading.Lock()
+        self._limits: dict[str, int] = {}  # key → _limit(key)
 
     def listen(self, bus: Transport, put: Callable[[Item], None]) -> list[Declared]:
         """Subscribe to everything of the run and to its liveliness tokens on ``bus``; each sample,
@@ -227,15 +229,19 @@ class Recorder:
         self.log.finish(reason, why)
 
     def _limit(self, key: str) -> int:
-        """The largest payload a shoal process publishes on ``key``."""
-        kind = key.rsplit("/", 1)[-1]
-        if key.startswith(self.s_prefix) and kind == "s":
-            return wire.MAX_MESSAGE_BYTES
-        return (
-            wire.MAX_RUNTIME_BYTES
-            if kind in ("telemetry", "events", "checkpoint")
-            else wire.MAX_COMMAND_BYTES
-        )
+        """The largest payload a shoal process publishes on ``key`` (kept per key)."""
+        limit = self._limits.get(key)
+        if limit is None:
+            kind = key.rsplit("/", 1)[-1]
+            if key.startswith(self.s_prefix) and kind == "s":
+                limit = wire.MAX_MESSAGE_BYTES
+            elif kind in ("telemetry", "events", "checkpoint"):
+                limit = wire.MAX_RUNTIME_BYTES
+            else:
+                limit = wire.MAX_COMMAND_BYTES
+            if len(self._limits) < LIMITS_KEPT:  # keys are the run's, but anyone may publish any
+                self._limits[key] = limit
+        return limit
 
     def flush(self, sync: bool = False) -> None:
         self.log.flush(sync=sync)

@@ -66,7 +66,7 @@ from dataclasses import dataclass, field
 from functools import partial
 from io import BytesIO
 from pathlib import Path
-from typing import IO, Any, NamedTuple
+from typing import IO, Any, NamedTuple, NoReturn
 
 import mcap
 import numpy as np
@@ -112,7 +112,10 @@ class _Guarded:
 
     def write(self, data: bytes) -> int:
         if self.failed is None:
-            self._do(self.stream.write, data)
+            try:
+                self.stream.write(data)
+            except OSError as exc:
+                self._failed(exc)
         return len(data)
 
     def flush(self) -> None:
@@ -123,8 +126,11 @@ class _Guarded:
         try:
             op(*args)
         except OSError as exc:
-            self.failed = named(exc, getattr(self.stream, "name", "the run log"))
-            raise self.failed from None
+            self._failed(exc)
+
+    def _failed(self, exc: OSError) -> NoReturn:
+        self.failed = named(exc, getattr(self.stream, "name", "the run log"))
+        raise self.failed from None
 
     def tell(self) -> int:
         return self.stream.tell()
