@@ -8,7 +8,8 @@ peer without the run key cannot draw into it. It decodes the blocks on a thread 
 because Zenoh's callback threads must only enqueue (docs/zenoh.md §9), and logs them on the
 channels of ``coordinator.recording.view``, stamped with the simulated time:
 
-* ``/<vehicle>/signals``: every recorded row;
+* ``/<vehicle>/signals``: every recorded row, as JSON (the file's are Protobuf at the poses'
+  rate, ``view``: a live view has no size to keep down, and its JSON is made a window at a time);
 * ``/tf``: ``world`` → ``ned`` at every window of the leader (for clients that connect late), and
   every vehicle's pose at the end of each window;
 * ``/channel/events``: every channel decision.

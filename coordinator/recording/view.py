@@ -97,7 +97,8 @@ COLOURS = ((0.0, 0.0, 0.0), (0.12, 0.47, 0.71), (1.0, 0.5, 0.05), (0.17, 0.63, 0
 
 
 def signals_schema(fields: Sequence[str]) -> dict[str, Any]:
-    """The JSON schema of ``/<vehicle>/signals``: one number per field, described with its unit."""
+    """The JSON schema of the live view's ``/<vehicle>/signals`` (``live``; the file's are Protobuf,
+    ``signals_descriptor``): one number per field, described with its unit."""
     props = {}
     for f in fields:
         rec = BY_NAME[f]
@@ -129,7 +130,7 @@ def _point(x: float, y: float, z: float) -> dict[str, float]:
 
 
 class _View:
-    """The MCAP writer with one channel per topic, each registered with its JSON schema once."""
+    """The MCAP writer with one channel per topic, each registered with its schema once."""
 
     def __init__(self, stream: Any) -> None:
         self.w = Writer(
