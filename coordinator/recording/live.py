@@ -8,7 +8,8 @@ peer without the run key cannot draw into it. It decodes the blocks on a thread 
 because Zenoh's callback threads must only enqueue (docs/zenoh.md §9), and logs them on the
 channels of ``coordinator.recording.view``, stamped with the simulated time:
 
-* ``/<vehicle>/signals``: every recorded row;
+* ``/<vehicle>/signals``: every recorded row, as JSON (the file's are Protobuf at the poses'
+  rate, ``view``: a live view has no size to keep down, and its JSON is made a window at a time);
 * ``/tf``: ``world`` → ``ned`` at every window of the leader (for clients that connect late), and
   every vehicle's pose at the end of each window;
 * ``/channel/events``: every channel decision.
@@ -51,7 +52,13 @@ class LiveView:
     for the run ``run_id`` of ``names`` (leader first) recording ``fields`` at ``rate`` steps/s."""
 
     def __init__(
-        self, run_id: str, key: bytes, names: Sequence[str], fields: Sequence[str], rate: int, port: int = 0
+        self,
+        run_id: str,
+        key: bytes | None,
+        names: Sequence[str],
+        fields: Sequence[str],
+        rate: int,
+        port: int = 0,
     ):
         import foxglove
 
@@ -129,7 +136,7 @@ class LiveView:
 
 
 def open_live(
-    port: int, run_id: str, key: bytes, names: Sequence[str], rate: int, bus: Transport
+    port: int, run_id: str, key: bytes | None, names: Sequence[str], rate: int, bus: Transport
 ) -> LiveView:
     """The live view of run ``run_id`` on ``bus``, listening; it says where on stderr."""
     view = LiveView(run_id, key, names, FORMATION_FIELDS, rate, port)

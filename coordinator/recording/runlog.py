@@ -66,7 +66,7 @@ from dataclasses import dataclass, field
 from functools import partial
 from io import BytesIO
 from pathlib import Path
-from typing import IO, Any, NamedTuple
+from typing import IO, Any, NamedTuple, NoReturn
 
 import mcap
 import numpy as np
@@ -112,7 +112,10 @@ class _Guarded:
 
     def write(self, data: bytes) -> int:
         if self.failed is None:
-            self._do(self.stream.write, data)
+            try:
+                self.stream.write(data)
+            except OSError as exc:
+                self._failed(exc)
         return len(data)
 
     def flush(self) -> None:
@@ -123,8 +126,11 @@ class _Guarded:
         try:
             op(*args)
         except OSError as exc:
-            self.failed = named(exc, getattr(self.stream, "name", "the run log"))
-            raise self.failed from None
+            self._failed(exc)
+
+    def _failed(self, exc: OSError) -> NoReturn:
+        self.failed = named(exc, getattr(self.stream, "name", "the run log"))
+        raise self.failed from None
 
     def tell(self) -> int:
         return self.stream.tell()
@@ -173,6 +179,7 @@ class LogWriter:
             enable_crcs=True,
             enable_data_crcs=True,
         )
+        self._records = _MessageRecords(self._w, self._stream)
         self._channels: dict[tuple[str, str], int] = {}
         self._kinds: dict[str, str] = {}
         self._seq: dict[int, int] = {}
@@ -203,6 +210,7 @@ class LogWriter:
         if cid is None:
             meta = {"part": part} if part else {}
             cid = self._w.register_channel(topic, encoding, 0, meta)
+            self._records.flush_writer()  # the channel record, before any message of it
             self._channels[(topic, encoding)] = cid
             self._seq[cid] = 0
         return cid
@@ -230,11 +238,11 @@ class LogWriter:
         cid = self._channel(key, PAYLOAD_ENCODING)
         seq = self._next_seq(cid)
         sim = self._sim_ns(key, payload)
-        self._w.add_message(cid, log_time, payload, sim if sim is not None else log_time, seq)
+        self._records.add(cid, seq, log_time, sim if sim is not None else log_time, payload)
         if attachment is not None:
             aid = self._channel(key, ATTACHMENT_ENCODING, "attachment")
             self._seq[aid] += 1
-            self._w.add_message(aid, log_time, attachment, log_time, seq)
+            self._records.add(aid, seq, log_time, log_time, attachment)
         self.messages += 1
         self.dirty = True
         self._close_record()
@@ -248,7 +256,7 @@ class LogWriter:
             return
         cid = self._channel(key, REJECTED_ENCODING, "rejected")
         data = wire.encode_rejected(reason, payload, attachment)
-        self._w.add_message(cid, log_time, data, log_time, self._next_seq(cid))
+        self._records.add(cid, self._next_seq(cid), log_time, log_time, data)
         self.dirty = True
         self._close_record()
 
@@ -258,7 +266,7 @@ class LogWriter:
             return
         cid = self._channel(key, THROTTLED_ENCODING, "throttled")
         data = json.dumps(dict(counts), sort_keys=True).encode()
-        self._w.add_message(cid, log_time, data, log_time, self._next_seq(cid))
+        self._records.add(cid, self._next_seq(cid), log_time, log_time, data)
         self.dirty = True
         self._close_record()
 
@@ -267,7 +275,7 @@ class LogWriter:
         if not self._open_record():
             return
         cid = self._channel(key, LIVELINESS_ENCODING)
-        self._w.add_message(cid, log_time, b"put" if alive else b"delete", log_time, self._next_seq(cid))
+        self._records.add(cid, self._next_seq(cid), log_time, log_time, b"put" if alive else b"delete")
         self.dirty = True
         self._close_record()
 
@@ -291,6 +299,7 @@ class LogWriter:
             return
         self._finished = True
         self._w.add_metadata(END_METADATA, {"reason": reason, "why": why, "messages": str(self.messages)})
+        self._records.count_into_statistics()
         self._w.finish()
         self._close_record()
         self.flush(sync=True)
@@ -325,6 +334,51 @@ class LogWriter:
         except (wire.WireError, OverflowError, ValueError):
             return None
         return ns if 0 <= ns <= _NS_MAX else None
+
+
+class _MessageRecords:
+    """The message records of a log, written to its stream directly rather than through
+    ``mcap.Writer.add_message``, whose Python per message (a record object, a record builder, the
+    statistics) cost the recorder more than the rest of its work (BENCHMARKS.md §3): one
+    ``struct`` pack and one write per record. The records are those the ``mcap`` writer writes
+    (opcode, length, channel id, sequence, log time, publish time, data), and so are the data
+    section's CRC, kept in the writer as it goes, since the writer writes the other records in
+    between (channels, metadata), and its statistics, handed to it before its summary
+    (``count_into_statistics``). Both live in the writer's private attributes (mcap 1.x); the
+    tests read every log back with the ``mcap`` reader, CRCs checked."""
+
+    _HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+
+    def __init__(self, w: Writer, stream: _Guarded) -> None:
+        self._w = w
+        self._write = stream.write
+        self.count = 0
+        self.start, self.end = 0, 0  # ns, the smallest and largest log time
+        self.per_channel: dict[int, int] = {}
+
+    def add(self, cid: int, seq: int, log_time: int, publish_time: int, data: bytes) -> None:
+        rec = self._HEAD.pack(_OP_MESSAGE, 22 + len(data), cid, seq, log_time, publish_time) + data
+        w = self._w
+        w._Writer__data_section_crc = zlib.crc32(rec, w._Writer__data_section_crc)  # type: ignore[attr-defined]
+        self._write(rec)
+        self.start = log_time if not self.count or log_time < self.start else self.start
+        self.end = log_time if log_time > self.end else self.end
+        self.count += 1
+        self.per_channel[cid] = self.per_channel.get(cid, 0) + 1
+
+    def flush_writer(self) -> None:
+        """Write what the writer holds back (it keeps a channel record until its next message)."""
+        self._w._Writer__flush()  # type: ignore[attr-defined]
+
+    def count_into_statistics(self) -> None:
+        """The messages written here into the writer's statistics record (before ``finish``)."""
+        st = self._w._Writer__statistics  # type: ignore[attr-defined]
+        st.message_start_time = self.start if not st.message_count else min(self.start, st.message_start_time)
+        st.message_end_time = max(self.end, st.message_end_time)
+        st.message_count += self.count
+        for cid, n in self.per_channel.items():
+            st.channel_message_counts[cid] += n
+        self.count, self.per_channel = 0, {}
 
 
 @contextlib.contextmanager
@@ -448,13 +502,14 @@ Empty = Callable[[tuple[int, int]], np.ndarray]  # allocates a float64 array of 
 
 class _Chosen(NamedTuple):
     """The blocks of a per-window key that count, in window order: window, index of the message
-    in the key's ``_Refs`` (``at``), and for telemetry the fields per row and bytes of rows (for events
-    the number of rows, and zeros)."""
+    in the key's ``_Refs`` (``at``), and for telemetry the fields per row, the bytes of rows and
+    where the rows begin in the payload (for events the number of rows, and zeros)."""
 
     window: np.ndarray
     at: np.ndarray
     n_fields: np.ndarray
     n_bytes: np.ndarray
+    rows_at: np.ndarray
 
 
 @dataclass
@@ -571,7 +626,7 @@ class RunLog:
 
     def _choose(self, key: str, vehicle: int) -> _Chosen:
         events = key == keys.events(self.run_id, vehicle)
-        cols: list[array[int]] = [array("q") for _ in range(4)]  # window, message, fields or rows, bytes
+        cols: list[array[int]] = [array("q") for _ in range(5)]  # as _Chosen
         refs = self._index.get(key, _Refs())
         for j, e in enumerate(self._read(refs, range(len(refs)))):
             try:
@@ -579,9 +634,10 @@ class RunLog:
             except wire.WireError:
                 continue
             if not events and isinstance(m, wire.Telemetry) and m.src == vehicle:
-                _append(cols, (m.w, j, m.n_fields, len(m.rows)))
+                # where these bytes are in the payload (any place holding them is as good)
+                _append(cols, (m.w, j, m.n_fields, len(m.rows), e.data.rindex(m.rows)))
             elif events and isinstance(m, wire.Events) and m.dst == vehicle:
-                _append(cols, (m.w, j, len(m.rows), 0))
+                _append(cols, (m.w, j, len(m.rows), 0, 0))
         arrays = [np.array(a, dtype=np.int64) for a in cols]
         _, first = np.unique(arrays[0], return_index=True)  # sorted windows, the first copy of each
         return _Chosen(*(a[first] for a in arrays))
@@ -603,8 +659,9 @@ class RunLog:
         Every Telemetry block of ``auv/<vehicle>/telemetry`` that decodes is used once per window
         index (the first copy wins), in window order, up to window ``until_window`` (excluded).
         ``"tau_abs_max"`` is the running maximum of |τ| (3 floats) from the last window, or zeros
-        if there is none. The blocks are read and decoded one at a time into the columns, rows of
-        one float64 array of shape (fields, samples) that ``empty`` allocates.
+        if there is none. The blocks are read one at a time into the columns, rows of one float64
+        array of shape (fields, samples) that ``empty`` allocates, from where the choice of blocks
+        found their rows: each block is decoded once, when chosen (the last one twice).
         """
         fields = self.header.get("fields")
         if not isinstance(fields, list) or not fields or not all(isinstance(f, str) for f in fields):
@@ -621,13 +678,18 @@ class RunLog:
             )
         sizes = chosen.n_bytes // (8 * nf)
         cols = empty((nf, int(sizes.sum())))  # C order: every column is contiguous
-        r, tmax = 0, (0.0, 0.0, 0.0)
-        for b, n in zip(self._blocks(key, chosen), sizes.tolist(), strict=True):
-            assert isinstance(b, wire.Telemetry)
-            cols[:, r : r + n] = np.frombuffer(b.rows, dtype="<f8").reshape(n, nf).T
-            r, tmax = r + n, b.tau_abs_max
+        r = 0
+        refs = self._index.get(key, _Refs())
+        blocks = zip(
+            self._read(refs, chosen.at.tolist()), sizes.tolist(), chosen.rows_at.tolist(), strict=True
+        )
+        for e, n, at in blocks:  # the rows where _choose found them: no second decoding
+            cols[:, r : r + n] = np.frombuffer(e.data, dtype="<f8", count=n * nf, offset=at).reshape(n, nf).T
+            r += n
+        last = next(self._blocks(key, _Chosen(*(a[-1:] for a in chosen))), None)
+        assert last is None or isinstance(last, wire.Telemetry)
         out = {name: cols[j] for j, name in enumerate(fields)}
-        out["tau_abs_max"] = np.array(tmax, dtype=np.float64)
+        out["tau_abs_max"] = np.array((0.0, 0.0, 0.0) if last is None else last.tau_abs_max, dtype=np.float64)
         return out
 
     def states(self, vehicle: int) -> dict[str, np.ndarray]:
@@ -725,7 +787,7 @@ class RunLog:
         return {"seq": seq[:k].copy(), "t": t[:k].copy(), "s": s[:k].copy(), "log_time": lt[:k].copy()}
 
 
-def _append(cols: list[array[int]], values: tuple[int, int, int, int]) -> None:
+def _append(cols: list[array[int]], values: tuple[int, ...]) -> None:
     for col, v in zip(cols, values, strict=True):
         col.append(v)
 
