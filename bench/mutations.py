@@ -22,12 +22,11 @@ Compiled kernels: ``vehicle.compiled`` keys its disk cache by a hash of every ``
 that holds kernels, and numba keys it by the directory of the source, so all runs share one
 ``SHOAL_CACHE_DIR`` and each slot keeps its directory: a mutant outside those modules loads the
 kernels its slot compiled before, and a mutant of a kernel module (observers, control, formation,
-fractional, trigger) gets a cache of its own and compiles what its tests call. A mutant with
-``jit=False`` runs interpreted (``SHOAL_JIT=0``): the trigger rules, whose tests are short runs that
-would spend most of their time compiling the whole member step.
+fractional, trigger) gets a cache of its own and compiles what its tests call (up to a minute for
+the member step; interpreted, the trigger's tests alone take several minutes).
 
-First the union of every selection runs on the unmutated copy (split over the slots, compiled and,
-for the interpreted selections, interpreted); it must pass, otherwise the check stops (exit status 2).
+First the union of every selection runs on the unmutated copy (split over the slots, which also
+fills each slot's kernel cache); it must pass, otherwise the check stops (exit status 2).
 A mutant is killed when at least one test fails or errors (or the run times out). The failing tests
 are then run once more, and those that pass that time are reported apart as flaky, not as catching
 the mutant.
@@ -74,7 +73,6 @@ class Mutation:
     old: str
     new: str
     tests: tuple[str, ...]  # the selection that covers the module (pytest paths or node ids)
-    jit: bool = True  # False: run interpreted (SHOAL_JIT=0)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.tests, tuple) and self.tests and all(isinstance(t, str) for t in self.tests)):
@@ -348,7 +346,7 @@ MUTATIONS = [
         "return wire.decode(data).seq <= point.frontier[i]",
         RESUME,
     ),
-    # vehicle/trigger.py (interpreted: see the module docstring)
+    # vehicle/trigger.py (inlined into the member step: each mutant compiles it)
     M(
         "static threshold grows with t",
         TRG,
@@ -356,7 +354,6 @@ MUTATIONS = [
         "c1 * math.exp(-alpha * t)",
         "c1 * math.exp(alpha * t)",
         TRIGGER,
-        False,
     ),
     M(
         "relative rule on q, not √q",
@@ -365,7 +362,6 @@ MUTATIONS = [
         "sigma * math.sqrt(q) + c0",
         "sigma * q + c0",
         TRIGGER,
-        False,
     ),
     M(
         "dynamic rule fires only below 0",
@@ -374,9 +370,8 @@ MUTATIONS = [
         "theta * (sigma * q - e * e) <= 0.0",
         "theta * (sigma * q - e * e) < 0.0",
         TRIGGER,
-        False,
     ),
-    M("η̇ with +λη", TRG, "eta_step", "eta + h * (-lam * eta", "eta + h * (lam * eta", TRIGGER, False),
+    M("η̇ with +λη", TRG, "eta_step", "eta + h * (-lam * eta", "eta + h * (lam * eta", TRIGGER),
     M(
         "η bound with δ·θ",
         TRG,
@@ -384,7 +379,6 @@ MUTATIONS = [
         "h * (self.lam + self.delta / self.theta)",
         "h * (self.lam + self.delta * self.theta)",
         TRIGGER,
-        False,
     ),
     # channel/medium.py
     M(
@@ -797,7 +791,6 @@ class Job:
     label: str
     mutation: Mutation | None  # None: the unmutated copy
     selection: tuple[str, ...]
-    jit: bool
 
 
 def run_one(job: Job, scratch: Path, slots: queue.Queue[Path], args: argparse.Namespace) -> Outcome:
@@ -814,7 +807,7 @@ def run_one(job: Job, scratch: Path, slots: queue.Queue[Path], args: argparse.Na
         shutil.copytree(scratch / "snapshot", tree, symlinks=True)  # copy2: the stamps numba checks
         if m is not None:
             (tree / m.path).write_text(mutated(m, (tree / m.path).read_text()))
-        env = environment(tree, scratch / "cache", job.jit and not args.interpreted)
+        env = environment(tree, scratch / "cache", not args.interpreted)
         check_imports(tree, env)
         t0 = time.perf_counter()
         out.returncode, log = pytest(list(job.selection), tree, env, slot / "junit.xml")
@@ -852,23 +845,16 @@ def run_one(job: Job, scratch: Path, slots: queue.Queue[Path], args: argparse.Na
     return out
 
 
-def baseline_jobs(chosen: list[Mutation], jobs: int, interpreted: bool) -> list[Job]:
-    """The union of the chosen mutants' selections, per mode (compiled, interpreted), dealt out
-    into ``jobs`` runs each (a node id whose file is selected whole is left out)."""
-    out = []
-    for jit in (True, False):
-        items: list[str] = []
-        for m in chosen:
-            if (m.jit and not interpreted) == jit:
-                items += [t for t in m.tests if t not in items]
-        whole = {t for t in items if "::" not in t}
-        items = [t for t in items if t.split("::", 1)[0] not in whole or "::" not in t]
-        mode = "compiled" if jit else "interpreted"
-        parts = [items[i::jobs] for i in range(jobs)]
-        out += [
-            Job(f"unmutated ({mode}, {i + 1}/{jobs})", None, tuple(p), jit) for i, p in enumerate(parts) if p
-        ]
-    return out
+def baseline_jobs(chosen: list[Mutation], jobs: int) -> list[Job]:
+    """The union of the chosen mutants' selections dealt out into ``jobs`` runs (a node id whose
+    file is selected whole is left out)."""
+    items: list[str] = []
+    for m in chosen:
+        items += [t for t in m.tests if t not in items]
+    whole = {t for t in items if "::" not in t}
+    items = [t for t in items if "::" not in t or t.split("::", 1)[0] not in whole]
+    parts = [items[i::jobs] for i in range(jobs)]
+    return [Job(f"unmutated ({i + 1}/{jobs})", None, tuple(p)) for i, p in enumerate(parts) if p]
 
 
 def shorten(failed: list[str], per_file: int = 2) -> str:
@@ -950,7 +936,7 @@ def main() -> int:
         chosen = [Mutation(**{**vars(m), "tests": tuple(args.tests.split())}) for m in chosen]
     signal.signal(signal.SIGTERM, _terminate)
     scratch = Path(tempfile.mkdtemp(prefix="shoal-mutations-"))
-    mode = "interpreted (SHOAL_JIT=0)" if args.interpreted else "compiled (trigger mutants interpreted)"
+    mode = "interpreted (SHOAL_JIT=0)" if args.interpreted else "compiled"
     print(
         f"# mutations: {len(chosen)} mutants, {mode}, {args.jobs} at a time; scratch {scratch}",
         file=sys.stderr,
@@ -977,12 +963,12 @@ def main() -> int:
             (scratch / f"slot-{i}").mkdir()
             slots.put(scratch / f"slot-{i}")
         (scratch / "cache").mkdir()
-        base = run_all(baseline_jobs(chosen, max(1, args.jobs), args.interpreted), scratch, slots, args)
+        base = run_all(baseline_jobs(chosen, max(1, args.jobs)), scratch, slots, args)
         if any(o.killed for o in base):
             bad = [f"{o.label}: {o.note or shorten(o.failed)}" for o in base if o.killed]
             print(f"The unmutated copy does not pass ({'; '.join(bad)}): the check means nothing.")
             return 2
-        jobs = [Job(m.name, m, m.tests, m.jit) for m in chosen]
+        jobs = [Job(m.name, m, m.tests) for m in chosen]
         outcomes = run_all(jobs, scratch, slots, args)
     except KeyboardInterrupt as exc:
         print(
