@@ -10,13 +10,14 @@ pattern is checked against the sources; one that no longer matches (its file was
 check with exit status 3 and a line naming the mutant, so the list is updated rather than silently
 shrunk. Each mutant runs only its module's tests (``Mutation.tests``, the selections below).
 
-The work tree is never modified. The check copies the repository's tracked files (``git ls-files``,
-their content in the work tree when it starts) once into a scratch directory under the system's
-temp dir, and each run works on a fresh copy of that snapshot in one of ``--jobs`` slot
-directories; everything under the scratch directory is removed at the end, also after an error, a
-Ctrl-C or SIGTERM (the pytest processes, each in a session of its own, are killed first). pytest
-runs from the copy with ``PYTHONPATH`` = the copy (checked before each run: the copy's packages
-are imported, not the editable install of the work tree).
+The work tree is never modified. The check copies the repository's files (``git ls-files
+--cached --others --exclude-standard``: tracked ones and new ones git does not ignore, their content
+in the work tree when it starts) once into a scratch directory under the system's temp dir, and each
+run works on a fresh copy of that snapshot in one of ``--jobs`` slot directories; everything under
+the scratch directory is removed at the end, also after an error, a Ctrl-C or SIGTERM (the pytest
+processes, each in a session of its own, are killed first). pytest runs from the copy with
+``PYTHONPATH`` = the copy (checked before each run: the copy's packages are imported, not the
+editable install of the work tree).
 
 Compiled kernels: ``vehicle.compiled`` keys its disk cache by a hash of every ``vehicle/`` module
 that holds kernels, and numba keys it by the directory of the source, so all runs share one
@@ -668,8 +669,10 @@ RUNS = Runs()
 
 
 def copy_tree(dest: Path) -> None:
-    """The tracked files of the repository, as they are in the work tree, into ``dest``."""
-    out = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
+    """The repository's files as they are in the work tree (tracked, and new ones git does not
+    ignore, such as a test being written) into ``dest``."""
+    cmd = ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"]
+    out = subprocess.run(cmd, cwd=ROOT, capture_output=True, check=True).stdout
     for rel in filter(None, out.decode().split("\0")):
         src = ROOT / rel
         if not src.is_file():  # deleted in the work tree but still tracked

@@ -1,0 +1,74 @@
+"""The shared medium's schedule and sensing against closed forms and each other (docs/channels.md §13).
+
+* TDMA with a slot map: vehicle i transmits at the start of its slot s_i in every cycle of
+  (max s + 1) slots (an unused slot index leaves a gap, it does not shorten the cycle), so no two
+  vehicles ever start in the same slot.
+* Carrier sense and the collision rule describe one medium: CSMA senses the medium busy at step k
+  exactly when a reception occupying the step [k, k + 1) would overlap a frame it heard.
+* A medium restored from a snapshot still knows its own transmissions: what arrives while it
+  transmits is lost to half-duplex as in the original.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from channel.access import carrier_busy
+from channel.emulation import ChannelSpec, Inbox
+from channel.events import Outcome
+from channel.medium import COLLISION, Medium, MediumSpec, opportunities
+from channel.wire import PathParam, encode, encode_position
+
+RATE = 1000
+LINK = dict(model="acoustic", preset="bursty_shallow_v1", drop_prob=0.0, range_m=10_000.0)  # 2400 bps
+
+
+def test_a_tdma_slot_map_gives_each_vehicle_its_slot_of_every_cycle() -> None:
+    slots, slot_s, steps = (0, 3, 1), 0.25, 20 * RATE  # slot 2 unused: a cycle of 4 slots, 1 s
+    medium = MediumSpec(access="tdma", slot_s=slot_s, slots=slots)
+    slot, cycle = round(slot_s * RATE), (max(slots) + 1) * round(slot_s * RATE)
+    got = [opportunities(medium, i, len(slots), 100, RATE, steps, 0, 0) for i in range(len(slots))]
+    for i, s in enumerate(slots):
+        assert np.array_equal(got[i], np.arange(s * slot, steps, cycle)), i
+    starts = np.concatenate(got)
+    assert len(np.unique(starts // slot)) == len(starts)  # never two vehicles in one slot
+
+
+def test_carrier_sense_is_busy_exactly_where_a_reception_would_collide() -> None:
+    heard = [(100, 140, 0, 0), (139, 170, 1, 0), (200, 201, 2, 5)]  # [start, end) at the receiver
+    medium = Medium(MediumSpec(access="csma"), longest=50, own_latency=0)
+    for h in heard:
+        medium.hear(*h)
+    for k in range(90, 215):
+        would_collide = medium.fate(k, k + 1, 9, 9) == COLLISION  # a one-step reception of another
+        assert carrier_busy(heard, k) == would_collide, k
+    wanted = np.arange(90, 215, dtype=np.int64)
+    clear = medium.clear(wanted)
+    assert set(clear.tolist()) == {k for k in range(90, 215) if not (100 <= k < 170 or k == 200)}
+
+
+def _send(box: Inbox, src: int, seq: int, t: float, pos: tuple[float, float, float]) -> None:
+    box.on_payload(encode(PathParam(src, seq, t, 1.0)), encode_position(pos), src)
+
+
+def test_a_restored_medium_still_loses_what_arrives_while_it_transmits() -> None:
+    """Vehicle 1 sends at t = 1 s from 750 m; vehicle 2 itself transmits at 1.55 s, while that frame
+    arrives (0.5 s of flight, 0.19 s on air): lost to half-duplex, in the original and in a copy
+    restored after the transmission and before the arrival."""
+    sp = ChannelSpec(**LINK, medium=MediumSpec(access="aloha"))  # type: ignore[arg-type]
+
+    def fresh() -> Inbox:
+        return Inbox(2, RATE, sp, {0: 0.0, 1: 0.0})
+
+    a = fresh()
+    _send(a, 1, 0, 1.0, (750.0, 0.0, 0.0))
+    a.transmitted(PathParam(2, 0, 1.55, 0.0))
+    a.decide(1100, (0.0, 0.0, 0.0))
+    b = fresh()
+    b.restore(a.snapshot((0, 1, 1)))
+    for box in (a, b):
+        for k0 in range(1100, 2500, 100):
+            box.decide(k0, (0.0, 0.0, 0.0))
+            box.deliver(k0, k0 + 100)
+        (event,) = box.drain_events()
+        assert event.outcome == Outcome.HALF_DUPLEX and box.stats.half_duplex == 1
