@@ -72,3 +72,30 @@ def test_a_restored_medium_still_loses_what_arrives_while_it_transmits() -> None
             box.deliver(k0, k0 + 100)
         (event,) = box.drain_events()
         assert event.outcome == Outcome.HALF_DUPLEX and box.stats.half_duplex == 1
+
+
+def test_frames_back_to_back_share_no_instant_and_overlapping_ones_collide() -> None:
+    """On-air intervals are half-open: a frame over [100, 140) and the next over [140, 180) are
+    both received; moved one step closer they overlap and both are lost."""
+    for second, lost in ((140, False), (139, True)):
+        medium = Medium(MediumSpec(access="aloha"), longest=50, own_latency=0)
+        medium.hear(100, 140, 0, 0)
+        medium.hear(second, second + 40, 1, 0)
+        fates = {medium.fate(100, 140, 0, 0), medium.fate(second, second + 40, 1, 0)}
+        assert fates == ({COLLISION} if lost else {None}), second
+
+
+def test_on_an_instantaneous_channel_a_frame_sent_with_ones_own_is_lost_to_half_duplex() -> None:
+    """Zero delay and unlimited bit rate: every frame is on air for its one step, arriving at the
+    end of it. Vehicle 1 transmits at step 500; vehicle 0's frame of the same step arrives while it
+    does (lost to half-duplex), the one of the next step after it (received)."""
+    sp = ChannelSpec(model="acoustic", preset="ideal_v1", medium=MediumSpec(access="aloha"))
+    box = Inbox(1, RATE, sp, {0: 0.0})
+    box.transmitted(PathParam(1, 0, 0.5, 0.0))
+    for seq, k in enumerate((500, 501)):
+        _send(box, 0, seq, k / RATE, (0.0, 0.0, 0.0))
+    for k0 in range(490, 520):
+        box.decide(k0, (0.0, 0.0, 0.0))
+        box.deliver(k0, k0 + 1)
+    got = {e.seq: (e.outcome, e.step) for e in box.drain_events()}
+    assert got == {0: (Outcome.HALF_DUPLEX, 501), 1: (Outcome.DELIVERED, 502)}
