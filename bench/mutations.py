@@ -91,23 +91,37 @@ LINKS = ("tests/channel/test_links.py", "tests/channel/test_sonar.py")
 EMULATION = (
     "tests/channel/test_emulation.py",
     "tests/unit/test_formation_links.py",
+    "tests/channel/test_inbox_laws.py",
+    "tests/channel/test_medium_laws.py",
 )
 CHECKPOINT = (
     "tests/unit/test_checkpoint.py",
     "tests/channel/test_medium.py::test_a_restored_medium_decides_like_the_original",
+    "tests/channel/test_medium_laws.py::test_a_restored_medium_still_loses_what_arrives_while_it_transmits",
     "tests/channel/test_sonar.py::test_a_restored_inbox_decides_like_the_original",
 )
 MEDIUM = (
     "tests/channel/test_medium.py",
     "tests/channel/test_medium_truth.py",
+    "tests/channel/test_medium_laws.py",
 )
-ACCESS = ("tests/channel/test_access.py",)
-PHY = ("tests/channel/test_phy.py", "tests/channel/test_sonar.py", "tests/channel/test_link_budget_cli.py")
+ACCESS = ("tests/channel/test_access.py", "tests/channel/test_medium_laws.py")
+PHY = (
+    "tests/channel/test_phy.py",
+    "tests/channel/test_sonar.py",
+    "tests/channel/test_link_budget_cli.py",
+    "tests/channel/test_absorption_depth.py",
+    "tests/channel/test_budget_quadrature.py",
+)
 TRIGGER = ("tests/unit/test_trigger.py", "tests/unit/test_trigger_truth.py")
-AUTH = ("tests/channel/test_auth.py", "tests/channel/test_wire.py")
+AUTH = ("tests/channel/test_auth.py", "tests/channel/test_wire.py", "tests/channel/test_auth_limits.py")
 FLOOD = ("tests/channel/test_flood.py",)
-RUNLOG = ("tests/unit/test_runlog_stream.py", "tests/unit/test_write_errors.py")
-RESUME = ("tests/unit/test_checkpoint.py",)
+RUNLOG = (
+    "tests/unit/test_runlog_stream.py",
+    "tests/unit/test_write_errors.py",
+    "tests/unit/test_runlog_cuts.py",
+)
+RESUME = ("tests/unit/test_checkpoint.py", "tests/unit/test_resume_point.py")
 
 GAINS = "k_s, mu1, mu2, mu3, e1, e2, lam = gains"
 OBS, LNK, EMU, MED = "vehicle/observers.py", "channel/links.py", "channel/emulation.py", "channel/medium.py"
