@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: run test bench lint
+.PHONY: run test bench lint mutate
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,9 @@ bench: $(BIN)/.installed        ## benchmarks (not tests); results go into BENCH
 	$(BIN)/python bench/bench_step.py
 	$(BIN)/python bench/bench_fractional.py
 	$(BIN)/python bench/bench_distributed.py
+
+mutate: $(BIN)/.installed       ## mutation check (bench/mutations.py): non-zero if any mutant survives; BENCHMARKS.md §16
+	$(BIN)/python bench/mutations.py
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check .
