@@ -932,8 +932,10 @@ def run_all(
     try:
         futures = {i: pool.submit(run_one, jobs[i], scratch, slots, args) for i in order}
         return [futures[i].result() for i in range(len(jobs))]
+    except BaseException:  # Ctrl-C, SIGTERM or an error: end the runs under way, start no more
+        RUNS.kill_all()
+        raise
     finally:
-        RUNS.kill_all() if sys.exc_info()[0] is not None else None
         pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -952,6 +954,7 @@ def main() -> int:
     if args.tests:
         chosen = [Mutation(**{**vars(m), "tests": tuple(args.tests.split())}) for m in chosen]
     signal.signal(signal.SIGTERM, _terminate)
+    signal.signal(signal.SIGINT, signal.default_int_handler)  # also when started in the background
     scratch = Path(tempfile.mkdtemp(prefix="shoal-mutations-"))
     mode = "interpreted (SHOAL_JIT=0)" if args.interpreted else "compiled"
     print(
