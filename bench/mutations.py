@@ -852,6 +852,8 @@ def run_one(job: Job, scratch: Path, slots: queue.Queue[Path], args: argparse.Na
     state = (
         ("passes" if not out.killed else "FAILS") if m is None else ("killed" if out.killed else "SURVIVED")
     )
+    if RUNS.stopping.is_set():
+        state = "interrupted"
     flaky = f", {len(out.flaky)} flaky (passed when run again)" if out.flaky else ""
     print(
         f"# {job.label}: {state}, {len(out.failed)} of {out.tests} failed{flaky}, "
@@ -992,7 +994,7 @@ def main() -> int:
         outcomes = run_all(jobs, scratch, slots, args)
     except KeyboardInterrupt as exc:
         print(
-            f"\nInterrupted ({exc or 'Ctrl-C'}): every run ended, the scratch copies removed.",
+            f"\nInterrupted ({str(exc) or 'Ctrl-C'}): every run ended, the scratch copies removed.",
             file=sys.stderr,
         )
         return 130
