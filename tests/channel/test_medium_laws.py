@@ -7,16 +7,19 @@
   exactly when a reception occupying the step [k, k + 1) would overlap a frame it heard.
 * A medium restored from a snapshot still knows its own transmissions: what arrives while it
   transmits is lost to half-duplex as in the original.
+* A frame occupies the medium for its whole airtime (rounded up to steps); a modem is deaf while
+  its own frame is on air, which begins after its latency T_fix, not when it is handed the message.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from channel import links
 from channel.access import carrier_busy
 from channel.emulation import ChannelSpec, Inbox
 from channel.events import Outcome
-from channel.medium import COLLISION, Medium, MediumSpec, opportunities
+from channel.medium import COLLISION, Medium, MediumSpec, airtime_steps, opportunities
 from channel.wire import PathParam, encode, encode_position
 
 RATE = 1000
@@ -99,3 +102,32 @@ def test_on_an_instantaneous_channel_a_frame_sent_with_ones_own_is_lost_to_half_
         box.deliver(k0, k0 + 1)
     got = {e.seq: (e.outcome, e.step) for e in box.drain_events()}
     assert got == {0: (Outcome.HALF_DUPLEX, 501), 1: (Outcome.DELIVERED, 502)}
+
+
+def test_a_frame_occupies_the_medium_for_its_whole_airtime_rounded_up_to_steps() -> None:
+    """T_pre + T_ser in whole control steps is never shorter than the frame (a reception that
+    overlaps another by part of a step still collides) and at most one step longer."""
+    for bitrate in (80.0, 333.0, 2400.0, 4800.0, 12_345.0):
+        model = links.LinkModel(preamble_s=0.0037, header_bytes=8, bitrate_bps=bitrate)
+        for size in range(1, 40):
+            air = 0.0037 + 8 * (8 + size) / bitrate
+            for rate in (100, 1000):
+                steps = airtime_steps(model, size, rate)
+                assert steps >= 1 and air * rate - 1e-9 <= steps < air * rate + 1, (bitrate, size, rate)
+
+
+def test_a_modem_is_deaf_while_its_frame_is_on_air_after_its_latency() -> None:
+    """T_fix = 0.3 s: vehicle 2's frame sent at 1.0 s is on air over [1.3, 1.3 + T_air). Vehicle 1,
+    150 m away, sends at 0.7 s and 0.95 s: those frames reach vehicle 2 over [1.1, 1.1 + T_air),
+    before its own frame leaves (received), and over [1.35, 1.35 + T_air), while it is on air
+    (lost to half-duplex)."""
+    sp = ChannelSpec(**{**LINK, "latency_s": 0.3}, medium=MediumSpec(access="aloha"))  # type: ignore[arg-type]
+    box = Inbox(2, RATE, sp, {0: 0.0, 1: 0.0})
+    box.transmitted(PathParam(2, 0, 1.0, 0.0))
+    for seq, t in enumerate((0.7, 0.95)):
+        _send(box, 1, seq, t, (150.0, 0.0, 0.0))
+    for k0 in range(700, 2500, 10):
+        box.decide(k0, (0.0, 0.0, 0.0))
+        box.deliver(k0, k0 + 10)
+    got = {e.seq: e.outcome for e in box.drain_events()}
+    assert got == {0: Outcome.DELIVERED, 1: Outcome.HALF_DUPLEX}
