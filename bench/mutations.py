@@ -2,7 +2,7 @@
 off-by-one, a lost term, a wrong unit or a wrong stream index in it (not a test).
 
     .venv/bin/python bench/mutations.py [--jobs 2] [--only NAME,...] [--tests "PATH ..."]
-                                        [--interpreted] [--json PATH] [--keep]
+                                        [--interpreted] [--json PATH] [--keep] [--patterns]
 
 Each mutant is ONE textual change of one source line: ``old`` must occur exactly once in its file,
 inside the named function (``Class.method`` or a plain name). Before anything runs every mutant's
@@ -83,7 +83,7 @@ class Mutation:
 
 
 # the selections, per module (each mutant runs its module's; new test files belong to them)
-OBSERVERS = ("tests/unit/test_observers.py",)
+OBSERVERS = ("tests/unit/test_observers.py", "tests/unit/test_observer_reference.py")
 CONTROL = ("tests/unit/test_control.py",)
 FORMATION = ("tests/unit/test_formation.py",)
 FRACTIONAL = ("tests/unit/test_fractional.py",)
