@@ -23,7 +23,7 @@ bench: $(BIN)/.installed        ## benchmarks (not tests); results go into BENCH
 	$(BIN)/python bench/bench_fractional.py
 	$(BIN)/python bench/bench_distributed.py
 
-mutate: $(BIN)/.installed       ## mutation check (bench/mutations.py): non-zero if any mutant survives; BENCHMARKS.md §16
+mutate: $(BIN)/.installed       ## mutation check (bench/mutations.py), non-zero if a mutant survives (BENCHMARKS.md §16)
 	$(BIN)/python bench/mutations.py
 
 lint: $(BIN)/.installed

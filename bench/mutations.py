@@ -37,8 +37,9 @@ per-run times beside the total wall time, and a final line saying whether every 
 exit status 0 if so, 1 otherwise. ``--json`` writes the full node ids of the failing tests per run.
 ``--tests`` replaces every mutant's selection, ``--interpreted`` runs everything with SHOAL_JIT=0,
 ``--only`` picks mutants by substrings of their names, ``--patterns`` only checks that every
-mutant still matches (exit status 0 or 3; a second). Time: BENCHMARKS.md §16 (about 12 min on 2
-cores, ``make mutate``).
+mutant still matches (exit status 0 or 3; a second). Time (BENCHMARKS.md §16, ``make mutate``):
+46.5 min wall, 88 min of runs, on the 2-core machine at a load average of 18–29; about 10 min
+wall estimated on an idle one (not measured).
 """
 
 from __future__ import annotations
