@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: run test bench lint readme-figure
+.PHONY: run test bench lint mutate readme-figure
 
 $(BIN)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,9 @@ bench: $(BIN)/.installed        ## benchmarks (not tests); results go into BENCH
 	$(BIN)/python bench/bench_step.py
 	$(BIN)/python bench/bench_fractional.py
 	$(BIN)/python bench/bench_distributed.py
+
+mutate: $(BIN)/.installed       ## mutation check (bench/mutations.py), non-zero if a mutant survives (BENCHMARKS.md §18)
+	$(BIN)/python bench/mutations.py
 
 lint: $(BIN)/.installed
 	$(BIN)/ruff check .
