@@ -7,10 +7,16 @@ module name, so every worker host needs the same shoal installed. Dask is the op
 ``shoal[cluster]``; it is imported only when a cluster is opened.
 
 Progress is coarser than on the local pool: a worker's reports stay on the worker, and the last
-one (for a sweep run: the run's end) is forwarded when its task finishes. A worker lost while it
-runs a task makes Dask retry the task on another worker (``distributed.scheduler.allowed-failures``
-times, default 3), then the task fails with ``KilledWorker``; a cancelled task fails with
-``CancelledError``; ``run_parallel``'s ``failed`` turns either into a result.
+one (for a sweep run: the run's end) is forwarded when its task finishes.
+
+A worker lost while it runs a task (killed, crashed, its connection gone) makes the scheduler run
+the task again on another worker, up to ``allowed-failures`` times; one more loss and the task
+fails. The bound is the scheduler's setting ``distributed.scheduler.allowed-failures``: a local
+cluster is started with ``ALLOWED_FAILURES`` (one re-run), a running scheduler keeps its own (Dask's
+default is 3). A loss counts against every task the lost worker held, running or queued. A run repeated on another worker gives the same row, since a run depends on its
+scenario and seed alone. A task that fails so is ``WorkerLost``, whose one line names the run, the
+last worker's address and the bound; a cancelled task fails with ``CancelledError``;
+``run_parallel``'s ``failed`` turns either into a result (a sweep's error row).
 """
 
 from __future__ import annotations
@@ -31,6 +37,8 @@ from coordinator.errors import ScenarioError
 
 #: The ``--scheduler`` value that starts a cluster on this machine.
 LOCAL = "local"
+#: How many times a local cluster runs a task again after the worker running it was lost.
+ALLOWED_FAILURES = 1
 #: How long connecting to a scheduler may take before the address counts as unreachable, s.
 CONNECT_TIMEOUT_S = 10.0
 
@@ -44,6 +52,24 @@ def dask_distributed() -> ModuleType:
             "--scheduler: Dask distributed is not installed; pip install 'shoal[cluster]'"
         ) from None
     return distributed
+
+
+class WorkerLost(Exception):
+    """A task given up after every worker that ran it was lost (Dask's ``KilledWorker``)."""
+
+
+def _lost(name: str, exc: BaseException) -> BaseException:
+    """``exc`` as ``WorkerLost`` with one line naming ``name`` if it is Dask's ``KilledWorker``
+    (its arguments: the task key, the last worker's state, the scheduler's allowed failures), else
+    ``exc`` itself."""
+    if type(exc).__name__ != "KilledWorker" or len(exc.args) != 3:
+        return exc
+    _, worker, allowed = exc.args
+    where = getattr(worker, "address", worker)
+    return WorkerLost(
+        f"run {name}: its worker was lost {allowed + 1} time(s) (last {where}); the scheduler runs a "
+        f"task again at most allowed-failures = {allowed} time(s)"
+    )
 
 
 def _call_reporting(fn: Callable[..., Any], args: tuple[Any, ...]) -> tuple[Any, tuple[float, float] | None]:
@@ -89,7 +115,7 @@ class _DaskSubmitter:
             try:
                 result, last = f.result()
             except BaseException as exc:  # the worker lost, the task cancelled or raising
-                outer.set_exception(exc)
+                outer.set_exception(_lost(name, exc))
                 return
             if last is not None:
                 self.reports.put((name, last[0], last[1]))
@@ -141,6 +167,7 @@ class DaskCluster:
                 cluster = distributed.LocalCluster(
                     n_workers=max(1, min(self.workers, tasks)), threads_per_worker=1, processes=True,
                     dashboard_address=None, silence_logs=logging.ERROR,
+                    scheduler_kwargs={"allowed_failures": ALLOWED_FAILURES},
                 )  # fmt: skip
             with cluster, distributed.Client(cluster, set_as_default=False) as client:
                 yield client

@@ -179,7 +179,9 @@ def test_a_lost_dask_worker_is_an_error_row_not_a_lost_sweep() -> None:
             failed=failed_point,
         )  # fmt: skip
     assert results["a"] == 2 and results["b"] == 4
-    assert results["lost"].row["error"].startswith("KilledWorker: "), results["lost"]
+    error = results["lost"].row["error"]
+    assert error.startswith("WorkerLost: run lost: its worker was lost 1 time(s) (last tcp://"), error
+    assert error.endswith("allowed-failures = 0 time(s)") and "\n" not in error, error
     assert sorted(landed) == ["a", "b", "lost"]
 
 
