@@ -3,8 +3,13 @@
 Loopback only, multicast and gossip scouting off, no scouting delay, no shared memory (one path
 for every payload, so an ack never overtakes its telemetry); the coordinator's session is the
 router (on ``tcp/127.0.0.1:0``, port read back from the admin space) and every other process is a
-client of it. Clients get a 1 s lease so that a dead or hung process is noticed within about a
-second. Everything that matters is published reliably with blocking congestion control (docs/zenoh.md
+client of it. Clients get a 10 s lease (``LEASE_MS``, Zenoh's default, written out): the router
+drops a client whose link stays silent that long. A shorter lease made runs fail at start-up when
+the machine stalled for a second or two (a vehicle's session dropped before its first window, and
+the vehicle exited for having lost its router), and a session's lease cannot be changed once it is
+open (zenoh-python 1.x ``Session`` has no config setter), so there is one lease for the whole run.
+A dead process is still noticed at once (its socket closes), and a hung one by the sealed
+heartbeat's 2 s deadline (``channel.heartbeat``) once the run is under way. Everything that matters is published reliably with blocking congestion control (docs/zenoh.md
 rule 2): only the channel model may lose messages.
 """
 
@@ -15,7 +20,7 @@ from typing import Any
 
 import zenoh
 
-LEASE_MS = 1000
+LEASE_MS = 10_000  # ms: longer than any stall of a few seconds while the processes start
 
 
 def local_config(

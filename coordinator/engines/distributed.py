@@ -52,7 +52,7 @@ import zenoh
 
 from channel import auth, heartbeat, keys
 from channel.transport import ZenohTransport
-from channel.zconfig import listen_locators, local_config
+from channel.zconfig import LEASE_MS, listen_locators, local_config
 from coordinator.engines.clock import Clock, Lockstep, Pacer
 from coordinator.engines.lockstep import (
     READY_TIMEOUT_S,
@@ -71,8 +71,15 @@ from coordinator.recording.run_record import RunRecord, record_path
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import vehicle_setups
 from vehicle.kernels import prepare_kernels
+from vehicle.service import EXIT_LOST_COORDINATOR
 
 STOP_TIMEOUT_S = 5.0
+#: Why a child's exit status during start-up says it stopped (the vehicle's and the recorder's
+#: status for a lost coordinator are both EXIT_LOST_COORDINATOR).
+_STARTUP_EXIT = {
+    EXIT_LOST_COORDINATOR: f" (it lost the router: its session was dropped, e.g. its {LEASE_MS / 1000:g} s Zenoh lease ran "
+    "out while it or the machine stalled, or the coordinator went)",
+}
 
 __all__ = ["Credentials", "run_distributed"]
 
@@ -185,8 +192,9 @@ class Processes:
         """Raise ``RunFailed`` with the end of its log if a process exited before it was ready."""
         for c in self.children:
             if c.popen.poll() is not None:
+                why = _STARTUP_EXIT.get(c.popen.returncode, "")
                 raise RunFailed(
-                    f"{c.name} exited with status {c.popen.returncode} before it was ready:\n"
+                    f"{c.name} exited with status {c.popen.returncode} before it was ready{why}:\n"
                     + _tail(c.log_path)
                 )
 
