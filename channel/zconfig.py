@@ -7,10 +7,11 @@ client of it. Clients get a 10 s lease (``LEASE_MS``, Zenoh's default, written o
 drops a client whose link stays silent that long. A shorter lease made runs fail at start-up when
 the machine stalled for a second or two (a vehicle's session dropped before its first window, and
 the vehicle exited for having lost its router), and a session's lease cannot be changed once it is
-open (zenoh-python 1.x ``Session`` has no config setter), so there is one lease for the whole run.
-A dead process is still noticed at once (its socket closes), and a hung one by the sealed
-heartbeat's 2 s deadline (``channel.heartbeat``) once the run is under way. Everything that matters is published reliably with blocking congestion control (docs/zenoh.md
-rule 2): only the channel model may lose messages.
+open (zenoh-python 1.x ``Session`` has no config setter), so there is one lease for the whole run. A
+dead process is still noticed at once (its socket closes), and a hung one by the sealed heartbeat's
+2 s deadline (``channel.heartbeat``) once the run is under way. Everything that matters is published
+reliably with blocking congestion control (docs/zenoh.md rule 2): only the channel model may lose
+messages.
 """
 
 from __future__ import annotations

@@ -13,10 +13,11 @@ A worker lost while it runs a task (killed, crashed, its connection gone) makes 
 the task again on another worker, up to ``allowed-failures`` times; one more loss and the task
 fails. The bound is the scheduler's setting ``distributed.scheduler.allowed-failures``: a local
 cluster is started with ``ALLOWED_FAILURES`` (one re-run), a running scheduler keeps its own (Dask's
-default is 3). A loss counts against every task the lost worker held, running or queued. A run repeated on another worker gives the same row, since a run depends on its
-scenario and seed alone. A task that fails so is ``WorkerLost``, whose one line names the run, the
-last worker's address and the bound; a cancelled task fails with ``CancelledError``;
-``run_parallel``'s ``failed`` turns either into a result (a sweep's error row).
+default is 3). A loss counts against every task the lost worker held, running or queued. A run
+repeated on another worker gives the same row, since a run depends on its scenario and seed alone. A
+task that fails so is ``WorkerLost``, whose one line names the run, the last worker's address and
+the bound; a cancelled task fails with ``CancelledError``; ``run_parallel``'s ``failed`` turns
+either into a result (a sweep's error row).
 """
 
 from __future__ import annotations

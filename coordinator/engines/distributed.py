@@ -74,13 +74,6 @@ from vehicle.kernels import prepare_kernels
 from vehicle.service import EXIT_LOST_COORDINATOR
 
 STOP_TIMEOUT_S = 5.0
-#: Why a child's exit status during start-up says it stopped (the vehicle's and the recorder's
-#: status for a lost coordinator are both EXIT_LOST_COORDINATOR).
-_STARTUP_EXIT = {
-    EXIT_LOST_COORDINATOR: f" (it lost the router: its session was dropped, e.g. its {LEASE_MS / 1000:g} s Zenoh lease ran "
-    "out while it or the machine stalled, or the coordinator went)",
-}
-
 __all__ = ["Credentials", "run_distributed"]
 
 
@@ -135,6 +128,17 @@ def _spawn(cmd: list[str], role: str, index: int, name: str, log_dir: Path, env:
     f = log_path.open("ab")
     p = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env)
     return Child(role, index, name, p, log_path, f)
+
+
+def _startup_exit(status: int) -> str:
+    """Why a child that exits with ``status`` before it is ready stopped, if its status says it
+    (a vehicle's and the recorder's status for a lost coordinator are one value), else ''."""
+    if status != EXIT_LOST_COORDINATOR:
+        return ""
+    return (
+        f" (it lost the router: its session was dropped, e.g. its {LEASE_MS / 1000:g} s Zenoh lease ran "
+        "out while it or the machine stalled, or the coordinator went)"
+    )
 
 
 def _tail(path: Path, n: int = 12) -> str:
@@ -192,7 +196,7 @@ class Processes:
         """Raise ``RunFailed`` with the end of its log if a process exited before it was ready."""
         for c in self.children:
             if c.popen.poll() is not None:
-                why = _STARTUP_EXIT.get(c.popen.returncode, "")
+                why = _startup_exit(c.popen.returncode)
                 raise RunFailed(
                     f"{c.name} exited with status {c.popen.returncode} before it was ready{why}:\n"
                     + _tail(c.log_path)

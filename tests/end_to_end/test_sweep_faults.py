@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -104,7 +103,8 @@ def test_a_lost_worker_is_run_again_then_given_up_after_the_bound(tmp_path: Path
     results = {}
     for name, marker in (("once", once), ("always", always)):  # one at a time: a loss counts
         # against every task the lost worker held, running or queued
-        results |= run_parallel(_dispatch, {name: (str(marker),)}, None, DaskCluster(LOCAL, 1), failed=failed_point)
+        cluster = DaskCluster(LOCAL, 1)
+        results |= run_parallel(_dispatch, {name: (str(marker),)}, None, cluster, failed=failed_point)
     assert results["once"] == "done" and once.read_text().count("\n") == 2  # lost once, run again
     assert always.read_text().count("\n") == ALLOWED_FAILURES + 1  # bounded: then given up
     error = results["always"].row["error"]
@@ -201,7 +201,8 @@ def test_a_worker_killed_mid_run_on_a_real_scheduler_gives_the_uninterrupted_tab
 
     address, workers = dask_cluster
     out = sweep_file.parent / "real-dask"
-    cmd = [sys.executable, "-m", "coordinator.cli", "sweep", str(sweep_file), "-o", str(out), "--scheduler", address]
+    cmd = [sys.executable, "-m", "coordinator.cli", "sweep", str(sweep_file), "-o", str(out)]
+    cmd += ["--scheduler", address]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
     try:
         with distributed.Client(address, set_as_default=False) as watcher:

@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[2]
 STALL_S = 3.0  # how long f1 stays stopped: the stall ridden out (a sleep: the stall itself)
 OVERRIDES = ["run.duration=4.0", "run.observers=['fosmo']"]
 WAIT_S = 60.0
-GATE = "while [ ! -e {gates}/{{name}} ]; do sleep 0.02; done; exec \"$@\""
+GATE = 'while [ ! -e {gates}/{{name}} ]; do sleep 0.02; done; exec "$@"'
 
 
 def _vehicle_pid(out: Path, name: str) -> int | None:
@@ -83,7 +83,8 @@ def test_a_vehicle_stopped_for_3_s_during_start_up_is_ridden_out(tmp_path: Path)
         cfg = local_config("client", connect=[router], user=env["SHOAL_ZENOH_USER"],
                            password=env["SHOAL_ZENOH_PASSWORD"])  # fmt: skip
         with zenoh.open(cfg) as s:
-            until(lambda: _token_present(s, keys.alive(run_id, "auv", 1)), WAIT_S, "f1's token", check=running)
+            f1_token = keys.alive(run_id, "auv", 1)
+            until(lambda: _token_present(s, f1_token), WAIT_S, "f1's token", check=running)
         os.kill(pid, signal.SIGSTOP)
         time.sleep(STALL_S)
         os.kill(pid, signal.SIGCONT)
@@ -97,4 +98,5 @@ def test_a_vehicle_stopped_for_3_s_during_start_up_is_ridden_out(tmp_path: Path)
     sc = load(ROOT / "scenarios" / "case2.toml", OVERRIDES)
     for name, ref in run_formation(sc, "fosmo").vehicles.items():
         with np.load(out / "trajectories" / "B-tanh" / f"{name}.npz") as z:
-            assert set(z.files) == set(ref.traj) and all(z[k].tobytes() == ref.traj[k].tobytes() for k in z.files)
+            assert set(z.files) == set(ref.traj)
+            assert all(z[k].tobytes() == ref.traj[k].tobytes() for k in z.files), name
