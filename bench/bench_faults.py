@@ -7,7 +7,7 @@ has acked window 20 (t = 2 s), does one thing to it:
 
 * ``follower``: SIGKILL f2. Detection = the coordinator's ``detected_at`` (metrics.json) minus the
   kill time; the run must finish with the others.
-* ``hung``: SIGSTOP f2: it is there but silent, until its 1 s Zenoh lease runs out.
+* ``hung``: SIGSTOP f2: it is there but silent, until its sealed heartbeat has been missing 2 s.
 * ``leader``: SIGKILL the leader; also reports the followers' age of information at the end.
 * ``recorder``: SIGKILL the recorder. Time until ``shoal run`` has exited and every child is gone.
 * ``coordinator``: SIGKILL ``shoal run`` itself. Time until every vehicle and the recorder are gone.

@@ -19,6 +19,11 @@ heartbeat is the backstop only holders of the key can keep up.
   queue, and a main thread that was busy for a while does not make a live sender look silent.
 * A sender's deadline runs from its first authentic heartbeat; before that it is not silent
   (start-up is bounded by the tokens and the ready timeouts of each process).
+* A receiver that was itself stalled (stopped, starved of CPU) heard nothing meanwhile, and on
+  waking its loop may ask ``silent`` before the heartbeats that queued up are heard. A loop that
+  calls ``awake(now)`` on each turn gives every sender a full deadline again after a turn that came
+  more than ``Timing.stall`` s after the one before: what it could not watch is not held against
+  the sender (a sender really gone is then noticed one deadline later).
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ class Timing:
 
     period: float = 0.25
     deadline: float = 2.0
+    stall: float = 1.0  # s between two turns of a receiver's loop that count as its own stall
 
     def silence(self, who: str = "") -> str:
         """Why a sender counts as dead: ``no authenticated heartbeat [from <who>] for 2 s``."""
@@ -101,6 +107,7 @@ class Watch:
         self.timing = timing
         self._verifier = auth.Verifier(run_key)  # the watch's own, used under its lock only
         self._heard: dict[str, float] = {}  # key -> receipt time of its last authentic heartbeat (s)
+        self._turn: float | None = None  # the receiver loop's last turn (``awake``), s
         self._lock = threading.Lock()
 
     def listen(self, bus: Transport, key_expr: str) -> Declared:
@@ -127,6 +134,15 @@ class Watch:
         ``timing.deadline`` s before ``now`` (s, ``time.monotonic``)."""
         with self._lock:
             return [k for k, t in self._heard.items() if now - t > self.timing.deadline]
+
+    def awake(self, now: float) -> None:
+        """One turn of the receiver's loop at ``now`` (s, ``time.monotonic``): after a gap of more
+        than ``timing.stall`` s since the last turn (the receiver stalled), every sender heard so
+        far counts as heard at ``now``."""
+        with self._lock:
+            if self._turn is not None and now - self._turn > self.timing.stall:
+                self._heard = {k: max(t, now) for k, t in self._heard.items()}
+            self._turn = now
 
     def heard(self, key: str) -> bool:
         """Whether an authentic heartbeat on ``key`` has come yet."""

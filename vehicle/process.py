@@ -84,7 +84,9 @@ def serve(
                             return EXIT_LOST_COORDINATOR
                     else:
                         handler(*args)
-                    if coordinator.silent(time.monotonic()):  # whatever its token says (a twin?)
+                    now = time.monotonic()
+                    coordinator.awake(now)  # this process stalled: the heartbeats queued are not yet heard
+                    if coordinator.silent(now):  # whatever its token says (a twin?)
                         report(coordinator.timing.silence("the coordinator"))
                         return EXIT_LOST_COORDINATOR
                 return service.exit

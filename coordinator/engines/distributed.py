@@ -136,8 +136,8 @@ def _startup_exit(status: int) -> str:
     if status != EXIT_LOST_COORDINATOR:
         return ""
     return (
-        f" (it lost the router: its session was dropped, e.g. its {LEASE_MS / 1000:g} s Zenoh lease ran "
-        "out while it or the machine stalled, or the coordinator went)"
+        f" (it lost the coordinator: its session was dropped, e.g. its {LEASE_MS / 1000:g} s Zenoh lease "
+        "ran out while it or the machine stalled, or the coordinator's heartbeat stopped)"
     )
 
 

@@ -321,7 +321,10 @@ def _coordinator_gone(rec: Recorder, coordinator: heartbeat.Watch | None, now: f
     """Why the coordinator is gone ("" while it is there): its token went, or its heartbeat stopped."""
     if rec.coordinator_lost:
         return "the coordinator's liveliness token disappeared"
-    if coordinator is not None and coordinator.silent(now):
+    if coordinator is None:
+        return ""
+    coordinator.awake(now)  # a stall of the recorder itself is not the coordinator's silence
+    if coordinator.silent(now):
         return coordinator.timing.silence("the coordinator")
     return ""
 

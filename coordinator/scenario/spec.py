@@ -50,8 +50,8 @@ class RunSpec:
     it completed), reports the loss in ``metrics.json`` (``vehicle_loss``, ``errors``) and exits 1;
     ``"abort"`` stops every process at once, keeps what was recorded up to then and ends the run
     as failed. Either way the run log stays readable. A process that hangs as a whole is lost when
-    its 1 s Zenoh lease runs out; one whose main loop alone hangs, when it has not acked a window
-    ``shoal run --hang-timeout`` s (default 60) after its grant.
+    its sealed heartbeat has been missing for 2 s; one whose main loop alone hangs, when it has not
+    acked a window ``shoal run --hang-timeout`` s (default 60) after its grant.
     """
 
     duration: float = 200.0  # s, simulated length

@@ -369,8 +369,9 @@ def test_a_killed_follower_is_noticed_within_1_s_and_the_others_finish(
     assert read_log(run.out / "run.mcap").telemetry(2)["t"].size >= rows
 
 
-def test_a_hung_follower_is_lost_when_its_lease_runs_out(runs: list[Run], tmp_path: Path) -> None:
-    """SIGSTOP: the process is there but silent; the router drops it after its 1 s lease."""
+def test_a_hung_follower_is_lost_when_its_heartbeat_stops(runs: list[Run], tmp_path: Path) -> None:
+    """SIGSTOP: the process is there but silent; its sealed heartbeat stops, and after the 2 s
+    deadline it is lost (long before the 10 s lease would have the router drop it)."""
     run = Run(tmp_path, "hung_f1", [])
     runs.append(run)
     info = run.running()
@@ -382,12 +383,12 @@ def test_a_hung_follower_is_lost_when_its_lease_runs_out(runs: list[Run], tmp_pa
     assert run.wait() == 1, run.stderr()
     assert time.time() - t_stop < 20.0  # the coordinator killed it: nothing waits for it at the end
     (loss,) = run.metrics()["vehicle_loss"]["lost"]
-    assert loss["vehicle"] == "f1" and "liveliness" in loss["reason"]
+    assert loss["vehicle"] == "f1" and "no authenticated heartbeat" in loss["reason"]
     noticed = loss["detected_at"] - t_stop
     print(f"f1 stopped → lost in {noticed:.3f} s")
-    # the lease is 1 s: measured 0.97, 0.99, 1.00, 1.07 s; 4 s is near 4x that (and far below the 60 s
-    # hang timeout, the other way it could be lost)
-    assert 0.5 < noticed < 4.0, loss
+    # the deadline is 2 s: 8 s is 4x that (and below the 10 s lease and the 60 s hang timeout, the
+    # other ways it could be lost)
+    assert 1.5 < noticed < 8.0, loss
     assert not _alive(pid)
 
 

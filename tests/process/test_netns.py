@@ -313,7 +313,7 @@ def test_dropped_packets_on_a_vehicle_link_change_nothing(
 def test_a_vehicle_link_cut_for_a_second_is_recovered_or_the_vehicle_lost(
     link: Net, reference: dict[str, dict[str, np.ndarray]], tmp_path: Path
 ) -> None:
-    """A cut longer than the 1 s lease: either TCP and the lease ride it out (bit-identical) or
+    """A cut of a second: either TCP, the lease and the heartbeat ride it out (bit-identical) or
     the vehicle is lost exactly as a dead one is, and the others finish as they would have."""
     run = Run(link, tmp_path / "cut")
     run.running()

@@ -3,10 +3,13 @@
 ``shoal run case2`` (distributed) starts its vehicles through a ``--launch`` prefix that holds
 each one until a gate file exists, so the test decides when start-up ends: f2 is held, so no
 window can be granted. f1, started, is awaited by its liveliness token (it is then in its start-up
-phase: its session open, nothing granted yet), stopped with SIGSTOP for 3 s, and continued. A
-client lease shorter than the stall would have the router drop f1's session, and f1 exit on
-SIGCONT for having lost its router; with the lease of ``LEASE_MS`` the run completes, and its
-trajectories equal the in-process run's bit for bit.
+phase: its session open, nothing granted yet) and two of the coordinator's heartbeats after it
+(so that f1 watches the coordinator's), stopped with SIGSTOP for 3 s, and continued. A client
+lease shorter than the stall would have the router drop f1's session, and f1 exit on SIGCONT for
+having lost its router (as it did with the 1 s lease); a watch that held its own stall against
+the coordinator would have f1 exit for the coordinator's missing heartbeat (as it did, 1 run in 2,
+before ``Watch.awake``). With both, the run completes, and its trajectories equal the in-process
+run's bit for bit.
 """
 
 from __future__ import annotations
@@ -82,9 +85,14 @@ def test_a_vehicle_stopped_for_3_s_during_start_up_is_ridden_out(tmp_path: Path)
         router, run_id = _argument(pid, "--connect"), _argument(pid, "--run-id")
         cfg = local_config("client", connect=[router], user=env["SHOAL_ZENOH_USER"],
                            password=env["SHOAL_ZENOH_PASSWORD"])  # fmt: skip
+        beats: list[int] = []
         with zenoh.open(cfg) as s:
+            sub = s.declare_subscriber(keys.heartbeat(run_id, "coordinator"), lambda _: beats.append(1))
             f1_token = keys.alive(run_id, "auv", 1)
             until(lambda: _token_present(s, f1_token), WAIT_S, "f1's token", check=running)
+            heard = len(beats)  # f1 subscribed to them before its token: it hears these two too
+            until(lambda: True if len(beats) >= heard + 2 else None, WAIT_S, "2 heartbeats", check=running)
+            sub.undeclare()
         os.kill(pid, signal.SIGSTOP)
         time.sleep(STALL_S)
         os.kill(pid, signal.SIGCONT)
