@@ -9,8 +9,8 @@ intruder can neither forge nor replay. With real processes on localhost Zenoh:
 * the coordinator killed (kill -9) on an external router while the intruder holds a twin of
   ``alive/coordinator`` and forges and replays the coordinator's heartbeat: every vehicle and the
   recorder still exit with status 3, on the heartbeat's deadline, and say so in their logs;
-* a vehicle stopped (SIGSTOP: its process neither exits nor heartbeats, and its token would go
-  with its lease) while the intruder holds a twin of its token and forges and replays its
+* a vehicle stopped (SIGSTOP: its process neither exits nor heartbeats; its token would go
+  only when its 10 s lease ran out) while the intruder holds a twin of its token and forges and replays its
   heartbeat: the coordinator declares it lost for its missing heartbeat, within a few deadlines
   and long before the hang timeout, and kills it.
 
@@ -349,7 +349,7 @@ def test_a_twin_token_does_not_hide_a_stopped_vehicle(tmp_path: Path, peers: lis
     print(f"f1 stopped behind a twin token → lost after {took:.2f} s ({loss['reason']}); "
           f"{forged} forged heartbeats meanwhile")  # fmt: skip
     assert loss["vehicle"] == "f1" and loss["reason"] == heartbeat.TIMING.silence(), loss
-    assert not [t for t in gone if t < loss["detected_at"]], gone  # its lease ran out; the twin hid it
+    assert not [t for t in gone if t < loss["detected_at"]], gone  # the heartbeat told, not a token
     assert DEADLINE_S / 2 < took < DETECT_S, loss  # the hang timeout is 60 s
     assert run.final("f1") == -signal.SIGKILL  # the coordinator killed it: out of the run for good
     refused = _refused(run.out, beat)
