@@ -146,7 +146,8 @@ def test_a_sweep_killed_with_sigkill_resumes_to_the_uninterrupted_table(
         assert time.monotonic() < deadline, f"orphaned workers: {_group_alive(proc.pid)}"
         time.sleep(0.05)
     kept = rows_on_disk(out)
-    print(f"killed with {kept} of {RUNS} rows on disk")
+    with capsys.disabled():
+        print(f"killed with {kept} of {RUNS} rows on disk")
     assert 1 <= kept < RUNS
     assert main(["sweep", "--resume", str(out), "-j", "1"]) == 0
     assert f"(resumed: {kept} finished run(s) kept)" in capsys.readouterr().err
