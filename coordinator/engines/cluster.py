@@ -61,15 +61,13 @@ class WorkerLost(Exception):
 
 def _lost(name: str, exc: BaseException) -> BaseException:
     """``exc`` as ``WorkerLost`` with one line naming ``name`` if it is Dask's ``KilledWorker``
-    (its arguments: the task key, the last worker's state, the scheduler's allowed failures), else
-    ``exc`` itself."""
-    if type(exc).__name__ != "KilledWorker" or len(exc.args) != 3:
+    (which holds the last worker's state and the scheduler's allowed failures), else ``exc``."""
+    if not isinstance(exc, dask_distributed().KilledWorker):
         return exc
-    _, worker, allowed = exc.args
-    where = getattr(worker, "address", worker)
     return WorkerLost(
-        f"run {name}: its worker was lost {allowed + 1} time(s) (last {where}); the scheduler runs a "
-        f"task again at most allowed-failures = {allowed} time(s)"
+        f"run {name}: its worker was lost {exc.allowed_failures + 1} time(s) (last "
+        f"{exc.last_worker.address}); the scheduler runs a task again at most allowed-failures = "
+        f"{exc.allowed_failures} time(s)"
     )
 
 
