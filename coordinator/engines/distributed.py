@@ -184,13 +184,16 @@ class Processes:
 
     def silent(self) -> dict[int, str]:
         """The children whose authenticated heartbeat stopped ``deadline`` s ago or more (by index,
-        the recorder as ``RECORDER``), each with why."""
+        the recorder as ``RECORDER``), each with why; called on every turn of the lockstep loop's
+        wait (``heartbeat.Watch.awake``)."""
         if self.watch is None:
             return {}
         run, why = self.run_id, self.watch.timing.silence()
         who = {keys.heartbeat(run, "recorder"): RECORDER}
         who |= {keys.heartbeat(run, "auv", c.index): c.index for c in self.children if c.role == "auv"}
-        return {who[k]: why for k in self.watch.silent(time.monotonic()) if k in who}
+        now = time.monotonic()
+        self.watch.awake(now)  # a stall of this process is not its children's silence
+        return {who[k]: why for k in self.watch.silent(now) if k in who}
 
     def check_started(self) -> None:
         """Raise ``RunFailed`` with the end of its log if a process exited before it was ready."""
