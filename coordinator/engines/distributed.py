@@ -52,7 +52,7 @@ import zenoh
 
 from channel import auth, heartbeat, keys
 from channel.transport import ZenohTransport
-from channel.zconfig import listen_locators, local_config
+from channel.zconfig import LEASE_MS, listen_locators, local_config
 from coordinator.engines.clock import Clock, Lockstep, Pacer
 from coordinator.engines.lockstep import (
     READY_TIMEOUT_S,
@@ -71,9 +71,9 @@ from coordinator.recording.run_record import RunRecord, record_path
 from coordinator.scenario.spec import Scenario
 from coordinator.scenario.vehicles import vehicle_setups
 from vehicle.kernels import prepare_kernels
+from vehicle.service import EXIT_LOST_COORDINATOR
 
 STOP_TIMEOUT_S = 5.0
-
 __all__ = ["Credentials", "run_distributed"]
 
 
@@ -130,6 +130,17 @@ def _spawn(cmd: list[str], role: str, index: int, name: str, log_dir: Path, env:
     return Child(role, index, name, p, log_path, f)
 
 
+def _startup_exit(status: int) -> str:
+    """Why a child that exits with ``status`` before it is ready stopped, if its status says it
+    (a vehicle's and the recorder's status for a lost coordinator are one value), else ''."""
+    if status != EXIT_LOST_COORDINATOR:
+        return ""
+    return (
+        f" (it lost the coordinator: its session was dropped, e.g. its {LEASE_MS / 1000:g} s Zenoh lease "
+        "ran out while it or the machine stalled, or the coordinator's heartbeat stopped)"
+    )
+
+
 def _tail(path: Path, n: int = 12) -> str:
     try:
         lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
@@ -173,20 +184,24 @@ class Processes:
 
     def silent(self) -> dict[int, str]:
         """The children whose authenticated heartbeat stopped ``deadline`` s ago or more (by index,
-        the recorder as ``RECORDER``), each with why."""
+        the recorder as ``RECORDER``), each with why; called on every turn of the lockstep loop's
+        wait (``heartbeat.Watch.awake``)."""
         if self.watch is None:
             return {}
         run, why = self.run_id, self.watch.timing.silence()
         who = {keys.heartbeat(run, "recorder"): RECORDER}
         who |= {keys.heartbeat(run, "auv", c.index): c.index for c in self.children if c.role == "auv"}
-        return {who[k]: why for k in self.watch.silent(time.monotonic()) if k in who}
+        now = time.monotonic()
+        self.watch.awake(now)  # a stall of this process is not its children's silence
+        return {who[k]: why for k in self.watch.silent(now) if k in who}
 
     def check_started(self) -> None:
         """Raise ``RunFailed`` with the end of its log if a process exited before it was ready."""
         for c in self.children:
             if c.popen.poll() is not None:
+                why = _startup_exit(c.popen.returncode)
                 raise RunFailed(
-                    f"{c.name} exited with status {c.popen.returncode} before it was ready:\n"
+                    f"{c.name} exited with status {c.popen.returncode} before it was ready{why}:\n"
                     + _tail(c.log_path)
                 )
 
