@@ -19,6 +19,7 @@ from channel import links
 from channel.access import carrier_busy
 from channel.emulation import ChannelSpec, Inbox
 from channel.events import Outcome
+from channel.interference import Heard
 from channel.medium import COLLISION, Medium, MediumSpec, airtime_steps, opportunities
 from channel.wire import PathParam, encode, encode_position
 
@@ -38,10 +39,10 @@ def test_a_tdma_slot_map_gives_each_vehicle_its_slot_of_every_cycle() -> None:
 
 
 def test_carrier_sense_is_busy_exactly_where_a_reception_would_collide() -> None:
-    heard = [(100, 140, 0, 0), (139, 170, 1, 0), (200, 201, 2, 5)]  # [start, end) at the receiver
+    heard = [Heard(100, 140, 0, 0), Heard(139, 170, 1, 0), Heard(200, 201, 2, 5)]  # [start, end)
     medium = Medium(MediumSpec(access="csma"), longest=50, own_latency=0)
     for h in heard:
-        medium.hear(*h)
+        medium.hear(*h[:4])
     for k in range(90, 215):
         would_collide = medium.fate(k, k + 1, 9, 9) == COLLISION  # a one-step reception of another
         assert carrier_busy(heard, k) == would_collide, k

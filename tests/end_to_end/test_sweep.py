@@ -175,6 +175,7 @@ def test_distributed_sweep_gives_the_in_process_rows(tmp_path: Path) -> None:
         "settle_s = 1.0", "settle_s = 0.5"
     )
     text = text.replace('"channel.latency_s" = [0.0, 0.5]\n', "").replace('"run.seed" = [0, 1]\n', "")
+    text = text.replace('compare = "channel.latency_s"\n', "")
     (tmp_path / "s.toml").write_text(text + 'engine = "distributed"\n')
     res = shoal("sweep", str(tmp_path / "s.toml"), "-o", str(tmp_path / "dist"))
     assert res.returncode == 0, res.stderr
