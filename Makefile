@@ -15,7 +15,7 @@ $(BIN)/.installed: pyproject.toml
 run: $(BIN)/.installed          ## the paper's Case 2, one OS process per AUV over Zenoh, figures in runs/
 	$(BIN)/shoal run case2
 
-test: $(BIN)/.installed         ## the test suite (about 10 minutes on 2 cores)
+test: $(BIN)/.installed         ## the test suite (about 13 minutes on 2 cores)
 	$(BIN)/pytest -q
 
 readme-figure: $(BIN)/.installed  ## the README's figure, docs/figures/readme_case2.png, from a fresh Case 2 run
