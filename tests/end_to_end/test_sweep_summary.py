@@ -79,7 +79,7 @@ def test_t_interval_covers_the_true_mean_at_its_nominal_rate() -> None:
 
 KEYS = ["trigger.rule", "channel.drop_prob"]
 COLUMNS = ["run", *KEYS, "replication", "seed", "dist_err_rms", "delivery", "wall_s", "error"]
-RULES, DROPS = ["static", "relative", "dynamic"], [0.0, 0.5]
+RULES, DROPS = ["static", "progress", "dynamic"], [0.0, 0.5]
 
 
 def _rows(reps: int = 4, seed: int = 7) -> list[dict[str, Any]]:
@@ -172,9 +172,9 @@ def test_paired_interval_is_the_interval_of_the_differences() -> None:
             assert r[f"{m}_diff_ci_high"] - d.mean() == pytest.approx(half, rel=2e-4)
             assert d.mean() - r[f"{m}_diff_ci_low"] == pytest.approx(half, rel=2e-4)
     # drop 0.5, replication 1 of "static" failed: both comparisons at 0.5 lose that pair; one
-    # delivery of "relative" at 0 is NaN: that difference is left out
+    # delivery of "progress" at 0 is NaN: that difference is left out
     assert [r["n"] for r in paired] == [4, 4, 3, 3]
-    assert math.isnan(_run(rows, "relative", 0.0, 1)["delivery"])
+    assert math.isnan(_run(rows, "progress", 0.0, 1)["delivery"])
 
 
 def test_pairs_are_matched_by_replication_not_by_order() -> None:
@@ -209,7 +209,7 @@ def test_write_summary_writes_both_tables(tmp_path: Path) -> None:
     assert not (tmp_path / "one" / PAIRED).exists()
 
 
-SWEEP = {"base": "case2", "grid": {"trigger.rule": ["static", "relative"], "run.seed": [0, 1]}}
+SWEEP = {"base": "case2", "grid": {"trigger.rule": ["static", "progress"], "run.seed": [0, 1]}}
 
 
 @pytest.mark.parametrize(
@@ -276,13 +276,13 @@ def test_lines_are_grouped_by_every_other_key() -> None:
     value of the third; four: lines named by two keys, cut to MAX_LINES."""
     grid = [
         ("trigger.c0", [0.0, 0.1]),
-        ("trigger.rule", ["static", "relative"]),
+        ("trigger.rule", ["static", "progress"]),
         ("channel.comm_period", [0.1, 0.3, 1.0]),
     ]
     summary = _summary_of(grid, reps=2)
     fig = plots.error_vs_key_figure(summary, grid, "trigger.c0")
     assert len(fig.axes) == 2 * 2
-    for ax, rule in zip(fig.axes[::2], ["static", "relative"], strict=True):
+    for ax, rule in zip(fig.axes[::2], ["static", "progress"], strict=True):
         assert ax.get_title() == f"rule = {rule}"
         assert [ln.get_label() for ln in ax.lines] == [f"comm_period = {p:g}" for p in (0.1, 0.3, 1.0)]
         for ln, p in zip(ax.lines, (0.1, 0.3, 1.0), strict=True):
@@ -301,7 +301,7 @@ def test_lines_are_grouped_by_every_other_key() -> None:
 
 def test_the_runs_against_their_rate_are_grouped_by_every_key_but_the_last(tmp_path: Path) -> None:
     grid = [
-        ("trigger.rule", ["static", "relative"]),
+        ("trigger.rule", ["static", "progress"]),
         ("trigger.c0", [0.0, 0.1]),
         ("channel.comm_period", [0.1, 1.0]),
     ]
@@ -310,7 +310,7 @@ def test_the_runs_against_their_rate_are_grouped_by_every_key_but_the_last(tmp_p
             for i, (a, b, c, k) in enumerate(itertools.product(*(v for _, v in grid), range(2)))]  # fmt: skip
     summary = summary_rows(rows, [k for k, _ in grid], ["msgs_per_s", "dist_err_rms"])
     fig = plots.error_vs_messages_figure(rows, summary, grid)
-    assert [ax.get_title() for ax in fig.axes] == ["rule = static", "rule = relative"]
+    assert [ax.get_title() for ax in fig.axes] == ["rule = static", "rule = progress"]
     dots = [ln for ln in fig.axes[0].lines if ln.get_linestyle() == "None"]
     assert [ln.get_label() for ln in dots] == ["c0 = 0", "c0 = 0.1"]
     assert all(len(ln.get_xdata()) == 4 for ln in dots)  # two comm periods × two replications
